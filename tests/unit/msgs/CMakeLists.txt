@@ -1,0 +1,1 @@
+argraph_test(test_msgs SOURCES test_msgs.cpp LIBS argraph::msgs LABELS unit)
