@@ -1,0 +1,172 @@
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include <argraph/camera/source.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace argraph::camera {
+namespace {
+
+const std::string kData = "/usr/share/doc/opencv-doc/examples/data/";
+
+TEST(FileSource, StereoChessboardPairsShareOneStamp) {
+  auto src = open_source("stereo:" + kData + "left0*.jpg," + kData + "right0*.jpg");
+  ASSERT_TRUE(src) << src.error().message;
+  EXPECT_EQ((*src)->views(), 2);
+  int frames = 0;
+  while (true) {
+    auto r = (*src)->grab(std::chrono::milliseconds(100), [&](std::span<const FrameView> v) {
+      ASSERT_EQ(v.size(), 2u);
+      EXPECT_EQ(v[0].stamp_ns, v[1].stamp_ns);
+      EXPECT_EQ(v[0].width_px, 640);
+      EXPECT_EQ(v[0].height_px, 480);
+      EXPECT_EQ(v[1].width_px, 640);
+    });
+    if (!r) {
+      EXPECT_EQ(r.error().code, CameraError::kEndOfStream) << r.error().message;
+      break;
+    }
+    ++frames;
+  }
+  EXPECT_EQ(frames, 9);  // left01..09 / right01..09
+}
+
+TEST(FileSource, ContentMatchesTheFileOnDisk) {
+  auto src = open_source("files:" + kData + "left01.jpg");
+  ASSERT_TRUE(src) << src.error().message;
+  cv::Mat expected = cv::imread(kData + "left01.jpg", cv::IMREAD_UNCHANGED);
+  auto r = (*src)->grab(std::chrono::milliseconds(100), [&](std::span<const FrameView> v) {
+    cv::Mat got(v[0].height_px, v[0].width_px, expected.type(), const_cast<std::uint8_t*>(v[0].data),
+                v[0].step_bytes);
+    EXPECT_EQ(cv::norm(got, expected, cv::NORM_INF), 0);
+  });
+  ASSERT_TRUE(r) << r.error().message;
+}
+
+TEST(FileSource, LoopRestartsAtTheEnd) {
+  SourceOptions o;
+  o.loop = true;
+  auto src = open_source("files:" + kData + "left01.jpg", o);
+  ASSERT_TRUE(src);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_TRUE((*src)->grab(std::chrono::milliseconds(100), [](auto) {}));
+  }
+}
+
+TEST(FileSource, NoMatchingFileIsNamed) {
+  auto src = open_source("files:/nonexistent/*.png");
+  ASSERT_FALSE(src);
+  EXPECT_EQ(src.error().code, CameraError::kNotFound);
+  EXPECT_NE(src.error().message.find("/nonexistent/*.png"), std::string::npos);
+}
+
+TEST(FileSource, StereoCountMismatchIsRejected) {
+  auto src = open_source("stereo:" + kData + "left0*.jpg," + kData + "right01.jpg");
+  ASSERT_FALSE(src);
+  EXPECT_EQ(src.error().code, CameraError::kInvalidArgument);
+}
+
+TEST(OpenSource, UnknownKindListsTheKnownOnes) {
+  auto src = open_source("gopro:0");
+  ASSERT_FALSE(src);
+  EXPECT_NE(src.error().message.find("aravis"), std::string::npos);
+}
+
+TEST(Convert, BayerRggbDemosaicsFlatColours) {
+  // A flat orange image mosaicked as R G / G B, demosaicked back to rgb8.
+  const int w = 16, h = 16;
+  cv::Mat bayer(h, w, CV_8UC1);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      bayer.at<std::uint8_t>(y, x) = (y % 2 == 0) ? (x % 2 == 0 ? 200 : 100)   // R G
+                                                  : (x % 2 == 0 ? 100 : 20);   // G B
+  FrameView v{bayer.data, bayer.total(), w, h, std::size_t(w), "bayer_rggb8"};
+  std::vector<std::uint8_t> out(w * h * 3);
+  ASSERT_TRUE(convert(v, "rgb8", out, w * 3));
+  const std::uint8_t* px = &out[(8 * w + 8) * 3];
+  EXPECT_NEAR(px[0], 200, 2);
+  EXPECT_NEAR(px[1], 100, 2);
+  EXPECT_NEAR(px[2], 20, 2);
+}
+
+TEST(Convert, RejectsTooSmallFrames) {
+  std::vector<std::uint8_t> in(10), out(300);
+  FrameView v{in.data(), in.size(), 10, 10, 10, "mono8"};
+  auto r = convert(v, "rgb8", out, 30);
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().code, CameraError::kFrameError);
+}
+
+TEST(Aravis, InProcessFakeCameraDeliversFramesWithRisingStamps) {
+  SourceOptions o;
+  o.frame_rate_hz = 100;
+  auto src = open_source("aravis:Fake_1", o);
+  ASSERT_TRUE(src) << src.error().message;
+  std::int64_t last = 0;
+  int got = 0;
+  for (int i = 0; i < 200 && got < 20; ++i) {
+    auto r = (*src)->grab(std::chrono::milliseconds(1000), [&](std::span<const FrameView> v) {
+      EXPECT_EQ(v[0].width_px, 512);
+      EXPECT_EQ(v[0].height_px, 512);
+      EXPECT_EQ(v[0].encoding, "mono8");
+      EXPECT_GT(v[0].stamp_ns, last);
+      last = v[0].stamp_ns;
+      // The fake camera draws a moving pattern: the frame is not uniform.
+      cv::Mat m(512, 512, CV_8UC1, const_cast<std::uint8_t*>(v[0].data));
+      double lo, hi;
+      cv::minMaxLoc(m, &lo, &hi);
+      EXPECT_LT(lo, hi);
+    });
+    if (r) ++got;
+  }
+  EXPECT_EQ(got, 20);
+}
+
+TEST(Aravis, InProcessFakeHonoursRegionAndPixelFormat) {
+  SourceOptions o;
+  o.width_px = 320;
+  o.height_px = 240;
+  o.pixel_format = "RGB8";
+  auto src = open_source("aravis:Fake_1", o);
+  ASSERT_TRUE(src) << src.error().message;
+  bool seen = false;
+  for (int i = 0; i < 50 && !seen; ++i) {
+    auto r = (*src)->grab(std::chrono::milliseconds(1000), [&](std::span<const FrameView> v) {
+      EXPECT_EQ(v[0].width_px, 320);
+      EXPECT_EQ(v[0].height_px, 240);
+      EXPECT_EQ(v[0].encoding, "rgb8");
+      EXPECT_GE(v[0].bytes, 320u * 240 * 3);
+      seen = true;
+    });
+    (void)r;
+  }
+  EXPECT_TRUE(seen);
+}
+
+TEST(Aravis, UnknownDeviceSaysHowManyWereFound) {
+  auto src = open_source("aravis:NoSuchCamera-42");
+  ASSERT_FALSE(src);
+  EXPECT_EQ(src.error().code, CameraError::kNotFound);
+  EXPECT_NE(src.error().message.find("devices found"), std::string::npos) << src.error().message;
+}
+
+TEST(Libcamera, NoCameraGivesAPlainMessage) {
+  auto src = open_source("libcamera:7");
+  ASSERT_FALSE(src);
+  EXPECT_EQ(src.error().code, CameraError::kNotFound);
+  EXPECT_NE(src.error().message.find("found"), std::string::npos) << src.error().message;
+  EXPECT_NE(src.error().message.find("libcamera"), std::string::npos);
+}
+
+TEST(ListDevices, EveryBackendReports) {
+  std::vector<std::string> notes;
+  list_devices(&notes);
+  ASSERT_EQ(notes.size(), 2u);
+  EXPECT_EQ(notes[0].rfind("aravis", 0), 0u);
+  EXPECT_EQ(notes[1].rfind("libcamera", 0), 0u);
+}
+
+}  // namespace
+}  // namespace argraph::camera
