@@ -1,0 +1,240 @@
+// bench_stereo: bad-2.0 / average error / density / time of argraph's disparity pipeline and
+// of plain OpenCV StereoBM and StereoSGBM (3-way), run in the same process on each dataset,
+// then depth-mesh decimation figures. One JSON object per line on stdout.
+//
+// Scoring (Middlebury): over the non-occluded pixels with known ground truth, a pixel is bad
+// when it has no estimate or |d - d_gt| > 2 px; avgerr_px is the mean |d - d_gt| over the
+// scored pixels that have an estimate; density is the share of all pixels with an estimate.
+// ms is the median of --runs runs (default 3) after one warm-up, cv::getNumThreads() threads.
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <functional>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <argraph/stereo/depth.h>
+#include <argraph/stereo/depth_mesh.h>
+#include <argraph/stereo/disparity.h>
+
+#include "datasets.h"
+
+namespace {
+
+using argraph::bench::StereoDataset;
+namespace st = argraph::stereo;
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+struct Score {
+  double bad2_pct = 0, avgerr_px = 0, density = 0;
+};
+
+Score score(const cv::Mat& d, const StereoDataset& ds) {
+  long n = 0, bad = 0, n_est = 0, n_finite = 0;
+  double err = 0;
+  for (int y = 0; y < d.rows; ++y) {
+    const float* pd = d.ptr<float>(y);
+    const float* pg = ds.gt_px.ptr<float>(y);
+    const uchar* pm = ds.eval_mask.ptr<uchar>(y);
+    for (int x = 0; x < d.cols; ++x) {
+      const bool est = std::isfinite(pd[x]);
+      n_finite += est;
+      if (!pm[x]) continue;
+      ++n;
+      if (!est) {
+        ++bad;
+        continue;
+      }
+      const double e = std::abs(pd[x] - pg[x]);
+      err += e;
+      ++n_est;
+      bad += e > 2.0;
+    }
+  }
+  Score s;
+  s.bad2_pct = n ? 100.0 * bad / n : 0;
+  s.avgerr_px = n_est ? err / n_est : 0;
+  s.density = double(n_finite) / double(d.total());
+  return s;
+}
+
+cv::Mat from_fixed16(const cv::Mat& d16, int min_disp) {
+  cv::Mat f;
+  d16.convertTo(f, CV_32F, 1.0 / 16.0);
+  f.setTo(kNaN, d16 < min_disp * 16);
+  return f;
+}
+
+// Runs fn once to warm up, then `runs` times; returns the median ms and the last output.
+double time_median(int runs, const std::function<void()>& fn) {
+  fn();
+  std::vector<double> ms;
+  for (int i = 0; i < runs; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    fn();
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+                     .count());
+  }
+  std::sort(ms.begin(), ms.end());
+  return ms[ms.size() / 2];
+}
+
+void emit(const StereoDataset& ds, const char* impl, const Score& s, double ms,
+          const std::string& extra = "") {
+  std::printf(
+      "{\"bench\":\"stereo\",\"dataset\":\"%s\",\"impl\":\"%s\",\"width\":%d,\"height\":%d,"
+      "\"num_disparities\":%d,\"threads\":%d,\"bad2_pct\":%.2f,\"avgerr_px\":%.3f,"
+      "\"density\":%.4f,\"ms\":%.1f%s}\n",
+      ds.name.c_str(), impl, ds.left.cols, ds.left.rows, ds.num_disparities, cv::getNumThreads(),
+      s.bad2_pct, s.avgerr_px, s.density, ms, extra.c_str());
+  std::fflush(stdout);
+}
+
+void run_mesh(const StereoDataset& ds, const cv::Mat& disparity_px) {
+  st::StereoGeometry g;
+  g.width_px = ds.left.cols;
+  g.height_px = ds.left.rows;
+  g.focal_px = ds.focal_px;
+  g.cx_px = ds.left.cols / 2.0;
+  g.cy_px = ds.left.rows / 2.0;
+  g.baseline_m = ds.baseline_m;
+  g.doffs_px = ds.doffs_px;
+  auto depth = st::disparity_to_depth(disparity_px, g);
+  if (!depth) return;
+  st::MeshOptions mo;
+  const auto intr = st::DepthIntrinsics::from(g);
+  for (const char* method : {"meshopt", "meshopt-sloppy", "grid-subsample"}) {
+    mo.method = std::strcmp(method, "meshopt") == 0          ? st::DecimationMethod::kMeshopt
+                : std::strcmp(method, "meshopt-sloppy") == 0 ? st::DecimationMethod::kMeshoptSloppy
+                                                             : st::DecimationMethod::kGridSubsample;
+    st::DepthMeshResult r;
+    bool ok = true;
+    const double ms = time_median(1, [&] {
+      auto m = st::build_depth_mesh(*depth, intr, mo);
+      ok = bool(m);
+      if (ok) r = std::move(*m);
+    });
+    if (!ok) continue;
+    const auto err = st::measure_mesh_depth_error(r.mesh, *depth, intr);
+    std::printf(
+        "{\"bench\":\"stereo_mesh\",\"dataset\":\"%s\",\"impl\":\"%s\",\"triangles_before\":%zu,"
+        "\"triangles_after\":%zu,\"target_triangles\":%d,\"max_error_m\":%.4f,"
+        "\"p99_error_m\":%.4f,\"mean_error_m\":%.5f,\"coverage\":%.4f,\"tessellate_ms\":%.1f,"
+        "\"decimate_ms\":%.1f,\"ms\":%.1f}\n",
+        ds.name.c_str(), method, r.summary.triangles_before, r.summary.triangles_after,
+        mo.target_triangles, err.max_error_m, err.p99_error_m, err.mean_error_m, err.coverage,
+        r.summary.tessellate_ms, r.summary.decimate_ms, ms);
+    std::fflush(stdout);
+  }
+}
+
+// --set key=value overrides of MatcherOptions, for tuning.
+bool apply_setting(st::MatcherOptions* o, const std::string& kv) {
+  const auto eq = kv.find('=');
+  if (eq == std::string::npos) return false;
+  const std::string k = kv.substr(0, eq);
+  const double v = std::atof(kv.c_str() + eq + 1);
+  if (k == "block") o->block_size_px = int(v);
+  else if (k == "p1") o->p1_factor = int(v);
+  else if (k == "p2") o->p2_factor = int(v);
+  else if (k == "uniq") o->uniqueness_ratio = int(v);
+  else if (k == "lr") o->lr_max_diff_px = int(v);
+  else if (k == "speckle") o->speckle_window_px = int(v);
+  else if (k == "speckle_range") o->speckle_range_px = int(v);
+  else if (k == "cap") o->prefilter_cap = int(v);
+  else if (k == "mode") o->mode = v == 5 ? st::SgbmMode::k5Path : v == 8 ? st::SgbmMode::k8Path : st::SgbmMode::k3Way;
+  else if (k == "color") o->use_color = v != 0;
+  else if (k == "lambda") o->fgs_lambda = v;
+  else if (k == "sigma") o->fgs_sigma_color = v;
+  else if (k == "disc_r") o->discontinuity_radius_px = int(v);
+  else if (k == "disc_step") o->discontinuity_step_px = v;
+  else if (k == "disc_conf") o->discontinuity_confidence = v;
+  else if (k == "fill_conf") o->fill_confidence = v;
+  else if (k == "keep") o->keep_matched = v != 0;
+  else if (k == "min_conf") o->min_confidence = v;
+  else return false;
+  return true;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int runs = 3;
+  bool mesh = true;
+  std::string only;
+  std::vector<std::string> settings;
+  bool peers = true;
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) runs = std::max(1, std::atoi(argv[++i]));
+    else if (!std::strcmp(argv[i], "--no-mesh")) mesh = false;
+    else if (!std::strcmp(argv[i], "--dataset") && i + 1 < argc) only = argv[++i];
+    else if (!std::strcmp(argv[i], "--set") && i + 1 < argc) settings.push_back(argv[++i]);
+    else if (!std::strcmp(argv[i], "--no-peers")) peers = false;
+    else {
+      std::fprintf(stderr, "usage: bench_stereo [--runs N] [--no-mesh] [--dataset NAME] [--no-peers]"
+                   " [--set key=value ...]\n");
+      return 2;
+    }
+  }
+  for (const StereoDataset& ds : argraph::bench::load_datasets()) {
+    if (!only.empty() && ds.name != only) continue;
+    const int nd = ds.num_disparities;
+    cv::Mat gl, gr;
+    cv::cvtColor(ds.left, gl, cv::COLOR_BGR2GRAY);
+    cv::cvtColor(ds.right, gr, cv::COLOR_BGR2GRAY);
+    double sgbm_ms = 1;
+    if (peers) {  // plain StereoBM
+      auto bm = cv::StereoBM::create(nd, 15);
+      bm->setDisp12MaxDiff(1);
+      bm->setSpeckleWindowSize(100);
+      bm->setSpeckleRange(2);
+      cv::Mat d16;
+      const double ms = time_median(runs, [&] { bm->compute(gl, gr, d16); });
+      emit(ds, "opencv-bm", score(from_fixed16(d16, 0), ds), ms);
+    }
+    if (peers) {  // plain StereoSGBM 3-way, MEASURED.md parameters
+      auto sg = cv::StereoSGBM::create(0, nd, 5, 8 * 3 * 25, 32 * 3 * 25, 1, 63, 10, 100, 2,
+                                       cv::StereoSGBM::MODE_SGBM_3WAY);
+      cv::Mat d16;
+      sgbm_ms = time_median(runs, [&] { sg->compute(ds.left, ds.right, d16); });
+      emit(ds, "opencv-sgbm3way", score(from_fixed16(d16, 0), ds), sgbm_ms);
+    }
+    for (int variant = 0; variant < 2; ++variant) {
+      st::MatcherOptions o;
+      o.num_disparities = nd;
+      for (const auto& kv : settings) {
+        if (!apply_setting(&o, kv)) {
+          std::fprintf(stderr, "bench_stereo: unknown setting %s\n", kv.c_str());
+          return 2;
+        }
+      }
+      if (variant == 1) {
+        if (nd % 32 != 0) continue;
+        o.downscale = 2;
+      }
+      auto m = st::StereoMatcher::create(o);
+      if (!m) {
+        std::fprintf(stderr, "bench_stereo: %s\n", m.error().message.c_str());
+        return 1;
+      }
+      st::DisparityResult r;
+      const double ms = time_median(runs, [&] { r = std::move(*m->compute(ds.left, ds.right)); });
+      char extra[256];
+      std::snprintf(extra, sizeof extra,
+                    ",\"x_sgbm_ms\":%.2f,\"match_ms\":%.1f,\"refine_ms\":%.1f,\"valid_fraction\":%.4f",
+                    ms / sgbm_ms, r.summary.match_ms, r.summary.refine_ms,
+                    r.summary.valid_fraction);
+      emit(ds, variant ? "argraph-fast" : "argraph", score(r.disparity_px, ds), ms, extra);
+      if (variant == 0 && mesh) run_mesh(ds, r.disparity_px);
+    }
+  }
+  return 0;
+}

@@ -1,0 +1,135 @@
+#pragma once
+// Dense disparity for a rectified pair: OpenCV StereoSGBM (3-way or full 8-path), its
+// left-right consistency and uniqueness checks and sub-pixel (parabola) interpolation, then
+// an edge-aware refinement guided by the left image: the valid disparities, weighted by a
+// per-pixel confidence that is lowered near disparity discontinuities, are spread with a
+// confidence-normalised fast global smoother (ximgproc), which fills holes and snaps
+// disparity edges to image edges. The result is dense where the filled confidence is high
+// enough, NaN elsewhere.
+//
+// Frames: rectified left camera; disparity_px = x_left - x_right (>= 0 for points in
+// front), pixels of the input resolution. Thread-safety: one StereoMatcher per thread
+// (compute() reuses internal buffers); distinct objects are independent.
+
+#include <memory>
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include <argraph/core/expected.h>
+#include <argraph/stereo/stereo_error.h>
+
+namespace argraph::stereo {
+
+enum class SgbmMode {
+  k3Way,   // 3 directions (fast, OpenCV MODE_SGBM_3WAY): the default
+  k5Path,  // 5 directions, single pass (MODE_SGBM)
+  k8Path,  // 8 directions (MODE_HH, memory-hungry, slower)
+};
+
+struct MatcherOptions {
+  // -- search range --
+  // Smallest disparity searched, pixels (0 for a zero-disparity rectified pair).
+  int min_disparity_px = 0;
+  // Number of disparities searched (a positive multiple of 16, as SGBM requires); sets the
+  // nearest depth: Z_min = f*B / (min_disparity_px + num_disparities - 1 + doffs).
+  int num_disparities = 64;
+  // Matching resolution divisor (1 or 2). 2 runs SGBM at half size with half the range and
+  // refines at full size: ~4x faster, about 1.5-2x the bad-2.0 score on fine detail.
+  int downscale = 1;
+
+  // -- SGBM --
+  SgbmMode mode = SgbmMode::k3Way;
+  // Odd matching window, pixels. 5 balanced fine structure vs. noise on Middlebury 2003.
+  int block_size_px = 5;
+  // Smoothness penalties per channel and window pixel (P = factor * channels * block^2);
+  // 8 / 32 are OpenCV's recommended values.
+  int p1_factor = 8;
+  int p2_factor = 32;
+  // Match in colour when the inputs have 3 channels (colour helps on Middlebury).
+  bool use_color = true;
+  // SGBM uniqueness margin, percent: a pixel is rejected unless its best cost beats the
+  // second best by this much. Rejections become holes that the refinement fills.
+  int uniqueness_ratio = 10;
+  // Left-right consistency check tolerance, pixels (SGBM's disp12MaxDiff); < 0 disables.
+  int lr_max_diff_px = 1;
+  // Speckle removal: blobs smaller than this many pixels whose disparity differs by more
+  // than speckle_range_px from their surroundings are rejected (0 disables).
+  int speckle_window_px = 100;
+  int speckle_range_px = 2;
+  // BT pre-filter cap (SGBM preFilterCap).
+  int prefilter_cap = 63;
+
+  // -- refinement (edge-aware hole filling) --
+  // Turn the refinement off to get SGBM's raw, holey output (NaN holes).
+  bool refine = true;
+  // Fast global smoother strength and colour sensitivity (guide intensities 0..255).
+  double fgs_lambda = 8000.0;
+  double fgs_sigma_color = 1.5;
+  // Pixels within this radius of a disparity step larger than discontinuity_step_px lose
+  // confidence (SGBM fattens foreground there), so the guide redraws those edges.
+  int discontinuity_radius_px = 2;
+  double discontinuity_step_px = 4.0;
+  double discontinuity_confidence = 0.3;
+  // Holes (rejected matches, occlusions, the left border) are first pre-filled along each
+  // row with the farther (smaller) of the nearest valid disparities left and right of them,
+  // the usual guess for occlusions, and enter the smoother with this confidence (0 turns
+  // the pre-fill off: holes are then filled by the smoother alone).
+  double fill_confidence = 0.1;
+  // Keep SGBM's sub-pixel values where it matched with full confidence (true), or replace
+  // them by the smoothed values as well (false: smoother, but rounds fine structure).
+  bool keep_matched = false;
+  // After filling, a pixel is unknown (NaN) when its spread confidence is below this.
+  double min_confidence = 0.02;
+  // When fewer than this fraction of pixels survive SGBM's checks, the whole map is
+  // reported unknown (textureless, black or mismatched images).
+  double min_valid_fraction = 0.01;
+
+  bool IsValid(std::string* error) const;
+};
+
+/// How a compute() went.
+struct MatcherSummary {
+  int width_px = 0;
+  int height_px = 0;
+  double valid_fraction = 0;  // share of pixels SGBM matched (after LR/uniqueness/speckle)
+  double density = 0;         // share of pixels with a final (finite) disparity
+  bool all_unknown = false;   // true: no usable disparity (see reason)
+  std::string reason;         // why all_unknown (empty otherwise)
+  double prepare_ms = 0;      // colour conversion / downscaling
+  double match_ms = 0;        // SGBM
+  double refine_ms = 0;       // confidence + edge-aware fill
+  double total_ms = 0;
+};
+
+struct DisparityResult {
+  cv::Mat disparity_px;      // CV_32FC1, pixels, NaN = unknown
+  cv::Mat confidence;        // CV_32FC1 in [0, 1]: 1 = SGBM match kept, lower = filled
+  cv::Mat raw_disparity_px;  // CV_32FC1 SGBM output before refinement, NaN = rejected
+  MatcherSummary summary;
+};
+
+class StereoMatcher {
+ public:
+  /// Fails with kInvalidOptions (message says which field) when !options.IsValid().
+  static Result<StereoMatcher, StereoError> create(const MatcherOptions& options = {});
+
+  /// Matches one rectified pair: CV_8UC1 or CV_8UC3 (BGR), same size and type. Fails with
+  /// kInvalidInput (empty, wrong type), kSizeMismatch, or kOpenCv. Textureless, black or
+  /// unmatched images are not errors: they give an all-NaN map with summary.all_unknown.
+  Result<DisparityResult, StereoError> compute(const cv::Mat& left, const cv::Mat& right);
+
+  const MatcherOptions& options() const { return options_; }
+
+  StereoMatcher(StereoMatcher&&) noexcept;
+  StereoMatcher& operator=(StereoMatcher&&) noexcept;
+  ~StereoMatcher();
+
+ private:
+  struct Impl;
+  explicit StereoMatcher(const MatcherOptions& options);
+  MatcherOptions options_;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace argraph::stereo

@@ -1,0 +1,76 @@
+#pragma once
+// StereoPipeline: rectification (optional) -> disparity -> depth -> depth mesh (optional),
+// the whole of what the stereo_depth node runs per frame, in one object.
+//
+// Frames: outputs are in the rectified left camera's optical frame (metres; depth NaN =
+// unknown). Thread-safety: one object per thread (the matcher keeps buffers).
+
+#include <optional>
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include <argraph/core/expected.h>
+#include <argraph/scene/camera_model.h>
+#include <argraph/stereo/depth.h>
+#include <argraph/stereo/depth_mesh.h>
+#include <argraph/stereo/disparity.h>
+#include <argraph/stereo/rectifier.h>
+#include <argraph/stereo/stereo_error.h>
+
+namespace argraph::stereo {
+
+struct PipelineOptions {
+  RectifierOptions rectifier;  // used only when built from a StereoModel
+  MatcherOptions matcher;
+  MeshOptions mesh;
+  // The mesh costs ~10-30 ms per 640x480 frame: only build it when someone wants it.
+  bool build_mesh = false;
+  bool IsValid(std::string* error) const;
+};
+
+struct PipelineSummary {
+  MatcherSummary matcher;
+  MeshSummary mesh;
+  double rectify_ms = 0;
+  double depth_ms = 0;
+  double mesh_ms = 0;
+  double total_ms = 0;
+};
+
+struct StereoFrame {
+  cv::Mat left_rect;       // rectified left image (the input itself when already rectified)
+  DisparityResult disparity;
+  cv::Mat depth_m;         // CV_32FC1, metres, NaN = unknown
+  std::optional<DepthMesh> mesh;
+  PipelineSummary summary;
+};
+
+class StereoPipeline {
+ public:
+  /// For raw pairs from a calibrated rig: rectifies with maps computed here once.
+  static Result<StereoPipeline, StereoError> create(const scene::StereoModel& model,
+                                                    const PipelineOptions& options = {});
+  /// For pairs that are already rectified (e.g. Middlebury), with their geometry.
+  static Result<StereoPipeline, StereoError> create(const StereoGeometry& rectified,
+                                                    const PipelineOptions& options = {});
+
+  /// Processes one synchronised pair. Errors as Rectifier::rectify / StereoMatcher::compute;
+  /// textureless input is not an error (all-NaN depth, summary.matcher.all_unknown).
+  Result<StereoFrame, StereoError> process(const cv::Mat& left, const cv::Mat& right);
+
+  const StereoGeometry& geometry() const { return geometry_; }
+  /// The rectified left camera (distortion-free) that depth_m and the mesh belong to.
+  const scene::CameraModel& camera() const { return camera_; }
+  const PipelineOptions& options() const { return options_; }
+
+ private:
+  StereoPipeline(PipelineOptions o, StereoMatcher m) : options_(o), matcher_(std::move(m)) {}
+  PipelineOptions options_;
+  StereoMatcher matcher_;
+  std::optional<Rectifier> rectifier_;
+  StereoGeometry geometry_;
+  scene::CameraModel camera_;
+};
+
+}  // namespace argraph::stereo

@@ -1,0 +1,60 @@
+#pragma once
+// Rectification of a calibrated stereo pair with precomputed maps (cv::stereoRectify +
+// cv::initUndistortRectifyMap, computed once in create() and reused for every frame).
+//
+// Input frames are the raw (distorted) left and right images at the calibrated size. Output
+// is a row-aligned pair in the rectified left frame; geometry() gives its focal length,
+// principal point and baseline for depth. Thread-safety: rectify() is const and may run
+// from several threads at once; create() builds an independent object.
+
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include <argraph/core/expected.h>
+#include <argraph/scene/camera_model.h>
+#include <argraph/stereo/depth.h>
+#include <argraph/stereo/stereo_error.h>
+
+namespace argraph::stereo {
+
+struct RectifierOptions {
+  // Free scaling of stereoRectify: 0 keeps only valid pixels (no black borders, which would
+  // match as spurious texture-less regions); 1 keeps every source pixel.
+  double alpha = 0.0;
+  // Remap interpolation: bilinear is the usual trade-off (cubic costs ~2x for no SGBM gain).
+  bool cubic = false;
+  bool IsValid(std::string* error) const;
+};
+
+class Rectifier {
+ public:
+  /// Builds the maps for `model` (image size from model.left; both cameras must have it).
+  /// Fails with kMissingCalibration when K or the baseline are zero, kUnsupported for a
+  /// vertical rig, kInvalidOptions / kOpenCv otherwise.
+  static Result<Rectifier, StereoError> create(const scene::StereoModel& model,
+                                               const RectifierOptions& options = {});
+
+  /// Rectifies one pair (any pixel type OpenCV's remap takes). Fails with kSizeMismatch
+  /// when an image is not the calibrated size and kInvalidInput when one is empty.
+  /// Outputs are newly allocated unless they already have the right size and type.
+  Result<void, StereoError> rectify(const cv::Mat& left, const cv::Mat& right,
+                                    cv::Mat* left_rect, cv::Mat* right_rect) const;
+
+  /// Geometry of the rectified pair (doffs_px = 0: zero-disparity rectification).
+  const StereoGeometry& geometry() const { return geometry_; }
+  /// The rectified left camera as a CameraModel (distortion-free, R and P filled in).
+  const scene::CameraModel& rectified_left() const { return rectified_left_; }
+
+ private:
+  Rectifier() = default;
+  StereoGeometry geometry_;
+  scene::CameraModel rectified_left_;
+  cv::Mat map_left_1_, map_left_2_, map_right_1_, map_right_2_;
+  bool cubic_ = false;
+};
+
+/// The geometry of an already rectified Middlebury pair (calib.txt).
+Result<StereoGeometry, StereoError> geometry_from_middlebury(const scene::MiddleburyCalib& calib);
+
+}  // namespace argraph::stereo

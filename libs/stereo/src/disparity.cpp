@@ -1,0 +1,299 @@
+// StereoMatcher: SGBM + confidence-normalised fast global smoother refinement.
+#include <argraph/stereo/disparity.h>
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/ximgproc/edge_filter.hpp>
+
+namespace argraph::stereo {
+namespace {
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+      .count();
+}
+
+int sgbm_mode(SgbmMode mode) {
+  switch (mode) {
+    case SgbmMode::k5Path: return cv::StereoSGBM::MODE_SGBM;
+    case SgbmMode::k8Path: return cv::StereoSGBM::MODE_HH;
+    case SgbmMode::k3Way: break;
+  }
+  return cv::StereoSGBM::MODE_SGBM_3WAY;
+}
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+// Fills each run of invalid pixels in a row with the smaller of the valid disparities at
+// its two ends (the background side of an occlusion; one end only at the image border),
+// and gives those pixels confidence `c`. Rows without any valid pixel stay 0 / 0.
+void prefill_rows(const cv::Mat& valid, float c, cv::Mat* disp, cv::Mat* conf) {
+  for (int y = 0; y < valid.rows; ++y) {
+    const uchar* pv = valid.ptr<uchar>(y);
+    float* pd = disp->ptr<float>(y);
+    float* pc = conf->ptr<float>(y);
+    int x = 0;
+    const int w = valid.cols;
+    while (x < w) {
+      if (pv[x]) {
+        ++x;
+        continue;
+      }
+      int e = x;
+      while (e < w && !pv[e]) ++e;
+      const bool has_l = x > 0, has_r = e < w;
+      if (has_l || has_r) {
+        const float v = has_l && has_r ? std::min(pd[x - 1], pd[e]) : has_l ? pd[x - 1] : pd[e];
+        for (int k = x; k < e; ++k) {
+          pd[k] = v;
+          pc[k] = c;
+        }
+      }
+      x = e;
+    }
+  }
+}
+
+}  // namespace
+
+const char* to_string(StereoError code) {
+  switch (code) {
+    case StereoError::kInvalidOptions: return "invalid_options";
+    case StereoError::kInvalidInput: return "invalid_input";
+    case StereoError::kSizeMismatch: return "size_mismatch";
+    case StereoError::kMissingCalibration: return "missing_calibration";
+    case StereoError::kUnsupported: return "unsupported";
+    case StereoError::kOpenCv: return "opencv";
+    case StereoError::kIo: return "io";
+  }
+  return "unknown";
+}
+
+bool MatcherOptions::IsValid(std::string* error) const {
+  auto bad = [&](const char* why) {
+    if (error) *error = why;
+    return false;
+  };
+  if (num_disparities <= 0 || num_disparities % 16 != 0)
+    return bad("num_disparities must be a positive multiple of 16");
+  if (downscale != 1 && downscale != 2) return bad("downscale must be 1 or 2");
+  if (downscale == 2 && num_disparities % 32 != 0)
+    return bad("num_disparities must be a multiple of 32 when downscale is 2");
+  if (block_size_px < 1 || block_size_px % 2 == 0 || block_size_px > 21)
+    return bad("block_size_px must be odd, in 1..21");
+  if (p1_factor < 0 || p2_factor <= p1_factor) return bad("need 0 <= p1_factor < p2_factor");
+  if (uniqueness_ratio < 0 || uniqueness_ratio > 100) return bad("uniqueness_ratio: 0..100");
+  if (speckle_window_px < 0 || speckle_range_px < 0) return bad("speckle values must be >= 0");
+  if (prefilter_cap < 1 || prefilter_cap > 63) return bad("prefilter_cap: 1..63");
+  if (!(fgs_lambda > 0) || !(fgs_sigma_color > 0)) return bad("fgs_lambda, fgs_sigma_color > 0");
+  if (discontinuity_radius_px < 0 || !(discontinuity_step_px > 0))
+    return bad("discontinuity_radius_px >= 0 and discontinuity_step_px > 0");
+  if (!(discontinuity_confidence >= 0 && discontinuity_confidence <= 1))
+    return bad("discontinuity_confidence: 0..1");
+  if (!(fill_confidence >= 0 && fill_confidence <= 1)) return bad("fill_confidence: 0..1");
+  if (!(min_confidence >= 0 && min_confidence < 1)) return bad("min_confidence: [0, 1)");
+  if (!(min_valid_fraction >= 0 && min_valid_fraction <= 1))
+    return bad("min_valid_fraction: 0..1");
+  return true;
+}
+
+struct StereoMatcher::Impl {
+  cv::Ptr<cv::StereoSGBM> sgbm;
+  int channels = -1;  // channels the SGBM penalties were set for
+  cv::Mat left_in, right_in, disp16, disp, conf, guide;
+};
+
+StereoMatcher::StereoMatcher(const MatcherOptions& options)
+    : options_(options), impl_(std::make_unique<Impl>()) {}
+StereoMatcher::StereoMatcher(StereoMatcher&&) noexcept = default;
+StereoMatcher& StereoMatcher::operator=(StereoMatcher&&) noexcept = default;
+StereoMatcher::~StereoMatcher() = default;
+
+Result<StereoMatcher, StereoError> StereoMatcher::create(const MatcherOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) return fail(StereoError::kInvalidOptions, "MatcherOptions: " + why);
+  StereoMatcher m(options);
+  try {
+    const int s = options.downscale;
+    m.impl_->sgbm = cv::StereoSGBM::create(
+        options.min_disparity_px / s, options.num_disparities / s, options.block_size_px, 0, 0,
+        options.lr_max_diff_px, options.prefilter_cap, options.uniqueness_ratio,
+        options.speckle_window_px, options.speckle_range_px, sgbm_mode(options.mode));
+  } catch (const cv::Exception& e) {
+    return fail(StereoError::kOpenCv, std::string("StereoSGBM::create: ") + e.what());
+  }
+  return m;
+}
+
+Result<DisparityResult, StereoError> StereoMatcher::compute(const cv::Mat& left,
+                                                            const cv::Mat& right) {
+  if (left.empty() || right.empty())
+    return fail(StereoError::kInvalidInput, "stereo pair: left or right image is empty");
+  if (left.size() != right.size())
+    return fail(StereoError::kSizeMismatch,
+                "stereo pair: left is " + std::to_string(left.cols) + "x" +
+                    std::to_string(left.rows) + " but right is " + std::to_string(right.cols) +
+                    "x" + std::to_string(right.rows));
+  if (left.type() != right.type() || (left.type() != CV_8UC1 && left.type() != CV_8UC3))
+    return fail(StereoError::kInvalidInput,
+                "stereo pair: expected two CV_8UC1 or two CV_8UC3 images");
+  const MatcherOptions& o = options_;
+  const int s = o.downscale;
+  if (left.cols < 2 * (o.num_disparities / s) * s || left.rows < 8 * s)
+    return fail(StereoError::kInvalidInput,
+                "stereo pair: image " + std::to_string(left.cols) + " px wide is too small for " +
+                    std::to_string(o.num_disparities) + " disparities");
+  Impl& im = *impl_;
+  DisparityResult out;
+  MatcherSummary& sum = out.summary;
+  sum.width_px = left.cols;
+  sum.height_px = left.rows;
+  const auto t_start = std::chrono::steady_clock::now();
+  try {
+    // -- prepare --
+    const bool color = o.use_color && left.channels() == 3;
+    cv::Mat l8 = left, r8 = right;
+    if (!color && left.channels() == 3) {
+      cv::cvtColor(left, l8, cv::COLOR_BGR2GRAY);
+      cv::cvtColor(right, r8, cv::COLOR_BGR2GRAY);
+    }
+    im.guide = l8;
+    if (s > 1) {
+      cv::resize(l8, im.left_in, cv::Size(), 1.0 / s, 1.0 / s, cv::INTER_AREA);
+      cv::resize(r8, im.right_in, cv::Size(), 1.0 / s, 1.0 / s, cv::INTER_AREA);
+    } else {
+      im.left_in = l8;
+      im.right_in = r8;
+    }
+    const int cn = im.left_in.channels();
+    if (cn != im.channels) {
+      const int area = o.block_size_px * o.block_size_px;
+      im.sgbm->setP1(o.p1_factor * cn * area);
+      im.sgbm->setP2(o.p2_factor * cn * area);
+      im.channels = cn;
+    }
+    sum.prepare_ms = ms_since(t_start);
+
+    // Textureless / black input: nothing to match. Checked on the left image's contrast.
+    cv::Scalar mean, stddev;
+    cv::meanStdDev(im.left_in, mean, stddev);
+    double max_std = 0;
+    for (int c = 0; c < cn; ++c) max_std = std::max(max_std, stddev[c]);
+
+    // -- match --
+    const auto t_match = std::chrono::steady_clock::now();
+    if (max_std >= 1.0) im.sgbm->compute(im.left_in, im.right_in, im.disp16);
+    sum.match_ms = ms_since(t_match);
+
+    // -- raw disparity (full resolution pixels) and confidence --
+    const auto t_refine = std::chrono::steady_clock::now();
+    out.raw_disparity_px.create(left.size(), CV_32FC1);
+    out.raw_disparity_px.setTo(kNaN);
+    cv::Mat valid_small;
+    if (max_std >= 1.0) {
+      const int invalid16 = (o.min_disparity_px / s - 1) * 16;
+      valid_small = im.disp16 > invalid16;
+      im.disp16.convertTo(im.disp, CV_32F, double(s) / 16.0);
+    } else {
+      valid_small = cv::Mat::zeros(im.left_in.size(), CV_8U);
+      im.disp = cv::Mat::zeros(im.left_in.size(), CV_32F);
+    }
+    cv::Mat valid;
+    if (s > 1) {
+      cv::resize(im.disp, im.disp, left.size(), 0, 0, cv::INTER_NEAREST);
+      cv::resize(valid_small, valid, left.size(), 0, 0, cv::INTER_NEAREST);
+    } else {
+      valid = valid_small;
+    }
+    im.disp.copyTo(out.raw_disparity_px, valid);
+    const int n_valid = cv::countNonZero(valid);
+    sum.valid_fraction = double(n_valid) / double(left.total());
+
+    if (sum.valid_fraction < o.min_valid_fraction || n_valid == 0) {
+      out.disparity_px = out.raw_disparity_px.clone();
+      out.disparity_px.setTo(kNaN);
+      out.confidence = cv::Mat::zeros(left.size(), CV_32FC1);
+      sum.all_unknown = true;
+      sum.reason = max_std < 1.0 ? "left image has no contrast (black or textureless)"
+                                 : "too few pixels matched (" +
+                                       std::to_string(100.0 * sum.valid_fraction) +
+                                       " %): textureless, unrelated or unrectified images";
+      sum.density = 0;
+      sum.refine_ms = ms_since(t_refine);
+      sum.total_ms = ms_since(t_start);
+      return out;
+    }
+
+    // Confidence: 1 where SGBM kept the match, lowered near disparity steps.
+    valid.convertTo(im.conf, CV_32F, 1.0 / 255.0);
+    if (o.discontinuity_radius_px > 0) {
+      cv::Mat d_hi, d_lo;
+      cv::Mat d_for_max = im.disp.clone(), d_for_min = im.disp.clone();
+      d_for_max.setTo(-1e6f, ~valid);
+      d_for_min.setTo(1e6f, ~valid);
+      const int k = 2 * o.discontinuity_radius_px + 1;
+      const cv::Mat se = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k));
+      cv::dilate(d_for_max, d_hi, se);
+      cv::erode(d_for_min, d_lo, se);
+      cv::Mat step = (d_hi - d_lo) > o.discontinuity_step_px;
+      step &= valid;
+      im.conf.setTo(o.discontinuity_confidence, step);
+    }
+    if (!o.refine) {
+      out.disparity_px = out.raw_disparity_px.clone();
+      out.confidence = im.conf.clone();
+      sum.density = sum.valid_fraction;
+      sum.refine_ms = ms_since(t_refine);
+      sum.total_ms = ms_since(t_start);
+      return out;
+    }
+    cv::Mat weighted;
+    cv::Mat d0 = im.disp.clone();
+    d0.setTo(0, ~valid);
+    if (o.fill_confidence > 0) prefill_rows(valid, float(o.fill_confidence), &d0, &im.conf);
+    cv::multiply(d0, im.conf, weighted);
+    auto fgs = cv::ximgproc::createFastGlobalSmootherFilter(im.guide, o.fgs_lambda,
+                                                            o.fgs_sigma_color);
+    cv::Mat num, den;
+    fgs->filter(weighted, num);
+    fgs->filter(im.conf, den);
+    out.disparity_px.create(left.size(), CV_32FC1);
+    out.confidence.create(left.size(), CV_32FC1);
+    int n_final = 0;
+    const float min_conf = float(o.min_confidence);
+    for (int y = 0; y < left.rows; ++y) {
+      const float* pn = num.ptr<float>(y);
+      const float* pd = den.ptr<float>(y);
+      const float* pc = im.conf.ptr<float>(y);
+      const uchar* pv = valid.ptr<uchar>(y);
+      float* od = out.disparity_px.ptr<float>(y);
+      float* oc = out.confidence.ptr<float>(y);
+      const float* p0 = d0.ptr<float>(y);
+      for (int x = 0; x < left.cols; ++x) {
+        const float c = pv[x] ? pc[x] : std::min(1.0f, std::max(0.0f, pd[x]));
+        oc[x] = c;
+        if (o.keep_matched && pv[x] && pc[x] >= 1.0f) {
+          od[x] = p0[x];
+          ++n_final;
+        } else if (pd[x] > min_conf) {
+          od[x] = pn[x] / pd[x];
+          ++n_final;
+        } else {
+          od[x] = kNaN;
+        }
+      }
+    }
+    sum.density = double(n_final) / double(left.total());
+    sum.refine_ms = ms_since(t_refine);
+  } catch (const cv::Exception& e) {
+    return fail(StereoError::kOpenCv, std::string("StereoMatcher::compute: ") + e.what());
+  }
+  sum.total_ms = ms_since(t_start);
+  return out;
+}
+
+}  // namespace argraph::stereo

@@ -1,0 +1,123 @@
+#include <argraph/stereo/rectifier.h>
+
+#include <cmath>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace argraph::stereo {
+
+bool RectifierOptions::IsValid(std::string* error) const {
+  if (!(alpha == -1 || (alpha >= 0 && alpha <= 1))) {
+    if (error) *error = "alpha must be -1 (OpenCV default) or in [0, 1]";
+    return false;
+  }
+  return true;
+}
+
+namespace {
+cv::Mat k_of(const scene::CameraModel& c) {
+  return cv::Mat(3, 3, CV_64F, const_cast<double*>(c.K.data())).clone();
+}
+std::string size_str(int w, int h) { return std::to_string(w) + "x" + std::to_string(h); }
+}  // namespace
+
+Result<Rectifier, StereoError> Rectifier::create(const scene::StereoModel& model,
+                                                 const RectifierOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) return fail(StereoError::kInvalidOptions, "RectifierOptions: " + why);
+  const auto& L = model.left;
+  const auto& R = model.right;
+  if (!(L.fx() > 0 && L.fy() > 0 && R.fx() > 0 && R.fy() > 0))
+    return fail(StereoError::kMissingCalibration,
+                "stereo model: left/right camera matrix K has no focal length");
+  if (L.width_px <= 0 || L.height_px <= 0)
+    return fail(StereoError::kMissingCalibration, "stereo model: left image size is unset");
+  if (L.width_px != R.width_px || L.height_px != R.height_px)
+    return fail(StereoError::kSizeMismatch, "stereo model: left is " +
+                                                size_str(L.width_px, L.height_px) +
+                                                " but right is " +
+                                                size_str(R.width_px, R.height_px));
+  const auto& t = model.t_right_left_m;
+  const double baseline = std::sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
+  if (!(baseline > 0) || !std::isfinite(baseline))
+    return fail(StereoError::kMissingCalibration, "stereo model: baseline |t_right_left_m| is 0");
+  for (double v : model.R_right_left)
+    if (!std::isfinite(v)) return fail(StereoError::kInvalidInput, "stereo model: R is not finite");
+
+  Rectifier r;
+  r.cubic_ = options.cubic;
+  try {
+    const cv::Size size(L.width_px, L.height_px);
+    cv::Mat K1 = k_of(L), K2 = k_of(R);
+    cv::Mat D1(L.D, true), D2(R.D, true);
+    cv::Mat Rm = cv::Mat(3, 3, CV_64F, const_cast<double*>(model.R_right_left.data())).clone();
+    cv::Mat T = (cv::Mat_<double>(3, 1) << t[0], t[1], t[2]);
+    cv::Mat R1, R2, P1, P2, Q;
+    cv::stereoRectify(K1, D1.reshape(1, 1), K2, D2.reshape(1, 1), size, Rm, T, R1, R2, P1, P2, Q,
+                      cv::CALIB_ZERO_DISPARITY, options.alpha, size);
+    if (std::abs(P2.at<double>(1, 3)) > std::abs(P2.at<double>(0, 3)))
+      return fail(StereoError::kUnsupported,
+                  "stereo model: vertical rig (baseline mostly along y); only left/right pairs "
+                  "are supported");
+    if (P2.at<double>(0, 3) > 0)
+      return fail(StereoError::kUnsupported,
+                  "stereo model: the right camera is left of the left camera (t_right_left_m.x "
+                  "> 0); swap left and right");
+    cv::initUndistortRectifyMap(K1, D1.reshape(1, 1), R1, P1, size, CV_16SC2, r.map_left_1_,
+                                r.map_left_2_);
+    cv::initUndistortRectifyMap(K2, D2.reshape(1, 1), R2, P2, size, CV_16SC2, r.map_right_1_,
+                                r.map_right_2_);
+    StereoGeometry& g = r.geometry_;
+    g.width_px = size.width;
+    g.height_px = size.height;
+    g.focal_px = P1.at<double>(0, 0);
+    g.cx_px = P1.at<double>(0, 2);
+    g.cy_px = P1.at<double>(1, 2);
+    g.baseline_m = -P2.at<double>(0, 3) / P2.at<double>(0, 0);
+    g.doffs_px = P2.at<double>(0, 2) - P1.at<double>(0, 2);
+    scene::CameraModel& c = r.rectified_left_;
+    c = L;
+    c.D.clear();
+    for (int i = 0; i < 9; ++i) c.R[i] = R1.at<double>(i / 3, i % 3);
+    for (int i = 0; i < 12; ++i) c.P[i] = P1.at<double>(i / 4, i % 4);
+    c.K = {g.focal_px, 0, g.cx_px, 0, P1.at<double>(1, 1), g.cy_px, 0, 0, 1};
+  } catch (const cv::Exception& e) {
+    return fail(StereoError::kOpenCv, std::string("Rectifier::create: ") + e.what());
+  }
+  return r;
+}
+
+Result<void, StereoError> Rectifier::rectify(const cv::Mat& left, const cv::Mat& right,
+                                             cv::Mat* left_rect, cv::Mat* right_rect) const {
+  if (left.empty() || right.empty())
+    return fail(StereoError::kInvalidInput, "rectify: left or right image is empty");
+  const int w = geometry_.width_px, h = geometry_.height_px;
+  if (left.cols != w || left.rows != h || right.cols != w || right.rows != h)
+    return fail(StereoError::kSizeMismatch, "rectify: calibrated for " + size_str(w, h) +
+                                                " but got left " + size_str(left.cols, left.rows) +
+                                                " and right " + size_str(right.cols, right.rows));
+  try {
+    cv::remap(left, *left_rect, map_left_1_, map_left_2_, cubic_ ? cv::INTER_CUBIC : cv::INTER_LINEAR);
+    cv::remap(right, *right_rect, map_right_1_, map_right_2_, cubic_ ? cv::INTER_CUBIC : cv::INTER_LINEAR);
+  } catch (const cv::Exception& e) {
+    return fail(StereoError::kOpenCv, std::string("rectify: ") + e.what());
+  }
+  return {};
+}
+
+Result<StereoGeometry, StereoError> geometry_from_middlebury(const scene::MiddleburyCalib& calib) {
+  StereoGeometry g;
+  g.width_px = calib.cam0.width_px;
+  g.height_px = calib.cam0.height_px;
+  g.focal_px = calib.cam0.fx();
+  g.cx_px = calib.cam0.cx();
+  g.cy_px = calib.cam0.cy();
+  g.baseline_m = calib.baseline_m;
+  g.doffs_px = calib.doffs_px;
+  std::string why;
+  if (!g.IsValid(&why)) return fail(StereoError::kMissingCalibration, "Middlebury calib: " + why);
+  return g;
+}
+
+}  // namespace argraph::stereo
