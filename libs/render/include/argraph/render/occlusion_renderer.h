@@ -1,0 +1,170 @@
+#pragma once
+// The occlusion renderer: draws virtual objects over a camera image so that real surfaces
+// hide them (Breen et al. 1996), headless through EGL (see egl_context.h).
+//
+// Per frame the renderer takes the (undistorted or rectified) camera image, optionally a
+// metric depth map and/or a depth mesh aligned with it, the registered real objects
+// (phantoms) and the virtual objects with their poses, and produces
+//   composite: the image with the visible parts of the virtual objects (CV_8UC3 BGR),
+//   key:       the visible parts of the virtual objects on black (CV_8UC3 BGR), the
+//              luminance-key signal of the paper,
+//   mask:      255 where a virtual object is visible, else 0 (CV_8UC1).
+// Occlusion modes (RendererOptions::mode, overridable per virtual object):
+//   kNone     virtual over real (the paper's luminance-keying default): nothing real occludes;
+//   kModel    phantoms (registered models of real objects) drawn depth-only first;
+//   kZBuffer  the depth map written into the depth buffer by a full-screen pass (same
+//             projection); unknown depth (NaN, inf, <= 0) never occludes; no depth map = all
+//             unknown;
+//   kMesh     the depth mesh (triangles of the depth map, camera frame) drawn depth-only;
+//   kMixed    the depth map (static background) plus the phantoms (tracked real objects).
+// Virtual objects of different modes in one frame are drawn mode by mode, each seeing the
+// real occluders of its own mode and every other virtual object (depth-only) as occluders.
+//
+// Frames: the camera optical frame (x right, y down, z forward, metres), pixel (0, 0) the
+// centre of the top-left pixel; objects and phantoms are posed in the camera frame
+// (T_camera_object) or in the world frame (T_world_object, with FrameInput::T_camera_world).
+// Alignment: virtual geometry projects exactly as cv::projectPoints with the camera's K
+// (no distortion) or P (rectified); see projection.h.
+//
+// Thread-safety: not thread-safe. The renderer owns its EGL context, which is current on
+// the thread that called create(); call every method from that thread (or call
+// make_current() first on another one). Not copyable; movable.
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <span>
+#include <string>
+#include <string_view>
+
+#include <opencv2/core.hpp>
+
+#include <argraph/render/egl_context.h>
+#include <argraph/render/error.h>
+#include <argraph/render/model.h>
+#include <argraph/render/projection.h>
+#include <argraph/scene/camera_model.h>
+#include <argraph/scene/pose.h>
+
+namespace argraph::render {
+
+enum class OcclusionMode { kNone, kModel, kZBuffer, kMesh, kMixed };
+
+/// "none", "model", "zbuffer", "mesh", "mixed".
+const char* to_string(OcclusionMode mode);
+/// Parses the names above; fails with kInvalidArgument naming the text.
+RenderResult<OcclusionMode> parse_occlusion_mode(std::string_view text);
+
+struct RendererOptions {
+  // The paper's central mode; depth maps are what the stereo node publishes.
+  OcclusionMode mode = OcclusionMode::kZBuffer;
+  // Clip range, metres along the optical axis. Near 5 cm keeps hand-held objects; the
+  // float depth buffer keeps ~1e-5 m resolution at 2 m with these values.
+  double near_m = 0.05;
+  double far_m = 100.0;
+  // K for undistorted images (the usual case), P for rectified stereo images.
+  Intrinsics intrinsics = Intrinsics::kK;
+  // Lambert shading: colour * (ambient + diffuse * max(0, n . -light)). Ambient keeps faces
+  // turned away from the light readable.
+  float ambient = 0.3f;
+  float diffuse = 0.7f;
+  // Direction the light travels, camera frame (need not be unit): a headlight from the
+  // upper left, so that box faces get distinct shades.
+  std::array<float, 3> light_direction_camera{0.4f, 0.6f, 1.0f};
+  // glibc trims and regrows its heap every frame under llvmpipe; raising the trim/mmap
+  // thresholds (mallopt, process-wide) took 10 objects at 640x480 from 11.0 to 6.9 ms.
+  bool tune_malloc = true;
+  // EGL platform choice (GPU device when present, else Mesa surfaceless).
+  EglOptions egl;
+  bool IsValid(std::string* error) const;
+};
+
+/// Handle of an uploaded model (index in upload order).
+using ModelId = std::uint32_t;
+
+enum class ParentFrame {
+  kCamera,  // pose is T_camera_object
+  kWorld,   // pose is T_world_object; FrameInput::T_camera_world maps it to the camera
+};
+
+struct VirtualObject {
+  ModelId model = 0;
+  scene::Pose T_parent_object = scene::Pose::Identity();
+  ParentFrame parent = ParentFrame::kCamera;
+  std::optional<OcclusionMode> occlusion;         // empty: RendererOptions::mode
+  std::optional<std::array<float, 4>> color_rgba;  // replaces the model's colours, 0..1
+};
+
+struct PhantomObject {
+  ModelId model = 0;
+  scene::Pose T_parent_object = scene::Pose::Identity();
+  ParentFrame parent = ParentFrame::kCamera;
+};
+
+/// A triangle mesh of the depth map in the camera frame (not owned: valid during render()).
+struct DepthMeshView {
+  std::span<const float> vertices_m;          // x y z per vertex, metres, camera frame
+  std::span<const std::uint32_t> indices;     // 3 per triangle
+};
+
+/// One frame's input; nothing is owned, everything must stay valid during render().
+struct FrameInput {
+  cv::Mat image;                 // CV_8UC3 BGR, CV_8UC4 BGRA or CV_8UC1, camera size; empty: black
+  cv::Mat depth_m;               // CV_32FC1, camera size, metres along z; empty: unknown
+  DepthMeshView depth_mesh;      // for kMesh
+  scene::Pose T_camera_world = scene::Pose::Identity();
+  std::span<const VirtualObject> objects;
+  std::span<const PhantomObject> phantoms;
+};
+
+/// Which outputs to read back (each costs a glReadPixels).
+struct OutputSelection {
+  bool composite = true;
+  bool key = false;
+  bool mask = false;
+};
+
+/// Outputs; Mats are reallocated only when the size changes (reuse one across frames).
+struct FrameOutputs {
+  cv::Mat composite;  // CV_8UC3 BGR
+  cv::Mat key;        // CV_8UC3 BGR, virtual objects on black
+  cv::Mat mask;       // CV_8UC1, 255 = virtual visible
+};
+
+class OcclusionRenderer {
+ public:
+  /// Creates the EGL context, the programs and a framebuffer of the camera's size. Fails
+  /// with kInvalidArgument (options, camera), kNoDisplay/kNoContext (EGL) or kGl.
+  static RenderResult<OcclusionRenderer> create(const scene::CameraModel& camera,
+                                                const RendererOptions& options = {});
+  OcclusionRenderer(OcclusionRenderer&&) noexcept;
+  OcclusionRenderer& operator=(OcclusionRenderer&&) noexcept;
+  ~OcclusionRenderer();
+
+  /// Uploads a model (GPU copy; the Model may be dropped afterwards). Fails with kModel for
+  /// an empty model or out-of-range indices.
+  RenderResult<ModelId> add_model(const Model& model);
+  /// Changes the camera (and the framebuffer size when the image size changes).
+  RenderResult<void> set_camera(const scene::CameraModel& camera);
+  void set_mode(OcclusionMode mode);
+
+  /// Renders one frame and reads back the selected outputs. Fails with kInvalidArgument
+  /// when an image/depth size or type does not match the camera, a model id is unknown or
+  /// the mesh has out-of-range indices; nothing is drawn then.
+  RenderResult<void> render(const FrameInput& frame, const OutputSelection& select,
+                            FrameOutputs* out);
+
+  RenderResult<void> make_current();
+  const ContextInfo& context_info() const;
+  const PinholeProjection& projection() const;
+  const RendererOptions& options() const;
+
+  struct Impl;
+
+ private:
+  explicit OcclusionRenderer(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace argraph::render

@@ -1,0 +1,55 @@
+#include "gl/framebuffer.h"
+
+#include <string>
+
+namespace argraph::render::gl {
+
+RenderResult<Framebuffer> Framebuffer::create(const std::vector<const Texture2D*>& colour) {
+  if (colour.empty()) return fail(RenderError::kInvalidArgument, "framebuffer without colour");
+  Framebuffer fb;
+  fb.width_ = colour[0]->width_px();
+  fb.height_ = colour[0]->height_px();
+  glCreateFramebuffers(1, &fb.id_);
+  std::vector<GLenum> draw;
+  for (size_t i = 0; i < colour.size(); ++i) {
+    glNamedFramebufferTexture(fb.id_, GL_COLOR_ATTACHMENT0 + GLenum(i), colour[i]->id(), 0);
+    draw.push_back(GL_COLOR_ATTACHMENT0 + GLenum(i));
+  }
+  glNamedFramebufferDrawBuffers(fb.id_, GLsizei(draw.size()), draw.data());
+  glCreateRenderbuffers(1, &fb.depth_);
+  glNamedRenderbufferStorage(fb.depth_, GL_DEPTH_COMPONENT32F, fb.width_, fb.height_);
+  glNamedFramebufferRenderbuffer(fb.id_, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, fb.depth_);
+  GLenum status = glCheckNamedFramebufferStatus(fb.id_, GL_FRAMEBUFFER);
+  if (status != GL_FRAMEBUFFER_COMPLETE) {
+    return fail(RenderError::kGl, "framebuffer incomplete (status " + std::to_string(status) + ")");
+  }
+  return fb;
+}
+
+Framebuffer& Framebuffer::operator=(Framebuffer&& o) noexcept {
+  if (this != &o) {
+    if (id_) glDeleteFramebuffers(1, &id_);
+    if (depth_) glDeleteRenderbuffers(1, &depth_);
+    id_ = o.id_;
+    depth_ = o.depth_;
+    width_ = o.width_;
+    height_ = o.height_;
+    o.id_ = 0;
+    o.depth_ = 0;
+  }
+  return *this;
+}
+
+Framebuffer::~Framebuffer() {
+  if (id_) glDeleteFramebuffers(1, &id_);
+  if (depth_) glDeleteRenderbuffers(1, &depth_);
+}
+
+void Framebuffer::read(int index, GLenum format, GLenum type, void* pixels) const {
+  glBindFramebuffer(GL_READ_FRAMEBUFFER, id_);
+  glNamedFramebufferReadBuffer(id_, GL_COLOR_ATTACHMENT0 + GLenum(index));
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  glReadPixels(0, 0, width_, height_, format, type, pixels);
+}
+
+}  // namespace argraph::render::gl

@@ -1,0 +1,40 @@
+#pragma once
+// One GL object: a framebuffer with colour attachments taken from textures and a
+// GL_DEPTH_COMPONENT32F renderbuffer. Context must be current on the calling thread.
+
+#include <vector>
+
+#include <epoxy/gl.h>
+
+#include <argraph/render/error.h>
+
+#include "gl/texture2d.h"
+
+namespace argraph::render::gl {
+
+class Framebuffer {
+ public:
+  Framebuffer() = default;
+  /// Attaches colour[i] to GL_COLOR_ATTACHMENT0 + i (all of one size) and a 32F depth buffer;
+  /// fails with kGl when incomplete. The textures must outlive the framebuffer.
+  static RenderResult<Framebuffer> create(const std::vector<const Texture2D*>& colour);
+  Framebuffer(Framebuffer&& o) noexcept { *this = static_cast<Framebuffer&&>(o); }
+  Framebuffer& operator=(Framebuffer&& o) noexcept;
+  Framebuffer(const Framebuffer&) = delete;
+  Framebuffer& operator=(const Framebuffer&) = delete;
+  ~Framebuffer();
+
+  void bind() const { glBindFramebuffer(GL_FRAMEBUFFER, id_); }
+  /// Reads attachment `index` (rows bottom-up in GL = image rows top-down as the renderer
+  /// draws them) into tightly packed memory.
+  void read(int index, GLenum format, GLenum type, void* pixels) const;
+  GLuint id() const { return id_; }
+
+ private:
+  GLuint id_ = 0;
+  GLuint depth_ = 0;
+  int width_ = 0;
+  int height_ = 0;
+};
+
+}  // namespace argraph::render::gl

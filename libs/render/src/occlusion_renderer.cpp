@@ -1,0 +1,451 @@
+// Occlusion logic: passes per occlusion mode over the GL objects of src/gl/.
+#include <argraph/render/occlusion_renderer.h>
+
+#include <malloc.h>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include <epoxy/gl.h>
+#include <glm/glm.hpp>
+#include <glm/gtc/type_ptr.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "gl/framebuffer.h"
+#include "gl/mesh_buffer.h"
+#include "gl/shader_program.h"
+#include "gl/texture2d.h"
+#include "shaders.h"
+
+namespace argraph::render {
+
+const char* to_string(OcclusionMode mode) {
+  switch (mode) {
+    case OcclusionMode::kNone: return "none";
+    case OcclusionMode::kModel: return "model";
+    case OcclusionMode::kZBuffer: return "zbuffer";
+    case OcclusionMode::kMesh: return "mesh";
+    case OcclusionMode::kMixed: return "mixed";
+  }
+  return "?";
+}
+
+RenderResult<OcclusionMode> parse_occlusion_mode(std::string_view text) {
+  for (auto m : {OcclusionMode::kNone, OcclusionMode::kModel, OcclusionMode::kZBuffer,
+                 OcclusionMode::kMesh, OcclusionMode::kMixed}) {
+    if (text == to_string(m)) return m;
+  }
+  return fail(RenderError::kInvalidArgument, "occlusion mode '" + std::string(text) +
+                                                 "': expected none, model, zbuffer, mesh or mixed");
+}
+
+bool RendererOptions::IsValid(std::string* error) const {
+  auto bad = [&](const std::string& why) {
+    if (error) *error = why;
+    return false;
+  };
+  if (!(near_m > 0) || !(far_m > near_m) || !std::isfinite(far_m))
+    return bad("need 0 < near_m < far_m < inf (near " + std::to_string(near_m) + ", far " +
+               std::to_string(far_m) + ")");
+  if (!(ambient >= 0) || !(diffuse >= 0)) return bad("ambient and diffuse must be >= 0");
+  const auto& l = light_direction_camera;
+  if (!(l[0] * l[0] + l[1] * l[1] + l[2] * l[2] > 0)) return bad("light direction is zero");
+  return egl.IsValid(error);
+}
+
+namespace {
+
+struct GpuPart {
+  gl::MeshBuffer mesh;
+  gl::Texture2D texture;
+  bool textured = false;
+  std::array<float, 4> color_bgra{};
+};
+
+struct GpuModel {
+  std::vector<GpuPart> parts;
+};
+
+std::array<float, 4> to_bgra(const std::array<float, 4>& rgba) {
+  return {rgba[2], rgba[1], rgba[0], rgba[3]};
+}
+
+bool uses_depth_map(OcclusionMode m) {
+  return m == OcclusionMode::kZBuffer || m == OcclusionMode::kMixed;
+}
+bool uses_phantoms(OcclusionMode m) {
+  return m == OcclusionMode::kModel || m == OcclusionMode::kMixed;
+}
+
+}  // namespace
+
+struct OcclusionRenderer::Impl {
+  EglContext context;
+  RendererOptions options;
+  PinholeProjection projection;
+  glm::mat4 clip_from_camera{1.0f};
+  gl::ShaderProgram background;
+  gl::ShaderProgram shaded;
+  gl::ShaderProgram depth_only;
+  GLuint empty_vao = 0;
+  gl::Texture2D image_tex, depth_tex, composite_tex, key_tex, mask_tex;
+  gl::Framebuffer fbo;
+  std::unique_ptr<gl::MeshBuffer> depth_mesh;
+  std::vector<GpuModel> models;
+  cv::Mat bgra;      // staging for image conversion and readback
+  std::vector<glm::mat4> camera_from_object;  // per virtual object, this frame
+
+  // Uniform locations.
+  GLint bg_has_image = -1, bg_write_depth = -1, bg_depth_ab = -1;
+  GLint sh_clip = -1, sh_cam = -1, sh_textured = -1, sh_color = -1, sh_light = -1, sh_ad = -1;
+  GLint do_clip = -1, do_cam = -1;
+
+  explicit Impl(EglContext c) : context(std::move(c)) {}
+  ~Impl() {
+    if (empty_vao) glDeleteVertexArrays(1, &empty_vao);
+  }
+
+  RenderResult<void> resize(int w, int h) {
+    image_tex = gl::Texture2D(GL_RGBA8, w, h);
+    depth_tex = gl::Texture2D(GL_R32F, w, h);
+    composite_tex = gl::Texture2D(GL_RGBA8, w, h);
+    key_tex = gl::Texture2D(GL_RGBA8, w, h);
+    mask_tex = gl::Texture2D(GL_R8, w, h);
+    auto fb = gl::Framebuffer::create({&composite_tex, &key_tex, &mask_tex});
+    if (!fb) return unexpected(fb.error());
+    fbo = std::move(*fb);
+    return {};
+  }
+
+  void draw_object_depth(const GpuModel& m, const glm::mat4& T_camera_object) {
+    const glm::mat4 clip = clip_from_camera * T_camera_object;
+    glUniformMatrix4fv(do_clip, 1, GL_FALSE, glm::value_ptr(clip));
+    for (const auto& part : m.parts) part.mesh.draw();
+  }
+
+  void draw_object_shaded(const GpuModel& m, const glm::mat4& T_camera_object,
+                          const std::optional<std::array<float, 4>>& color_rgba) {
+    const glm::mat4 clip = clip_from_camera * T_camera_object;
+    glUniformMatrix4fv(sh_clip, 1, GL_FALSE, glm::value_ptr(clip));
+    glUniformMatrix4fv(sh_cam, 1, GL_FALSE, glm::value_ptr(T_camera_object));
+    for (const auto& part : m.parts) {
+      const bool textured = part.textured && !color_rgba;
+      const auto c = color_rgba ? to_bgra(*color_rgba) : part.color_bgra;
+      glUniform4f(sh_color, c[0], c[1], c[2], c[3]);
+      glUniform1i(sh_textured, textured ? 1 : 0);
+      if (textured) part.texture.bind(0);
+      part.mesh.draw();
+    }
+  }
+};
+
+namespace {
+
+glm::mat4 to_glm(const scene::Pose& T) {
+  glm::mat4 m(1.0f);
+  const Eigen::Matrix4d& M = T.matrix();
+  for (int c = 0; c < 4; ++c)
+    for (int r = 0; r < 4; ++r) m[c][r] = float(M(r, c));
+  return m;
+}
+
+}  // namespace
+
+RenderResult<OcclusionRenderer> OcclusionRenderer::create(const scene::CameraModel& camera,
+                                                          const RendererOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) return fail(RenderError::kInvalidArgument, "renderer options: " + why);
+  auto proj = projection_from_camera(camera, options.near_m, options.far_m, options.intrinsics);
+  if (!proj) return unexpected(proj.error());
+  if (options.tune_malloc) {
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+    mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  }
+  auto ctx = EglContext::create(options.egl);
+  if (!ctx) return unexpected(ctx.error());
+  auto impl = std::make_unique<Impl>(std::move(*ctx));
+  impl->options = options;
+
+  auto bg = gl::ShaderProgram::create("background", shaders::kBackgroundVertex,
+                                      shaders::kBackgroundFragment);
+  if (!bg) return unexpected(bg.error());
+  auto sh = gl::ShaderProgram::create("shaded", shaders::kObjectVertex, shaders::kObjectFragment);
+  if (!sh) return unexpected(sh.error());
+  auto dp = gl::ShaderProgram::create("depth-only", shaders::kObjectVertex, nullptr);
+  if (!dp) return unexpected(dp.error());
+  impl->background = std::move(*bg);
+  impl->shaded = std::move(*sh);
+  impl->depth_only = std::move(*dp);
+  Impl& I = *impl;
+  I.bg_has_image = I.background.uniform("u_has_image");
+  I.bg_write_depth = I.background.uniform("u_write_depth");
+  I.bg_depth_ab = I.background.uniform("u_depth_ab");
+  I.sh_clip = I.shaded.uniform("u_clip_from_object");
+  I.sh_cam = I.shaded.uniform("u_camera_from_object");
+  I.sh_textured = I.shaded.uniform("u_textured");
+  I.sh_color = I.shaded.uniform("u_color_bgra");
+  I.sh_light = I.shaded.uniform("u_light_c");
+  I.sh_ad = I.shaded.uniform("u_ambient_diffuse");
+  I.do_clip = I.depth_only.uniform("u_clip_from_object");
+  I.do_cam = I.depth_only.uniform("u_camera_from_object");
+  glCreateVertexArrays(1, &I.empty_vao);
+  glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE);
+  glDisable(GL_CULL_FACE);
+  glDisable(GL_DITHER);
+
+  OcclusionRenderer r(std::move(impl));
+  auto cam = r.set_camera(camera);
+  if (!cam) return unexpected(cam.error());
+  if (glGetError() != GL_NO_ERROR) return fail(RenderError::kGl, "GL error while setting up");
+  return r;
+}
+
+OcclusionRenderer::OcclusionRenderer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+OcclusionRenderer::OcclusionRenderer(OcclusionRenderer&&) noexcept = default;
+OcclusionRenderer& OcclusionRenderer::operator=(OcclusionRenderer&&) noexcept = default;
+OcclusionRenderer::~OcclusionRenderer() {
+  if (impl_) (void)impl_->context.make_current();  // GL objects die with a current context
+}
+
+RenderResult<void> OcclusionRenderer::set_camera(const scene::CameraModel& camera) {
+  auto proj = projection_from_camera(camera, impl_->options.near_m, impl_->options.far_m,
+                                     impl_->options.intrinsics);
+  if (!proj) return unexpected(proj.error());
+  const bool resize = proj->width_px != impl_->projection.width_px ||
+                      proj->height_px != impl_->projection.height_px;
+  impl_->projection = *proj;
+  impl_->clip_from_camera = glm::make_mat4(proj->clip_from_camera().data());
+  if (resize) return impl_->resize(proj->width_px, proj->height_px);
+  return {};
+}
+
+void OcclusionRenderer::set_mode(OcclusionMode mode) { impl_->options.mode = mode; }
+
+RenderResult<ModelId> OcclusionRenderer::add_model(const Model& model) {
+  if (model.parts.empty() || model.triangle_count() == 0) {
+    return fail(RenderError::kModel, "model '" + model.name + "' has no triangles");
+  }
+  GpuModel gm;
+  for (const auto& part : model.parts) {
+    const size_t nv = part.positions_m.size() / 3;
+    if (part.positions_m.size() % 3 != 0 || part.indices.size() % 3 != 0 ||
+        (!part.normals.empty() && part.normals.size() != part.positions_m.size()) ||
+        (!part.uvs.empty() && part.uvs.size() / 2 != nv)) {
+      return fail(RenderError::kModel, "model '" + model.name +
+                                           "': positions/normals/uvs/indices have inconsistent sizes");
+    }
+    for (auto i : part.indices) {
+      if (i >= nv) {
+        return fail(RenderError::kModel, "model '" + model.name + "': index " + std::to_string(i) +
+                                             " out of range (" + std::to_string(nv) + " vertices)");
+      }
+    }
+    GpuPart gp;
+    const bool textured = !part.texture_bgr.empty() && !part.uvs.empty();
+    gp.mesh.upload(part.positions_m, part.normals, textured ? std::span<const float>(part.uvs)
+                                                            : std::span<const float>(),
+                   part.indices, false);
+    gp.color_bgra = to_bgra(part.color_rgba);
+    if (textured) {
+      cv::Mat bgra;
+      if (part.texture_bgr.channels() == 4) {
+        bgra = part.texture_bgr.clone();
+      } else {
+        cv::cvtColor(part.texture_bgr, bgra, part.texture_bgr.channels() == 1 ? cv::COLOR_GRAY2BGRA
+                                                                             : cv::COLOR_BGR2BGRA);
+      }
+      gp.texture = gl::Texture2D(GL_RGBA8, bgra.cols, bgra.rows);
+      gp.texture.upload(GL_RGBA, GL_UNSIGNED_BYTE, bgra.data);
+      glTextureParameteri(gp.texture.id(), GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+      glTextureParameteri(gp.texture.id(), GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+      glTextureParameteri(gp.texture.id(), GL_TEXTURE_WRAP_S, GL_REPEAT);
+      glTextureParameteri(gp.texture.id(), GL_TEXTURE_WRAP_T, GL_REPEAT);
+      gp.textured = true;
+    }
+    gm.parts.push_back(std::move(gp));
+  }
+  impl_->models.push_back(std::move(gm));
+  return ModelId(impl_->models.size() - 1);
+}
+
+RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const OutputSelection& select,
+                                             FrameOutputs* out) {
+  Impl& I = *impl_;
+  const int W = I.projection.width_px, H = I.projection.height_px;
+  auto size_str = [](int w, int h) { return std::to_string(w) + "x" + std::to_string(h); };
+  // --- validate -------------------------------------------------------------------------
+  if (!frame.image.empty()) {
+    if (frame.image.cols != W || frame.image.rows != H)
+      return fail(RenderError::kInvalidArgument, "image is " + size_str(frame.image.cols, frame.image.rows) +
+                                                     ", camera is " + size_str(W, H));
+    if (frame.image.depth() != CV_8U || (frame.image.channels() != 1 && frame.image.channels() != 3 &&
+                                         frame.image.channels() != 4))
+      return fail(RenderError::kInvalidArgument, "image must be 8-bit with 1, 3 or 4 channels");
+  }
+  if (!frame.depth_m.empty()) {
+    if (frame.depth_m.cols != W || frame.depth_m.rows != H)
+      return fail(RenderError::kInvalidArgument, "depth map is " +
+                                                     size_str(frame.depth_m.cols, frame.depth_m.rows) +
+                                                     ", camera is " + size_str(W, H));
+    if (frame.depth_m.type() != CV_32FC1)
+      return fail(RenderError::kInvalidArgument, "depth map must be CV_32FC1 (metres)");
+  }
+  const auto& mesh = frame.depth_mesh;
+  if (mesh.vertices_m.size() % 3 != 0 || mesh.indices.size() % 3 != 0)
+    return fail(RenderError::kInvalidArgument, "depth mesh: vertices and indices must come in threes");
+  {
+    const size_t nv = mesh.vertices_m.size() / 3;
+    for (auto i : mesh.indices)
+      if (i >= nv)
+        return fail(RenderError::kInvalidArgument, "depth mesh: index " + std::to_string(i) +
+                                                       " out of range (" + std::to_string(nv) +
+                                                       " vertices)");
+  }
+  for (const auto& o : frame.objects)
+    if (o.model >= I.models.size())
+      return fail(RenderError::kInvalidArgument, "virtual object: unknown model id " + std::to_string(o.model));
+  for (const auto& p : frame.phantoms)
+    if (p.model >= I.models.size())
+      return fail(RenderError::kInvalidArgument, "phantom: unknown model id " + std::to_string(p.model));
+  if (out == nullptr) return fail(RenderError::kInvalidArgument, "no FrameOutputs given");
+
+  // --- group virtual objects by occlusion mode ---------------------------------------------
+  const glm::mat4 T_camera_world = to_glm(frame.T_camera_world);
+  auto camera_pose = [&](const scene::Pose& T, ParentFrame parent) {
+    const glm::mat4 m = to_glm(T);
+    return parent == ParentFrame::kWorld ? T_camera_world * m : m;
+  };
+  I.camera_from_object.resize(frame.objects.size());
+  bool present[5] = {false, false, false, false, false};
+  for (size_t i = 0; i < frame.objects.size(); ++i) {
+    const auto& o = frame.objects[i];
+    I.camera_from_object[i] = camera_pose(o.T_parent_object, o.parent);
+    present[int(o.occlusion.value_or(I.options.mode))] = true;
+  }
+  std::vector<OcclusionMode> groups;
+  for (int m = 0; m < 5; ++m)
+    if (present[m]) groups.push_back(OcclusionMode(m));
+  const bool have_depth = !frame.depth_m.empty();
+  bool need_depth = false, need_mesh = false;
+  for (auto g : groups) {
+    need_depth |= uses_depth_map(g) && have_depth;
+    need_mesh |= g == OcclusionMode::kMesh && !mesh.indices.empty();
+  }
+
+  // --- uploads ---------------------------------------------------------------------------
+  if (!frame.image.empty()) {
+    const cv::Mat* src = &frame.image;
+    if (frame.image.channels() != 4 || !frame.image.isContinuous()) {
+      if (frame.image.channels() == 4) {
+        frame.image.copyTo(I.bgra);
+      } else {
+        cv::cvtColor(frame.image, I.bgra,
+                     frame.image.channels() == 1 ? cv::COLOR_GRAY2BGRA : cv::COLOR_BGR2BGRA);
+      }
+      src = &I.bgra;
+    }
+    I.image_tex.upload(GL_RGBA, GL_UNSIGNED_BYTE, src->data);
+  }
+  if (need_depth) {
+    const cv::Mat d = frame.depth_m.isContinuous() ? frame.depth_m : frame.depth_m.clone();
+    I.depth_tex.upload(GL_RED, GL_FLOAT, d.data);
+  }
+  if (need_mesh) {
+    if (!I.depth_mesh) I.depth_mesh = std::make_unique<gl::MeshBuffer>();
+    I.depth_mesh->upload(mesh.vertices_m, {}, {}, mesh.indices, true);
+  }
+
+  // --- draw ------------------------------------------------------------------------------
+  I.fbo.bind();
+  glViewport(0, 0, W, H);
+  glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+  glDepthMask(GL_TRUE);
+  glClearDepth(1.0);
+  glClear(GL_DEPTH_BUFFER_BIT);
+  const float a = float(I.projection.far_m / (I.projection.far_m - I.projection.near_m));
+  auto background_pass = [&](bool colour, bool depth) {
+    I.background.use();
+    glUniform1i(I.bg_has_image, frame.image.empty() ? 0 : 1);
+    glUniform1i(I.bg_write_depth, depth ? 1 : 0);
+    glUniform2f(I.bg_depth_ab, a, a * float(I.projection.near_m));
+    I.image_tex.bind(0);
+    I.depth_tex.bind(1);
+    const GLboolean c = colour ? GL_TRUE : GL_FALSE;
+    glColorMask(c, c, c, c);
+    if (depth) {
+      glEnable(GL_DEPTH_TEST);
+      glDepthFunc(GL_ALWAYS);
+    } else {
+      glDisable(GL_DEPTH_TEST);
+    }
+    glBindVertexArray(I.empty_vao);
+    glDrawArrays(GL_TRIANGLES, 0, 3);
+    glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+  };
+  const bool first_depth = !groups.empty() && uses_depth_map(groups[0]) && have_depth;
+  background_pass(true, first_depth);
+
+  const glm::vec3 light = glm::normalize(glm::make_vec3(I.options.light_direction_camera.data()));
+  for (size_t gi = 0; gi < groups.size(); ++gi) {
+    const OcclusionMode g = groups[gi];
+    if (gi > 0) {
+      glDepthMask(GL_TRUE);
+      glClear(GL_DEPTH_BUFFER_BIT);
+      if (uses_depth_map(g) && have_depth) background_pass(false, true);
+    }
+    // Real occluders and the other groups' virtual objects, depth only.
+    glEnable(GL_DEPTH_TEST);
+    glDepthFunc(GL_LESS);
+    glColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
+    I.depth_only.use();
+    if (uses_phantoms(g)) {
+      for (const auto& p : frame.phantoms)
+        I.draw_object_depth(I.models[p.model], camera_pose(p.T_parent_object, p.parent));
+    }
+    if (g == OcclusionMode::kMesh && need_mesh) {
+      glUniformMatrix4fv(I.do_clip, 1, GL_FALSE, glm::value_ptr(I.clip_from_camera));
+      I.depth_mesh->draw();
+    }
+    if (groups.size() > 1) {
+      for (size_t i = 0; i < frame.objects.size(); ++i) {
+        if (frame.objects[i].occlusion.value_or(I.options.mode) == g) continue;
+        I.draw_object_depth(I.models[frame.objects[i].model], I.camera_from_object[i]);
+      }
+    }
+    glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+    // This group's virtual objects, shaded.
+    glDepthFunc(GL_LEQUAL);
+    I.shaded.use();
+    glUniform3f(I.sh_light, light.x, light.y, light.z);
+    glUniform2f(I.sh_ad, I.options.ambient, I.options.diffuse);
+    for (size_t i = 0; i < frame.objects.size(); ++i) {
+      const auto& o = frame.objects[i];
+      if (o.occlusion.value_or(I.options.mode) != g) continue;
+      I.draw_object_shaded(I.models[o.model], I.camera_from_object[i], o.color_rgba);
+    }
+  }
+
+  // --- read back -------------------------------------------------------------------------
+  auto read_bgr = [&](int attachment, cv::Mat* dst) {
+    I.bgra.create(H, W, CV_8UC4);
+    I.fbo.read(attachment, GL_RGBA, GL_UNSIGNED_BYTE, I.bgra.data);
+    cv::cvtColor(I.bgra, *dst, cv::COLOR_BGRA2BGR);
+  };
+  if (select.composite) read_bgr(0, &out->composite);
+  if (select.key) read_bgr(1, &out->key);
+  if (select.mask) {
+    out->mask.create(H, W, CV_8UC1);
+    I.fbo.read(2, GL_RED, GL_UNSIGNED_BYTE, out->mask.data);
+  }
+  const GLenum err = glGetError();
+  if (err != GL_NO_ERROR) return fail(RenderError::kGl, "GL error " + std::to_string(err) + " in render()");
+  return {};
+}
+
+RenderResult<void> OcclusionRenderer::make_current() { return impl_->context.make_current(); }
+const ContextInfo& OcclusionRenderer::context_info() const { return impl_->context.info(); }
+const PinholeProjection& OcclusionRenderer::projection() const { return impl_->projection; }
+const RendererOptions& OcclusionRenderer::options() const { return impl_->options; }
+
+}  // namespace argraph::render

@@ -1,0 +1,84 @@
+#pragma once
+// GLSL sources of the renderer (OpenGL 4.5 core). Colours are kept in B, G, R, A order
+// throughout (the camera image is uploaded as BGRA bytes into RGBA8), so readback needs no
+// swizzle.
+
+namespace argraph::render::shaders {
+
+// Full-screen triangle: the camera image into the composite, black into key and mask, and
+// (u_write_depth) the depth map into the depth buffer: d = a - b / z, unknown -> 1 (far).
+inline constexpr const char* kBackgroundVertex = R"(#version 450 core
+void main() {
+  vec2 p = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2));
+  gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
+}
+)";
+
+inline constexpr const char* kBackgroundFragment = R"(#version 450 core
+layout(binding = 0) uniform sampler2D u_image;
+layout(binding = 1) uniform sampler2D u_depth;
+uniform int u_has_image;
+uniform int u_write_depth;
+uniform vec2 u_depth_ab;
+layout(location = 0) out vec4 o_composite;
+layout(location = 1) out vec4 o_key;
+layout(location = 2) out float o_mask;
+void main() {
+  ivec2 p = ivec2(gl_FragCoord.xy);
+  o_composite = u_has_image != 0 ? texelFetch(u_image, p, 0) : vec4(0.0, 0.0, 0.0, 1.0);
+  o_key = vec4(0.0, 0.0, 0.0, 1.0);
+  o_mask = 0.0;
+  float d = 1.0;
+  if (u_write_depth != 0) {
+    float z = texelFetch(u_depth, p, 0).r;
+    if (z > 0.0 && !isinf(z)) d = clamp(u_depth_ab.x - u_depth_ab.y / z, 0.0, 1.0);
+  }
+  gl_FragDepth = d;
+}
+)";
+
+// Objects: one vertex stage for shaded and depth-only draws (invariant: equal depths).
+inline constexpr const char* kObjectVertex = R"(#version 450 core
+layout(location = 0) in vec3 a_position;
+layout(location = 1) in vec3 a_normal;
+layout(location = 2) in vec2 a_uv;
+uniform mat4 u_clip_from_object;
+uniform mat4 u_camera_from_object;
+out vec3 v_position_c;
+out vec3 v_normal_c;
+out vec2 v_uv;
+invariant gl_Position;
+void main() {
+  vec4 pc = u_camera_from_object * vec4(a_position, 1.0);
+  v_position_c = pc.xyz;
+  v_normal_c = mat3(u_camera_from_object) * a_normal;
+  v_uv = a_uv;
+  gl_Position = u_clip_from_object * vec4(a_position, 1.0);
+}
+)";
+
+inline constexpr const char* kObjectFragment = R"(#version 450 core
+layout(binding = 0) uniform sampler2D u_texture;
+uniform int u_textured;
+uniform vec4 u_color_bgra;
+uniform vec3 u_light_c;
+uniform vec2 u_ambient_diffuse;
+in vec3 v_position_c;
+in vec3 v_normal_c;
+in vec2 v_uv;
+layout(location = 0) out vec4 o_composite;
+layout(location = 1) out vec4 o_key;
+layout(location = 2) out float o_mask;
+void main() {
+  vec3 n = normalize(v_normal_c);
+  if (dot(n, v_position_c) > 0.0) n = -n;  // two-sided: face the camera
+  float lambert = max(dot(n, -u_light_c), 0.0);
+  vec4 albedo = u_textured != 0 ? texture(u_texture, v_uv) : u_color_bgra;
+  vec3 c = albedo.rgb * (u_ambient_diffuse.x + u_ambient_diffuse.y * lambert);
+  o_composite = vec4(c, 1.0);
+  o_key = vec4(c, 1.0);
+  o_mask = 1.0;
+}
+)";
+
+}  // namespace argraph::render::shaders
