@@ -79,6 +79,10 @@ struct TopicOptions {
   mode_t mode = 0600;
   /// Refuse a second publisher with Error::kPublisherExists instead of allowing it.
   bool single_publisher = false;
+  /// (Added.) A publisher opening an existing segment with other slot_bytes / slots /
+  /// history_depth gets Error::kOptionsMismatch; with adopt_existing it uses the existing
+  /// segment's options instead (e.g. `argraph topic pub`). Ignored when it creates the topic.
+  bool adopt_existing = false;
   /// Checks the options; on failure writes the reason to *error.
   bool IsValid(std::string* error) const;
 };

@@ -1,0 +1,470 @@
+#include "segment.h"
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <climits>
+#include <cstdio>
+#include <cstring>
+#include <new>
+#include <thread>
+
+#include "os.h"
+
+namespace argraph::bus::detail {
+
+namespace {
+
+std::uint64_t round_up(std::uint64_t v, std::uint64_t a) { return (v + a - 1) / a * a; }
+
+struct Layout {
+  std::uint64_t participants_offset, log_offset, slot_headers_offset, payload_offset;
+  std::uint64_t slot_stride, total;
+  std::uint32_t log_len;
+};
+
+Layout compute_layout(const TopicOptions& o) {
+  Layout l{};
+  l.participants_offset = round_up(sizeof(SegmentHeader), 64);
+  std::uint32_t log_len = 64;
+  while (log_len < 4 * o.slots) log_len *= 2;
+  l.log_len = log_len;
+  l.log_offset = l.participants_offset + kMaxParticipants * sizeof(ParticipantEntry);
+  l.slot_headers_offset = round_up(l.log_offset + 8ull * log_len, 64);
+  l.payload_offset = round_up(l.slot_headers_offset + o.slots * sizeof(SlotHeader), kPage);
+  l.slot_stride = o.slot_bytes >= kPage ? round_up(o.slot_bytes, kPage) : round_up(o.slot_bytes, 64);
+  l.total = l.payload_offset + l.slot_stride * o.slots;
+  return l;
+}
+
+std::string shm_path(const std::string& shm_name) { return "/dev/shm" + shm_name; }
+
+std::string hex64(std::uint64_t v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "0x%016llx", (unsigned long long)v);
+  return b;
+}
+
+std::string describe_type(const char* name, std::uint64_t hash) {
+  if (!name || !*name) return "raw bytes (no type)";
+  return std::string(name) + " (schema " + hex64(hash) + ")";
+}
+
+std::string describe_options(std::uint64_t slot_bytes, std::uint32_t slots, std::uint32_t depth) {
+  return "slot_bytes=" + std::to_string(slot_bytes) + " slots=" + std::to_string(slots) +
+         " history_depth=" + std::to_string(depth);
+}
+
+const char* role(std::uint32_t kind) {
+  return kind == kKindPublisher ? "publisher" : "subscriber";
+}
+
+// Creates and initialises a new segment; returns nullptr with errno-ish error on EEXIST.
+BusResult<std::shared_ptr<Mapping>> create_segment(const std::string& shm_name,
+                                                   const std::string& topic,
+                                                   const TopicOptions& o, const TypeId& type,
+                                                   bool provisional, bool* exists) {
+  *exists = false;
+  int fd = shm_open(shm_name.c_str(), O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, o.mode & 0777);
+  if (fd < 0) {
+    if (errno == EEXIST) {
+      *exists = true;
+      return std::shared_ptr<Mapping>();
+    }
+    return fail(Error::kSystem, "topic '" + topic + "': shm_open(" + shm_name +
+                                    ", O_CREAT) failed: " + errno_text(errno));
+  }
+  auto m = std::make_shared<Mapping>();
+  m->shm_name = shm_name;
+  m->topic = topic;
+  m->fd = fd;
+  // umask applies to shm_open's mode: set the asked bits explicitly.
+  if (fchmod(fd, o.mode & 0777) != 0) {
+    int e = errno;
+    shm_unlink(shm_name.c_str());
+    return fail(Error::kSystem, "topic '" + topic + "': fchmod failed: " + errno_text(e));
+  }
+  Layout l = compute_layout(o);
+  if (ftruncate(fd, off_t(l.total)) != 0) {
+    int e = errno;
+    shm_unlink(shm_name.c_str());
+    return fail(Error::kSystem, "topic '" + topic + "': ftruncate(" + std::to_string(l.total) +
+                                    " bytes) failed: " + errno_text(e));
+  }
+  void* addr = mmap(nullptr, l.total, PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+  if (addr == MAP_FAILED) {
+    int e = errno;
+    shm_unlink(shm_name.c_str());
+    return fail(Error::kSystem, "topic '" + topic + "': mmap(" + std::to_string(l.total) +
+                                    " bytes) failed: " + errno_text(e));
+  }
+  m->addr = addr;
+  m->size = l.total;
+  m->v.base = static_cast<unsigned char*>(addr);
+  struct stat st {};
+  fstat(fd, &st);
+  m->dev = st.st_dev;
+  m->ino = st.st_ino;
+
+  // The file is zero-filled by ftruncate; construct the header's objects in place.
+  auto* h = new (addr) SegmentHeader();
+  h->layout_version = kLayoutVersion;
+  h->header_bytes = sizeof(SegmentHeader);
+  h->slots = o.slots;
+  h->slot_bytes = o.slot_bytes;
+  h->slot_stride = l.slot_stride;
+  h->total_bytes = l.total;
+  h->participants_offset = l.participants_offset;
+  h->log_offset = l.log_offset;
+  h->slot_headers_offset = l.slot_headers_offset;
+  h->payload_offset = l.payload_offset;
+  h->log_len = l.log_len;
+  h->history_depth = o.history_depth;
+  h->mode = o.mode & 0777;
+  h->single_publisher = o.single_publisher ? 1 : 0;
+  h->creator_pid = std::uint32_t(self_pid());
+  h->provisional.store(provisional ? 1 : 0, std::memory_order_relaxed);
+  h->created_ns = wall_ns();
+  std::snprintf(h->topic, sizeof h->topic, "%s", topic.c_str());
+  std::snprintf(h->type_name, sizeof h->type_name, "%s", type.name.c_str());
+  h->schema_hash = type.name.empty() ? 0 : type.schema_hash;
+  init_shared_mutex(&h->registry_lock);
+  init_shared_mutex(&h->publish_lock);
+  auto* parts = reinterpret_cast<ParticipantEntry*>(m->v.base + l.participants_offset);
+  for (std::uint32_t i = 0; i < kMaxParticipants; ++i) new (&parts[i]) ParticipantEntry();
+  auto* log = reinterpret_cast<std::atomic<std::uint64_t>*>(m->v.base + l.log_offset);
+  for (std::uint32_t i = 0; i < l.log_len; ++i) new (&log[i]) std::atomic<std::uint64_t>(0);
+  auto* slots = reinterpret_cast<SlotHeader*>(m->v.base + l.slot_headers_offset);
+  for (std::uint32_t i = 0; i < o.slots; ++i) new (&slots[i]) SlotHeader();
+  h->magic.store(kMagic, std::memory_order_release);
+  return m;
+}
+
+// Opens an existing segment, waiting (bounded) for its creator to finish initialising.
+BusResult<std::shared_ptr<Mapping>> open_segment(const std::string& shm_name,
+                                                 const std::string& topic, bool* gone) {
+  *gone = false;
+  int fd = shm_open(shm_name.c_str(), O_RDWR | O_CLOEXEC, 0);
+  if (fd < 0) {
+    if (errno == ENOENT) {
+      *gone = true;
+      return std::shared_ptr<Mapping>();
+    }
+    return fail(Error::kSystem, "topic '" + topic + "': shm_open(" + shm_name +
+                                    ") failed: " + errno_text(errno) +
+                                    (errno == EACCES ? " (segment owned by another user?)" : ""));
+  }
+  auto m = std::make_shared<Mapping>();
+  m->shm_name = shm_name;
+  m->topic = topic;
+  m->fd = fd;
+  struct stat st {};
+  std::int64_t deadline = mono_ns() + 2'000'000'000LL;
+  for (;;) {
+    if (fstat(fd, &st) != 0)
+      return fail(Error::kSystem, "topic '" + topic + "': fstat failed: " + errno_text(errno));
+    if (std::uint64_t(st.st_size) >= sizeof(SegmentHeader)) {
+      void* a = mmap(nullptr, sizeof(SegmentHeader), PROT_READ, MAP_SHARED, fd, 0);
+      if (a == MAP_FAILED)
+        return fail(Error::kSystem, "topic '" + topic + "': mmap failed: " + errno_text(errno));
+      auto* h = static_cast<const SegmentHeader*>(a);
+      std::uint32_t magic = h->magic.load(std::memory_order_acquire);
+      std::uint32_t version = h->layout_version;
+      std::uint32_t header_bytes = h->header_bytes;
+      std::uint64_t total = h->total_bytes;
+      munmap(a, sizeof(SegmentHeader));
+      if (magic == kMagic) {
+        if (version != kLayoutVersion || header_bytes != sizeof(SegmentHeader))
+          return fail(Error::kCorrupt,
+                      "topic '" + topic + "': segment " + shm_name + " has layout version " +
+                          std::to_string(version) + " (header " + std::to_string(header_bytes) +
+                          " bytes), this program expects version " +
+                          std::to_string(kLayoutVersion) + " (" +
+                          std::to_string(sizeof(SegmentHeader)) +
+                          " bytes); stop the old processes and run `argraph clean`");
+        if (std::uint64_t(st.st_size) < total)
+          return fail(Error::kCorrupt, "topic '" + topic + "': segment " + shm_name + " is " +
+                                           std::to_string(st.st_size) + " bytes, header says " +
+                                           std::to_string(total));
+        void* addr = mmap(nullptr, total, PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+        if (addr == MAP_FAILED)
+          return fail(Error::kSystem, "topic '" + topic + "': mmap(" + std::to_string(total) +
+                                          " bytes) failed: " + errno_text(errno));
+        m->addr = addr;
+        m->size = total;
+        m->v.base = static_cast<unsigned char*>(addr);
+        m->dev = st.st_dev;
+        m->ino = st.st_ino;
+        return m;
+      }
+      if (magic != 0)
+        return fail(Error::kCorrupt, "topic '" + topic + "': segment " + shm_name +
+                                         " has a wrong magic number (not an argraph segment?)");
+    }
+    if (mono_ns() > deadline) {
+      // The creator died between O_CREAT and publishing the magic: remove the husk (only if
+      // the name still points to it) and let the caller create a fresh segment.
+      struct stat now {};
+      if (stat(shm_path(shm_name).c_str(), &now) == 0 && now.st_ino == st.st_ino &&
+          now.st_dev == st.st_dev)
+        shm_unlink(shm_name.c_str());
+      *gone = true;
+      return std::shared_ptr<Mapping>();
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+}
+
+// Checks type compatibility and adopts a type into an untyped segment (registry_lock held).
+BusResult<bool> check_type_locked(SegmentHeader* h, const AttachRequest& r) {
+  if (r.type.name.empty()) return true;
+  if (h->type_name[0] == 0) {
+    std::snprintf(h->type_name, sizeof h->type_name, "%s", r.type.name.c_str());
+    h->schema_hash = r.type.schema_hash;
+    return true;
+  }
+  bool same_name = r.type.name == h->type_name;
+  bool same_hash = h->schema_hash == 0 || r.type.schema_hash == 0 ||
+                   h->schema_hash == r.type.schema_hash;
+  if (same_name && same_hash) return true;
+  return fail(Error::kTypeMismatch,
+              "topic '" + r.topic + "' carries " + describe_type(h->type_name, h->schema_hash) +
+                  " but this " + role(r.kind) + " uses " +
+                  describe_type(r.type.name.c_str(), r.type.schema_hash));
+}
+
+void wake_all_subscribers(SegmentHeader* h) {
+  h->notify.fetch_add(1, std::memory_order_seq_cst);
+  futex_wake(&h->notify, INT_MAX);
+  signal_progress(h);
+}
+
+}  // namespace
+
+Mapping::~Mapping() {
+  if (addr) munmap(addr, size);
+  if (fd >= 0) close(fd);
+}
+
+bool Mapping::still_linked() const {
+  struct stat st {};
+  if (stat(shm_path(shm_name).c_str(), &st) != 0) return false;
+  return st.st_ino == ino && st.st_dev == dev;
+}
+
+void signal_progress(SegmentHeader* h) {
+  h->progress.fetch_add(1, std::memory_order_seq_cst);
+  if (h->progress_waiters.load(std::memory_order_seq_cst) > 0) futex_wake(&h->progress, INT_MAX);
+}
+
+std::uint32_t reclaim_dead_locked(const View& v) {
+  SegmentHeader* h = v.header();
+  ParticipantEntry* parts = v.participants();
+  SlotHeader* slots = v.slots();
+  std::uint32_t reclaimed = 0;
+  for (std::uint32_t i = 0; i < kMaxParticipants; ++i) {
+    std::uint32_t pid = parts[i].pid.load(std::memory_order_acquire);
+    if (pid == 0) continue;
+    if (process_alive(pid, parts[i].start_ticks.load(std::memory_order_relaxed))) continue;
+    std::uint64_t bit = std::uint64_t(1) << i;
+    std::uint64_t head = h->head.load(std::memory_order_acquire);
+    for (std::uint32_t s = 0; s < h->slots; ++s) {
+      slots[s].lease_mask.fetch_and(~bit, std::memory_order_seq_cst);
+      if (slots[s].owner.load(std::memory_order_acquire) == i + 1) {
+        // A slot the dead publisher had loaned: keep it only if its message was committed.
+        std::uint64_t seq = slots[s].seq.load(std::memory_order_acquire);
+        bool committed = seq != 0 && seq <= head &&
+                         v.log()[seq & (h->log_len - 1)].load(std::memory_order_acquire) ==
+                             pack_log(seq, s);
+        if (!committed) slots[s].seq.store(0, std::memory_order_release);
+        slots[s].owner.store(0, std::memory_order_release);
+      }
+    }
+    if (parts[i].kind.load(std::memory_order_relaxed) == kKindReliableSubscriber)
+      h->reliable_count.fetch_sub(1, std::memory_order_relaxed);
+    parts[i].kind.store(kKindNone, std::memory_order_relaxed);
+    parts[i].pid.store(0, std::memory_order_release);
+    ++reclaimed;
+  }
+  if (reclaimed) signal_progress(h);
+  return reclaimed;
+}
+
+std::uint32_t reclaim_dead(const View& v) {
+  RobustGuard g(&v.header()->registry_lock);
+  return reclaim_dead_locked(v);
+}
+
+Attachment::~Attachment() {
+  if (!map) return;
+  const View& vv = map->v;
+  SegmentHeader* h = vv.header();
+  bool unlink_it = false;
+  {
+    RobustGuard g(&h->registry_lock);
+    ParticipantEntry& e = vv.participants()[index];
+    SlotHeader* slots = vv.slots();
+    for (std::uint32_t s = 0; s < h->slots; ++s) {
+      if (slots[s].lease_mask.load(std::memory_order_relaxed) & bit())
+        slots[s].lease_mask.fetch_and(~bit(), std::memory_order_seq_cst);
+      if (slots[s].owner.load(std::memory_order_relaxed) == index + 1) {
+        slots[s].seq.store(0, std::memory_order_release);
+        slots[s].owner.store(0, std::memory_order_release);
+      }
+    }
+    if (e.kind.load(std::memory_order_relaxed) == kKindReliableSubscriber)
+      h->reliable_count.fetch_sub(1, std::memory_order_relaxed);
+    e.kind.store(kKindNone, std::memory_order_relaxed);
+    e.pid.store(0, std::memory_order_release);
+    reclaim_dead_locked(vv);
+    std::uint32_t live = 0;
+    for (std::uint32_t i = 0; i < kMaxParticipants; ++i)
+      if (vv.participants()[i].pid.load(std::memory_order_acquire) != 0) ++live;
+    if (live == 0 && !h->superseded.load() && map->still_linked()) {
+      unlink_it = true;
+      shm_unlink(map->shm_name.c_str());
+    }
+    signal_progress(h);
+  }
+  (void)unlink_it;
+}
+
+BusResult<std::shared_ptr<Attachment>> attach(const AttachRequest& r, std::uint64_t* start_seq) {
+  std::string why;
+  if (!check_graph(r.graph, &why)) return fail(Error::kInvalidArgument, why);
+  if (!check_topic(r.topic, &why)) return fail(Error::kInvalidArgument, why);
+  if (r.type.name.size() >= kTypeNameBytes)
+    return fail(Error::kInvalidArgument, "type name '" + r.type.name + "' is longer than " +
+                                             std::to_string(kTypeNameBytes - 1) + " characters");
+  TopicOptions create_opts = r.wanted ? *r.wanted : TopicOptions{};
+  if (!create_opts.IsValid(&why))
+    return fail(Error::kInvalidArgument, "topic '" + r.topic + "': " + why);
+  const std::string shm_name = segment_name(r.graph, r.topic);
+  const bool provisional = r.wanted == nullptr;
+
+  std::uint32_t displaced = 0;  // subscribers of a provisional segment this publisher replaced
+  for (int attempt = 0; attempt < 1000; ++attempt) {
+    bool exists = false;
+    auto created = create_segment(shm_name, r.topic, create_opts, r.type, provisional, &exists);
+    if (!created) return fail(created.error().code, created.error().message);
+    std::shared_ptr<Mapping> m = *created;
+    if (exists) {
+      bool gone = false;
+      auto opened = open_segment(shm_name, r.topic, &gone);
+      if (!opened) return fail(opened.error().code, opened.error().message);
+      if (gone) continue;
+      m = *opened;
+    }
+    SegmentHeader* h = m->h();
+    auto att = std::make_shared<Attachment>();
+    bool retry = false;
+    {
+      RobustGuard g(&h->registry_lock);
+      if (h->superseded.load()) {
+        retry = true;
+      } else {
+        reclaim_dead_locked(m->v);
+        // Type first: a publisher that would replace a provisional segment must still
+        // match the type its subscribers asked for.
+        auto typed = check_type_locked(h, r);
+        if (!typed) return fail(typed.error().code, typed.error().message);
+        // Options.
+        if (r.wanted && !r.wanted->adopt_existing) {
+          const TopicOptions& w = *r.wanted;
+          bool same = w.slot_bytes == h->slot_bytes && w.slots == h->slots &&
+                      w.history_depth == h->history_depth;
+          if (!same) {
+            bool has_publisher = false;
+            for (std::uint32_t i = 0; i < kMaxParticipants; ++i)
+              if (m->v.participants()[i].pid.load() != 0 &&
+                  m->v.participants()[i].kind.load() == kKindPublisher)
+                has_publisher = true;
+            if (h->provisional.load() && !has_publisher && h->head.load() == 0) {
+              // Created by a subscriber with defaults: replace it with the publisher's
+              // options; attached subscribers see `superseded` and reopen.
+              for (std::uint32_t i = 0; i < kMaxParticipants; ++i)
+                if (m->v.participants()[i].pid.load() != 0) ++displaced;
+              h->superseded.store(1);
+              if (m->still_linked()) shm_unlink(shm_name.c_str());
+              wake_all_subscribers(h);
+              retry = true;
+            } else {
+              return fail(Error::kOptionsMismatch,
+                          "topic '" + r.topic + "' exists with " +
+                              describe_options(h->slot_bytes, h->slots, h->history_depth) +
+                              " but this publisher asks for " +
+                              describe_options(w.slot_bytes, w.slots, w.history_depth) +
+                              " (set TopicOptions::adopt_existing to accept the existing ones)");
+            }
+          }
+        }
+        if (!retry) {
+          ParticipantEntry* parts = m->v.participants();
+          if (r.kind == kKindPublisher && h->single_publisher) {
+            for (std::uint32_t i = 0; i < kMaxParticipants; ++i) {
+              if (parts[i].pid.load() != 0 && parts[i].kind.load() == kKindPublisher)
+                return fail(Error::kPublisherExists,
+                            "topic '" + r.topic + "' allows a single publisher and pid " +
+                                std::to_string(parts[i].pid.load()) + " publishes it");
+            }
+          }
+          std::uint32_t index = kMaxParticipants;
+          for (std::uint32_t i = 0; i < kMaxParticipants; ++i) {
+            if (parts[i].pid.load(std::memory_order_relaxed) == 0) {
+              index = i;
+              break;
+            }
+          }
+          if (index == kMaxParticipants)
+            return fail(Error::kNoSlot, "topic '" + r.topic + "' already has " +
+                                            std::to_string(kMaxParticipants) +
+                                            " participants (the most a segment holds)");
+          if (!m->still_linked()) {
+            retry = true;  // unlinked by its last participant while we opened it
+          } else {
+            std::uint64_t head = h->head.load(std::memory_order_acquire);
+            std::uint64_t start = head + 1;
+            if (r.history > 0) start = head >= r.history ? head - r.history + 1 : 1;
+            *start_seq = start;
+            ParticipantEntry& e = parts[index];
+            e.kind.store(r.kind, std::memory_order_relaxed);
+            e.start_ticks.store(self_start_ticks(), std::memory_order_relaxed);
+            e.read_seq.store(start, std::memory_order_relaxed);
+            e.registered_ns.store(wall_ns(), std::memory_order_relaxed);
+            e.pid.store(std::uint32_t(self_pid()), std::memory_order_seq_cst);
+            if (r.kind == kKindReliableSubscriber)
+              h->reliable_count.fetch_add(1, std::memory_order_seq_cst);
+            if (r.kind == kKindPublisher) h->provisional.store(0);
+            att->map = m;
+            att->index = index;
+            att->kind = r.kind;
+            att->pid = std::uint32_t(self_pid());
+          }
+        }
+      }
+    }
+    if (retry) continue;
+    if (displaced > 0) {
+      // Give the subscribers of the replaced segment (woken by `superseded`) a moment to
+      // reattach, so that they do not miss the first messages. Bounded: 500 ms.
+      const std::int64_t until = mono_ns() + 500'000'000LL;
+      for (;;) {
+        std::uint32_t subs = 0;
+        for (std::uint32_t i = 0; i < kMaxParticipants; ++i) {
+          const ParticipantEntry& e = att->v().participants()[i];
+          if (e.pid.load() != 0 && e.kind.load() != kKindPublisher) ++subs;
+        }
+        if (subs >= displaced || mono_ns() > until) break;
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      }
+    }
+    return att;
+  }
+  return fail(Error::kSystem, "topic '" + r.topic + "': could not open segment " + shm_name +
+                                  " (it kept disappearing)");
+}
+
+}  // namespace argraph::bus::detail
