@@ -300,9 +300,10 @@ std::uint32_t reclaim_dead(const View& v) {
 
 Attachment::~Attachment() {
   if (!map) return;
+  // A forked child that inherited this object must not deregister its parent's entry.
+  if (std::uint32_t(self_pid()) != pid) return;
   const View& vv = map->v;
   SegmentHeader* h = vv.header();
-  bool unlink_it = false;
   {
     RobustGuard g(&h->registry_lock);
     ParticipantEntry& e = vv.participants()[index];
@@ -324,12 +325,10 @@ Attachment::~Attachment() {
     for (std::uint32_t i = 0; i < kMaxParticipants; ++i)
       if (vv.participants()[i].pid.load(std::memory_order_acquire) != 0) ++live;
     if (live == 0 && !h->superseded.load() && map->still_linked()) {
-      unlink_it = true;
       shm_unlink(map->shm_name.c_str());
     }
     signal_progress(h);
   }
-  (void)unlink_it;
 }
 
 BusResult<std::shared_ptr<Attachment>> attach(const AttachRequest& r, std::uint64_t* start_seq) {

@@ -17,6 +17,23 @@
 // Thread-safety: Publisher, Subscriber and WaitSet objects are not thread-safe (use one per
 // thread); different objects may be used from different threads and processes freely.
 // Errors: every fallible call returns Result<T, Error> with a message naming the topic.
+//
+// Design notes (libs/bus/README.md has the full protocol; src/layout.h the versioned layout):
+// - Segment file: /dev/shm/argraph.<graph>.<topic percent-escaped>, e.g.
+//   argraph.default.%2Fcamera%2Fleft%2Fimage. Graph: [A-Za-z0-9_-]{1,64}; topic: starts with
+//   '/', [A-Za-z0-9_./-], no empty component, <= 200 bytes (else kInvalidArgument).
+// - Options: a publisher's TopicOptions must match an existing segment (kOptionsMismatch)
+//   unless TopicOptions::adopt_existing; subscribers adopt. A subscriber that comes first
+//   creates the topic provisionally with default options; the first publisher wanting other
+//   options replaces that segment and the subscribers follow it transparently.
+// - Types: fixed by the first participant with a non-empty TypeId name; schema_hash 0 = any.
+// - Reliable back-pressure happens in loan() (and publish_copy()): it waits up to
+//   PublisherOptions::reliable_timeout for reliable subscribers, then fails with kNoSlot.
+//   publish() itself never waits.
+// - Lifetime: the last participant closing cleanly unlinks the segment (also with history:
+//   latched messages live as long as a participant, normally the publisher). Objects
+//   inherited through fork() never deregister in the child.
+// - Limits: 64 participants per topic, slots in [2, 4096], slots >= history_depth + 2.
 
 #include <sys/types.h>
 
