@@ -180,11 +180,12 @@ cv::Mat render_mesh_depth(const DepthMesh& mesh, const DepthIntrinsics& intr, cv
     if (!ok) continue;
     const double area = (u[1] - u[0]) * (w[2] - w[0]) - (u[2] - u[0]) * (w[1] - w[0]);
     if (std::abs(area) < 1e-12) continue;
-    const int x0 = std::max(0, int(std::ceil(std::min({u[0], u[1], u[2]}) - 1e-6)));
-    const int x1 = std::min(size.width - 1, int(std::floor(std::max({u[0], u[1], u[2]}) + 1e-6)));
-    const int y0 = std::max(0, int(std::ceil(std::min({w[0], w[1], w[2]}) - 1e-6)));
-    const int y1 = std::min(size.height - 1, int(std::floor(std::max({w[0], w[1], w[2]}) + 1e-6)));
-    const double eps = -1e-9 * std::abs(area);
+    const int x0 = std::max(0, int(std::ceil(std::min({u[0], u[1], u[2]}) - 1e-4)));
+    const int x1 = std::min(size.width - 1, int(std::floor(std::max({u[0], u[1], u[2]}) + 1e-4)));
+    const int y0 = std::max(0, int(std::ceil(std::min({w[0], w[1], w[2]}) - 1e-4)));
+    const int y1 = std::min(size.height - 1, int(std::floor(std::max({w[0], w[1], w[2]}) + 1e-4)));
+    // Pixels on shared edges go to both triangles (float vertices are ~1e-5 px off).
+    const double eps = -1e-5;
     for (int y = y0; y <= y1; ++y) {
       float* po = out.ptr<float>(y);
       float* pz = inv_z.ptr<float>(y);

@@ -40,8 +40,9 @@ struct MatcherOptions {
 
   // -- SGBM --
   SgbmMode mode = SgbmMode::k3Way;
-  // Odd matching window, pixels. 5 balanced fine structure vs. noise on Middlebury 2003.
-  int block_size_px = 5;
+  // Odd matching window, pixels. 3 beat 5 and 7 on every dataset of bench_stereo once the
+  // refinement fills the extra rejections (cones 4.7 vs 5.3 %, teddy 7.2 vs 8.2 %).
+  int block_size_px = 3;
   // Smoothness penalties per channel and window pixel (P = factor * channels * block^2);
   // 8 / 32 are OpenCV's recommended values.
   int p1_factor = 8;
@@ -64,18 +65,20 @@ struct MatcherOptions {
   // Turn the refinement off to get SGBM's raw, holey output (NaN holes).
   bool refine = true;
   // Fast global smoother strength and colour sensitivity (guide intensities 0..255).
-  double fgs_lambda = 8000.0;
+  // lambda 2000 beat 500 / 8000 (WLS's default) / 20000; sigma 1.5 beat 1 and 3 (3 bleeds
+  // across edges: motorcycle 25 % bad).
+  double fgs_lambda = 2000.0;
   double fgs_sigma_color = 1.5;
   // Pixels within this radius of a disparity step larger than discontinuity_step_px lose
   // confidence (SGBM fattens foreground there), so the guide redraws those edges.
   int discontinuity_radius_px = 2;
   double discontinuity_step_px = 4.0;
-  double discontinuity_confidence = 0.3;
+  double discontinuity_confidence = 0.1;  // 0.1 beat 0.3 slightly everywhere
   // Holes (rejected matches, occlusions, the left border) are first pre-filled along each
   // row with the farther (smaller) of the nearest valid disparities left and right of them,
   // the usual guess for occlusions, and enter the smoother with this confidence (0 turns
   // the pre-fill off: holes are then filled by the smoother alone).
-  double fill_confidence = 0.1;
+  double fill_confidence = 0.1;  // 0.03 .. 0.3 changed bad-2.0 by < 0.2 points
   // Keep SGBM's sub-pixel values where it matched with full confidence (true), or replace
   // them by the smoothed values as well (false: smoother, but rounds fine structure).
   bool keep_matched = false;

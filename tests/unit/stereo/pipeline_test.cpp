@@ -1,0 +1,78 @@
+#include <argraph/stereo/pipeline.h>
+
+#include <cmath>
+
+#include <gtest/gtest.h>
+
+#include "synthetic.h"
+
+namespace argraph::stereo {
+namespace {
+
+StereoGeometry geometry(int w, int h) {
+  StereoGeometry g;
+  g.width_px = w;
+  g.height_px = h;
+  g.focal_px = 500;
+  g.cx_px = w / 2.0;
+  g.cy_px = h / 2.0;
+  g.baseline_m = 0.1;
+  return g;
+}
+
+TEST(StereoPipeline, RectifiedPairGivesMetricDepthAndAMesh) {
+  const auto p = testing::layered_pair({320, 240}, cv::Rect(120, 70, 100, 90), 6, 18);
+  PipelineOptions o;
+  o.matcher.num_disparities = 32;
+  o.build_mesh = true;
+  o.mesh.target_triangles = 500;
+  auto pl = StereoPipeline::create(geometry(320, 240), o);
+  ASSERT_TRUE(pl) << pl.error().message;
+  auto f = pl->process(p.left, p.right);
+  ASSERT_TRUE(f) << f.error().message;
+  EXPECT_NEAR(f->depth_m.at<float>(115, 170), 500 * 0.1 / 18, 0.05 * 500 * 0.1 / 18);
+  EXPECT_NEAR(f->depth_m.at<float>(20, 280), 500 * 0.1 / 6, 0.05 * 500 * 0.1 / 6);
+  ASSERT_TRUE(f->mesh.has_value());
+  EXPECT_GT(f->summary.mesh.triangles_before, f->summary.mesh.triangles_after);
+  EXPECT_LE(f->mesh->triangle_count(), 500u);
+  EXPECT_GT(f->mesh->triangle_count(), 0u);
+  EXPECT_EQ(pl->camera().width_px, 320);
+}
+
+TEST(StereoPipeline, PairOfAnotherSizeThanTheCalibrationIsAnError) {
+  const auto p = testing::layered_pair({320, 240}, cv::Rect(120, 70, 100, 90), 6, 18);
+  PipelineOptions o;
+  o.matcher.num_disparities = 32;
+  auto pl = StereoPipeline::create(geometry(640, 480), o);
+  ASSERT_TRUE(pl);
+  auto f = pl->process(p.left, p.right);
+  ASSERT_FALSE(f);
+  EXPECT_EQ(f.error().code, StereoError::kSizeMismatch);
+}
+
+TEST(StereoPipeline, TexturelessPairGivesAllUnknownDepth) {
+  PipelineOptions o;
+  o.matcher.num_disparities = 32;
+  o.build_mesh = true;
+  auto pl = StereoPipeline::create(geometry(320, 240), o);
+  ASSERT_TRUE(pl);
+  const cv::Mat flat(240, 320, CV_8UC3, cv::Scalar(40, 40, 40));
+  auto f = pl->process(flat, flat);
+  ASSERT_TRUE(f);
+  EXPECT_TRUE(f->summary.matcher.all_unknown);
+  EXPECT_EQ(cv::countNonZero(f->depth_m == f->depth_m), 0);
+  ASSERT_TRUE(f->mesh.has_value());
+  EXPECT_EQ(f->mesh->triangle_count(), 0u);
+}
+
+TEST(StereoPipeline, MissingCalibrationIsAnError) {
+  auto pl = StereoPipeline::create(StereoGeometry{});
+  ASSERT_FALSE(pl);
+  EXPECT_EQ(pl.error().code, StereoError::kMissingCalibration);
+  auto pm = StereoPipeline::create(scene::StereoModel{});
+  ASSERT_FALSE(pm);
+  EXPECT_EQ(pm.error().code, StereoError::kMissingCalibration);
+}
+
+}  // namespace
+}  // namespace argraph::stereo

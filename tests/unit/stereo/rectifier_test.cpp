@@ -1,0 +1,143 @@
+#include <argraph/stereo/rectifier.h>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <argraph/stereo/depth.h>
+#include <argraph/stereo/disparity.h>
+
+#include "synthetic.h"
+
+namespace argraph::stereo {
+namespace {
+
+constexpr int kW = 320, kH = 240;
+
+scene::CameraModel camera(double k1) {
+  scene::CameraModel c = scene::CameraModel::pinhole(kW, kH, 400, 400, 160, 120);
+  c.D = {k1, 0, 0, 0, 0};
+  return c;
+}
+
+scene::StereoModel rig(double k1, cv::Vec3d rvec, cv::Vec3d t) {
+  scene::StereoModel m;
+  m.left = camera(k1);
+  m.right = camera(k1);
+  cv::Mat R;
+  cv::Rodrigues(rvec, R);
+  for (int i = 0; i < 9; ++i) m.R_right_left[i] = R.at<double>(i / 3, i % 3);
+  m.t_right_left_m = {t[0], t[1], t[2]};
+  return m;
+}
+
+// Renders the textured plane z = z_m (left camera frame) as seen by the left (right=false)
+// or right camera of `m`, with the cameras' distortion.
+cv::Mat render_plane(const scene::StereoModel& m, bool right, double z_m, const cv::Mat& tex,
+                     double tex_px_per_m) {
+  const scene::CameraModel& c = right ? m.right : m.left;
+  std::vector<cv::Point2f> px;
+  for (int y = 0; y < kH; ++y)
+    for (int x = 0; x < kW; ++x) px.emplace_back(float(x), float(y));
+  std::vector<cv::Point2f> n;
+  cv::Mat K(3, 3, CV_64F, const_cast<double*>(c.K.data()));
+  cv::undistortPoints(px, n, K, cv::Mat(c.D));
+  cv::Matx33d R = cv::Matx33d::eye();
+  cv::Vec3d t(0, 0, 0);
+  if (right) {
+    R = cv::Matx33d(m.R_right_left.data());
+    t = cv::Vec3d(m.t_right_left_m.data());
+  }
+  const cv::Vec3d o = -(R.t() * t);  // camera centre in the left frame
+  cv::Mat mapx(kH, kW, CV_32F), mapy(kH, kW, CV_32F);
+  for (int i = 0; i < kW * kH; ++i) {
+    const cv::Vec3d d = R.t() * cv::Vec3d(n[i].x, n[i].y, 1.0);
+    const double s = (z_m - o[2]) / d[2];
+    mapx.at<float>(i / kW, i % kW) = float((o[0] + s * d[0]) * tex_px_per_m + tex.cols / 2.0);
+    mapy.at<float>(i / kW, i % kW) = float((o[1] + s * d[1]) * tex_px_per_m + tex.rows / 2.0);
+  }
+  cv::Mat out;
+  cv::remap(tex, out, mapx, mapy, cv::INTER_LINEAR, cv::BORDER_REFLECT);
+  return out;
+}
+
+TEST(Rectifier, IdealRigRectifiesToTheSameImage) {
+  const auto m = rig(0.0, {0, 0, 0}, {-0.1, 0, 0});
+  auto r = Rectifier::create(m);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_NEAR(r->geometry().focal_px, 400, 1.0);
+  EXPECT_NEAR(r->geometry().baseline_m, 0.1, 1e-9);
+  EXPECT_DOUBLE_EQ(r->geometry().doffs_px, 0.0);
+  const cv::Mat img = testing::texture({kW, kH}, 3);
+  cv::Mat l, rr;
+  ASSERT_TRUE(r->rectify(img, img, &l, &rr));
+  cv::Mat diff;
+  cv::absdiff(l(cv::Rect(10, 10, kW - 20, kH - 20)), img(cv::Rect(10, 10, kW - 20, kH - 20)),
+              diff);
+  EXPECT_LT(cv::mean(diff)[0], 2.0);
+}
+
+TEST(Rectifier, RotatedDistortedRigRecoversPlaneDepth) {
+  const auto m = rig(-0.05, {0.01, -0.02, 0.005}, {-0.1, 0.002, 0.001});
+  const cv::Mat tex = testing::texture({480, 360}, 9);
+  const double z = 1.5;
+  const cv::Mat left = render_plane(m, false, z, tex, 300);
+  const cv::Mat right = render_plane(m, true, z, tex, 300);
+  auto r = Rectifier::create(m);
+  ASSERT_TRUE(r) << r.error().message;
+  cv::Mat lr, rr;
+  ASSERT_TRUE(r->rectify(left, right, &lr, &rr));
+  MatcherOptions o;
+  o.num_disparities = 48;
+  auto matcher = StereoMatcher::create(o);
+  ASSERT_TRUE(matcher);
+  auto d = matcher->compute(lr, rr);
+  ASSERT_TRUE(d) << d.error().message;
+  auto depth = disparity_to_depth(d->disparity_px, r->geometry());
+  ASSERT_TRUE(depth);
+  std::vector<float> c;
+  const cv::Mat centre = (*depth)(cv::Rect(120, 80, 80, 80));
+  for (int y = 0; y < centre.rows; ++y)
+    for (int x = 0; x < centre.cols; ++x) c.push_back(centre.at<float>(y, x));
+  std::nth_element(c.begin(), c.begin() + c.size() / 2, c.end());
+  EXPECT_NEAR(c[c.size() / 2], z, 0.02 * z);
+}
+
+TEST(Rectifier, MissingCalibrationIsAnError) {
+  scene::StereoModel m;  // K all zero
+  auto r = Rectifier::create(m);
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().code, StereoError::kMissingCalibration);
+  auto no_baseline = Rectifier::create(rig(0.0, {0, 0, 0}, {0, 0, 0}));
+  ASSERT_FALSE(no_baseline);
+  EXPECT_EQ(no_baseline.error().code, StereoError::kMissingCalibration);
+}
+
+TEST(Rectifier, VerticalOrSwappedRigIsUnsupported) {
+  auto v = Rectifier::create(rig(0.0, {0, 0, 0}, {0, -0.1, 0}));
+  ASSERT_FALSE(v);
+  EXPECT_EQ(v.error().code, StereoError::kUnsupported);
+  auto s = Rectifier::create(rig(0.0, {0, 0, 0}, {0.1, 0, 0}));
+  ASSERT_FALSE(s);
+  EXPECT_EQ(s.error().code, StereoError::kUnsupported);
+}
+
+TEST(Rectifier, ImageOfTheWrongSizeIsAnError) {
+  auto r = Rectifier::create(rig(0.0, {0, 0, 0}, {-0.1, 0, 0}));
+  ASSERT_TRUE(r);
+  cv::Mat l, rr;
+  auto res = r->rectify(cv::Mat(100, 100, CV_8UC3), cv::Mat(100, 100, CV_8UC3), &l, &rr);
+  ASSERT_FALSE(res);
+  EXPECT_EQ(res.error().code, StereoError::kSizeMismatch);
+  EXPECT_NE(res.error().message.find("320x240"), std::string::npos);
+  auto empty = r->rectify(cv::Mat(), cv::Mat(), &l, &rr);
+  ASSERT_FALSE(empty);
+  EXPECT_EQ(empty.error().code, StereoError::kInvalidInput);
+}
+
+}  // namespace
+}  // namespace argraph::stereo
