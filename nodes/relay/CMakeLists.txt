@@ -1,0 +1,1 @@
+argraph_executable(relay SOURCES main.cpp LIBS argraph::node)
