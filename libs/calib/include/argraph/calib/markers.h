@@ -1,0 +1,122 @@
+#pragma once
+// Automatic registration from black-square markers (Breen et al. 1996, section 3): ArUco
+// markers, grid boards and ChArUco boards placed at known poses in the world (a scene file)
+// give T_camera_world for each image.
+//
+// Object frames (OpenCV's): a single marker has its centre at the origin, x right, y up,
+// z out of the marker; corners clockwise from top-left (-s/2, s/2), (s/2, s/2), (s/2, -s/2),
+// (-s/2, -s/2). Grid and ChArUco boards use cv::aruco's board frames.
+//
+// Scene file (YAML):
+//   dictionary: DICT_6X6_250
+//   objects:
+//     - {name: m23, type: marker, id: 23, size_m: 0.05, T_world_object: "x,y,z,qx,qy,qz,qw"}
+//     - {name: grid, type: grid_board, markers_x: 5, markers_y: 7, marker_m: 0.04,
+//        separation_m: 0.01, first_id: 0, T_world_object: "0,0,0,0,0,0,1"}
+//     - {name: ch, type: charuco, squares_x: 5, squares_y: 7, square_m: 0.04, marker_m: 0.02,
+//        T_world_object: "0,0,0,0,0,0,1"}
+// T_world_object defaults to identity. Marker ids must be unique across the scene.
+//
+// Thread-safety: MarkerTracker is not thread-safe (it keeps the previous pose); one per
+// camera thread. It owns its dictionary and boards.
+
+#include <array>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include <argraph/calib/errors.h>
+#include <argraph/calib/registration.h>
+#include <argraph/scene/camera_model.h>
+#include <argraph/scene/pose.h>
+
+namespace argraph::calib {
+
+enum class MarkerObjectKind { kMarker, kGridBoard, kCharuco };
+
+struct MarkerObject {
+  std::string name;
+  MarkerObjectKind kind = MarkerObjectKind::kMarker;
+  int id = 0;               // kMarker: the marker id
+  double size_m = 0;        // kMarker: side length
+  int markers_x = 0, markers_y = 0;  // kGridBoard
+  double marker_m = 0;      // kGridBoard, kCharuco: marker side
+  double separation_m = 0;  // kGridBoard
+  int first_id = 0;         // kGridBoard
+  int squares_x = 0, squares_y = 0;  // kCharuco
+  double square_m = 0;      // kCharuco
+  scene::Pose T_world_object = scene::Pose::Identity();
+};
+
+struct MarkerScene {
+  std::string dictionary = "DICT_6X6_250";
+  std::vector<MarkerObject> objects;
+  /// Checks sizes, dictionary name and id uniqueness.
+  bool IsValid(std::string* error) const;
+};
+
+/// Parses a scene file's text / reads the file. kParse (naming the field), kIo.
+CalibResult<MarkerScene> parse_marker_scene(const std::string& yaml_text);
+CalibResult<MarkerScene> load_marker_scene(const std::string& path);
+
+/// One detected marker: corners in pixels, clockwise from the marker's top-left.
+struct MarkerDetection {
+  int id = 0;
+  std::array<Eigen::Vector2d, 4> corners_px;
+};
+
+struct MarkerTrackerOptions {
+  /// Solver for the pose from all marker/ChArUco corners. Detected markers rarely have
+  /// wrong ids, but RANSAC keeps a misdetection from spoiling the pose.
+  RegistrationOptions registration;
+  /// Sub-pixel corner refinement of the detector (CORNER_REFINE_SUBPIX).
+  bool subpixel_corners = true;
+  /// Use ChArUco chessboard corners (more accurate) instead of marker corners for ChArUco
+  /// boards when at least this many are interpolated; 0 disables.
+  int min_charuco_corners = 4;
+  /// Start from the previous frame's pose (refine only, no RANSAC) when it is available and
+  /// its refined RMS stays below this, pixels; <= 0 disables.
+  double prior_max_rms_px = 1.5;
+  bool IsValid(std::string* error) const;
+};
+
+struct CameraPoseEstimate {
+  scene::Pose T_camera_world = scene::Pose::Identity();
+  std::vector<MarkerDetection> markers;  // every detected marker, known to the scene or not
+  int num_points = 0;                    // correspondences used
+  double rms_px = -1;
+  /// Quality in [0, 1]: inlier fraction x exp(-rms_px / 2) (1 = every corner fits exactly).
+  double quality = 0;
+  bool from_prior = false;               // refined from the previous pose (no RANSAC)
+  Registration registration;
+};
+
+class MarkerTracker {
+ public:
+  /// Builds a tracker for a scene and a calibrated camera. kInvalidInput on bad input.
+  static CalibResult<MarkerTracker> create(const MarkerScene& scene,
+                                           const scene::CameraModel& camera,
+                                           const MarkerTrackerOptions& options = {});
+  ~MarkerTracker();
+  MarkerTracker(MarkerTracker&&) noexcept;
+  MarkerTracker& operator=(MarkerTracker&&) noexcept;
+
+  /// Detects markers only (8-bit gray or BGR image).
+  CalibResult<std::vector<MarkerDetection>> detect(const cv::Mat& image);
+  /// Detects markers and estimates T_camera_world. kBoardNotFound when no scene marker is
+  /// seen (the previous pose is then forgotten); registration errors otherwise.
+  CalibResult<CameraPoseEstimate> estimate(const cv::Mat& image);
+  /// Forgets the previous pose (next estimate uses RANSAC).
+  void reset();
+
+ private:
+  struct Impl;
+  explicit MarkerTracker(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace argraph::calib
