@@ -3,3 +3,12 @@ argraph_test(test_render
   SOURCES test_egl_context.cpp test_projection.cpp test_occlusion.cpp test_model.cpp
   LIBS argraph::render argraph::scene opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d
   LABELS unit)
+
+# The offline node, run as a process (needs the occlusion_renderer executable in this build).
+if(TARGET occlusion_renderer)
+  argraph_test(test_occlusion_renderer_node
+    SOURCES test_occlusion_renderer_node.cpp
+    LIBS argraph::scene opencv_core opencv_imgcodecs
+    LABELS unit)
+  add_dependencies(test_occlusion_renderer_node occlusion_renderer)
+endif()

@@ -1,0 +1,5 @@
+find_package(CLI11 CONFIG REQUIRED)
+find_package(OpenCV REQUIRED COMPONENTS core imgcodecs)
+argraph_executable(occlusion_renderer
+  SOURCES main.cpp offline.cpp
+  LIBS argraph::render argraph::scene CLI11::CLI11 opencv_core opencv_imgcodecs)
