@@ -169,6 +169,9 @@ LaunchResult<std::pair<std::string, std::string>> parse_arg_assignment(std::stri
 
 namespace {
 
+/// A node that tests false (a default YAML::Node is a defined null).
+YAML::Node absent() { return YAML::Node(YAML::NodeType::Undefined); }
+
 bool is_identifier(const std::string& s) {
   if (s.empty() || std::isdigit(static_cast<unsigned char>(s[0]))) return false;
   return std::all_of(s.begin(), s.end(), [](char c) {
@@ -202,6 +205,7 @@ struct FileCtx {
   std::string path;  // as reported in diagnostics
   std::string dir;   // its folder, for $(dirname) and relative includes
   std::vector<std::pair<std::string, std::string>> args;  // resolved, in declaration order
+  std::set<std::string> failed_args;  // declared but without a value (already reported)
   const std::string* find_arg(const std::string& name) const {
     for (const auto& [k, v] : args) {
       if (k == name) return &v;
@@ -310,6 +314,8 @@ class Loader {
       if (fn == "arg" && !a.empty() && b.empty()) {
         if (const std::string* v = f.find_arg(a)) {
           out += *v;
+        } else if (f.failed_args.count(a)) {
+          ok = false;  // reported where the argument is declared
         } else {
           auto names = f.arg_names();
           error(at_offset(f, n, i), "unresolved substitution " + whole + ": no argument '" + a +
@@ -364,16 +370,17 @@ class Loader {
   }
 
   std::optional<double> number(const FileCtx& f, const YAML::Node& n, const std::string& what,
-                               double min, bool integer) {
+                               double min, bool integer, bool exclusive = false) {
     auto s = scalar(f, n, what);
     if (!s) return std::nullopt;
     ParamSpec spec;
     spec.name = what;
     spec.min = min;
-    if (!check_scalar(spec, integer ? ParamType::kInt : ParamType::kDouble, *s)) {
+    auto r = check_scalar(spec, integer ? ParamType::kInt : ParamType::kDouble, *s);
+    if (!r || (exclusive && std::strtod(s->c_str(), nullptr) <= min)) {
       std::ostringstream m;
-      m << what << ": expected " << (integer ? "an integer" : "a number") << " >= " << min
-        << ", got '" << *s << "'";
+      m << what << ": expected " << (integer ? "an integer" : "a number")
+        << (exclusive ? " > " : " >= ") << min << ", got '" << *s << "'";
       error(at(f, n), m.str());
       return std::nullopt;
     }
@@ -419,14 +426,14 @@ class Loader {
       error(file_start, "empty launch file (expected a map with keys graph, args, include, nodes)");
       return;
     }
-    FileCtx f{path, fs::absolute(path).parent_path().lexically_normal().string(), {}};
+    FileCtx f{path, fs::absolute(path).parent_path().lexically_normal().string(), {}, {}};
     if (!doc.IsMap()) {
       error(at(f, doc), std::string("expected a map with keys graph, args, include, nodes at "
                                     "top level, got ") + kind_name(doc));
       return;
     }
     stack_.push_back(canonical);
-    YAML::Node args, graph_node, include, nodes;
+    YAML::Node args = absent(), graph_node = absent(), include = absent(), nodes = absent();
     std::vector<std::string> order;  // include / nodes in document order
     for_each_key(f, doc, {"graph", "args", "include", "nodes"}, "the launch file",
                  [&](const std::string& k, const YAML::Node&, const YAML::Node& v) {
@@ -472,7 +479,7 @@ class Loader {
                                 "with a digit)");
           return;
         }
-        YAML::Node def;
+        YAML::Node def = absent();
         bool has_default = false;
         if (v.IsScalar()) {
           def = v;
@@ -504,12 +511,18 @@ class Loader {
           g->second.used = true;
           f.args.emplace_back(name, g->second.value);
         } else if (has_default) {
-          if (auto d = subst(f, def)) f.args.emplace_back(name, *d);
+          if (auto d = subst(f, def)) {
+            f.args.emplace_back(name, *d);
+          } else {
+            f.failed_args.insert(name);
+          }
         } else if (root) {
+          f.failed_args.insert(name);
           error(at(f, key), "argument '" + name +
                                 "' has no default and is not given (expected " + name +
                                 ":=VALUE on the command line)");
         } else {
+          f.failed_args.insert(name);
           error(included_from, "include of '" + f.path + "' does not set argument '" + name +
                                    "', which has no default (expected it under args:)");
         }
@@ -543,7 +556,7 @@ class Loader {
                                 kind_name(entry));
         continue;
       }
-      YAML::Node file_node, args_node;
+      YAML::Node file_node = absent(), args_node = absent();
       for_each_key(f, entry, {"file", "args"}, "include entry",
                    [&](const std::string& k, const YAML::Node&, const YAML::Node& v) {
                      (k == "file" ? file_node : args_node) = v;
@@ -651,23 +664,33 @@ class Loader {
       error(at(f, n), label + " has no name (expected name: NAME)");
     }
     bool ok = !spec.name.empty();
-    YAML::Node params, exec_node;
+    if (YAML::Node ns = n["ns"]) {
+      auto s = scalar(f, ns, label + ": ns");
+      if (!s) {
+        ok = false;
+      } else if (!s->empty() && ((*s)[0] != '/' || s->back() == '/' ||
+                                 s->find("//") != std::string::npos)) {
+        error(at(f, ns), label + ": ns: expected '/name[/name...]', got '" + *s + "'");
+        ok = false;
+      } else {
+        spec.ns = *s;
+      }
+    }
+    if (!spec.name.empty()) {
+      auto full = spec.full_name();
+      auto [it, inserted] = names_.emplace(full, spec.where);
+      if (!inserted) {
+        error(at(f, n["name"]), "duplicate node name '" + full + "' (first defined at " +
+                                    it->second.to_string() + ")");
+        ok = false;
+      }
+    }
+    YAML::Node params = absent(), exec_node = absent();
     for_each_key(
         f, n, {"name", "exec", "ns", "params", "remaps", "env", "respawn", "required", "qos"},
         label, [&](const std::string& k, const YAML::Node&, const YAML::Node& v) {
           if (k == "exec") {
             exec_node = v;
-          } else if (k == "ns") {
-            auto s = scalar(f, v, label + ": ns");
-            if (!s) {
-              ok = false;
-            } else if (!s->empty() && ((*s)[0] != '/' || s->back() == '/' ||
-                                       s->find("//") != std::string::npos)) {
-              error(at(f, v), label + ": ns: expected '/name[/name...]', got '" + *s + "'");
-              ok = false;
-            } else {
-              spec.ns = *s;
-            }
           } else if (k == "params") {
             params = v;
           } else if (k == "remaps") {
@@ -709,15 +732,6 @@ class Loader {
       ok = false;
     }
     if (params) ok &= load_params(f, params, label, spec.exec, schema, &spec.params);
-    if (!spec.name.empty()) {
-      auto full = spec.full_name();
-      auto [it, inserted] = names_.emplace(full, spec.where);
-      if (!inserted) {
-        error(at(f, n["name"]), "duplicate node name '" + full + "' (first defined at " +
-                                    it->second.to_string() + ")");
-        ok = false;
-      }
-    }
     if (ok) graph.nodes.push_back(std::move(spec));
   }
 
@@ -775,7 +789,7 @@ class Loader {
     for_each_key(f, v, {"max_tries", "backoff_s", "backoff_max_s"}, what,
                  [&](const std::string& k, const YAML::Node&, const YAML::Node& val) {
                    bool integer = k == "max_tries";
-                   auto d = number(f, val, what + ": " + k, integer ? 0 : 0.001, integer);
+                   auto d = number(f, val, what + ": " + k, 0, integer, !integer);
                    if (!d) {
                      ok = false;
                    } else if (k == "max_tries") {
@@ -927,16 +941,15 @@ class Loader {
         }
       }
       std::string rendered;
-      for (auto& [text, node] : items) {
+      for (std::size_t index = 0; index < items.size(); ++index) {
+        const auto& [text, node] = items[index];
         std::string value = text;
         if (spec) {
           auto r = check_scalar(*spec, element_type(spec->type), text);
           if (!r) {
-            std::string msg = r.error().message;
-            if (is_list(spec->type) && msg.rfind("expected", 0) == 0) {
-              msg = "expected " + std::string(param_type_name(spec->type)) + ", element " + msg.substr(9);
-            }
-            error(at(f, node), pw + ": " + msg);
+            std::string element =
+                list_value ? "element " + std::to_string(index + 1) + ": " : std::string();
+            error(at(f, node), pw + ": " + element + r.error().message);
             ok = false;
             return;
           }
