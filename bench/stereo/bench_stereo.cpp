@@ -98,6 +98,9 @@ void emit(const StereoDataset& ds, const char* impl, const Score& s, double ms,
   std::fflush(stdout);
 }
 
+// Mesh figures for one dataset: every decimation method at the same target count, errors
+// against the depth map (what occlusion sees) and against the full step-2 tessellation
+// (what decimation alone adds).
 void run_mesh(const StereoDataset& ds, const cv::Mat& disparity_px) {
   st::StereoGeometry g;
   g.width_px = ds.left.cols;
@@ -109,29 +112,39 @@ void run_mesh(const StereoDataset& ds, const cv::Mat& disparity_px) {
   g.doffs_px = ds.doffs_px;
   auto depth = st::disparity_to_depth(disparity_px, g);
   if (!depth) return;
-  st::MeshOptions mo;
   const auto intr = st::DepthIntrinsics::from(g);
-  for (const char* method : {"meshopt", "meshopt-sloppy", "grid-subsample"}) {
-    mo.method = std::strcmp(method, "meshopt") == 0          ? st::DecimationMethod::kMeshopt
-                : std::strcmp(method, "meshopt-sloppy") == 0 ? st::DecimationMethod::kMeshoptSloppy
-                                                             : st::DecimationMethod::kGridSubsample;
+  cv::Mat full_depth;
+  for (const char* method : {"full", "meshopt", "meshopt-lockborder", "meshopt-step4",
+                             "meshopt-lockborder-step4", "meshopt-sloppy", "grid-subsample"}) {
+    const std::string m = method;
+    st::MeshOptions mo;
+    mo.method = m.rfind("meshopt", 0) == 0 ? st::DecimationMethod::kMeshopt
+                                            : st::DecimationMethod::kGridSubsample;
+    if (m == "full") mo.method = st::DecimationMethod::kNone;
+    if (m == "meshopt-sloppy") mo.method = st::DecimationMethod::kMeshoptSloppy;
+    mo.lock_border = m.find("lockborder") != std::string::npos;
+    mo.grid_step_px = m.find("step4") != std::string::npos ? 4 : 2;
     st::DepthMeshResult r;
     bool ok = true;
     const double ms = time_median(1, [&] {
-      auto m = st::build_depth_mesh(*depth, intr, mo);
-      ok = bool(m);
-      if (ok) r = std::move(*m);
+      auto res = st::build_depth_mesh(*depth, intr, mo);
+      ok = bool(res);
+      if (ok) r = std::move(*res);
     });
     if (!ok) continue;
     const auto err = st::measure_mesh_depth_error(r.mesh, *depth, intr);
+    if (m == "full") full_depth = st::render_mesh_depth(r.mesh, intr, depth->size());
+    const auto dec = st::measure_mesh_depth_error(r.mesh, full_depth, intr);
     std::printf(
-        "{\"bench\":\"stereo_mesh\",\"dataset\":\"%s\",\"impl\":\"%s\",\"triangles_before\":%zu,"
-        "\"triangles_after\":%zu,\"target_triangles\":%d,\"max_error_m\":%.4f,"
-        "\"p99_error_m\":%.4f,\"mean_error_m\":%.5f,\"coverage\":%.4f,\"tessellate_ms\":%.1f,"
-        "\"decimate_ms\":%.1f,\"ms\":%.1f}\n",
-        ds.name.c_str(), method, r.summary.triangles_before, r.summary.triangles_after,
-        mo.target_triangles, err.max_error_m, err.p99_error_m, err.mean_error_m, err.coverage,
-        r.summary.tessellate_ms, r.summary.decimate_ms, ms);
+        "{\"bench\":\"stereo_mesh\",\"dataset\":\"%s\",\"impl\":\"%s\",\"grid_step_px\":%d,"
+        "\"triangles_before\":%zu,\"triangles_after\":%zu,\"target_triangles\":%d,"
+        "\"max_error_m\":%.4f,\"p99_error_m\":%.4f,\"mean_error_m\":%.5f,\"max_rel_error\":%.4f,"
+        "\"p99_rel_error\":%.4f,\"coverage\":%.4f,\"max_error_vs_full_m\":%.4f,"
+        "\"p99_error_vs_full_m\":%.4f,\"tessellate_ms\":%.1f,\"decimate_ms\":%.1f,\"ms\":%.1f}\n",
+        ds.name.c_str(), method, mo.grid_step_px, r.summary.triangles_before,
+        r.summary.triangles_after, mo.target_triangles, err.max_error_m, err.p99_error_m,
+        err.mean_error_m, err.max_relative_error, err.p99_relative_error, err.coverage,
+        dec.max_error_m, dec.p99_error_m, r.summary.tessellate_ms, r.summary.decimate_ms, ms);
     std::fflush(stdout);
   }
 }

@@ -144,7 +144,8 @@ Result<DepthMeshResult, StereoError> build_depth_mesh(const cv::Mat& depth_m,
     std::size_t n = 0;
     if (o.method == DecimationMethod::kMeshopt) {
       n = meshopt_simplify(out.data(), m.indices.data(), m.indices.size(), m.vertices_m.data(),
-                           m.vertex_count(), 3 * sizeof(float), 3 * target, rel_error, 0,
+                           m.vertex_count(), 3 * sizeof(float), 3 * target, rel_error,
+                           o.lock_border ? unsigned(meshopt_SimplifyLockBorder) : 0u,
                            &result_error);
     } else {
       n = meshopt_simplifySloppy(out.data(), m.indices.data(), m.indices.size(),
@@ -211,7 +212,7 @@ MeshDepthError measure_mesh_depth_error(const DepthMesh& mesh, const cv::Mat& de
   MeshDepthError e;
   if (depth_m.empty() || depth_m.type() != CV_32FC1) return e;
   const cv::Mat r = render_mesh_depth(mesh, intr, depth_m.size());
-  std::vector<float> errs;
+  std::vector<float> errs, rel;
   std::size_t n_known = 0;
   double sum = 0;
   for (int y = 0; y < depth_m.rows; ++y) {
@@ -223,6 +224,7 @@ MeshDepthError measure_mesh_depth_error(const DepthMesh& mesh, const cv::Mat& de
       if (!std::isfinite(pr[x])) continue;
       const float d = std::abs(pr[x] - pd[x]);
       errs.push_back(d);
+      rel.push_back(d / pd[x]);
       sum += d;
     }
   }
@@ -233,6 +235,9 @@ MeshDepthError measure_mesh_depth_error(const DepthMesh& mesh, const cv::Mat& de
   std::nth_element(errs.begin(), errs.begin() + k99, errs.end());
   e.p99_error_m = errs[k99];
   e.max_error_m = *std::max_element(errs.begin() + k99, errs.end());
+  std::nth_element(rel.begin(), rel.begin() + k99, rel.end());
+  e.p99_relative_error = rel[k99];
+  e.max_relative_error = *std::max_element(rel.begin() + k99, rel.end());
   return e;
 }
 

@@ -44,13 +44,21 @@ struct MeshOptions {
   // differ by more than this fraction of the nearer one: 5% separates objects a few cm
   // apart at 1 m but keeps surfaces slanted up to ~85 degrees at step 2.
   double max_depth_jump_ratio = 0.05;
-  // Decimation: meshopt measured best (lowest max depth error at equal count), see bench.
+  // Decimation: meshopt with locked borders measured best (lowest max depth error at equal
+  // count, highest coverage) against meshopt unlocked, meshopt sloppy and a coarser grid;
+  // it is also the slowest (~50-150 ms for 150k triangles here): grid_step_px 4 cuts that
+  // by ~5x for a few % less coverage.
   DecimationMethod method = DecimationMethod::kMeshopt;
   // Triangles to decimate down to; 10k is what the renderer draws in ~0.5 ms here.
   int target_triangles = 10000;
   // Optional error bound, metres (meshopt stops at whichever of count or error comes first);
   // <= 0: no bound, the count decides.
   double target_error_m = 0.0;
+  // meshopt only: keep the mesh's borders (the silhouettes at depth discontinuities and the
+  // image border) in place, so decimation never moves an occluding edge. Measured (bench):
+  // max depth error against the full tessellation 0.36 vs 1.7 m on cones, 0.6 vs 5.6 m on
+  // Aloe 640x480 at 10k triangles, and the best coverage; it costs ~10% more time.
+  bool lock_border = true;
   bool IsValid(std::string* error) const;
 };
 
@@ -95,6 +103,8 @@ struct MeshDepthError {
   double max_error_m = 0;
   double p99_error_m = 0;
   double mean_error_m = 0;
+  double max_relative_error = 0;  // max |z_mesh - z_map| / z_map
+  double p99_relative_error = 0;
   double coverage = 0;  // share of the map's known pixels that the mesh covers
 };
 MeshDepthError measure_mesh_depth_error(const DepthMesh& mesh, const cv::Mat& depth_m,
