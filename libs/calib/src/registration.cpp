@@ -207,6 +207,11 @@ CalibResult<Registration> refine(const Vec3s& pts, const Vec2s& px, const scene:
   const int n_in = static_cast<int>(std::count(inliers.begin(), inliers.end(), true));
   reg.summary.num_inliers = n_in;
   reg.summary.rms_px = rms_of(reg.residuals_px, inliers);
+  const int n_behind = static_cast<int>(std::count(behind.begin(), behind.end(), true));
+  if (n_in < options.min_inliers && n_behind > 0)
+    return fail(Error::kDegenerate, "registration: " + std::to_string(n_behind) + " of " + std::to_string(pts.size()) +
+                                        " model points lie behind the camera; only " + std::to_string(n_in) +
+                                        " fit (need " + std::to_string(options.min_inliers) + ")");
   if (n_in < options.min_inliers)
     return fail(Error::kSolverFailed, "registration: only " + std::to_string(n_in) + " of " +
                                           std::to_string(pts.size()) + " points fit (need " +

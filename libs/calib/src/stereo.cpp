@@ -158,6 +158,27 @@ CalibResult<StereoResult> calibrate_stereo(const std::vector<BoardObservation>& 
   return result;
 }
 
+CalibResult<std::pair<std::vector<BoardObservation>, std::vector<BoardObservation>>> detect_stereo_pairs(
+    const std::vector<std::string>& left_paths, const std::vector<std::string>& right_paths,
+    const BoardSpec& board, const BoardDetectionOptions& options, std::vector<std::string>* failures) {
+  if (left_paths.size() != right_paths.size())
+    return fail(Error::kInvalidInput, "stereo: " + std::to_string(left_paths.size()) + " left images but " +
+                                          std::to_string(right_paths.size()) + " right images");
+  std::pair<std::vector<BoardObservation>, std::vector<BoardObservation>> out;
+  for (size_t i = 0; i < left_paths.size(); ++i) {
+    std::vector<std::string> f;
+    auto l = detect_board_in_files({left_paths[i]}, board, options, &f);
+    auto r = detect_board_in_files({right_paths[i]}, board, options, &f);
+    if (l.size() == 1 && r.size() == 1) {
+      out.first.push_back(std::move(l[0]));
+      out.second.push_back(std::move(r[0]));
+    } else if (failures) {
+      for (auto& m : f) failures->push_back("pair " + std::to_string(i) + ": " + m);
+    }
+  }
+  return out;
+}
+
 CalibResult<void> save_stereo(const std::string& path, const StereoResult& result) {
   if (!result.summary.meets_quality)
     return fail(Error::kQualityThreshold, "not writing " + path + ": stereo calibration misses its quality threshold (" +

@@ -7,6 +7,7 @@
 // Thread-safety: free functions without shared state.
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -61,6 +62,13 @@ struct StereoResult {
 CalibResult<StereoResult> calibrate_stereo(const std::vector<BoardObservation>& left,
                                            const std::vector<BoardObservation>& right,
                                            const StereoOptions& options = {});
+
+/// Detects the board in left_paths[i] and right_paths[i]; a pair is kept only when both
+/// views show it (otherwise "left: reason" / "right: reason" goes to *failures). kInvalidInput
+/// when the two lists differ in length.
+CalibResult<std::pair<std::vector<BoardObservation>, std::vector<BoardObservation>>> detect_stereo_pairs(
+    const std::vector<std::string>& left_paths, const std::vector<std::string>& right_paths,
+    const BoardSpec& board, const BoardDetectionOptions& options, std::vector<std::string>* failures);
 
 /// Writes result.model (scene::write_stereo_model) unless it missed its thresholds
 /// (kQualityThreshold, nothing written).
