@@ -358,6 +358,7 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
 
   // --- draw ------------------------------------------------------------------------------
   I.fbo.bind();
+  I.fbo.set_draw_buffers((select.composite ? 1u : 0u) | (select.key ? 2u : 0u) | (select.mask ? 4u : 0u));
   glViewport(0, 0, W, H);
   glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
   glDepthMask(GL_TRUE);

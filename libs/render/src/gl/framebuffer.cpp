@@ -16,6 +16,7 @@ RenderResult<Framebuffer> Framebuffer::create(const std::vector<const Texture2D*
     draw.push_back(GL_COLOR_ATTACHMENT0 + GLenum(i));
   }
   glNamedFramebufferDrawBuffers(fb.id_, GLsizei(draw.size()), draw.data());
+  fb.attachments_ = int(colour.size());
   glCreateRenderbuffers(1, &fb.depth_);
   glNamedRenderbufferStorage(fb.depth_, GL_DEPTH_COMPONENT32F, fb.width_, fb.height_);
   glNamedFramebufferRenderbuffer(fb.id_, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, fb.depth_);
@@ -34,6 +35,8 @@ Framebuffer& Framebuffer::operator=(Framebuffer&& o) noexcept {
     depth_ = o.depth_;
     width_ = o.width_;
     height_ = o.height_;
+    attachments_ = o.attachments_;
+    draw_mask_ = o.draw_mask_;
     o.id_ = 0;
     o.depth_ = 0;
   }
@@ -43,6 +46,16 @@ Framebuffer& Framebuffer::operator=(Framebuffer&& o) noexcept {
 Framebuffer::~Framebuffer() {
   if (id_) glDeleteFramebuffers(1, &id_);
   if (depth_) glDeleteRenderbuffers(1, &depth_);
+}
+
+void Framebuffer::set_draw_buffers(unsigned mask) {
+  if (mask == draw_mask_) return;
+  draw_mask_ = mask;
+  std::vector<GLenum> draw;
+  for (int i = 0; i < attachments_; ++i) {
+    draw.push_back((mask >> i) & 1u ? GL_COLOR_ATTACHMENT0 + GLenum(i) : GL_NONE);
+  }
+  glNamedFramebufferDrawBuffers(id_, GLsizei(draw.size()), draw.data());
 }
 
 void Framebuffer::read(int index, GLenum format, GLenum type, void* pixels) const {

@@ -25,6 +25,9 @@ class Framebuffer {
   ~Framebuffer();
 
   void bind() const { glBindFramebuffer(GL_FRAMEBUFFER, id_); }
+  /// Enables drawing into attachment i when bit i of `mask` is set (others get GL_NONE, so
+  /// fragment outputs to them cost nothing).
+  void set_draw_buffers(unsigned mask);
   /// Reads attachment `index` (rows bottom-up in GL = image rows top-down as the renderer
   /// draws them) into tightly packed memory.
   void read(int index, GLenum format, GLenum type, void* pixels) const;
@@ -35,6 +38,8 @@ class Framebuffer {
   GLuint depth_ = 0;
   int width_ = 0;
   int height_ = 0;
+  int attachments_ = 0;
+  unsigned draw_mask_ = ~0u;
 };
 
 }  // namespace argraph::render::gl

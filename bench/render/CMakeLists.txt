@@ -1,0 +1,8 @@
+# bench_render: frames/s of the occlusion renderer per mode, image size and object count,
+# beside the transfer floor (upload image + depth, read back, draw nothing). JSON lines.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc)
+argraph_executable(bench_render
+  SOURCES bench_render.cpp
+  LIBS argraph::render argraph::scene PkgConfig::EPOXY opencv_core opencv_imgproc)

@@ -1,0 +1,167 @@
+// bench_render: ms per frame of OcclusionRenderer::render() (upload, draw, read back the
+// composite) per mode at 640x480 and 1280x720 with 1, 10, 100 spheres of 10k triangles, and
+// the transfer floor in the same process: upload the RGB image (as BGRA) and the R32F depth,
+// read back RGBA8, draw nothing. One JSON line per configuration on stdout.
+//
+// Usage: bench_render [--quick]   (LP_NUM_THREADS defaults to 2 here: the CI machine has 2
+// cores; set it to override.)
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include <epoxy/gl.h>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <argraph/render/occlusion_renderer.h>
+
+namespace {
+
+using namespace argraph;
+using Clock = std::chrono::steady_clock;
+
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+// Median ms of `fn` over at least min_frames and about budget_ms, after 3 warm-up calls.
+template <class Fn>
+double median_ms(Fn&& fn, int min_frames, double budget_ms) {
+  for (int i = 0; i < 3; ++i) fn();
+  std::vector<double> t;
+  const auto start = Clock::now();
+  while (int(t.size()) < min_frames || (ms_since(start) < budget_ms && t.size() < 500)) {
+    const auto t0 = Clock::now();
+    fn();
+    t.push_back(ms_since(t0));
+  }
+  std::nth_element(t.begin(), t.begin() + long(t.size() / 2), t.end());
+  return t[t.size() / 2];
+}
+
+// The floor: raw GL on the renderer's context, same formats as the renderer.
+double transfer_floor_ms(int w, int h, const cv::Mat& bgra, const cv::Mat& depth, double budget_ms) {
+  GLuint tex[3], fbo;
+  glCreateTextures(GL_TEXTURE_2D, 3, tex);
+  glTextureStorage2D(tex[0], 1, GL_RGBA8, w, h);
+  glTextureStorage2D(tex[1], 1, GL_R32F, w, h);
+  glTextureStorage2D(tex[2], 1, GL_RGBA8, w, h);
+  glCreateFramebuffers(1, &fbo);
+  glNamedFramebufferTexture(fbo, GL_COLOR_ATTACHMENT0, tex[2], 0);
+  glBindFramebuffer(GL_FRAMEBUFFER, fbo);
+  std::vector<unsigned char> out(size_t(w) * size_t(h) * 4);
+  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  const double ms = median_ms(
+      [&] {
+        glTextureSubImage2D(tex[0], 0, 0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, bgra.data);
+        glTextureSubImage2D(tex[1], 0, 0, 0, w, h, GL_RED, GL_FLOAT, depth.data);
+        glReadPixels(0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, out.data());
+      },
+      10, budget_ms);
+  glBindFramebuffer(GL_FRAMEBUFFER, 0);
+  glDeleteFramebuffers(1, &fbo);
+  glDeleteTextures(3, tex);
+  return ms;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+  setenv("LP_NUM_THREADS", "2", 0);
+  const char* lp = std::getenv("LP_NUM_THREADS");
+  const double budget_ms = quick ? 150 : 600;
+  const int sizes[2][2] = {{640, 480}, {1280, 720}};
+  for (const auto& sz : sizes) {
+    const int W = sz[0], H = sz[1];
+    const double f = 0.9 * W;
+    const auto cam = scene::CameraModel::pinhole(W, H, f, f, (W - 1) / 2.0, (H - 1) / 2.0);
+    auto r = render::OcclusionRenderer::create(cam);
+    if (!r) {
+      std::fprintf(stderr, "bench_render: %s\n", r.error().message.c_str());
+      return 1;
+    }
+    const auto& info = r->context_info();
+    // A 10,000-triangle sphere, and a real box as the phantom.
+    const auto sphere = *r->add_model(render::make_sphere(0.07, 51, 100));
+    const auto real_box = *r->add_model(render::make_box(0.8, 0.6, 0.4));
+    // The real scene: a slanted wall from 2.2 m (left) to 3.2 m (right) with the box's
+    // front face at 1.8 m in the middle (the analytic depth map of this scene).
+    cv::Mat image(H, W, CV_8UC3), depth(H, W, CV_32FC1);
+    cv::randu(image, 0, 255);
+    for (int v = 0; v < H; ++v)
+      for (int u = 0; u < W; ++u) {
+        const double x = (u - cam.cx()) / f, y = (v - cam.cy()) / f;
+        const double wall = 2.2 + double(u) / W;
+        depth.at<float>(v, u) = (std::abs(x * 1.8) <= 0.4 && std::abs(y * 1.8) <= 0.3) ? 1.8f : float(wall);
+      }
+    cv::Mat bgra;
+    cv::cvtColor(image, bgra, cv::COLOR_BGR2BGRA);
+    // Depth mesh: a 160x120 grid of the depth map.
+    std::vector<float> mesh_v;
+    std::vector<std::uint32_t> mesh_i;
+    const int gw = 160, gh = 120;
+    for (int j = 0; j < gh; ++j)
+      for (int i = 0; i < gw; ++i) {
+        const int u = i * (W - 1) / (gw - 1), v = j * (H - 1) / (gh - 1);
+        const double z = depth.at<float>(v, u);
+        mesh_v.insert(mesh_v.end(), {float((u - cam.cx()) / f * z), float((v - cam.cy()) / f * z), float(z)});
+      }
+    for (int j = 0; j + 1 < gh; ++j)
+      for (int i = 0; i + 1 < gw; ++i) {
+        const auto a = std::uint32_t(j * gw + i), b = a + 1, c = a + std::uint32_t(gw), d = c + 1;
+        mesh_i.insert(mesh_i.end(), {a, b, c, b, d, c});
+      }
+    const std::vector<render::PhantomObject> phantoms{
+        {real_box, Eigen::Isometry3d(Eigen::Translation3d(0, 0, 2.0)), render::ParentFrame::kCamera}};
+
+    const double floor_ms = transfer_floor_ms(W, H, bgra, depth, budget_ms);
+    std::printf("{\"bench\":\"render_floor\",\"width\":%d,\"height\":%d,\"floor_ms\":%.3f,"
+                "\"renderer\":\"%s\",\"platform\":\"%s\",\"lp_num_threads\":\"%s\"}\n",
+                W, H, floor_ms, info.gl_renderer.c_str(), info.platform.c_str(), lp ? lp : "");
+    std::fflush(stdout);
+    for (const int n : {1, 10, 100}) {
+      // Spheres on a grid in a 1.2 x 0.9 m window at 1.5 .. 2.7 m: some hidden, some not.
+      std::vector<render::VirtualObject> objects;
+      const int cols = int(std::ceil(std::sqrt(n * 4.0 / 3.0)));
+      for (int k = 0; k < n; ++k) {
+        const int i = k % cols, j = k / cols;
+        const double z = 1.5 + 1.2 * ((k * 7) % 11) / 10.0;
+        const double x = (cols == 1 ? 0 : -0.6 + 1.2 * i / (cols - 1)) * z / 2;
+        const double y = (-0.45 + 0.9 * (j + 0.5) / std::max(1, (n + cols - 1) / cols)) * z / 2;
+        objects.push_back({sphere, Eigen::Isometry3d(Eigen::Translation3d(x, y, z)),
+                           render::ParentFrame::kCamera, {}, std::array<float, 4>{0.9f, 0.5f, 0.1f, 1}});
+      }
+      for (auto mode : {render::OcclusionMode::kNone, render::OcclusionMode::kModel,
+                        render::OcclusionMode::kZBuffer, render::OcclusionMode::kMesh,
+                        render::OcclusionMode::kMixed}) {
+        r->set_mode(mode);
+        render::FrameInput in;
+        in.image = image;
+        in.objects = objects;
+        if (mode == render::OcclusionMode::kZBuffer || mode == render::OcclusionMode::kMixed) in.depth_m = depth;
+        if (mode == render::OcclusionMode::kModel || mode == render::OcclusionMode::kMixed) in.phantoms = phantoms;
+        if (mode == render::OcclusionMode::kMesh) in.depth_mesh = {mesh_v, mesh_i};
+        render::FrameOutputs out;
+        bool ok = true;
+        const double ms = median_ms([&] { ok = ok && bool(r->render(in, {}, &out)); }, 5, budget_ms);
+        if (!ok) {
+          std::fprintf(stderr, "bench_render: render failed\n");
+          return 1;
+        }
+        std::printf("{\"bench\":\"render\",\"mode\":\"%s\",\"width\":%d,\"height\":%d,\"objects\":%d,"
+                    "\"triangles\":%zu,\"ms\":%.3f,\"fps\":%.1f,\"floor_ms\":%.3f,\"renderer\":\"%s\"}\n",
+                    render::to_string(mode), W, H, n, size_t(n) * 10000, ms, 1000.0 / ms, floor_ms,
+                    info.gl_renderer.c_str());
+        std::fflush(stdout);
+      }
+    }
+  }
+  return 0;
+}
