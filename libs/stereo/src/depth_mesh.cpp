@@ -153,6 +153,17 @@ Result<DepthMeshResult, StereoError> build_depth_mesh(const cv::Mat& depth_m,
                                  3 * target, rel_error, &result_error);
     }
     out.resize(n);
+    if (o.method == DecimationMethod::kMeshopt && o.lock_border && n > 3 * target + 3 * target / 5) {
+      // Locked borders alone can hold more vertices than the target allows (small targets,
+      // ragged silhouettes): finish without the lock so the count is still met.
+      std::vector<std::uint32_t> again(n);
+      float e2 = 0;
+      n = meshopt_simplify(again.data(), out.data(), n, m.vertices_m.data(), m.vertex_count(),
+                           3 * sizeof(float), 3 * target, rel_error, 0, &e2);
+      again.resize(n);
+      out.swap(again);
+      result_error = std::max(result_error, e2);
+    }
     m.indices.swap(out);
     compact(&m);
     r.summary.simplify_error_m = double(result_error) * scale;

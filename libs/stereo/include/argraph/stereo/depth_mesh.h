@@ -57,7 +57,8 @@ struct MeshOptions {
   // meshopt only: keep the mesh's borders (the silhouettes at depth discontinuities and the
   // image border) in place, so decimation never moves an occluding edge. Measured (bench):
   // max depth error against the full tessellation 0.36 vs 1.7 m on cones, 0.6 vs 5.6 m on
-  // Aloe 640x480 at 10k triangles, and the best coverage; it costs ~10% more time.
+  // Aloe 640x480 at 10k triangles, and the best coverage; it costs ~10% more time. When
+  // the locked result is still over 1.2x the target, a second, unlocked pass meets it.
   bool lock_border = true;
   bool IsValid(std::string* error) const;
 };
