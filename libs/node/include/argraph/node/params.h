@@ -46,6 +46,8 @@ using ParamValue = std::variant<bool, std::int64_t, double, std::string, std::ve
 struct Range {
   std::optional<double> min;
   std::optional<double> max;
+  static Range at_least(double v) { return {v, std::nullopt}; }
+  static Range at_most(double v) { return {std::nullopt, v}; }
 };
 
 /// One declared parameter.
