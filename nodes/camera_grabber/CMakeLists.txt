@@ -1,0 +1,2 @@
+argraph_executable(camera_grabber SOURCES main.cpp
+  LIBS argraph::camera argraph::node argraph::convert argraph::scene)

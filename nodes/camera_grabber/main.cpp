@@ -1,0 +1,159 @@
+// camera_grabber: publishes frames of a camera::Source on /camera/<side>/image, and the
+// calibration files latched on /camera/<side>/calibration. Each frame goes from the driver
+// buffer into the loaned bus slot with one copy (debayering included).
+//   camera_grabber --list                       every backend's devices
+//   camera_grabber --param source=SPEC [--frames N]   N frames, then one JSON line
+#include <cstdio>
+#include <cstring>
+#include <string>
+
+#include <argraph/camera/source.h>
+#include <argraph/convert/convert.h>
+#include <argraph/core/time.h>
+#include <argraph/node/start.h>
+#include <spdlog/spdlog.h>
+
+using namespace argraph;
+
+namespace {
+node::Params declare() {
+  node::Params p;
+  p.declare_string("source", "aravis:", "aravis:ID, libcamera:INDEX|ID, files:GLOB, video:FILE, "
+                   "stereo:LEFT_GLOB,RIGHT_GLOB");
+  p.declare_string("encoding", "rgb8", "published encoding; 'raw' keeps the camera's",
+                   {"rgb8", "bgr8", "mono8", "raw"});
+  p.declare_string("calibration", "", "left (or only) camera calibration file, latched");
+  p.declare_string("calibration_right", "", "right camera calibration file, latched");
+  p.declare_string("frame_id", "camera_left", "optical frame of the left (or only) camera");
+  p.declare_string("frame_id_right", "camera_right", "optical frame of the right camera");
+  p.declare_string("pixel_format", "", "GenICam PixelFormat to request (Mono8, RGB8, BayerRG8..)");
+  p.declare_int("width", 0, "region width in pixels, 0 keeps the camera's", {0, 65535});
+  p.declare_int("height", 0, "region height in pixels, 0 keeps the camera's", {0, 65535});
+  p.declare_int("offset_x", 0, "region x offset in pixels", {0, 65535});
+  p.declare_int("offset_y", 0, "region y offset in pixels", {0, 65535});
+  p.declare_double("frame_rate_hz", 0, "acquisition / file frame rate, 0 keeps the camera's", {0, 10000});
+  p.declare_double("exposure_us", -1, "exposure in microseconds, <0 keeps the camera's");
+  p.declare_double("gain_db", -1, "analog gain in dB, <0 keeps the camera's");
+  p.declare_string("trigger", "off", "off, software, or a trigger line name (Line1)");
+  p.declare_int("buffers", 8, "driver buffers in the pool", {2, 256});
+  p.declare_bool("loop", false, "files/video: start again at the end");
+  p.declare_int("frames", 0, "stop after this many frames (0: run until stopped)", {0, 1e12});
+  return p;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--list")) {
+      std::vector<std::string> notes;
+      for (const auto& d : camera::list_devices(&notes)) {
+        std::printf("%-40s %s\n", d.spec.c_str(), d.description.c_str());
+      }
+      for (const auto& n : notes) std::printf("# %s\n", n.c_str());
+      return 0;
+    }
+  }
+  node::StartOptions so;
+  so.allow_extra_args = true;  // --frames N
+  auto started = node::start_node(argc, argv, "camera_grabber", declare(),
+                                  "Publishes camera frames and calibration on the bus", so);
+  if (!started.node) return started.exit_code;
+  node::Node& n = *started.node;
+  const node::Params& p = n.params();
+  std::int64_t max_frames = p.get_int("frames");
+  for (std::size_t i = 0; i + 1 < started.rest.size(); ++i) {
+    if (started.rest[i] == "--frames") max_frames = std::stoll(started.rest[i + 1]);
+  }
+  camera::SourceOptions o;
+  o.pixel_format = p.get_string("pixel_format");
+  o.width_px = int(p.get_int("width"));
+  o.height_px = int(p.get_int("height"));
+  o.offset_x_px = int(p.get_int("offset_x"));
+  o.offset_y_px = int(p.get_int("offset_y"));
+  o.frame_rate_hz = p.get_double("frame_rate_hz");
+  o.exposure_us = p.get_double("exposure_us");
+  o.gain_db = p.get_double("gain_db");
+  o.trigger = p.get_string("trigger");
+  o.buffers = int(p.get_int("buffers"));
+  o.loop = p.get_bool("loop");
+  auto source = camera::open_source(p.get_string("source"), o);
+  if (!source) {
+    n.log().error("{}", source.error().message);
+    return 1;
+  }
+  n.log().info("{}", (*source)->describe());
+
+  const char* sides[2] = {"left", "right"};
+  const std::string frames[2] = {p.get_string("frame_id"), p.get_string("frame_id_right")};
+  const std::string calib[2] = {p.get_string("calibration"), p.get_string("calibration_right")};
+  std::vector<node::Publisher<foxglove::CameraCalibration>> calib_pubs;
+  for (int v = 0; v < (*source)->views(); ++v) {
+    if (calib[v].empty()) continue;
+    auto model = scene::read_camera_model(calib[v]);
+    if (!model) {
+      n.log().error("{}", model.error().message);
+      return 1;
+    }
+    model->frame_id = frames[v];
+    bus::TopicOptions latched;
+    latched.history_depth = 1;
+    latched.slot_bytes = 64 << 10;
+    auto pub = n.advertise<foxglove::CameraCalibration>(
+        std::string("/camera/") + sides[v] + "/calibration", latched);
+    if (!pub) return n.log().error("{}", pub.error().message), 1;
+    auto r = pub->build_and_publish(wall_now_ns(), [&](auto& b) {
+      return convert::build_calibration(b, *model, wall_now_ns());
+    });
+    if (!r) return n.log().error("{}", r.error().message), 1;
+    calib_pubs.push_back(std::move(*pub));
+  }
+
+  const std::string want = p.get_string("encoding");
+  std::vector<node::Publisher<foxglove::RawImage>> pubs((*source)->views());
+  std::uint64_t published = 0, failed = 0;
+  std::int64_t first = 0, last = 0;
+  const std::int64_t t0 = steady_now_ns();
+  while (n.ok() && (max_frames == 0 || std::int64_t(published) < max_frames)) {
+    auto got = (*source)->grab(std::chrono::milliseconds(200), [&](std::span<const camera::FrameView> views) {
+      for (std::size_t v = 0; v < views.size(); ++v) {
+        const camera::FrameView& f = views[v];
+        const std::string enc = want == "raw" ? f.encoding : want;
+        const std::size_t step = std::size_t(f.width_px) * camera::bytes_per_pixel(enc);
+        if (!pubs[v].valid()) {
+          bus::TopicOptions t;
+          t.slot_bytes = step * f.height_px + (64 << 10);
+          t.slots = 8;
+          auto pub = n.advertise<foxglove::RawImage>(std::string("/camera/") + sides[v] + "/image", t);
+          if (!pub) return n.report_error(pub.error().message);
+          pubs[v] = std::move(*pub);
+        }
+        auto r = pubs[v].build_and_publish(f.stamp_ns, [&](flatbuffers::FlatBufferBuilder& b) {
+          auto frame = b.CreateString(frames[v]);
+          auto e = b.CreateString(enc);
+          std::uint8_t* dst = nullptr;
+          auto data = b.CreateUninitializedVector<std::uint8_t>(step * f.height_px, &dst);
+          if (auto c = camera::convert(f, enc, {dst, step * f.height_px}, step); !c) {
+            n.report_error(c.error().message);
+          }
+          const foxglove::Time t = convert::to_time(f.stamp_ns);
+          return foxglove::CreateRawImage(b, &t, frame, f.width_px, f.height_px, e, step, data);
+        });
+        if (!r) ++failed, n.report_error(r.error().message);
+      }
+      if (!first) first = views[0].stamp_ns;
+      last = views[0].stamp_ns;
+      ++published;
+    });
+    if (!got && got.error().code == camera::CameraError::kEndOfStream) break;
+    if (!got && got.error().code != camera::CameraError::kTimeout) n.log().warn("{}", got.error().message);
+    (void)n.spin_once(std::chrono::nanoseconds(0));
+  }
+  const double s = double(steady_now_ns() - t0) / 1e9;
+  if (max_frames > 0) {
+    std::printf("{\"frames\":%llu,\"dropped\":%llu,\"fps\":%.2f,\"first_stamp_ns\":%lld,"
+                "\"last_stamp_ns\":%lld}\n",
+                (unsigned long long)published, (unsigned long long)((*source)->dropped() + failed),
+                s > 0 ? published / s : 0.0, (long long)first, (long long)last);
+  }
+  return 0;
+}

@@ -1,0 +1,172 @@
+// camera_grabber as a process: frames from the fake GigE Vision camera reach a subscriber on
+// the bus; the node survives the camera's death and resumes with a new one.
+#include <gtest/gtest.h>
+
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <argraph/convert/convert.h>
+#include <argraph/node/node.h>
+
+extern char** environ;
+
+namespace {
+
+using namespace std::chrono_literals;
+using namespace argraph;
+
+struct Process {
+  pid_t pid = -1;
+  std::string out_path;
+  Process(std::vector<std::string> args, const std::string& graph, std::string out = "") {
+    out_path = out;
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    std::vector<std::string> env_s;
+    for (char** e = environ; *e; ++e) {
+      if (std::string(*e).rfind("ARGRAPH_GRAPH=", 0) != 0) env_s.emplace_back(*e);
+    }
+    env_s.push_back("ARGRAPH_GRAPH=" + graph);
+    std::vector<char*> envp;
+    for (auto& e : env_s) envp.push_back(e.data());
+    envp.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    if (!out.empty()) {
+      posix_spawn_file_actions_addopen(&fa, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    }
+    if (posix_spawnp(&pid, argv[0], &fa, nullptr, argv.data(), envp.data()) != 0) pid = -1;
+    posix_spawn_file_actions_destroy(&fa);
+  }
+  int wait_exit() {
+    int status = 0;
+    waitpid(pid, &status, 0);
+    pid = -1;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  }
+  bool alive() const { return pid > 0 && ::kill(pid, 0) == 0 && waitpid(pid, nullptr, WNOHANG) == 0; }
+  void stop(int sig = SIGTERM) {
+    if (pid > 0) {
+      ::kill(pid, sig);
+      wait_exit();
+    }
+  }
+  ~Process() { stop(SIGKILL); }
+  std::string output() const {
+    std::ifstream in(out_path);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+  }
+};
+
+std::string grabber() { return std::string(ARGRAPH_BIN_DIR) + "/camera_grabber"; }
+
+std::unique_ptr<node::Node> make_node(const std::string& graph) {
+  node::NodeOptions o;
+  o.name = "test_subscriber";
+  o.graph = graph;
+  o.status_period = 0ms;
+  o.handle_signals = false;
+  auto n = node::Node::create(o);
+  EXPECT_TRUE(n) << n.error().message;
+  return n ? std::move(*n) : nullptr;
+}
+
+TEST(CameraGrabber, HundredFakeGigEFramesReachASubscriber) {
+  const std::string graph = "camgrab" + std::to_string(getpid());
+  Process cam({"arv-fake-gv-camera-0.8", "-i", "127.0.0.1", "-s", "GV03"}, graph);
+  ASSERT_GT(cam.pid, 0);
+  std::this_thread::sleep_for(1s);
+  auto n = make_node(graph);
+  ASSERT_TRUE(n);
+  int frames = 0;
+  std::int64_t last = 0;
+  node::SubscribeOptions so;
+  so.bus.reliability = bus::Reliability::kReliable;
+  auto sub = n->subscribe<foxglove::RawImage>(
+      "/camera/left/image",
+      [&](const foxglove::RawImage& m, const bus::Sample&) {
+        EXPECT_EQ(m.width(), 512u);
+        EXPECT_EQ(m.height(), 512u);
+        EXPECT_EQ(m.encoding()->str(), "rgb8");
+        EXPECT_EQ(m.data()->size(), 512u * 512 * 3);
+        const std::int64_t stamp = convert::from_time(m.timestamp());
+        EXPECT_GT(stamp, last);
+        last = stamp;
+        ++frames;
+      },
+      so);
+  ASSERT_TRUE(sub) << sub.error().message;
+  const std::string out = "/tmp/argraph_camgrab_" + std::to_string(getpid()) + ".json";
+  Process g({grabber(), "--param", "source=aravis:Aravis-Fake-GV03", "--param",
+             "frame_rate_hz=50", "--frames", "100"},
+            graph, out);
+  ASSERT_GT(g.pid, 0);
+  const auto deadline = std::chrono::steady_clock::now() + 60s;
+  while (frames < 100 && std::chrono::steady_clock::now() < deadline) {
+    (void)n->spin_once(50ms);
+  }
+  EXPECT_EQ(g.wait_exit(), 0);
+  EXPECT_EQ(frames, 100);
+  const std::string json = g.output();
+  std::remove(out.c_str());
+  EXPECT_NE(json.find("\"frames\":100"), std::string::npos) << json;
+  EXPECT_NE(json.find("\"first_stamp_ns\""), std::string::npos) << json;
+}
+
+TEST(CameraGrabber, KeepsRunningWhenTheCameraDiesAndResumesWithANewOne) {
+  const std::string graph = "camgrab2" + std::to_string(getpid());
+  auto cam = std::make_unique<Process>(
+      std::vector<std::string>{"arv-fake-gv-camera-0.8", "-i", "127.0.0.1", "-s", "GV04"}, graph);
+  std::this_thread::sleep_for(1s);
+  auto n = make_node(graph);
+  ASSERT_TRUE(n);
+  int frames = 0;
+  auto sub = n->subscribe<foxglove::RawImage>(
+      "/camera/left/image", [&](const foxglove::RawImage&, const bus::Sample&) { ++frames; });
+  ASSERT_TRUE(sub);
+  Process g({grabber(), "--param", "source=aravis:Aravis-Fake-GV04", "--param",
+             "frame_rate_hz=30"},
+            graph);
+  auto spin_until = [&](int want, std::chrono::seconds limit) {
+    const auto deadline = std::chrono::steady_clock::now() + limit;
+    while (frames < want && std::chrono::steady_clock::now() < deadline) (void)n->spin_once(50ms);
+  };
+  spin_until(10, 30s);
+  ASSERT_GE(frames, 10);
+  cam->stop(SIGKILL);
+  std::this_thread::sleep_for(8s);  // past the grabber's 5 s loss detection
+  ASSERT_TRUE(g.alive()) << "camera_grabber died with its camera";
+  (void)n->spin_once(10ms);
+  const int before = frames;
+  cam = std::make_unique<Process>(
+      std::vector<std::string>{"arv-fake-gv-camera-0.8", "-i", "127.0.0.1", "-s", "GV04"}, graph);
+  spin_until(before + 10, 60s);
+  EXPECT_GE(frames, before + 10) << "publishing did not resume";
+  EXPECT_TRUE(g.alive());
+  g.stop(SIGTERM);
+}
+
+TEST(CameraGrabber, MissingLibcameraCameraExitsNonZeroWithAPlainMessage) {
+  const std::string out = "/tmp/argraph_camgrab_lc_" + std::to_string(getpid()) + ".txt";
+  Process g({"/bin/sh", "-c", grabber() + " --param source=libcamera:0 2>&1"}, "lc" + std::to_string(getpid()), out);
+  EXPECT_NE(g.wait_exit(), 0);
+  const std::string text = g.output();
+  std::remove(out.c_str());
+  EXPECT_NE(text.find("found 0 camera"), std::string::npos) << text;
+}
+
+}  // namespace
