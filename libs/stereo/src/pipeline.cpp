@@ -27,11 +27,8 @@ bool PipelineOptions::IsValid(std::string* error) const {
   return true;
 }
 
-Result<StereoPipeline, StereoError> StereoPipeline::create(const scene::StereoModel& model,
-                                                           const PipelineOptions& options) {
-  std::string why;
-  if (!options.IsValid(&why)) return fail(StereoError::kInvalidOptions, "PipelineOptions: " + why);
-  auto rect = Rectifier::create(model, options.rectifier);
+Result<StereoPipeline, StereoError> StereoPipeline::with_rectifier(
+    Result<Rectifier, StereoError> rect, const PipelineOptions& options) {
   if (!rect) return fail(rect.error().code, rect.error().message);
   auto m = StereoMatcher::create(options.matcher);
   if (!m) return fail(m.error().code, m.error().message);
@@ -40,6 +37,21 @@ Result<StereoPipeline, StereoError> StereoPipeline::create(const scene::StereoMo
   p.camera_ = rect->rectified_left();
   p.rectifier_.emplace(std::move(*rect));
   return p;
+}
+
+Result<StereoPipeline, StereoError> StereoPipeline::create(const scene::StereoModel& model,
+                                                           const PipelineOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) return fail(StereoError::kInvalidOptions, "PipelineOptions: " + why);
+  return with_rectifier(Rectifier::create(model, options.rectifier), options);
+}
+
+Result<StereoPipeline, StereoError> StereoPipeline::create(const scene::CameraModel& left,
+                                                           const scene::CameraModel& right,
+                                                           const PipelineOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) return fail(StereoError::kInvalidOptions, "PipelineOptions: " + why);
+  return with_rectifier(Rectifier::create_from_cameras(left, right, options.rectifier), options);
 }
 
 Result<StereoPipeline, StereoError> StereoPipeline::create(const StereoGeometry& g,

@@ -88,6 +88,65 @@ Result<Rectifier, StereoError> Rectifier::create(const scene::StereoModel& model
   return r;
 }
 
+Result<Rectifier, StereoError> Rectifier::create_from_cameras(const scene::CameraModel& L,
+                                                              const scene::CameraModel& R,
+                                                              const RectifierOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) return fail(StereoError::kInvalidOptions, "RectifierOptions: " + why);
+  if (!(L.fx() > 0 && L.fy() > 0 && R.fx() > 0 && R.fy() > 0))
+    return fail(StereoError::kMissingCalibration,
+                "camera calibration: left/right K has no focal length");
+  if (!(L.P[0] > 0 && R.P[0] > 0))
+    return fail(StereoError::kMissingCalibration,
+                "camera calibration: no rectified projection P (a stereo calibration is needed)");
+  if (L.width_px <= 0 || L.height_px <= 0 || L.width_px != R.width_px ||
+      L.height_px != R.height_px)
+    return fail(StereoError::kSizeMismatch, "camera calibration: left is " +
+                                                size_str(L.width_px, L.height_px) +
+                                                ", right is " + size_str(R.width_px, R.height_px));
+  if (std::abs(R.P[7]) > std::abs(R.P[3]))
+    return fail(StereoError::kUnsupported,
+                "camera calibration: vertical rig (P of the right camera has Ty); only "
+                "left/right pairs are supported");
+  if (R.P[3] == 0)
+    return fail(StereoError::kMissingCalibration,
+                "camera calibration: right P has Tx = 0 (no baseline)");
+  if (R.P[3] > 0)
+    return fail(StereoError::kUnsupported,
+                "camera calibration: right P has Tx > 0 (cameras swapped?)");
+  Rectifier r;
+  r.cubic_ = options.cubic;
+  try {
+    const cv::Size size(L.width_px, L.height_px);
+    for (int side = 0; side < 2; ++side) {
+      const scene::CameraModel& c = side == 0 ? L : R;
+      cv::Mat K = k_of(c);
+      cv::Mat D(c.D, true);
+      cv::Mat Rm = cv::Mat(3, 3, CV_64F, const_cast<double*>(c.R.data())).clone();
+      cv::Mat P = (cv::Mat_<double>(3, 3) << c.P[0], c.P[1], c.P[2], c.P[4], c.P[5], c.P[6],
+                   c.P[8], c.P[9], c.P[10]);
+      cv::initUndistortRectifyMap(K, D.reshape(1, 1), Rm, P, size, CV_16SC2,
+                                  side == 0 ? r.map_left_1_ : r.map_right_1_,
+                                  side == 0 ? r.map_left_2_ : r.map_right_2_);
+    }
+  } catch (const cv::Exception& e) {
+    return fail(StereoError::kOpenCv, std::string("Rectifier::create_from_cameras: ") + e.what());
+  }
+  StereoGeometry& g = r.geometry_;
+  g.width_px = L.width_px;
+  g.height_px = L.height_px;
+  g.focal_px = L.P[0];
+  g.cx_px = L.P[2];
+  g.cy_px = L.P[6];
+  g.baseline_m = -R.P[3] / R.P[0];
+  g.doffs_px = R.P[2] - L.P[2];
+  scene::CameraModel& c = r.rectified_left_;
+  c = L;
+  c.D.clear();
+  c.K = {L.P[0], 0, L.P[2], 0, L.P[5], L.P[6], 0, 0, 1};
+  return r;
+}
+
 Result<void, StereoError> Rectifier::rectify(const cv::Mat& left, const cv::Mat& right,
                                              cv::Mat* left_rect, cv::Mat* right_rect) const {
   if (left.empty() || right.empty())

@@ -107,6 +107,38 @@ TEST(Rectifier, RotatedDistortedRigRecoversPlaneDepth) {
   EXPECT_NEAR(c[c.size() / 2], z, 0.02 * z);
 }
 
+TEST(Rectifier, FromCamerasWithRAndPMatchesTheStereoModel) {
+  const auto m = rig(-0.05, {0.01, -0.02, 0.005}, {-0.1, 0.002, 0.001});
+  auto a = Rectifier::create(m);
+  ASSERT_TRUE(a);
+  // The ROS way: each camera carries its rectification R and projection P.
+  cv::Mat K(3, 3, CV_64F, const_cast<double*>(m.left.K.data()));
+  cv::Mat D(m.left.D), R(3, 3, CV_64F, const_cast<double*>(m.R_right_left.data()));
+  cv::Mat T(3, 1, CV_64F, const_cast<double*>(m.t_right_left_m.data()));
+  cv::Mat R1, R2, P1, P2, Q;
+  cv::stereoRectify(K, D.reshape(1, 1), K, D.reshape(1, 1), cv::Size(kW, kH), R, T, R1, R2, P1,
+                    P2, Q, cv::CALIB_ZERO_DISPARITY, 0.0);
+  scene::CameraModel l = m.left, r = m.right;
+  for (int i = 0; i < 9; ++i) l.R[i] = R1.at<double>(i / 3, i % 3), r.R[i] = R2.at<double>(i / 3, i % 3);
+  for (int i = 0; i < 12; ++i) l.P[i] = P1.at<double>(i / 4, i % 4), r.P[i] = P2.at<double>(i / 4, i % 4);
+  auto b = Rectifier::create_from_cameras(l, r);
+  ASSERT_TRUE(b) << b.error().message;
+  EXPECT_NEAR(b->geometry().focal_px, a->geometry().focal_px, 1e-9);
+  EXPECT_NEAR(b->geometry().baseline_m, a->geometry().baseline_m, 1e-9);
+  EXPECT_NEAR(b->geometry().cx_px, a->geometry().cx_px, 1e-9);
+  const cv::Mat img = testing::texture({kW, kH}, 4);
+  cv::Mat la, ra, lb, rb;
+  ASSERT_TRUE(a->rectify(img, img, &la, &ra));
+  ASSERT_TRUE(b->rectify(img, img, &lb, &rb));
+  EXPECT_EQ(cv::norm(la, lb, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(ra, rb, cv::NORM_INF), 0.0);
+  // Without a rectified P there is no baseline: a clear error.
+  scene::CameraModel no_p = m.right;
+  auto c = Rectifier::create_from_cameras(l, no_p);
+  ASSERT_FALSE(c);
+  EXPECT_EQ(c.error().code, StereoError::kMissingCalibration);
+}
+
 TEST(Rectifier, MissingCalibrationIsAnError) {
   scene::StereoModel m;  // K all zero
   auto r = Rectifier::create(m);

@@ -51,6 +51,11 @@ class StereoPipeline {
   /// For raw pairs from a calibrated rig: rectifies with maps computed here once.
   static Result<StereoPipeline, StereoError> create(const scene::StereoModel& model,
                                                     const PipelineOptions& options = {});
+  /// For raw pairs whose cameras carry their rectification (R, P; see
+  /// Rectifier::create_from_cameras), e.g. from /camera/<side>/calibration.
+  static Result<StereoPipeline, StereoError> create(const scene::CameraModel& left,
+                                                    const scene::CameraModel& right,
+                                                    const PipelineOptions& options = {});
   /// For pairs that are already rectified (e.g. Middlebury), with their geometry.
   static Result<StereoPipeline, StereoError> create(const StereoGeometry& rectified,
                                                     const PipelineOptions& options = {});
@@ -66,6 +71,8 @@ class StereoPipeline {
 
  private:
   StereoPipeline(PipelineOptions o, StereoMatcher m) : options_(o), matcher_(std::move(m)) {}
+  static Result<StereoPipeline, StereoError> with_rectifier(
+      Result<Rectifier, StereoError> rect, const PipelineOptions& options);
   PipelineOptions options_;
   StereoMatcher matcher_;
   std::optional<Rectifier> rectifier_;

@@ -35,6 +35,15 @@ class Rectifier {
   static Result<Rectifier, StereoError> create(const scene::StereoModel& model,
                                                const RectifierOptions& options = {});
 
+  /// Builds the maps from two cameras that already carry their rectification, as ROS
+  /// camera_info / foxglove.CameraCalibration do: each camera's R (rectifying rotation) and
+  /// P (rectified projection; the right one with Tx = -fx' * baseline_m). Fails with
+  /// kMissingCalibration when K, P or Tx are zero, kUnsupported for a vertical or swapped
+  /// rig, kSizeMismatch when the two sizes differ.
+  static Result<Rectifier, StereoError> create_from_cameras(const scene::CameraModel& left,
+                                                            const scene::CameraModel& right,
+                                                            const RectifierOptions& options = {});
+
   /// Rectifies one pair (any pixel type OpenCV's remap takes). Fails with kSizeMismatch
   /// when an image is not the calibrated size and kInvalidInput when one is empty.
   /// Outputs are newly allocated unless they already have the right size and type.
