@@ -92,3 +92,63 @@ TEST(Pfm, NotAPfmIsAFormatError) {
 
 }  // namespace
 }  // namespace argraph::scene
+
+#include <argraph/scene/scene_file.h>
+
+namespace argraph::scene {
+namespace {
+
+std::string write_temp(const std::string& name, const std::string& text) {
+  const std::string path = (std::filesystem::temp_directory_path() /
+                            (name + std::to_string(::getpid()) + ".yaml")).string();
+  std::ofstream(path) << text;
+  return path;
+}
+
+TEST(SceneFile, ReadsBoxesAndModelsWithRelativePaths) {
+  const std::string path = write_temp("scene_ok", R"(format: argraph.scene/1
+objects:
+  - id: cube
+    box: [0.1, 0.2, 0.3]
+    pose: [0, 0, 1, 0, 0, 0, 1]
+    color: [1, 0, 0, 1]
+    drop: true
+    placement: fast
+  - id: board
+    role: real
+    model: board.obj
+    parent: world
+)");
+  auto s = read_scene(path);
+  std::filesystem::remove(path);
+  ASSERT_TRUE(s) << s.error().message;
+  ASSERT_EQ(s->objects.size(), 2u);
+  EXPECT_EQ(s->objects[0].model_spec(), "box:0.1,0.2,0.3");
+  EXPECT_TRUE(s->objects[0].drop);
+  EXPECT_EQ(s->objects[0].placement, "fast");
+  EXPECT_TRUE(s->objects[1].real);
+  EXPECT_EQ(std::filesystem::path(s->objects[1].model).filename(), "board.obj");
+  EXPECT_TRUE(std::filesystem::path(s->objects[1].model).is_absolute());
+}
+
+TEST(SceneFile, UnknownKeyIsReportedWithItsLine) {
+  const std::string path = write_temp("scene_bad", "format: argraph.scene/1\nobjects:\n"
+                                                   "  - id: a\n    box: [1,1,1]\n    colour: [1,1,1,1]\n");
+  auto s = read_scene(path);
+  std::filesystem::remove(path);
+  ASSERT_FALSE(s);
+  EXPECT_NE(s.error().message.find(":5: unknown key 'colour'"), std::string::npos)
+      << s.error().message;
+}
+
+TEST(SceneFile, DuplicateIdsAreRejected) {
+  const std::string path = write_temp("scene_dup", "format: argraph.scene/1\nobjects:\n"
+                                                   "  - {id: a, box: [1,1,1]}\n  - {id: a, box: [1,1,1]}\n");
+  auto s = read_scene(path);
+  std::filesystem::remove(path);
+  ASSERT_FALSE(s);
+  EXPECT_NE(s.error().message.find("duplicate"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace argraph::scene
