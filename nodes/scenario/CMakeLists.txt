@@ -1,0 +1,1 @@
+argraph_executable(scenario SOURCES main.cpp LIBS argraph::node argraph::scene argraph::convert)

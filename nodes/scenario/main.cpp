@@ -1,0 +1,87 @@
+// scenario: the experiment's script. Publishes the scene file's objects latched on
+// /scene/objects (argraph.SceneObjects) and, for every message on the trigger topic (by
+// default each new depth map), one argraph.PlacementRequest per object marked `drop: true`,
+// so that virtual objects fall onto the real surfaces of the current view.
+#include <argraph/msgs/PlacementRequest_generated.h>
+#include <argraph/msgs/RawImage_generated.h>
+#include <argraph/msgs/SceneObjects_generated.h>
+#include <argraph/node/start.h>
+#include <argraph/scene/scene_file.h>
+#include <spdlog/spdlog.h>
+
+using namespace argraph;
+
+namespace {
+argraph::Transform to_msg(const scene::Pose& T) {
+  const Eigen::Quaterniond q(T.rotation());
+  const Eigen::Vector3d t = T.translation();
+  return argraph::Transform(argraph::Vec3(t.x(), t.y(), t.z()), q.x(), q.y(), q.z(), q.w());
+}
+
+argraph::OcclusionMode occlusion_of(const std::string& s) {
+  if (s == "none") return argraph::OcclusionMode::NONE;
+  if (s == "model") return argraph::OcclusionMode::MODEL;
+  if (s == "zbuffer") return argraph::OcclusionMode::ZBUFFER;
+  if (s == "mesh") return argraph::OcclusionMode::MESH;
+  if (s == "mixed") return argraph::OcclusionMode::MIXED;
+  return argraph::OcclusionMode::DEFAULT;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  node::Params params;
+  params.declare_string("scene", "", "scene file (format argraph.scene/1)");
+  params.declare_string("trigger", "/stereo/depth", "each message here re-sends the drop requests");
+  params.declare_int("max_steps", 20000, "step budget of each placement", {1, 1e7});
+  auto started = node::start_node(argc, argv, "scenario", std::move(params),
+                                  "Publishes the scene's objects and placement requests");
+  if (!started.node) return started.exit_code;
+  node::Node& n = *started.node;
+  auto scene = scene::read_scene(n.params().get_string("scene"));
+  if (!scene) return n.log().error("{}", scene.error().message), 2;
+
+  bus::TopicOptions latched;
+  latched.history_depth = 1;
+  latched.slot_bytes = 256 << 10;
+  auto objects_pub = n.advertise<argraph::SceneObjects>("/scene/objects", latched);
+  auto request_pub = n.advertise<argraph::PlacementRequest>("/placement/request");
+  if (!objects_pub || !request_pub) return n.log().error("cannot open the scene topics"), 1;
+
+  auto r = objects_pub->build_and_publish(n.now_ns(), [&](flatbuffers::FlatBufferBuilder& b) {
+    std::vector<flatbuffers::Offset<argraph::SceneObject>> objs;
+    for (const auto& o : scene->objects) {
+      const argraph::Vec3 box(o.box_m[0], o.box_m[1], o.box_m[2]);
+      const argraph::Transform pose = to_msg(o.T_parent_object);
+      const std::vector<float> color(o.color_rgba.begin(), o.color_rgba.end());
+      objs.push_back(argraph::CreateSceneObjectDirect(
+          b, o.id.c_str(), o.real ? argraph::ObjectRole::REAL : argraph::ObjectRole::VIRTUAL,
+          o.model.c_str(), &box, &pose, o.parent == "world" ? "world" : "camera", &color,
+          occlusion_of(o.occlusion)));
+    }
+    return argraph::CreateSceneObjectsDirect(b, n.now_ns(), &objs);
+  });
+  if (!r) return n.log().error("{}", r.error().message), 1;
+  n.log().info("published {} objects on /scene/objects", scene->objects.size());
+
+  const std::uint32_t max_steps = std::uint32_t(n.params().get_int("max_steps"));
+  auto sub = n.subscribe_raw(
+      n.params().get_string("trigger"), bus::TypeId{}, [&](const bus::Sample& s) {
+        for (const auto& o : scene->objects) {
+          if (!o.drop || o.real) continue;
+          auto sent = request_pub->build_and_publish(s.stamp_ns(), [&](auto& b) {
+            const argraph::Vec3 box(o.box_m[0], o.box_m[1], o.box_m[2]);
+            const argraph::Transform start = to_msg(o.T_parent_object);
+            const argraph::Transform identity(argraph::Vec3(0, 0, 0), 0, 0, 0, 1);
+            const argraph::Vec3 down(0, 1, 0);
+            return argraph::CreatePlacementRequestDirect(
+                b, std::uint64_t(s.stamp_ns()), o.id.c_str(), &box, o.model.c_str(), &start,
+                argraph::PlacementAction::DROP, &identity, argraph::GravityFrame::SCREEN, &down,
+                o.placement == "fast" ? argraph::PlacementMode::FAST : argraph::PlacementMode::PAPER,
+                argraph::TestedPoints::BBOX, max_steps);
+          });
+          if (!sent) n.report_error(sent.error().message);
+        }
+      });
+  if (!sub) return n.log().error("{}", sub.error().message), 1;
+  return n.spin() ? 0 : 1;
+}
