@@ -25,6 +25,19 @@ inline scene::Pose make_pose(double rx, double ry, double rz, double tx, double 
   return T;
 }
 
+/// T_world_camera of a camera at `eye` looking at `target`, image "up" towards world +y, rolled
+/// by roll_rad about its optical axis.
+inline scene::Pose look_at(const Eigen::Vector3d& eye, const Eigen::Vector3d& target, double roll_rad) {
+  const Eigen::Vector3d z = (target - eye).normalized();
+  const Eigen::Vector3d x = Eigen::Vector3d(0, -1, 0).cross(z).normalized();
+  const Eigen::Vector3d y = z.cross(x);
+  scene::Pose T = scene::Pose::Identity();
+  T.linear() << x, y, z;
+  T.linear() = T.linear() * Eigen::AngleAxisd(roll_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T.translation() = eye;
+  return T;
+}
+
 struct LandmarkSet {
   std::vector<Eigen::Vector3d> points_object_m;
   std::vector<Eigen::Vector2d> pixels_px;

@@ -5,7 +5,9 @@
 //
 // Object frames (OpenCV's): a single marker has its centre at the origin, x right, y up,
 // z out of the marker; corners clockwise from top-left (-s/2, s/2), (s/2, s/2), (s/2, -s/2),
-// (-s/2, -s/2). Grid and ChArUco boards use cv::aruco's board frames.
+// (-s/2, -s/2). Grid and ChArUco boards use cv::aruco 4.6's board frames: origin at the
+// top-left corner of the first marker (grid) or of the board (ChArUco), x right, y down,
+// z into the board (a camera in front of it looks along +z).
 //
 // Scene file (YAML):
 //   dictionary: DICT_6X6_250
