@@ -1,0 +1,134 @@
+#pragma once
+// argraph::bag::McapWriter — writes an MCAP file: Header, Schema/Channel/Message records
+// (in chunks compressed with zstd or lz4, or none), Message Indexes after each chunk,
+// Attachments, Metadata, Data End with the data-section CRC, and at close() the summary
+// section (repeated Schemas and Channels, Statistics, Metadata/Attachment/Chunk Indexes),
+// Summary Offsets and the Footer with the summary CRC.
+//
+// Durability: every completed chunk (with its message indexes) is handed to the kernel with
+// write(2) before the next message is accepted into a new chunk, so a writer killed at any
+// moment (SIGKILL) leaves a file that reads up to its last complete chunk; `recover()`
+// (mcap_reader.h) rewrites such a file with a full summary. No fsync is done (power loss is
+// not covered).
+//
+// Ownership: the writer owns its file descriptor; message bytes are copied (the caller's
+// buffer may be reused as soon as write_message returns).
+// Thread-safety: not thread-safe; use from one thread (or guard externally).
+// Failure: every call returns BagResult; after an I/O error the writer is poisoned and every
+// later call returns the same error (the file is left as readable as the last good chunk).
+
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <string_view>
+
+#include <argraph/bag/mcap.h>
+
+namespace argraph::bag {
+
+enum class Compression { kNone, kLz4, kZstd };
+
+/// The chunk `compression` string: "" (none), "lz4" or "zstd".
+std::string_view compression_name(Compression c);
+/// Parses "none" / "" / "lz4" / "zstd" (what the CLI accepts).
+BagResult<Compression> parse_compression(std::string_view name);
+
+struct WriterOptions {
+  /// Chunk compression; lz4 is the fastest (the recorder's choice for camera frames), zstd
+  /// compresses better.
+  Compression compression = Compression::kZstd;
+  /// Codec level: 0 = the codec's fast default (zstd 1, lz4 fast mode 1).
+  int compression_level = 0;
+  /// A chunk is closed, compressed and written once its uncompressed records reach this many
+  /// bytes. Smaller chunks lose less on a crash; larger ones compress better. >= 1.
+  std::uint64_t chunk_size_bytes = 4u << 20;
+  /// Put messages into chunks (false: Message records straight in the data section, no
+  /// compression and no indexes — the conformance suite's files without `ch`).
+  bool use_chunks = true;
+  /// Write a Message Index per channel after each chunk (conformance `mx`).
+  bool message_indexes = true;
+  /// Summary: a Chunk Index per chunk (`chx`).
+  bool chunk_indexes = true;
+  /// Summary: a Statistics record (`st`).
+  bool statistics = true;
+  /// Summary: every Schema repeated (`rsh`) / every Channel repeated (`rch`).
+  bool repeat_schemas = true;
+  bool repeat_channels = true;
+  /// Summary: an Attachment Index per attachment (`ax`) / Metadata Index per metadata (`mdx`).
+  bool attachment_indexes = true;
+  bool metadata_indexes = true;
+  /// Summary Offset records, one per summary group (`sum`).
+  bool summary_offsets = true;
+  /// CRCs: of each chunk's uncompressed records, of the data section (in Data End) and of
+  /// the summary (in the Footer). Disabling them saves one pass over the data.
+  bool chunk_crc = true;
+  bool data_section_crc = true;
+  bool summary_crc = true;
+  /// Append 3 extra bytes to every extensible record (conformance `pad`; tests only).
+  bool pad_records = false;
+  /// Header fields.
+  std::string profile;
+  std::string library = "argraph";
+  /// Checks the options; on failure writes the reason to *error.
+  bool IsValid(std::string* error) const;
+};
+
+/// Totals of what a writer has written so far.
+struct WriterStats {
+  std::uint64_t messages = 0;
+  std::uint64_t chunks = 0;
+  std::uint64_t message_bytes = 0;  // sum of Message data sizes
+  std::uint64_t file_bytes = 0;     // bytes handed to the kernel
+  std::uint64_t uncompressed_chunk_bytes = 0;
+  std::uint64_t compressed_chunk_bytes = 0;
+};
+
+class McapWriter {
+ public:
+  /// Creates (truncates) `path` and writes the magic and Header. Fails with kInvalidArgument
+  /// for bad options, kIo when the file cannot be created.
+  static BagResult<McapWriter> open(const std::string& path, const WriterOptions& options = {});
+
+  McapWriter();
+  ~McapWriter();  // closes (writing the summary) if close() was not called; errors ignored
+  McapWriter(McapWriter&&) noexcept;
+  McapWriter& operator=(McapWriter&&) noexcept;
+
+  /// Adds a schema with the next free id (1, 2, ...) and returns that id.
+  BagResult<std::uint16_t> add_schema(std::string_view name, std::string_view encoding,
+                                      std::span<const std::uint8_t> data);
+  /// Adds a schema with its own id (!= 0). Adding the same id again with identical content is
+  /// a no-op; with different content it fails with kInvalidArgument.
+  BagResult<void> add_schema(const mcap::Schema& schema);
+  /// Adds a channel with the next free id (1, 2, ...) and returns that id. schema_id 0 =
+  /// schemaless; any other id must have been added.
+  BagResult<std::uint16_t> add_channel(std::string_view topic, std::string_view message_encoding,
+                                       std::uint16_t schema_id, const mcap::KeyValues& metadata);
+  /// Adds a channel with its own id (same rules as add_schema(const Schema&)).
+  BagResult<void> add_channel(const mcap::Channel& channel);
+
+  /// Appends a message on an added channel. Times in ns. The data is copied.
+  BagResult<void> write_message(std::uint16_t channel_id, std::uint32_t sequence,
+                                std::uint64_t log_time_ns, std::uint64_t publish_time_ns,
+                                std::span<const std::uint8_t> data);
+  BagResult<void> write_message(const mcap::Message& message);
+  /// Attachments and metadata go straight to the data section (never into a chunk).
+  BagResult<void> write_attachment(const mcap::Attachment& attachment);
+  BagResult<void> write_metadata(const mcap::Metadata& metadata);
+
+  /// Closes the current chunk (if any) and hands everything written so far to the kernel.
+  BagResult<void> flush();
+  /// Writes the remaining chunk, Data End, the summary, Summary Offsets, Footer and magic,
+  /// then closes the file. Fails with kClosed when called twice.
+  BagResult<void> close();
+
+  WriterStats stats() const;
+  const std::string& path() const;
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace argraph::bag

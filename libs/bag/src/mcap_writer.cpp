@@ -1,0 +1,489 @@
+#include <argraph/bag/mcap_writer.h>
+
+#include <fcntl.h>
+#include <sys/uio.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <map>
+#include <optional>
+
+#include "byte_io.h"
+#include "codec.h"
+
+namespace argraph::bag {
+
+using mcap::Bytes;
+
+std::string_view compression_name(Compression c) {
+  switch (c) {
+    case Compression::kNone:
+      return "";
+    case Compression::kLz4:
+      return "lz4";
+    case Compression::kZstd:
+      return "zstd";
+  }
+  return "";
+}
+
+BagResult<Compression> parse_compression(std::string_view name) {
+  if (name == "none" || name.empty()) return Compression::kNone;
+  if (name == "lz4") return Compression::kLz4;
+  if (name == "zstd") return Compression::kZstd;
+  return fail(Error::kInvalidArgument,
+              "unknown compression '" + std::string(name) + "' (expected zstd, lz4 or none)");
+}
+
+bool WriterOptions::IsValid(std::string* error) const {
+  auto bad = [&](const char* why) {
+    if (error) *error = why;
+    return false;
+  };
+  if (chunk_size_bytes < 1) return bad("chunk_size_bytes must be >= 1");
+  if (chunk_size_bytes > (1ull << 32)) return bad("chunk_size_bytes must be <= 4 GiB");
+  if (compression == Compression::kZstd && (compression_level < -7 || compression_level > 22)) {
+    return bad("zstd compression_level must be in [-7, 22]");
+  }
+  if (compression == Compression::kLz4 && compression_level > 12) {
+    return bad("lz4 compression_level must be <= 12");
+  }
+  return true;
+}
+
+struct McapWriter::Impl {
+  std::string path;
+  WriterOptions opt;
+  int fd = -1;
+  bool closed = false;
+  std::optional<Failure<Error>> poisoned;
+
+  // Bytes not yet handed to the kernel, and how many were.
+  Bytes out;
+  std::uint64_t written = 0;
+  std::uint32_t data_crc = 0;
+  bool in_data_section = true;
+
+  // Registered schemas and channels, in registration order.
+  std::vector<mcap::Schema> schemas;
+  std::vector<mcap::Channel> channels;
+  std::map<std::uint16_t, std::size_t> schema_at, channel_at;
+
+  // The open chunk.
+  Bytes chunk;
+  std::uint64_t chunk_start_ns = 0, chunk_end_ns = 0;
+  bool chunk_has_messages = false;
+  std::vector<mcap::MessageIndex> chunk_index;  // per channel, first-message order
+  std::map<std::uint16_t, std::size_t> chunk_index_at;
+  codec::Compressor compressor{Compression::kNone, 0};
+  Bytes compressed;
+
+  // Summary material.
+  std::vector<mcap::ChunkIndex> chunk_indexes;
+  std::vector<mcap::AttachmentIndex> attachment_indexes;
+  std::vector<mcap::MetadataIndex> metadata_indexes;
+  mcap::Statistics st;
+  std::map<std::uint16_t, std::size_t> count_at;
+  WriterStats stats;
+
+  std::uint64_t pos() const { return written + out.size(); }
+  ~Impl() {
+    if (fd >= 0) ::close(fd);
+  }
+
+  BagResult<void> check() const {
+    if (poisoned) return unexpected(*poisoned);
+    if (closed) return fail(Error::kClosed, path + ": writer already closed");
+    return {};
+  }
+
+  BagResult<void> write_all(std::span<const std::uint8_t> bytes) {
+    if (in_data_section && opt.data_section_crc) data_crc = mcap::crc32(bytes, data_crc);
+    const std::uint8_t* p = bytes.data();
+    std::size_t n = bytes.size();
+    while (n > 0) {
+      const ssize_t w = ::write(fd, p, n);
+      if (w < 0) {
+        if (errno == EINTR) continue;
+        poisoned = Failure<Error>{Error::kIo, path + ": write failed at byte " +
+                                                  std::to_string(written) + ": " +
+                                                  std::strerror(errno)};
+        return unexpected(*poisoned);
+      }
+      p += w;
+      n -= std::size_t(w);
+      written += std::uint64_t(w);
+    }
+    stats.file_bytes = written;
+    return {};
+  }
+
+  BagResult<void> flush_out() {
+    if (out.empty()) return {};
+    auto r = write_all(out);
+    out.clear();
+    return r;
+  }
+
+  void append(const mcap::Record& r, Bytes* to) { mcap::append_record(to, r, opt.pad_records); }
+
+  BagResult<void> finish_chunk() {
+    if (chunk.empty()) return {};
+    const std::uint32_t crc = opt.chunk_crc ? mcap::crc32(chunk) : 0;
+    std::span<const std::uint8_t> payload = chunk;
+    if (opt.compression != Compression::kNone) {
+      auto c = compressor.compress(chunk, &compressed);
+      if (!c) return c;
+      payload = compressed;
+    }
+    const std::string_view comp = compression_name(opt.compression);
+    // Chunk record prefix and fixed fields, then the payload written without a copy.
+    const std::uint64_t chunk_start = pos();
+    {
+      mcap::ByteWriter w(&out);
+      const std::uint64_t content = 8 + 8 + 8 + 4 + 4 + comp.size() + 8 + payload.size();
+      w.u8(std::uint8_t(mcap::Opcode::kChunk));
+      w.u64(content);
+      w.u64(chunk_has_messages ? chunk_start_ns : 0);
+      w.u64(chunk_has_messages ? chunk_end_ns : 0);
+      w.u64(chunk.size());
+      w.u32(crc);
+      w.str(comp);
+      w.u64(payload.size());
+    }
+    auto r = flush_out();
+    if (!r) return r;
+    r = write_all(payload);
+    if (!r) return r;
+    const std::uint64_t chunk_length = pos() - chunk_start;
+    mcap::ChunkIndex ci;
+    ci.message_start_time_ns = chunk_has_messages ? chunk_start_ns : 0;
+    ci.message_end_time_ns = chunk_has_messages ? chunk_end_ns : 0;
+    ci.chunk_start_offset = chunk_start;
+    ci.chunk_length = chunk_length;
+    ci.compression = std::string(comp);
+    ci.compressed_size = payload.size();
+    ci.uncompressed_size = chunk.size();
+    const std::uint64_t mi_start = pos();
+    if (opt.message_indexes) {
+      for (const auto& mi : chunk_index) {
+        ci.message_index_offsets.emplace_back(mi.channel_id, pos());
+        append(mi, &out);
+      }
+    }
+    ci.message_index_length = pos() - mi_start;
+    r = flush_out();
+    if (!r) return r;
+    if (opt.chunk_indexes) chunk_indexes.push_back(std::move(ci));
+    st.chunk_count++;
+    stats.chunks++;
+    stats.uncompressed_chunk_bytes += chunk.size();
+    stats.compressed_chunk_bytes += payload.size();
+    chunk.clear();
+    chunk_index.clear();
+    chunk_index_at.clear();
+    chunk_has_messages = false;
+    return {};
+  }
+
+  // Schema/Channel records go where messages go: into the open chunk, or the data section.
+  void put_definition(const mcap::Record& r) {
+    if (opt.use_chunks) {
+      mcap::append_record(&chunk, r, false);
+    } else {
+      append(r, &out);
+    }
+  }
+
+  BagResult<void> after_record() {
+    if (opt.use_chunks) {
+      if (chunk.size() >= opt.chunk_size_bytes) return finish_chunk();
+    } else if (out.size() >= opt.chunk_size_bytes) {
+      return flush_out();
+    }
+    return {};
+  }
+};
+
+McapWriter::McapWriter() = default;
+McapWriter::~McapWriter() {
+  if (impl_ && !impl_->closed) (void)close();
+}
+McapWriter::McapWriter(McapWriter&&) noexcept = default;
+McapWriter& McapWriter::operator=(McapWriter&& o) noexcept {
+  if (this != &o) {
+    if (impl_ && !impl_->closed) (void)close();
+    impl_ = std::move(o.impl_);
+  }
+  return *this;
+}
+
+BagResult<McapWriter> McapWriter::open(const std::string& path, const WriterOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) return fail(Error::kInvalidArgument, path + ": " + why);
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) {
+    return fail(Error::kIo, path + ": cannot create: " + std::strerror(errno));
+  }
+  McapWriter w;
+  w.impl_ = std::make_unique<Impl>();
+  Impl& s = *w.impl_;
+  s.path = path;
+  s.opt = options;
+  s.fd = fd;
+  s.compressor = codec::Compressor(options.compression, options.compression_level);
+  s.out.insert(s.out.end(), mcap::kMagic, mcap::kMagic + 8);
+  s.append(mcap::Header{options.profile, options.library}, &s.out);
+  auto r = s.flush_out();
+  if (!r) return unexpected(r.error());
+  return w;
+}
+
+BagResult<std::uint16_t> McapWriter::add_schema(std::string_view name, std::string_view encoding,
+                                                std::span<const std::uint8_t> data) {
+  auto ok = impl_->check();
+  if (!ok) return unexpected(ok.error());
+  std::uint16_t id = 1;
+  while (impl_->schema_at.count(id)) ++id;
+  mcap::Schema s{id, std::string(name), std::string(encoding), Bytes(data.begin(), data.end())};
+  auto r = add_schema(s);
+  if (!r) return unexpected(r.error());
+  return id;
+}
+
+BagResult<void> McapWriter::add_schema(const mcap::Schema& schema) {
+  auto ok = impl_->check();
+  if (!ok) return ok;
+  Impl& s = *impl_;
+  if (schema.id == 0) return fail(Error::kInvalidArgument, s.path + ": schema id 0 is reserved");
+  if (auto it = s.schema_at.find(schema.id); it != s.schema_at.end()) {
+    const auto& o = s.schemas[it->second];
+    if (o.name == schema.name && o.encoding == schema.encoding && o.data == schema.data) return {};
+    return fail(Error::kInvalidArgument, s.path + ": schema id " + std::to_string(schema.id) +
+                                             " already added with other content");
+  }
+  s.schema_at[schema.id] = s.schemas.size();
+  s.schemas.push_back(schema);
+  s.st.schema_count++;
+  s.put_definition(schema);
+  return s.after_record();
+}
+
+BagResult<std::uint16_t> McapWriter::add_channel(std::string_view topic,
+                                                 std::string_view message_encoding,
+                                                 std::uint16_t schema_id,
+                                                 const mcap::KeyValues& metadata) {
+  auto ok = impl_->check();
+  if (!ok) return unexpected(ok.error());
+  std::uint16_t id = 1;
+  while (impl_->channel_at.count(id)) ++id;
+  mcap::Channel c{id, schema_id, std::string(topic), std::string(message_encoding), metadata};
+  auto r = add_channel(c);
+  if (!r) return unexpected(r.error());
+  return id;
+}
+
+BagResult<void> McapWriter::add_channel(const mcap::Channel& channel) {
+  auto ok = impl_->check();
+  if (!ok) return ok;
+  Impl& s = *impl_;
+  if (channel.schema_id != 0 && !s.schema_at.count(channel.schema_id)) {
+    return fail(Error::kInvalidArgument, s.path + ": channel '" + channel.topic +
+                                             "' refers to unknown schema id " +
+                                             std::to_string(channel.schema_id));
+  }
+  if (auto it = s.channel_at.find(channel.id); it != s.channel_at.end()) {
+    const auto& o = s.channels[it->second];
+    if (o.schema_id == channel.schema_id && o.topic == channel.topic &&
+        o.message_encoding == channel.message_encoding && o.metadata == channel.metadata) {
+      return {};
+    }
+    return fail(Error::kInvalidArgument, s.path + ": channel id " + std::to_string(channel.id) +
+                                             " already added with other content");
+  }
+  s.channel_at[channel.id] = s.channels.size();
+  s.channels.push_back(channel);
+  s.st.channel_count++;
+  s.put_definition(channel);
+  return s.after_record();
+}
+
+BagResult<void> McapWriter::write_message(std::uint16_t channel_id, std::uint32_t sequence,
+                                          std::uint64_t log_time_ns, std::uint64_t publish_time_ns,
+                                          std::span<const std::uint8_t> data) {
+  auto ok = impl_->check();
+  if (!ok) return ok;
+  Impl& s = *impl_;
+  if (!s.channel_at.count(channel_id)) {
+    return fail(Error::kInvalidArgument,
+                s.path + ": message on unknown channel id " + std::to_string(channel_id));
+  }
+  Bytes* dst = s.opt.use_chunks ? &s.chunk : &s.out;
+  const std::uint64_t offset_in_chunk = s.chunk.size();
+  {
+    mcap::ByteWriter w(dst);
+    w.u8(std::uint8_t(mcap::Opcode::kMessage));
+    w.u64(2 + 4 + 8 + 8 + data.size());
+    w.u16(channel_id);
+    w.u32(sequence);
+    w.u64(log_time_ns);
+    w.u64(publish_time_ns);
+    w.raw(data);
+  }
+  if (s.opt.use_chunks) {
+    if (!s.chunk_has_messages) {
+      s.chunk_start_ns = s.chunk_end_ns = log_time_ns;
+      s.chunk_has_messages = true;
+    } else {
+      s.chunk_start_ns = std::min(s.chunk_start_ns, log_time_ns);
+      s.chunk_end_ns = std::max(s.chunk_end_ns, log_time_ns);
+    }
+    if (s.opt.message_indexes) {
+      auto [it, fresh] = s.chunk_index_at.try_emplace(channel_id, s.chunk_index.size());
+      if (fresh) s.chunk_index.push_back(mcap::MessageIndex{channel_id, {}});
+      s.chunk_index[it->second].records.emplace_back(log_time_ns, offset_in_chunk);
+    }
+  }
+  if (s.st.message_count == 0) {
+    s.st.message_start_time_ns = s.st.message_end_time_ns = log_time_ns;
+  } else {
+    s.st.message_start_time_ns = std::min(s.st.message_start_time_ns, log_time_ns);
+    s.st.message_end_time_ns = std::max(s.st.message_end_time_ns, log_time_ns);
+  }
+  s.st.message_count++;
+  auto [cit, fresh] = s.count_at.try_emplace(channel_id, s.st.channel_message_counts.size());
+  if (fresh) s.st.channel_message_counts.emplace_back(channel_id, 0);
+  s.st.channel_message_counts[cit->second].second++;
+  s.stats.messages++;
+  s.stats.message_bytes += data.size();
+  return s.after_record();
+}
+
+BagResult<void> McapWriter::write_message(const mcap::Message& m) {
+  return write_message(m.channel_id, m.sequence, m.log_time_ns, m.publish_time_ns, m.data);
+}
+
+BagResult<void> McapWriter::write_attachment(const mcap::Attachment& a) {
+  auto ok = impl_->check();
+  if (!ok) return ok;
+  Impl& s = *impl_;
+  // Keep file order = call order: the open chunk goes first.
+  if (auto r = s.finish_chunk(); !r) return r;
+  const std::uint64_t offset = s.pos();
+  s.append(a, &s.out);
+  const std::uint64_t length = s.pos() - offset;
+  if (s.opt.attachment_indexes) {
+    s.attachment_indexes.push_back(mcap::AttachmentIndex{
+        offset, length, a.log_time_ns, a.create_time_ns, a.data.size(), a.name, a.media_type});
+  }
+  s.st.attachment_count++;
+  return s.flush_out();
+}
+
+BagResult<void> McapWriter::write_metadata(const mcap::Metadata& m) {
+  auto ok = impl_->check();
+  if (!ok) return ok;
+  Impl& s = *impl_;
+  // Keep file order = call order: the open chunk goes first.
+  if (auto r = s.finish_chunk(); !r) return r;
+  const std::uint64_t offset = s.pos();
+  s.append(m, &s.out);
+  const std::uint64_t length = s.pos() - offset;
+  if (s.opt.metadata_indexes) s.metadata_indexes.push_back(mcap::MetadataIndex{offset, length, m.name});
+  s.st.metadata_count++;
+  return s.flush_out();
+}
+
+BagResult<void> McapWriter::flush() {
+  auto ok = impl_->check();
+  if (!ok) return ok;
+  auto r = impl_->finish_chunk();
+  if (!r) return r;
+  return impl_->flush_out();
+}
+
+BagResult<void> McapWriter::close() {
+  if (!impl_) return fail(Error::kClosed, "writer was moved from");
+  auto ok = impl_->check();
+  if (!ok) return ok;
+  Impl& s = *impl_;
+  auto r = s.finish_chunk();
+  if (!r) return r;
+  r = s.flush_out();
+  if (!r) return r;
+  s.append(mcap::DataEnd{s.opt.data_section_crc ? s.data_crc : 0u}, &s.out);
+  s.in_data_section = false;
+
+  const std::uint64_t summary_start = s.pos();
+  const std::size_t summary_at = s.out.size();
+  struct Group {
+    mcap::Opcode op;
+    std::uint64_t start, length;
+  };
+  std::vector<Group> groups;
+  auto group = [&](mcap::Opcode op, auto&& body) {
+    const std::uint64_t start = s.pos();
+    body();
+    if (s.pos() != start) groups.push_back({op, start, s.pos() - start});
+  };
+  if (s.opt.repeat_schemas) {
+    group(mcap::Opcode::kSchema, [&] {
+      for (const auto& x : s.schemas) s.append(x, &s.out);
+    });
+  }
+  if (s.opt.repeat_channels) {
+    group(mcap::Opcode::kChannel, [&] {
+      for (const auto& x : s.channels) s.append(x, &s.out);
+    });
+  }
+  if (s.opt.statistics) group(mcap::Opcode::kStatistics, [&] { s.append(s.st, &s.out); });
+  group(mcap::Opcode::kMetadataIndex, [&] {
+    for (const auto& x : s.metadata_indexes) s.append(x, &s.out);
+  });
+  group(mcap::Opcode::kAttachmentIndex, [&] {
+    for (const auto& x : s.attachment_indexes) s.append(x, &s.out);
+  });
+  group(mcap::Opcode::kChunkIndex, [&] {
+    for (const auto& x : s.chunk_indexes) s.append(x, &s.out);
+  });
+  const bool has_summary = s.pos() != summary_start;
+  std::uint64_t summary_offset_start = 0;
+  if (s.opt.summary_offsets && has_summary) {
+    summary_offset_start = s.pos();
+    for (const auto& g : groups) {
+      s.append(mcap::SummaryOffset{std::uint8_t(g.op), g.start, g.length}, &s.out);
+    }
+  }
+  mcap::Footer footer{has_summary ? summary_start : 0, summary_offset_start, 0};
+  {
+    mcap::ByteWriter w(&s.out);
+    w.u8(std::uint8_t(mcap::Opcode::kFooter));
+    w.u64(20);
+    w.u64(footer.summary_start);
+    w.u64(footer.summary_offset_start);
+  }
+  if (s.opt.summary_crc) {
+    footer.summary_crc = mcap::crc32(
+        std::span<const std::uint8_t>(s.out.data() + summary_at, s.out.size() - summary_at));
+  }
+  {
+    mcap::ByteWriter w(&s.out);
+    w.u32(footer.summary_crc);
+  }
+  s.out.insert(s.out.end(), mcap::kMagic, mcap::kMagic + 8);
+  r = s.flush_out();
+  if (!r) return r;
+  s.closed = true;
+  if (::close(s.fd) != 0) {
+    return fail(Error::kIo, s.path + ": close failed: " + std::strerror(errno));
+  }
+  s.fd = -1;
+  return {};
+}
+
+WriterStats McapWriter::stats() const { return impl_ ? impl_->stats : WriterStats{}; }
+const std::string& McapWriter::path() const { return impl_->path; }
+
+}  // namespace argraph::bag
