@@ -191,6 +191,9 @@ RenderResult<OcclusionRenderer> OcclusionRenderer::create(const scene::CameraMod
   I.do_cam = I.depth_only.uniform("u_camera_from_object");
   glCreateVertexArrays(1, &I.empty_vao);
   glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE);
+  // Image rows go to GL rows unflipped, which mirrors the window: front faces wind clockwise.
+  glFrontFace(GL_CW);
+  glCullFace(GL_BACK);
   glDisable(GL_CULL_FACE);
   glDisable(GL_DITHER);
 
@@ -386,6 +389,7 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
   };
   const bool first_depth = !groups.empty() && uses_depth_map(groups[0]) && have_depth;
   background_pass(true, first_depth);
+  if (I.options.cull_back_faces) glEnable(GL_CULL_FACE);
 
   const glm::vec3 light = glm::normalize(glm::make_vec3(I.options.light_direction_camera.data()));
   for (size_t gi = 0; gi < groups.size(); ++gi) {
@@ -393,7 +397,11 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
     if (gi > 0) {
       glDepthMask(GL_TRUE);
       glClear(GL_DEPTH_BUFFER_BIT);
-      if (uses_depth_map(g) && have_depth) background_pass(false, true);
+      if (uses_depth_map(g) && have_depth) {
+        glDisable(GL_CULL_FACE);
+        background_pass(false, true);
+        if (I.options.cull_back_faces) glEnable(GL_CULL_FACE);
+      }
     }
     // Real occluders and the other groups' virtual objects, depth only.
     glEnable(GL_DEPTH_TEST);
@@ -405,8 +413,10 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
         I.draw_object_depth(I.models[p.model], camera_pose(p.T_parent_object, p.parent));
     }
     if (g == OcclusionMode::kMesh && need_mesh) {
+      glDisable(GL_CULL_FACE);
       glUniformMatrix4fv(I.do_clip, 1, GL_FALSE, glm::value_ptr(I.clip_from_camera));
       I.depth_mesh->draw();
+      if (I.options.cull_back_faces) glEnable(GL_CULL_FACE);
     }
     if (groups.size() > 1) {
       for (size_t i = 0; i < frame.objects.size(); ++i) {
@@ -427,6 +437,7 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
     }
   }
 
+  glDisable(GL_CULL_FACE);
   // --- read back -------------------------------------------------------------------------
   auto read_bgr = [&](int attachment, cv::Mat* dst) {
     I.bgra.create(H, W, CV_8UC4);

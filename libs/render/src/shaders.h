@@ -38,20 +38,25 @@ void main() {
 )";
 
 // Objects: one vertex stage for shaded and depth-only draws (invariant: equal depths).
+// Lambert per vertex (Gouraud): one interpolated intensity instead of a position and a
+// normal, which is what llvmpipe pays for per triangle; two-sided (normals turned toward the
+// camera).
 inline constexpr const char* kObjectVertex = R"(#version 450 core
 layout(location = 0) in vec3 a_position;
 layout(location = 1) in vec3 a_normal;
 layout(location = 2) in vec2 a_uv;
 uniform mat4 u_clip_from_object;
 uniform mat4 u_camera_from_object;
-out vec3 v_position_c;
-out vec3 v_normal_c;
+uniform vec3 u_light_c;
+uniform vec2 u_ambient_diffuse;
+out float v_intensity;
 out vec2 v_uv;
 invariant gl_Position;
 void main() {
-  vec4 pc = u_camera_from_object * vec4(a_position, 1.0);
-  v_position_c = pc.xyz;
-  v_normal_c = mat3(u_camera_from_object) * a_normal;
+  vec3 pc = (u_camera_from_object * vec4(a_position, 1.0)).xyz;
+  vec3 n = normalize(mat3(u_camera_from_object) * a_normal);
+  if (dot(n, pc) > 0.0) n = -n;
+  v_intensity = u_ambient_diffuse.x + u_ambient_diffuse.y * max(dot(n, -u_light_c), 0.0);
   v_uv = a_uv;
   gl_Position = u_clip_from_object * vec4(a_position, 1.0);
 }
@@ -61,20 +66,14 @@ inline constexpr const char* kObjectFragment = R"(#version 450 core
 layout(binding = 0) uniform sampler2D u_texture;
 uniform int u_textured;
 uniform vec4 u_color_bgra;
-uniform vec3 u_light_c;
-uniform vec2 u_ambient_diffuse;
-in vec3 v_position_c;
-in vec3 v_normal_c;
+in float v_intensity;
 in vec2 v_uv;
 layout(location = 0) out vec4 o_composite;
 layout(location = 1) out vec4 o_key;
 layout(location = 2) out float o_mask;
 void main() {
-  vec3 n = normalize(v_normal_c);
-  if (dot(n, v_position_c) > 0.0) n = -n;  // two-sided: face the camera
-  float lambert = max(dot(n, -u_light_c), 0.0);
   vec4 albedo = u_textured != 0 ? texture(u_texture, v_uv) : u_color_bgra;
-  vec3 c = albedo.rgb * (u_ambient_diffuse.x + u_ambient_diffuse.y * lambert);
+  vec3 c = albedo.rgb * v_intensity;
   o_composite = vec4(c, 1.0);
   o_key = vec4(c, 1.0);
   o_mask = 1.0;

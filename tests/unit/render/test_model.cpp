@@ -137,7 +137,7 @@ TEST_F(ModelFiles, TexturedObjIsDrawnWithItsTexture) {
                             "mtllib t.mtl\nusemtl t\n"
                             "v -0.1 -0.1 0\nv 0.1 -0.1 0\nv 0.1 0.1 0\nv -0.1 0.1 0\n"
                             "vt 0 1\nvt 1 1\nvt 1 0\nvt 0 0\nvn 0 0 -1\n"
-                            "f 1/1/1 2/2/1 3/3/1\nf 1/1/1 3/3/1 4/4/1\n"));
+                            "f 1/1/1 3/3/1 2/2/1\nf 1/1/1 4/4/1 3/3/1\n"));  // facing the camera
   ASSERT_TRUE(m) << m.error().message;
   ASSERT_FALSE(m->parts[0].texture_bgr.empty());
   const auto cam = scene::CameraModel::pinhole(64, 64, 100, 100, 31.5, 31.5);
@@ -159,6 +159,30 @@ TEST_F(ModelFiles, TexturedObjIsDrawnWithItsTexture) {
   EXPECT_LT(left[0], 60);
   EXPECT_GT(right[0], 200);
   EXPECT_LT(right[1], 60);
+}
+
+TEST(Model, BackFacesAreCulledOnlyWhenAsked) {
+  // One triangle wound counter-clockwise seen from +z: its back faces the camera at z = -0.5.
+  Model tri;
+  tri.name = "triangle";
+  tri.parts.resize(1);
+  tri.parts[0].positions_m = {-0.1f, -0.1f, 0, 0.1f, -0.1f, 0, 0, 0.1f, 0};
+  tri.parts[0].indices = {0, 1, 2};
+  const auto cam = scene::CameraModel::pinhole(64, 64, 100, 100, 31.5, 31.5);
+  for (const bool cull : {true, false}) {
+    RendererOptions options;
+    options.mode = OcclusionMode::kNone;
+    options.cull_back_faces = cull;
+    auto r = OcclusionRenderer::create(cam, options);
+    ASSERT_TRUE(r) << r.error().message;
+    const auto id = *r->add_model(tri);
+    VirtualObject o{id, testing::pose(0, 0, 0.5), ParentFrame::kCamera, {}, {}};
+    FrameInput in;
+    in.objects = std::span<const VirtualObject>(&o, 1);
+    FrameOutputs out;
+    ASSERT_TRUE(r->render(in, OutputSelection{false, false, true}, &out));
+    EXPECT_EQ(cv::countNonZero(out.mask) > 0, !cull) << "cull_back_faces " << cull;
+  }
 }
 
 TEST(Model, EmptyModelIsRejectedOnUpload) {

@@ -75,6 +75,11 @@ struct RendererOptions {
   // glibc trims and regrows its heap every frame under llvmpipe; raising the trim/mmap
   // thresholds (mallopt, process-wide) took 10 objects at 640x480 from 11.0 to 6.9 ms.
   bool tune_malloc = true;
+  // Skip triangles facing away from the camera (counter-clockwise = front, seen from
+  // outside, as in glTF and most OBJ/PLY files): halves the triangle work of closed models.
+  // Turn off for open or inconsistently wound models, which would otherwise show holes. The
+  // depth mesh is never culled.
+  bool cull_back_faces = true;
   // EGL platform choice (GPU device when present, else Mesa surfaceless).
   EglOptions egl;
   bool IsValid(std::string* error) const;
