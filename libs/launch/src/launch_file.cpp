@@ -169,6 +169,21 @@ LaunchResult<std::pair<std::string, std::string>> parse_arg_assignment(std::stri
 
 namespace {
 
+/// List elements that the node's list syntax would split or trim go in JSON quotes.
+bool needs_quotes(const std::string& v) {
+  return v.empty() || v.find_first_of(",[]\"\\") != std::string::npos || v.front() == ' ' ||
+         v.back() == ' ';
+}
+
+std::string json_quote(const std::string& v) {
+  std::string out = "\"";
+  for (char c : v) {
+    if (c == '"' || c == '\\') out += '\\';
+    out += c;
+  }
+  return out + "\"";
+}
+
 /// A node that tests false (a default YAML::Node is a defined null).
 YAML::Node absent() { return YAML::Node(YAML::NodeType::Undefined); }
 
@@ -955,12 +970,7 @@ class Loader {
           }
           value = *r;
         }
-        if (list_value && value.find_first_of(",[]") != std::string::npos) {
-          error(at(f, node), pw + ": list elements cannot contain ',', '[' or ']' (got '" +
-                                 value + "')");
-          ok = false;
-          return;
-        }
+        if (list_value && needs_quotes(value)) value = json_quote(value);
         rendered += (rendered.empty() ? "" : ",") + value;
       }
       p.value = list_value ? "[" + rendered + "]" : rendered;

@@ -154,6 +154,11 @@ Result<NodeSchema, SchemaError> parse_node_schema(std::string_view json) {
         (std::strcmp(bound, "min") == 0 ? spec.min : spec.max) = v;
       }
       if (p["doc"] && p["doc"].IsScalar()) spec.doc = p["doc"].Scalar();
+      if (p["choices"] && p["choices"].IsSequence()) {
+        for (const auto& c : p["choices"]) {
+          if (c.IsScalar()) spec.choices.push_back(c.Scalar());
+        }
+      }
       if (schema.find(spec.name)) {
         return fail(SchemaError::kInvalid, where + ": duplicate parameter '" + spec.name + "'");
       }
@@ -195,6 +200,12 @@ Result<std::string, SchemaError> check_scalar(const ParamSpec& spec, ParamType s
       return range_check(v);
     }
     default:
+      if (!spec.choices.empty() &&
+          std::find(spec.choices.begin(), spec.choices.end(), text) == spec.choices.end()) {
+        std::string list;
+        for (const auto& c : spec.choices) list += (list.empty() ? "'" : ", '") + c + "'";
+        return fail(SchemaError::kInvalid, "expected one of: " + list + ", got '" + text + "'");
+      }
       return text;
   }
 }
@@ -265,7 +276,7 @@ Result<NodeSchema, SchemaError> probe_schema(const std::string& exec_path, doubl
   if (timed_out) {
     return fail(SchemaError::kTimeout,
                 "'" + exec_path + " --params-schema' did not finish within " +
-                    std::to_string(static_cast<int>(timeout_s)) + " s");
+                    format_number(timeout_s) + " s");
   }
   std::string err_text = text[1];
   while (!err_text.empty() && (err_text.back() == '\n' || err_text.back() == '\r')) {

@@ -13,7 +13,7 @@ inline NodeSchema fake_schema(const std::string& node) {
   s.node = node;
   auto add = [&](const char* name, ParamType t, std::optional<double> min = {},
                  std::optional<double> max = {}) {
-    s.params.push_back(ParamSpec{name, t, "", min, max, ""});
+    s.params.push_back(ParamSpec{name, t, "", min, max, {}, ""});
   };
   add("rate", ParamType::kInt, 1, 100);
   add("gain", ParamType::kDouble, 0, 10);
@@ -22,6 +22,8 @@ inline NodeSchema fake_schema(const std::string& node) {
   add("ids", ParamType::kIntList);
   add("gains", ParamType::kDoubleList, 0);
   add("tags", ParamType::kStringList);
+  add("mode", ParamType::kString);
+  s.params.back().choices = {"fast", "slow"};
   return s;
 }
 

@@ -204,6 +204,18 @@ nodes:
   EXPECT_EQ(param(n, "ids")->type, ParamType::kIntList);
 }
 
+TEST_F(LaunchFileTest, StringListElementsThatWouldSplitAreJsonQuoted) {
+  auto g = load_ok(write("a.yaml", R"(nodes:
+  - name: t
+    exec: talker
+    params:
+      tags: ["a,b", plain, 'say "hi"', "[x]"]
+      mode: slow
+)"));
+  EXPECT_EQ(param(g.nodes[0], "tags")->value, R"(["a,b",plain,"say \"hi\"","[x]"])");
+  EXPECT_EQ(param(g.nodes[0], "mode")->value, "slow");
+}
+
 TEST_F(LaunchFileTest, NodeFieldsAreParsed) {
   auto g = load_ok(write("a.yaml", R"(nodes:
   - name: cam

@@ -41,21 +41,37 @@ TEST(ParseNodeSchema, RejectsUnknownTypesAndMissingFields) {
 }
 
 TEST(CheckScalar, AcceptsValidValuesAndNamesWhatWasExpected) {
-  ParamSpec rate{"rate", ParamType::kInt, "", 1, 100, ""};
+  ParamSpec rate{"rate", ParamType::kInt, "", 1, 100, {}, ""};
   EXPECT_EQ(*check_scalar(rate, ParamType::kInt, "42"), "42");
   EXPECT_EQ(check_scalar(rate, ParamType::kInt, "4.2").error().message, "expected int, got '4.2'");
   EXPECT_EQ(check_scalar(rate, ParamType::kInt, "0").error().message,
             "0 is out of range (expected 1 <= rate <= 100)");
-  ParamSpec gain{"gain", ParamType::kDouble, "", {}, 2.5, ""};
+  ParamSpec gain{"gain", ParamType::kDouble, "", {}, 2.5, {}, ""};
   EXPECT_EQ(*check_scalar(gain, ParamType::kDouble, "-1e3"), "-1e3");
   EXPECT_EQ(check_scalar(gain, ParamType::kDouble, "3").error().message,
             "3 is out of range (expected gain <= 2.5)");
   EXPECT_FALSE(check_scalar(gain, ParamType::kDouble, "nan"));
   EXPECT_FALSE(check_scalar(gain, ParamType::kDouble, "0x10"));
-  ParamSpec flag{"flag", ParamType::kBool, "", {}, {}, ""};
+  ParamSpec flag{"flag", ParamType::kBool, "", {}, {}, {}, ""};
   EXPECT_EQ(*check_scalar(flag, ParamType::kBool, "True"), "true");
   EXPECT_EQ(check_scalar(flag, ParamType::kBool, "yes").error().message,
             "expected bool (true or false), got 'yes'");
+}
+
+TEST(CheckScalar, StringWithChoicesAcceptsOnlyThose) {
+  ParamSpec level{"level", ParamType::kString, "", {}, {}, {"info", "warn"}, ""};
+  EXPECT_EQ(*check_scalar(level, ParamType::kString, "warn"), "warn");
+  EXPECT_EQ(check_scalar(level, ParamType::kString, "loud").error().message,
+            "expected one of: 'info', 'warn', got 'loud'");
+}
+
+TEST(ParseNodeSchema, ReadsChoicesAndNullBounds) {
+  auto s = parse_node_schema(
+      R"({"node":"n","params":[{"name":"level","type":"string","default":"","min":null,)"
+      R"("max":null,"choices":["","info"]}]})");
+  ASSERT_TRUE(s) << s.error().message;
+  EXPECT_FALSE(s->params[0].min.has_value());
+  EXPECT_EQ(s->params[0].choices, (std::vector<std::string>{"", "info"}));
 }
 
 TEST(ParamTypeNames, RoundTrip) {

@@ -31,6 +31,7 @@ struct ParamSpec {
   std::string default_value;  // as printed in the schema ("" when none)
   std::optional<double> min;  // inclusive bounds for numbers (and list elements)
   std::optional<double> max;
+  std::vector<std::string> choices;  // allowed values of a string parameter (empty: any)
   std::string doc;
 };
 
@@ -59,8 +60,9 @@ Result<NodeSchema, SchemaError> parse_node_schema(std::string_view json);
 Result<NodeSchema, SchemaError> probe_schema(const std::string& exec_path, double timeout_s);
 
 /// Checks one scalar text against a scalar type (bool/int/double/string) and the bounds of
-/// `spec` (the element type for lists). Returns the normalised text, or an error message
-/// "expected int, got 'x'" / "5000 is out of range (expected 1 <= rate <= 100)".
+/// `spec` (the element type for lists) and its choices (strings). Returns the normalised
+/// text, or an error message "expected int, got 'x'" / "5000 is out of range (expected
+/// 1 <= rate <= 100)" / "expected one of: a, b, got 'c'".
 Result<std::string, SchemaError> check_scalar(const ParamSpec& spec, ParamType scalar_type,
                                               const std::string& text);
 

@@ -5,4 +5,4 @@ nodes:
     params:
       rate: 10
       colour: blue
-# expect: $FILE:7:7: node 'talker' (exec 'talker') has no parameter 'colour' (its parameters: gain, gains, ids, message, rate, tags, verbose)
+# expect: $FILE:7:7: node 'talker' (exec 'talker') has no parameter 'colour' (its parameters: gain, gains, ids, message, mode, rate, tags, verbose)
