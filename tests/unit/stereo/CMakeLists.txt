@@ -4,3 +4,12 @@ argraph_test(stereo_unit_test
           pipeline_test.cpp
   LIBS argraph::stereo opencv_imgproc opencv_imgcodecs opencv_calib3d
   LABELS unit)
+
+# Runs the stereo_depth executable (offline mode) from ARGRAPH_BIN_DIR.
+if(TARGET stereo_depth)
+  argraph_test(stereo_depth_cli_test
+    SOURCES stereo_depth_cli_test.cpp
+    LIBS argraph::stereo argraph::scene opencv_imgcodecs
+    LABELS unit)
+  add_dependencies(stereo_depth_cli_test stereo_depth)
+endif()
