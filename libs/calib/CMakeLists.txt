@@ -17,5 +17,6 @@ argraph_library(calib
     src/markers.cpp
     src/pointer.cpp
     src/synthetic.cpp
+    src/point_files.cpp
   PUBLIC_LIBS argraph::core argraph::scene Eigen3::Eigen ${OpenCV_LIBS}
   PRIVATE_LIBS Ceres::ceres opengv yaml-cpp)

@@ -1,0 +1,23 @@
+#pragma once
+// Plain-text point and pose files for the calibrator tool and tests: one item per line,
+// numbers separated by spaces and/or commas, '#' starts a comment, blank lines ignored.
+//   3D points (metres):        x y z
+//   pixels:                    u v          ((0,0) = centre of the top-left pixel)
+//   poses T_a_b:               x,y,z,qx,qy,qz,qw   (scene::parse_pose; quaternion x y z w)
+// Errors (kIo, kParse) name the file and the 1-based line. Thread-safe.
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include <argraph/calib/errors.h>
+#include <argraph/scene/pose.h>
+
+namespace argraph::calib {
+
+CalibResult<std::vector<Eigen::Vector3d>> read_points3(const std::string& path);
+CalibResult<std::vector<Eigen::Vector2d>> read_points2(const std::string& path);
+CalibResult<std::vector<scene::Pose>> read_poses(const std::string& path);
+
+}  // namespace argraph::calib
