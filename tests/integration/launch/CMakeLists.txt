@@ -13,3 +13,14 @@ if(TARGET argraph)
     TIMEOUT 120)
   add_dependencies(test_launch_integration argraph launch_probe_a launch_probe_b)
 endif()
+
+# With the bus and node runtime built: graphs of real bus nodes (nodes/relay, launch_echo).
+if(TARGET argraph AND TARGET argraph::node AND TARGET relay)
+  argraph_executable(launch_echo SOURCES echo_node.cpp LIBS argraph::node)
+  argraph_test(test_launch_bus
+    SOURCES test_launch_bus.cpp
+    LIBS argraph::bus argraph::core
+    LABELS integration
+    TIMEOUT 180)
+  add_dependencies(test_launch_bus argraph relay launch_echo)
+endif()
