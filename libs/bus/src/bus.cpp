@@ -440,6 +440,7 @@ struct Subscriber::Impl {
       }
       const std::uint32_t slot = log_slot(e);
       SlotHeader& s = v.slots()[slot];
+      __builtin_prefetch(v.payload(slot));  // overlap the payload's miss with the lease's
       s.lease_mask.fetch_or(att->bit(), std::memory_order_seq_cst);
       if (s.seq.load(std::memory_order_seq_cst) != want) {
         s.lease_mask.fetch_and(~att->bit(), std::memory_order_seq_cst);
@@ -463,6 +464,10 @@ struct Subscriber::Impl {
       si.publisher_pid = s.publisher_pid;
       std::uint64_t off = std::min<std::uint64_t>(s.offset, h->slot_bytes);
       std::uint64_t size = std::min<std::uint64_t>(s.size, h->slot_bytes - off);
+      if (size > 0) {
+        __builtin_prefetch(v.payload(slot) + off);
+        __builtin_prefetch(v.payload(slot) + off + size - 1);  // and the far end's (TLB too)
+      }
       si.data = std::span<const std::byte>(
           reinterpret_cast<const std::byte*>(v.payload(slot) + off), size);
       return out;
