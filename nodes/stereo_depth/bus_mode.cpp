@@ -1,6 +1,7 @@
 #include "bus_mode.h"
 
 #include <cstdlib>
+#include <deque>
 #include <optional>
 #include <string>
 
@@ -16,12 +17,19 @@
 namespace argraph::stereo_depth {
 namespace {
 
-struct Side {
+struct Frame {
   cv::Mat image;  // own copy, 8-bit, 1 or 3 channels
   std::int64_t stamp_ns = -1;
   std::string frame_id;
+};
+
+// Images waiting for their partner, oldest first (the topics are taken independently, so a
+// pair's two halves may arrive several messages apart).
+struct Side {
+  std::deque<Frame> pending;
   std::optional<scene::CameraModel> calibration;
 };
+constexpr std::size_t kMaxPending = 8;
 
 // Copies a RawImage into an 8-bit image SGBM takes (colour order does not matter to it).
 Result<cv::Mat, std::string> to_matchable(const foxglove::RawImage& msg) {
@@ -122,13 +130,25 @@ class StereoDepthNode {
   void on_image(int s, const foxglove::RawImage& m, const bus::Sample& sample) {
     auto img = to_matchable(m);
     if (!img) return n_.report_error((s == 0 ? "left " : "right ") + img.error().message);
-    side_[s].image = std::move(*img);
-    side_[s].stamp_ns = sample.stamp_ns();
-    side_[s].frame_id = m.frame_id() ? m.frame_id()->str() : "";
-    const Side& l = side_[0];
-    const Side& r = side_[1];
-    if (l.stamp_ns < 0 || r.stamp_ns < 0 || l.stamp_ns <= last_stamp_ns_) return;
-    if (std::llabs(l.stamp_ns - r.stamp_ns) > tolerance_ns_) return;  // wait for the partner
+    auto& mine = side_[s].pending;
+    mine.push_back({std::move(*img), sample.stamp_ns(), m.frame_id() ? m.frame_id()->str() : ""});
+    if (mine.size() > kMaxPending) mine.pop_front();
+    // The partner: the other side's pending image nearest in stamp, within the tolerance.
+    auto& other = side_[1 - s].pending;
+    const std::int64_t t = mine.back().stamp_ns;
+    auto best = other.end();
+    for (auto it = other.begin(); it != other.end(); ++it)
+      if (std::llabs(it->stamp_ns - t) <= tolerance_ns_ &&
+          (best == other.end() || std::llabs(it->stamp_ns - t) < std::llabs(best->stamp_ns - t)))
+        best = it;
+    if (best == other.end()) return;  // wait for the partner
+    Frame a = std::move(mine.back()), b = std::move(*best);
+    // Everything up to the pair is older than it: drop it.
+    mine.clear();
+    other.erase(other.begin(), best + 1);
+    const Frame& l = s == 0 ? a : b;
+    const Frame& r = s == 0 ? b : a;
+    if (l.stamp_ns <= last_stamp_ns_) return;
     last_stamp_ns_ = l.stamp_ns;
     if (!pipeline_) {
       if (!warned_no_calibration_)
@@ -136,6 +156,7 @@ class StereoDepthNode {
       warned_no_calibration_ = true;
       return;
     }
+    left_frame_id_ = l.frame_id;
     process(l.image, r.image, l.stamp_ns);
   }
 
@@ -145,7 +166,7 @@ class StereoDepthNode {
     if (f->summary.matcher.all_unknown)
       n_.log().warn("all depth unknown: {}", f->summary.matcher.reason);
     const std::string& frame = pipeline_->camera().frame_id.empty()
-                                   ? side_[0].frame_id
+                                   ? left_frame_id_
                                    : pipeline_->camera().frame_id;
     if (!depth_pub_.valid()) {
       bus::TopicOptions t;
@@ -191,6 +212,7 @@ class StereoDepthNode {
   Side side_[2];
   std::int64_t last_stamp_ns_ = -1;
   bool warned_no_calibration_ = false;
+  std::string left_frame_id_;
   node::Publisher<foxglove::RawImage> depth_pub_;
   node::Publisher<foxglove::CameraCalibration> calibration_pub_;
   node::Publisher<argraph::DepthMesh> mesh_pub_;

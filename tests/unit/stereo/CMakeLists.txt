@@ -13,3 +13,12 @@ if(TARGET stereo_depth)
     LABELS unit)
   add_dependencies(stereo_depth_cli_test stereo_depth)
 endif()
+
+# stereo_depth in bus mode, as a process on a private graph.
+if(TARGET stereo_depth AND TARGET argraph::node AND TARGET argraph::convert)
+  argraph_test(stereo_depth_bus_test
+    SOURCES stereo_depth_bus_test.cpp
+    LIBS argraph::node argraph::convert argraph::msgs opencv_imgproc
+    LABELS integration RUN_SERIAL TIMEOUT 120)
+  add_dependencies(stereo_depth_bus_test stereo_depth)
+endif()
