@@ -8,7 +8,7 @@
 #include <string>
 
 #include <argraph/camera/source.h>
-#include <argraph/convert/convert.h>
+#include "frame_publisher.h"
 #include <argraph/core/time.h>
 #include <argraph/node/start.h>
 #include <spdlog/spdlog.h>
@@ -19,10 +19,11 @@ namespace {
 node::Params declare() {
   node::Params p;
   p.declare_string("source", "aravis:", "aravis:ID, libcamera:INDEX|ID, files:GLOB, video:FILE, "
-                   "stereo:LEFT_GLOB,RIGHT_GLOB");
+                   "stereo:LEFT_GLOB,RIGHT_GLOB, synthetic:room");
   p.declare_string("encoding", "rgb8", "published encoding; 'raw' keeps the camera's",
                    {"rgb8", "bgr8", "mono8", "raw"});
-  p.declare_string("calibration", "", "left (or only) camera calibration file, latched");
+  p.declare_string("calibration", "", "left (or only) camera calibration file, latched "
+                   "(default: the source's own, e.g. synthetic:room)");
   p.declare_string("calibration_right", "", "right camera calibration file, latched");
   p.declare_string("frame_id", "camera_left", "optical frame of the left (or only) camera");
   p.declare_string("frame_id_right", "camera_right", "optical frame of the right camera");
@@ -83,69 +84,30 @@ int main(int argc, char** argv) {
   }
   n.log().info("{}", (*source)->describe());
 
-  const char* sides[2] = {"left", "right"};
-  const std::string frames[2] = {p.get_string("frame_id"), p.get_string("frame_id_right")};
+  grabber::FramePublisher out(n, p.get_string("encoding"),
+                             {p.get_string("frame_id"), p.get_string("frame_id_right")});
   const std::string calib[2] = {p.get_string("calibration"), p.get_string("calibration_right")};
-  std::vector<node::Publisher<foxglove::CameraCalibration>> calib_pubs;
-  for (int v = 0; v < (*source)->views(); ++v) {
-    if (calib[v].empty()) continue;
-    auto model = scene::read_camera_model(calib[v]);
-    if (!model) {
-      n.log().error("{}", model.error().message);
-      return 1;
-    }
-    model->frame_id = frames[v];
-    bus::TopicOptions latched;
-    latched.history_depth = 1;
-    latched.slot_bytes = 64 << 10;
-    auto pub = n.advertise<foxglove::CameraCalibration>(
-        std::string("/camera/") + sides[v] + "/calibration", latched);
-    if (!pub) return n.log().error("{}", pub.error().message), 1;
-    auto r = pub->build_and_publish(wall_now_ns(), [&](auto& b) {
-      return convert::build_calibration(b, *model, wall_now_ns());
-    });
-    if (!r) return n.log().error("{}", r.error().message), 1;
-    calib_pubs.push_back(std::move(*pub));
+  const auto known = (*source)->cameras();
+  for (int v = 0; v < std::min((*source)->views(), 2); ++v) {
+    if (calib[v].empty() && std::size_t(v) >= known.size()) continue;
+    auto model = calib[v].empty() ? known[v] : scene::read_camera_model(calib[v]);
+    if (!model) return n.log().error("{}", model.error().message), 1;
+    if (!out.publish_calibration(v, *model)) return 1;
   }
-
-  const std::string want = p.get_string("encoding");
-  std::vector<node::Publisher<foxglove::RawImage>> pubs((*source)->views());
   std::uint64_t published = 0, failed = 0;
   std::int64_t first = 0, last = 0;
   const std::int64_t t0 = steady_now_ns();
   while (n.ok() && (max_frames == 0 || std::int64_t(published) < max_frames)) {
-    auto got = (*source)->grab(std::chrono::milliseconds(200), [&](std::span<const camera::FrameView> views) {
-      for (std::size_t v = 0; v < views.size(); ++v) {
-        const camera::FrameView& f = views[v];
-        const std::string enc = want == "raw" ? f.encoding : want;
-        const std::size_t step = std::size_t(f.width_px) * camera::bytes_per_pixel(enc);
-        if (!pubs[v].valid()) {
-          bus::TopicOptions t;
-          t.slot_bytes = step * f.height_px + (64 << 10);
-          t.slots = 8;
-          auto pub = n.advertise<foxglove::RawImage>(std::string("/camera/") + sides[v] + "/image", t);
-          if (!pub) return n.report_error(pub.error().message);
-          pubs[v] = std::move(*pub);
-        }
-        auto r = pubs[v].build_and_publish(f.stamp_ns, [&](flatbuffers::FlatBufferBuilder& b) {
-          auto frame = b.CreateString(frames[v]);
-          auto e = b.CreateString(enc);
-          std::uint8_t* dst = nullptr;
-          auto data = b.CreateUninitializedVector<std::uint8_t>(step * f.height_px, &dst);
-          if (auto c = camera::convert(f, enc, {dst, step * f.height_px}, step); !c) {
-            n.report_error(c.error().message);
-          }
-          const foxglove::Time t = convert::to_time(f.stamp_ns);
-          return foxglove::CreateRawImage(b, &t, frame, f.width_px, f.height_px, e, step, data);
-        });
-        if (!r) ++failed, n.report_error(r.error().message);
-      }
+    auto got = (*source)->grab(std::chrono::milliseconds(200), [&](auto views) {
+      if (!out.publish(views)) ++failed;
       if (!first) first = views[0].stamp_ns;
       last = views[0].stamp_ns;
       ++published;
     });
     if (!got && got.error().code == camera::CameraError::kEndOfStream) break;
-    if (!got && got.error().code != camera::CameraError::kTimeout) n.log().warn("{}", got.error().message);
+    if (!got && got.error().code != camera::CameraError::kTimeout) {
+      n.log().warn("{}", got.error().message);
+    }
     (void)n.spin_once(std::chrono::nanoseconds(0));
   }
   const double s = double(steady_now_ns() - t0) / 1e9;

@@ -15,6 +15,8 @@ CameraResult<std::unique_ptr<Source>> open_video(std::string_view path,
 CameraResult<std::unique_ptr<Source>> open_stereo_files(std::string_view left_glob,
                                                         std::string_view right_glob,
                                                         const SourceOptions& options);
+CameraResult<std::unique_ptr<Source>> open_synthetic(std::string_view name,
+                                                     const SourceOptions& options);
 void list_aravis(std::vector<DeviceInfo>* out, std::vector<std::string>* notes);
 void list_libcamera(std::vector<DeviceInfo>* out, std::vector<std::string>* notes);
 

@@ -38,6 +38,7 @@ CameraResult<std::unique_ptr<Source>> open_source(std::string_view spec,
   if (kind == "libcamera") return detail::open_libcamera(arg, options);
   if (kind == "files") return detail::open_files(arg, options);
   if (kind == "video") return detail::open_video(arg, options);
+  if (kind == "synthetic") return detail::open_synthetic(arg, options);
   if (kind == "stereo") {
     const auto comma = arg.find(',');
     if (comma == std::string_view::npos) {
@@ -48,7 +49,7 @@ CameraResult<std::unique_ptr<Source>> open_source(std::string_view spec,
   }
   return fail(CameraError::kInvalidArgument,
               "source kind '" + std::string(kind) +
-                  "' unknown; expected aravis, libcamera, files, video or stereo");
+                  "' unknown; expected aravis, libcamera, files, video, stereo or synthetic");
 }
 
 std::vector<DeviceInfo> list_devices(std::vector<std::string>* notes) {
@@ -62,7 +63,7 @@ int bytes_per_pixel(std::string_view e) {
   if (e == "mono8" || e == "8UC1" || e.rfind("bayer_", 0) == 0) return 1;
   if (e == "mono16" || e == "16UC1") return 2;
   if (e == "rgb8" || e == "bgr8" || e == "8UC3") return 3;
-  if (e == "rgba8" || e == "bgra8") return 4;
+  if (e == "rgba8" || e == "bgra8" || e == "32FC1") return 4;
   return 0;
 }
 

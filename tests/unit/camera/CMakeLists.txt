@@ -1,3 +1,3 @@
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs aruco calib3d)
 argraph_test(test_camera SOURCES test_camera.cpp
-  LIBS argraph::camera opencv_core opencv_imgproc opencv_imgcodecs LABELS unit)
+  LIBS argraph::camera opencv_core opencv_imgproc opencv_imgcodecs opencv_aruco LABELS unit)

@@ -170,3 +170,85 @@ TEST(ListDevices, EveryBackendReports) {
 
 }  // namespace
 }  // namespace argraph::camera
+
+#include <argraph/camera/synthetic.h>
+#include <opencv2/aruco.hpp>
+#include <opencv2/calib3d.hpp>
+
+namespace argraph::camera {
+namespace {
+
+TEST(Synthetic, RoomGivesStereoTrueDepthAndPoses) {
+  auto src = open_source("synthetic:room");
+  ASSERT_TRUE(src) << src.error().message;
+  ASSERT_EQ((*src)->views(), 3);
+  ASSERT_EQ((*src)->cameras().size(), 2u);
+  cv::Mat left, depth;
+  std::array<double, 7> pose{};
+  auto r = (*src)->grab(std::chrono::milliseconds(100), [&](std::span<const FrameView> v) {
+    ASSERT_EQ(v.size(), 3u);
+    EXPECT_EQ(v[0].encoding, "bgr8");
+    EXPECT_EQ(v[2].encoding, "32FC1");
+    EXPECT_EQ(v[0].stamp_ns, v[2].stamp_ns);
+    EXPECT_TRUE(v[0].has_pose);
+    left = cv::Mat(v[0].height_px, v[0].width_px, CV_8UC3, const_cast<std::uint8_t*>(v[0].data),
+                   v[0].step_bytes).clone();
+    depth = cv::Mat(v[2].height_px, v[2].width_px, CV_32FC1, const_cast<std::uint8_t*>(v[2].data),
+                    v[2].step_bytes).clone();
+    pose = v[0].T_world_camera;
+  });
+  ASSERT_TRUE(r) << r.error().message;
+  // Every pixel sees a surface of the closed room.
+  EXPECT_EQ(cv::countNonZero(depth != depth), 0);
+  double lo, hi;
+  cv::minMaxLoc(depth, &lo, &hi);
+  EXPECT_GT(lo, 0.3);
+  EXPECT_LT(hi, 10.0);
+  // The rendered markers are found where the true pose projects their corners.
+  std::vector<std::vector<cv::Point2f>> corners;
+  std::vector<int> ids;
+  auto params = cv::aruco::DetectorParameters::create();
+  params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
+  cv::aruco::detectMarkers(left, cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_250),
+                           corners, ids, params);
+  const SyntheticRoom room = SyntheticRoom::make_default();
+  ASSERT_GE(ids.size(), 2u) << "markers not visible in the synthetic view";
+  Eigen::Quaterniond q(pose[6], pose[3], pose[4], pose[5]);
+  scene::Pose T_wc = scene::Pose::Identity();
+  T_wc.linear() = q.toRotationMatrix();
+  T_wc.translation() = Eigen::Vector3d(pose[0], pose[1], pose[2]);
+  const scene::Pose T_cw = T_wc.inverse();
+  double err_sum = 0;
+  int err_n = 0;
+  for (std::size_t k = 0; k < ids.size(); ++k) {
+    const RoomMarker* m = nullptr;
+    for (const auto& mm : room.markers) {
+      if (mm.id == ids[k]) m = &mm;
+    }
+    ASSERT_NE(m, nullptr) << ids[k];
+    const auto world = m->corners_m();
+    for (int c = 0; c < 4; ++c) {
+      const Eigen::Vector3d pc = T_cw * Eigen::Vector3d(world[c][0], world[c][1], world[c][2]);
+      const double u = room.left.fx() * pc.x() / pc.z() + room.left.cx();
+      const double v = room.left.fy() * pc.y() / pc.z() + room.left.cy();
+      // Detected corners of small, unfiltered (aliased) markers seen at a grazing angle are
+      // off by a few pixels (the silhouettes of true depth and image agree to a pixel).
+      EXPECT_NEAR(corners[k][c].x, u, 5.0) << "marker " << ids[k] << " corner " << c;
+      EXPECT_NEAR(corners[k][c].y, v, 5.0) << "marker " << ids[k] << " corner " << c;
+      err_sum += std::hypot(corners[k][c].x - u, corners[k][c].y - v);
+      ++err_n;
+      // The true depth at the corner pixel is the corner's depth (the table top).
+      EXPECT_NEAR(depth.at<float>(int(std::lround(v)), int(std::lround(u))), pc.z(), 0.02);
+    }
+  }
+  EXPECT_LT(err_sum / err_n, 3.0);
+}
+
+TEST(Synthetic, UnknownSceneIsNamed) {
+  auto src = open_source("synthetic:garden");
+  ASSERT_FALSE(src);
+  EXPECT_NE(src.error().message.find("synthetic:room"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace argraph::camera

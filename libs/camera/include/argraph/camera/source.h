@@ -13,6 +13,7 @@
 // stream errors) makes grab() return kLost; the source then reconnects with back-off on the
 // following grab() calls and resumes by itself.
 
+#include <array>
 #include <chrono>
 #include <cstdint>
 #include <functional>
@@ -23,6 +24,7 @@
 #include <vector>
 
 #include <argraph/core/expected.h>
+#include <argraph/scene/camera_model.h>
 
 namespace argraph::camera {
 
@@ -54,6 +56,10 @@ struct FrameView {
   std::int64_t stamp_ns = 0;       // capture time, ns since the Unix epoch
   std::uint64_t device_timestamp_ns = 0;  // camera clock, when the device provides one; 0 otherwise
   std::uint64_t frame_number = 0;  // counter of the source, from 0
+  /// True pose of this view's camera (synthetic sources): x, y, z, qx, qy, qz, qw of
+  /// T_world_camera, metres.
+  std::array<double, 7> T_world_camera{0, 0, 0, 0, 0, 0, 1};
+  bool has_pose = false;
 };
 
 struct SourceOptions {
@@ -97,11 +103,15 @@ class Source {
       const std::function<void(std::span<const FrameView>)>& consume) = 0;
   /// Frames the driver reported lost or incomplete so far.
   virtual std::uint64_t dropped() const = 0;
+  /// Calibration the source knows itself, one per image view (synthetic sources); empty
+  /// when it must come from a calibration file.
+  virtual std::vector<scene::CameraModel> cameras() const { return {}; }
 };
 
 /// Opens a source from a spec: `aravis:DEVICE_ID` (an id from list_devices(); `aravis:` alone
 /// takes the first device; `aravis:Fake_1` is Aravis's in-process fake camera),
-/// `libcamera:INDEX|ID`, `files:GLOB`, `video:FILE`, `stereo:LEFT_GLOB,RIGHT_GLOB`.
+/// `libcamera:INDEX|ID`, `files:GLOB`, `video:FILE`, `stereo:LEFT_GLOB,RIGHT_GLOB`,
+/// `synthetic:room` (synthetic.h: left, right and true depth 32FC1 views with true poses).
 CameraResult<std::unique_ptr<Source>> open_source(std::string_view spec,
                                                   const SourceOptions& options = {});
 
