@@ -1,7 +1,17 @@
 # bench_stereo: argraph's disparity pipeline vs plain OpenCV StereoBM / StereoSGBM on real
-# pairs with ground truth, plus depth-mesh decimation figures. JSON lines on stdout.
+# pairs with ground truth, plus depth-mesh decimation figures (meshoptimizer vs VTK's
+# quadric decimation, the one PCL wraps, when VTK is installed). JSON lines on stdout.
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
 find_package(ZLIB REQUIRED)
+find_package(VTK QUIET COMPONENTS CommonCore CommonDataModel FiltersCore)
+set(sources bench_stereo.cpp datasets.cpp)
+if(VTK_FOUND)
+  list(APPEND sources vtk_decimate.cpp)
+endif()
 argraph_executable(bench_stereo
-  SOURCES bench_stereo.cpp datasets.cpp
+  SOURCES ${sources}
   LIBS argraph::stereo opencv_imgcodecs opencv_calib3d opencv_imgproc ZLIB::ZLIB)
+if(VTK_FOUND)
+  target_link_libraries(bench_stereo PRIVATE ${VTK_LIBRARIES})
+  target_compile_definitions(bench_stereo PRIVATE ARGRAPH_HAVE_VTK=1)
+endif()

@@ -26,6 +26,7 @@
 #include <argraph/stereo/disparity.h>
 
 #include "datasets.h"
+#include "vtk_decimate.h"
 
 namespace {
 
@@ -115,12 +116,13 @@ void run_mesh(const StereoDataset& ds, const cv::Mat& disparity_px) {
   const auto intr = st::DepthIntrinsics::from(g);
   cv::Mat full_depth;
   for (const char* method : {"full", "meshopt", "meshopt-lockborder", "meshopt-step4",
-                             "meshopt-lockborder-step4", "meshopt-sloppy", "grid-subsample"}) {
+                             "meshopt-lockborder-step4", "meshopt-sloppy", "grid-subsample",
+                             "vtk-quadric"}) {
     const std::string m = method;
     st::MeshOptions mo;
     mo.method = m.rfind("meshopt", 0) == 0 ? st::DecimationMethod::kMeshopt
                                             : st::DecimationMethod::kGridSubsample;
-    if (m == "full") mo.method = st::DecimationMethod::kNone;
+    if (m == "full" || m == "vtk-quadric") mo.method = st::DecimationMethod::kNone;
     if (m == "meshopt-sloppy") mo.method = st::DecimationMethod::kMeshoptSloppy;
     mo.lock_border = m.find("lockborder") != std::string::npos;
     mo.grid_step_px = m.find("step4") != std::string::npos ? 4 : 2;
@@ -132,6 +134,19 @@ void run_mesh(const StereoDataset& ds, const cv::Mat& disparity_px) {
       if (ok) r = std::move(*res);
     });
     if (!ok) continue;
+    if (m == "vtk-quadric") {
+#ifdef ARGRAPH_HAVE_VTK
+      st::DepthMesh out;
+      const auto t0 = std::chrono::steady_clock::now();
+      argraph::bench::vtk_quadric_decimate(r.mesh, std::size_t(mo.target_triangles), &out);
+      r.summary.decimate_ms =
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      r.mesh = std::move(out);
+      r.summary.triangles_after = r.mesh.triangle_count();
+#else
+      continue;
+#endif
+    }
     const auto err = st::measure_mesh_depth_error(r.mesh, *depth, intr);
     if (m == "full") full_depth = st::render_mesh_depth(r.mesh, intr, depth->size());
     const auto dec = st::measure_mesh_depth_error(r.mesh, full_depth, intr);
@@ -144,7 +159,8 @@ void run_mesh(const StereoDataset& ds, const cv::Mat& disparity_px) {
         ds.name.c_str(), method, mo.grid_step_px, r.summary.triangles_before,
         r.summary.triangles_after, mo.target_triangles, err.max_error_m, err.p99_error_m,
         err.mean_error_m, err.max_relative_error, err.p99_relative_error, err.coverage,
-        dec.max_error_m, dec.p99_error_m, r.summary.tessellate_ms, r.summary.decimate_ms, ms);
+        dec.max_error_m, dec.p99_error_m, r.summary.tessellate_ms, r.summary.decimate_ms,
+        m == "vtk-quadric" ? ms + r.summary.decimate_ms : ms);
     std::fflush(stdout);
   }
 }
