@@ -382,6 +382,26 @@ struct Subscriber::Impl {
   std::uint64_t join_seq = 0;  // head when joining: older messages are history, not drops
   std::uint64_t drops = 0;
 
+  ~Impl() { demote(); }
+
+  // A reliable subscriber that goes away while Samples still hold its entry must not hold the
+  // publisher back any longer: it becomes a plain subscriber until its last Sample is gone.
+  void demote() {
+    if (!att || att->kind != kKindReliableSubscriber) return;
+    if (std::uint32_t(self_pid()) != att->pid) return;  // inherited through fork()
+    SegmentHeader* h = att->map->h();
+    {
+      RobustGuard g(&h->registry_lock);
+      ParticipantEntry& e = att->v().participants()[att->index];
+      if (e.kind.load() == kKindReliableSubscriber) {
+        e.kind.store(kKindSubscriber, std::memory_order_seq_cst);
+        h->reliable_count.fetch_sub(1, std::memory_order_seq_cst);
+      }
+    }
+    att->kind = kKindSubscriber;
+    signal_progress(h);
+  }
+
   BusResult<bool> open() {
     AttachRequest r;
     r.graph = graph.name;
@@ -403,6 +423,7 @@ struct Subscriber::Impl {
   // Reopens after a publisher replaced a provisional segment.
   BusResult<bool> refresh() {
     if (!att->map->h()->superseded.load(std::memory_order_acquire)) return true;
+    demote();
     att.reset();
     auto r = open();
     if (!r) return r;
@@ -439,6 +460,11 @@ struct Subscriber::Impl {
         continue;
       }
       const std::uint32_t slot = log_slot(e);
+      if (slot >= h->slots) {  // a corrupt log entry: never index outside the ring
+        note_drop(want);
+        ++next_seq;
+        continue;
+      }
       SlotHeader& s = v.slots()[slot];
       __builtin_prefetch(v.payload(slot));  // overlap the payload's miss with the lease's
       s.lease_mask.fetch_or(att->bit(), std::memory_order_seq_cst);
@@ -535,11 +561,11 @@ BusResult<bool> Subscriber::wait(std::chrono::nanoseconds timeout) {
     if (s.available()) return true;
     const std::int64_t now = mono_ns();
     if (now >= deadline) return false;
-    h->sleepers.fetch_add(1, std::memory_order_seq_cst);
+    sleep_enter(*s.att);
     if (h->notify.load(std::memory_order_seq_cst) == v && !s.available() &&
         !h->superseded.load(std::memory_order_acquire))
       futex_wait(&h->notify, v, deadline == INT64_MAX ? -1 : deadline - now);
-    h->sleepers.fetch_sub(1, std::memory_order_seq_cst);
+    sleep_exit(*s.att);
     if (s.available()) return true;
     if (mono_ns() >= deadline) return false;
   }
@@ -588,7 +614,7 @@ BusResult<std::vector<std::size_t>> WaitSet::wait(std::chrono::nanoseconds timeo
       timeout.count() < 0 ? INT64_MAX : start + std::min<std::int64_t>(to_ns(timeout), INT64_MAX / 4);
   std::vector<std::size_t> ready;
   std::vector<WaitvEntry> entries;
-  std::vector<SegmentHeader*> headers;
+  std::vector<Attachment*> headers;
   auto collect = [&]() -> BusResult<bool> {
     ready.clear();
     for (std::size_t i = 0; i < w.subs.size(); ++i) {
@@ -628,7 +654,7 @@ BusResult<std::vector<std::size_t>> WaitSet::wait(std::chrono::nanoseconds timeo
     for (Subscriber* s : w.subs) {
       if (!s || !s->impl_) continue;
       SegmentHeader* h = s->impl_->att->map->h();
-      headers.push_back(h);
+      headers.push_back(s->impl_->att.get());
       entries.push_back({&h->notify, h->notify.load(std::memory_order_seq_cst)});
     }
     std::int64_t now = mono_ns();
@@ -641,7 +667,7 @@ BusResult<std::vector<std::size_t>> WaitSet::wait(std::chrono::nanoseconds timeo
       nanosleep(&ts, nullptr);
       continue;
     }
-    for (SegmentHeader* h : headers) h->sleepers.fetch_add(1, std::memory_order_seq_cst);
+    for (Attachment* a : headers) sleep_enter(*a);
     bool still = true;
     for (std::size_t i = 0; i < entries.size(); ++i)
       if (entries[i].word->load(std::memory_order_seq_cst) != entries[i].expected) still = false;
@@ -652,15 +678,18 @@ BusResult<std::vector<std::size_t>> WaitSet::wait(std::chrono::nanoseconds timeo
     if (still) {
       std::int64_t left = deadline == INT64_MAX ? -1 : deadline - now;
       int rc = ENOSYS;
-      if (!w.no_waitv && entries.size() <= 128) rc = futex_waitv(entries.data(), entries.size(), left);
+      const bool fits = entries.size() <= 128;  // futex_waitv's limit
+      if (!w.no_waitv && fits) rc = futex_waitv(entries.data(), entries.size(), left);
       if (rc == ENOSYS) {
         if (!w.warned_no_waitv) {
           std::fprintf(stderr,
-                       "argraph::bus: futex_waitv unavailable (kernel < 5.16?): WaitSet falls "
-                       "back to sequential 1 ms waits\n");
+                       fits ? "argraph::bus: futex_waitv unavailable (kernel < 5.16?): WaitSet "
+                              "falls back to sequential 1 ms waits\n"
+                            : "argraph::bus: WaitSet over more than 128 subscribers: "
+                              "sequential 1 ms waits\n");
           w.warned_no_waitv = true;
         }
-        w.no_waitv = true;
+        if (fits) w.no_waitv = true;
         std::int64_t slice = std::max<std::int64_t>(
             1, std::min<std::int64_t>(left < 0 ? 1'000'000LL : left, 1'000'000LL) /
                    std::int64_t(entries.size()));
@@ -669,7 +698,7 @@ BusResult<std::vector<std::size_t>> WaitSet::wait(std::chrono::nanoseconds timeo
         }
       }
     }
-    for (SegmentHeader* h : headers) h->sleepers.fetch_sub(1, std::memory_order_seq_cst);
+    for (Attachment* a : headers) sleep_exit(*a);
   }
 }
 
@@ -730,7 +759,7 @@ std::shared_ptr<Mapping> map_existing(const RawSegment& r, bool writable, bool* 
     return nullptr;
   }
   if (h->layout_version != kLayoutVersion || h->header_bytes != sizeof(SegmentHeader) ||
-      h->total_bytes > m->size)
+      h->total_bytes > m->size || !check_layout(*h).empty())
     return nullptr;
   return m;
 }

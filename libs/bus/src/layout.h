@@ -32,7 +32,7 @@
 namespace argraph::bus::detail {
 
 inline constexpr std::uint32_t kMagic = 0x41524742u;  // "ARGB", written last by the creator
-inline constexpr std::uint32_t kLayoutVersion = 1;
+inline constexpr std::uint32_t kLayoutVersion = 2;  // 2: ParticipantEntry::sleeping
 inline constexpr std::uint32_t kMaxParticipants = 64;  // one lease bit each in a u64 mask
 inline constexpr std::uint32_t kMaxSlots = 4096;       // slot index packs into 16 bits
 inline constexpr std::size_t kTopicBytes = 256;
@@ -54,6 +54,9 @@ struct alignas(64) ParticipantEntry {
   std::atomic<std::uint64_t> start_ticks;   // starttime of /proc/<pid>/stat (pid reuse guard)
   std::atomic<std::uint64_t> read_seq;      // reliable subscribers: every seq < read_seq taken
   std::atomic<std::int64_t> registered_ns;  // wall time of registration
+  // This participant's share of SegmentHeader::sleepers (subtracted when it is reclaimed, so
+  // a subscriber killed inside FUTEX_WAIT does not make every later publish call FUTEX_WAKE).
+  std::atomic<std::uint32_t> sleeping;
 };
 
 struct alignas(64) SlotHeader {

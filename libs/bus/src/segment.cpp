@@ -16,6 +16,25 @@
 
 namespace argraph::bus::detail {
 
+// Why a header's geometry is unusable ("" when it is consistent): guards every offset the
+// readers compute from it.
+std::string check_layout(const SegmentHeader& h) {
+  if (h.slots < 2 || h.slots > kMaxSlots) return "slots " + std::to_string(h.slots);
+  if (h.log_len < 4 * h.slots || (h.log_len & (h.log_len - 1)) != 0)
+    return "log_len " + std::to_string(h.log_len);
+  if (h.slot_bytes == 0 || h.slot_stride < h.slot_bytes) return "slot_bytes/stride";
+  if (h.participants_offset < sizeof(SegmentHeader) ||
+      h.log_offset < h.participants_offset + kMaxParticipants * sizeof(ParticipantEntry) ||
+      h.slot_headers_offset < h.log_offset + 8ull * h.log_len ||
+      h.payload_offset < h.slot_headers_offset + std::uint64_t(h.slots) * sizeof(SlotHeader))
+    return "section offsets";
+  if (h.slot_stride > (std::uint64_t(64) << 30) / h.slots ||
+      h.total_bytes < h.payload_offset + h.slot_stride * h.slots)
+    return "total_bytes";
+  if (h.history_depth + 2 > h.slots) return "history_depth";
+  return "";
+}
+
 namespace {
 
 std::uint64_t round_up(std::uint64_t v, std::uint64_t a) { return (v + a - 1) / a * a; }
@@ -175,6 +194,9 @@ BusResult<std::shared_ptr<Mapping>> open_segment(const std::string& shm_name,
       std::uint32_t version = h->layout_version;
       std::uint32_t header_bytes = h->header_bytes;
       std::uint64_t total = h->total_bytes;
+      std::string bad_layout;
+      if (magic == kMagic && version == kLayoutVersion && header_bytes == sizeof(SegmentHeader))
+        bad_layout = check_layout(*h);
       munmap(a, sizeof(SegmentHeader));
       if (magic == kMagic) {
         if (version != kLayoutVersion || header_bytes != sizeof(SegmentHeader))
@@ -185,6 +207,9 @@ BusResult<std::shared_ptr<Mapping>> open_segment(const std::string& shm_name,
                           std::to_string(kLayoutVersion) + " (" +
                           std::to_string(sizeof(SegmentHeader)) +
                           " bytes); stop the old processes and run `argraph clean`");
+        if (!bad_layout.empty())
+          return fail(Error::kCorrupt, "topic '" + topic + "': segment " + shm_name +
+                                           " has an inconsistent header (" + bad_layout + ")");
         if (std::uint64_t(st.st_size) < total)
           return fail(Error::kCorrupt, "topic '" + topic + "': segment " + shm_name + " is " +
                                            std::to_string(st.st_size) + " bytes, header says " +
@@ -255,6 +280,16 @@ bool Mapping::still_linked() const {
   return st.st_ino == ino && st.st_dev == dev;
 }
 
+void sleep_enter(const Attachment& a) {
+  a.v().participants()[a.index].sleeping.fetch_add(1, std::memory_order_seq_cst);
+  a.map->h()->sleepers.fetch_add(1, std::memory_order_seq_cst);
+}
+
+void sleep_exit(const Attachment& a) {
+  a.map->h()->sleepers.fetch_sub(1, std::memory_order_seq_cst);
+  a.v().participants()[a.index].sleeping.fetch_sub(1, std::memory_order_seq_cst);
+}
+
 void signal_progress(SegmentHeader* h) {
   h->progress.fetch_add(1, std::memory_order_seq_cst);
   if (h->progress_waiters.load(std::memory_order_seq_cst) > 0) futex_wake(&h->progress, INT_MAX);
@@ -285,6 +320,7 @@ std::uint32_t reclaim_dead_locked(const View& v) {
     }
     if (parts[i].kind.load(std::memory_order_relaxed) == kKindReliableSubscriber)
       h->reliable_count.fetch_sub(1, std::memory_order_relaxed);
+    if (std::uint32_t n = parts[i].sleeping.exchange(0)) h->sleepers.fetch_sub(n);
     parts[i].kind.store(kKindNone, std::memory_order_relaxed);
     parts[i].pid.store(0, std::memory_order_release);
     ++reclaimed;
@@ -433,6 +469,7 @@ BusResult<std::shared_ptr<Attachment>> attach(const AttachRequest& r, std::uint6
             e.start_ticks.store(self_start_ticks(), std::memory_order_relaxed);
             e.read_seq.store(start, std::memory_order_relaxed);
             e.registered_ns.store(wall_ns(), std::memory_order_relaxed);
+            e.sleeping.store(0, std::memory_order_relaxed);
             e.pid.store(std::uint32_t(self_pid()), std::memory_order_seq_cst);
             if (r.kind == kKindReliableSubscriber)
               h->reliable_count.fetch_add(1, std::memory_order_seq_cst);

@@ -58,6 +58,9 @@ struct AttachRequest {
   std::uint32_t history = 0;
 };
 
+/// Why a mapped header's geometry is unusable, or "" when it is consistent.
+std::string check_layout(const SegmentHeader& h);
+
 /// Opens or creates the segment of r.topic and registers a participant in it.
 /// On success *start_seq is the first sequence a subscriber should read.
 BusResult<std::shared_ptr<Attachment>> attach(const AttachRequest& r, std::uint64_t* start_seq);
@@ -67,6 +70,11 @@ BusResult<std::shared_ptr<Attachment>> attach(const AttachRequest& r, std::uint6
 std::uint32_t reclaim_dead_locked(const View& v);
 /// Takes registry_lock and reclaims dead participants.
 std::uint32_t reclaim_dead(const View& v);
+
+/// Counts the attachment as sleeping on the notify word (before the last check + FUTEX_WAIT)
+/// and back.
+void sleep_enter(const Attachment& a);
+void sleep_exit(const Attachment& a);
 
 /// Bumps the progress futex word and wakes waiting publishers when there are any.
 void signal_progress(SegmentHeader* h);

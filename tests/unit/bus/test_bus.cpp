@@ -1,5 +1,7 @@
 // Unit tests of argraph::bus within one process (several participants on one segment).
+#include <fcntl.h>
 #include <gtest/gtest.h>
+#include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -569,6 +571,135 @@ TEST(BusGraph, FromEnvironmentDefaultsToDefault) {
   setenv("ARGRAPH_GRAPH", "mygraph", 1);
   EXPECT_EQ(Graph::from_environment().name, "mygraph");
   unsetenv("ARGRAPH_GRAPH");
+}
+
+// A message whose every 8-byte word is derived from its first: torn copies fail the check.
+void fill_pattern(std::span<std::byte> b, std::uint64_t seed) {
+  for (std::size_t i = 0; i + 8 <= b.size(); i += 8) {
+    std::uint64_t w = seed * 0x9E3779B97F4A7C15ull + i;
+    std::memcpy(b.data() + i, &w, 8);
+  }
+}
+bool check_pattern(std::span<const std::byte> b) {
+  if (b.size() < 8) return false;
+  std::uint64_t seed0;
+  std::memcpy(&seed0, b.data(), 8);
+  const std::uint64_t seed = seed0 * 0xF1DE83E19937733Dull;  // inverse of the multiplier
+  for (std::size_t i = 0; i + 8 <= b.size(); i += 8) {
+    std::uint64_t w;
+    std::memcpy(&w, b.data() + i, 8);
+    if (w != seed * 0x9E3779B97F4A7C15ull + i) return false;
+  }
+  return true;
+}
+
+TEST(BusStress, ConcurrentPublishersAndSubscribersNeverSeeTornMessages) {
+  ASSERT_EQ(0x9E3779B97F4A7C15ull * 0xF1DE83E19937733Dull, 1ull);
+  Graph g = unique_graph();
+  TopicOptions o;
+  o.slot_bytes = 4096;
+  o.slots = 4;  // a tiny ring: publishers keep reclaiming slots readers are about to lease
+  auto p1 = Publisher::create(g, "/stress", raw(), o);
+  auto p2 = Publisher::create(g, "/stress", raw(), o);
+  ASSERT_TRUE(p1 && p2);
+  std::atomic<bool> stop{false};
+  std::atomic<long> good{0}, bad{0};
+  auto reader = [&] {
+    auto sub = Subscriber::create(g, "/stress", raw());
+    ASSERT_TRUE(sub);
+    while (!stop.load()) {
+      auto s = sub->take();
+      ASSERT_TRUE(s);
+      if (!s->has_value()) continue;
+      if (check_pattern((*s)->data())) ++good;
+      else ++bad;
+    }
+  };
+  std::thread r1(reader), r2(reader);
+  auto writer = [&](Publisher& p, std::uint64_t base) {
+    for (std::uint64_t i = 0; i < 20000; ++i) {
+      auto loan = p.loan();
+      if (!loan) continue;  // both readers may hold leases: best effort, try again
+      fill_pattern(loan->buffer(), base + i);
+      ASSERT_TRUE(p.publish(std::move(*loan), 4096, 0));
+    }
+  };
+  std::thread w1(writer, std::ref(*p1), 1), w2(writer, std::ref(*p2), 1000000);
+  w1.join();
+  w2.join();
+  stop = true;
+  r1.join();
+  r2.join();
+  EXPECT_EQ(bad.load(), 0);
+  EXPECT_GT(good.load(), 0);
+}
+
+TEST(BusQos, DestroyedReliableSubscriberWithHeldSampleStopsBlockingPublisher) {
+  Graph g = unique_graph();
+  PublisherOptions po;
+  po.reliable_timeout = 20ms;
+  auto pub = Publisher::create(g, "/demote", raw(), small(3), po);
+  ASSERT_TRUE(pub);
+  std::optional<Sample> kept;
+  {
+    SubscriberOptions so;
+    so.reliability = Reliability::kReliable;
+    auto sub = Subscriber::create(g, "/demote", raw(), so);
+    ASSERT_TRUE(sub);
+    ASSERT_TRUE(pub->publish_copy(bytes_of("kept"), 0));
+    auto s = sub->take();
+    ASSERT_TRUE(s && s->has_value());
+    kept = std::move(**s);
+    ASSERT_TRUE(pub->publish_copy(bytes_of("unread"), 0));
+    EXPECT_EQ(pub->reliable_subscriber_count(), 1u);
+  }
+  EXPECT_EQ(pub->reliable_subscriber_count(), 0u);
+  for (int i = 0; i < 10; ++i) ASSERT_TRUE(pub->publish_copy(bytes_of("more"), i));
+  EXPECT_EQ(text_of(*kept), "kept");
+}
+
+TEST(BusSegment, SegmentWithOtherLayoutVersionIsRefusedAsCorrupt) {
+  Graph g = unique_graph();
+  auto pub = Publisher::create(g, "/ver", raw(), small());
+  ASSERT_TRUE(pub);
+  const std::string path = "/argraph." + g.name + ".%2Fver";
+  int fd = shm_open(path.c_str(), O_RDWR, 0);
+  ASSERT_GE(fd, 0);
+  void* a = mmap(nullptr, 4096, PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+  ASSERT_NE(a, MAP_FAILED);
+  auto* version = reinterpret_cast<std::uint32_t*>(static_cast<char*>(a) + 4);
+  const std::uint32_t real = *version;
+  *version = 999;
+  auto sub = Subscriber::create(g, "/ver", raw());
+  ASSERT_FALSE(sub);
+  EXPECT_EQ(sub.error().code, Error::kCorrupt);
+  EXPECT_NE(sub.error().message.find("999"), std::string::npos) << sub.error().message;
+  auto topics = list_topics(g);  // skipped, not misread
+  ASSERT_TRUE(topics);
+  EXPECT_TRUE(topics->empty());
+  *version = real;
+  munmap(a, 4096);
+  close(fd);
+}
+
+TEST(BusSegment, SegmentWithBrokenGeometryIsRefusedAsCorrupt) {
+  Graph g = unique_graph();
+  auto pub = Publisher::create(g, "/geo", raw(), small());
+  ASSERT_TRUE(pub);
+  const std::string path = "/argraph." + g.name + ".%2Fgeo";
+  int fd = shm_open(path.c_str(), O_RDWR, 0);
+  ASSERT_GE(fd, 0);
+  void* a = mmap(nullptr, 4096, PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
+  ASSERT_NE(a, MAP_FAILED);
+  auto* slots = reinterpret_cast<std::uint32_t*>(static_cast<char*>(a) + 12);  // after magic,
+  const std::uint32_t real = *slots;  // layout_version, header_bytes
+  *slots = 100000;
+  auto sub = Subscriber::create(g, "/geo", raw());
+  ASSERT_FALSE(sub);
+  EXPECT_EQ(sub.error().code, Error::kCorrupt);
+  *slots = real;
+  munmap(a, 4096);
+  close(fd);
 }
 
 }  // namespace

@@ -87,6 +87,8 @@ enum class WaitMode {
 /// Properties of a topic, fixed by whoever creates its segment.
 struct TopicOptions {
   /// Largest message in bytes (a 4K RGB8 image needs 8,294,400 + headers: use 8 MiB+).
+  /// Slots start 64-byte aligned; keep slot_bytes a multiple of 8 so that a FlatBuffer built
+  /// back to front from the slot's end stays aligned.
   std::size_t slot_bytes = 1 << 20;
   /// Slots in the ring; must exceed history_depth + concurrent loans + leases held.
   std::uint32_t slots = 16;
