@@ -5,7 +5,9 @@
 // Scoring (Middlebury): over the non-occluded pixels with known ground truth, a pixel is bad
 // when it has no estimate or |d - d_gt| > 2 px; avgerr_px is the mean |d - d_gt| over the
 // scored pixels that have an estimate; density is the share of all pixels with an estimate.
-// ms is the median of --runs runs (default 3) after one warm-up, cv::getNumThreads() threads.
+// ms is the median of --runs runs (default 3) after one warm-up, cv::getNumThreads() threads;
+// loadavg is the machine's 1-minute load average when the line was printed (ratios between
+// impls of one dataset are what to compare; absolute ms only when loadavg < cores).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -88,14 +90,20 @@ double time_median(int runs, const std::function<void()>& fn) {
   return ms[ms.size() / 2];
 }
 
+// The 1-minute load average: timings taken while others load the machine are not comparable.
+double loadavg() {
+  double l[1] = {-1};
+  return getloadavg(l, 1) == 1 ? l[0] : -1;
+}
+
 void emit(const StereoDataset& ds, const char* impl, const Score& s, double ms,
           const std::string& extra = "") {
   std::printf(
       "{\"bench\":\"stereo\",\"dataset\":\"%s\",\"impl\":\"%s\",\"width\":%d,\"height\":%d,"
       "\"num_disparities\":%d,\"threads\":%d,\"bad2_pct\":%.2f,\"avgerr_px\":%.3f,"
-      "\"density\":%.4f,\"ms\":%.1f%s}\n",
+      "\"density\":%.4f,\"ms\":%.1f,\"loadavg\":%.1f%s}\n",
       ds.name.c_str(), impl, ds.left.cols, ds.left.rows, ds.num_disparities, cv::getNumThreads(),
-      s.bad2_pct, s.avgerr_px, s.density, ms, extra.c_str());
+      s.bad2_pct, s.avgerr_px, s.density, ms, loadavg(), extra.c_str());
   std::fflush(stdout);
 }
 
@@ -155,12 +163,13 @@ void run_mesh(const StereoDataset& ds, const cv::Mat& disparity_px) {
         "\"triangles_before\":%zu,\"triangles_after\":%zu,\"target_triangles\":%d,"
         "\"max_error_m\":%.4f,\"p99_error_m\":%.4f,\"mean_error_m\":%.5f,\"max_rel_error\":%.4f,"
         "\"p99_rel_error\":%.4f,\"coverage\":%.4f,\"max_error_vs_full_m\":%.4f,"
-        "\"p99_error_vs_full_m\":%.4f,\"tessellate_ms\":%.1f,\"decimate_ms\":%.1f,\"ms\":%.1f}\n",
+        "\"p99_error_vs_full_m\":%.4f,\"tessellate_ms\":%.1f,\"decimate_ms\":%.1f,\"ms\":%.1f,"
+        "\"loadavg\":%.1f}\n",
         ds.name.c_str(), method, mo.grid_step_px, r.summary.triangles_before,
         r.summary.triangles_after, mo.target_triangles, err.max_error_m, err.p99_error_m,
         err.mean_error_m, err.max_relative_error, err.p99_relative_error, err.coverage,
         dec.max_error_m, dec.p99_error_m, r.summary.tessellate_ms, r.summary.decimate_ms,
-        m == "vtk-quadric" ? ms + r.summary.decimate_ms : ms);
+        m == "vtk-quadric" ? ms + r.summary.decimate_ms : ms, loadavg());
     std::fflush(stdout);
   }
 }
