@@ -8,9 +8,10 @@ argraph_test(test_placement_model
   LIBS argraph::placement ZLIB::ZLIB
   LABELS unit)
 if(TARGET placement_solver)
-  argraph_test(test_placement_solver_cli
-    SOURCES test_solver_cli.cpp
-    LIBS argraph::placement argraph::scene
-    LABELS unit)
-  add_dependencies(test_placement_solver_cli placement_solver)
+  argraph_test(test_placement_solver
+    SOURCES test_solver_cli.cpp test_solver_bus.cpp
+    LIBS argraph::placement argraph::scene argraph::node argraph::convert
+    LABELS unit
+    RUN_SERIAL)
+  add_dependencies(test_placement_solver placement_solver)
 endif()
