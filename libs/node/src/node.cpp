@@ -135,6 +135,7 @@ struct TimerCore {
 // ---- handles -------------------------------------------------------------------------
 
 NodeResult<MessageLoan> RawPublisher::loan() {
+  if (!core_) return fail(Error::kInvalidArgument, "publisher not opened");
   auto l = core_->bus.loan();
   if (!l) {
     ++core_->errors;
@@ -145,6 +146,7 @@ NodeResult<MessageLoan> RawPublisher::loan() {
 
 NodeResult<std::uint64_t> RawPublisher::publish(MessageLoan&& loan, flatbuffers::uoffset_t root,
                                                 std::int64_t stamp_ns) {
+  if (!core_) return fail(Error::kInvalidArgument, "publisher not opened");
   auto state = loan.release();
   if (!state) return fail(Error::kInvalidArgument, "publish of an empty MessageLoan");
   state->builder.Finish(flatbuffers::Offset<void>(root));
@@ -167,6 +169,7 @@ NodeResult<std::uint64_t> RawPublisher::publish(MessageLoan&& loan, flatbuffers:
 
 NodeResult<std::uint64_t> RawPublisher::publish_bytes(std::span<const std::byte> bytes,
                                                       std::int64_t stamp_ns) {
+  if (!core_) return fail(Error::kInvalidArgument, "publisher not opened");
   if (bytes.size() > core_->bus.slot_bytes()) {
     ++core_->errors;
     return fail(Error::kTooLarge, fmt::format("message of {} bytes does not fit the {} B slots of {}",
@@ -182,6 +185,7 @@ NodeResult<std::uint64_t> RawPublisher::publish_bytes(std::span<const std::byte>
 }
 
 NodeResult<bus::Loan> RawPublisher::loan_raw() {
+  if (!core_) return fail(Error::kInvalidArgument, "publisher not opened");
   auto l = core_->bus.loan();
   if (!l) {
     ++core_->errors;
@@ -192,6 +196,7 @@ NodeResult<bus::Loan> RawPublisher::loan_raw() {
 
 NodeResult<std::uint64_t> RawPublisher::publish_raw(bus::Loan&& loan, std::size_t size,
                                                     std::int64_t stamp_ns) {
+  if (!core_) return fail(Error::kInvalidArgument, "publisher not opened");
   auto seq = core_->bus.publish(std::move(loan), size, stamp_ns);
   if (!seq) {
     ++core_->errors;
@@ -201,15 +206,21 @@ NodeResult<std::uint64_t> RawPublisher::publish_raw(bus::Loan&& loan, std::size_
   return *seq;
 }
 
-const std::string& RawPublisher::topic() const { return core_->topic; }
-std::size_t RawPublisher::slot_bytes() const { return core_->bus.slot_bytes(); }
-std::uint32_t RawPublisher::subscriber_count() const { return core_->bus.subscriber_count(); }
+namespace {
+const std::string kNoTopic;
+}
 
-const std::string& Subscription::topic() const { return core_->topic; }
-std::uint64_t Subscription::messages() const { return core_->messages; }
-std::uint64_t Subscription::errors() const { return core_->errors; }
-std::uint64_t Subscription::drops() const { return core_->bus.drops(); }
-bus::TypeId Subscription::type() const { return core_->bus.type(); }
+const std::string& RawPublisher::topic() const { return core_ ? core_->topic : kNoTopic; }
+std::size_t RawPublisher::slot_bytes() const { return core_ ? core_->bus.slot_bytes() : 0; }
+std::uint32_t RawPublisher::subscriber_count() const {
+  return core_ ? core_->bus.subscriber_count() : 0;
+}
+
+const std::string& Subscription::topic() const { return core_ ? core_->topic : kNoTopic; }
+std::uint64_t Subscription::messages() const { return core_ ? core_->messages : 0; }
+std::uint64_t Subscription::errors() const { return core_ ? core_->errors : 0; }
+std::uint64_t Subscription::drops() const { return core_ ? core_->bus.drops() : 0; }
+bus::TypeId Subscription::type() const { return core_ ? core_->bus.type() : bus::TypeId{}; }
 
 void Timer::cancel() {
   if (core_) core_->cancelled = true;
@@ -339,7 +350,9 @@ NodeResult<std::unique_ptr<Node>> Node::create(NodeOptions options, Params param
     if (!sub) return fail(sub.error().code, sub.error().message);
   }
   m.period_start_ns = steady_now_ns();
-  m.next_status_ns = m.period_start_ns + std::chrono::nanoseconds(options.status_period).count();
+  // The first status goes out on the first spin, once the node made its subscriptions, so
+  // that `argraph node list` and a lockstep player see the node without waiting a period.
+  m.next_status_ns = m.period_start_ns;
   m.logger->debug("started in graph '{}'{}{}", m.graph.name, m.sim ? ", replay clock" : "",
                   m.lockstep ? ", lockstep acks" : "");
   return node;

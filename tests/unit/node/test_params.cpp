@@ -1,4 +1,7 @@
 #include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cstdlib>
 
 #include <argraph/node/command_line.h>
 #include <argraph/node/params.h>
@@ -172,6 +175,23 @@ TEST(StartNode, UnknownArgumentExitsTwoUnlessAllowed) {
   Started s = start_node(2, argv, "relay", Params{});
   testing::internal::GetCapturedStderr();
   EXPECT_EQ(s.exit_code, 2);
+}
+
+TEST(StartNode, ExtraArgumentsReachTheNodeWhenAllowed) {
+  setenv("ARGRAPH_GRAPH", ("nodeut_start" + std::to_string(getpid())).c_str(), 1);
+  const char* argv[] = {"player", "--offline", "x.mcap", "--param", "gain=3", "--name", "p1"};
+  Params p;
+  p.declare_double("gain", 1.0, "gain");
+  StartOptions so;
+  so.allow_extra_args = true;
+  so.node.status_period = std::chrono::milliseconds(0);
+  so.node.handle_signals = false;
+  Started s = start_node(7, argv, "player", std::move(p), {}, so);
+  ASSERT_NE(s.node, nullptr);
+  EXPECT_EQ(s.rest, (std::vector<std::string>{"--offline", "x.mcap"}));
+  EXPECT_EQ(s.node->fully_qualified_name(), "/p1");
+  EXPECT_DOUBLE_EQ(s.node->params().get_double("gain"), 3.0);
+  EXPECT_FALSE(s.node->params().get_bool("use_sim_time"));
 }
 
 }  // namespace

@@ -241,6 +241,55 @@ TEST(NodeRuntime, LockstepAckIsPublishedAfterTheOutputsOfTheCallback) {
   spinner.join();
 }
 
+TEST(NodeRuntime, LockstepAckOfAClockMessageComesAfterTheTimersItMadeDue) {
+  std::string graph = unique_graph();
+  NodeOptions o = options(graph, "ticker");
+  o.lockstep = true;
+  o.use_sim_time = true;
+  auto node = make(o);
+  ASSERT_TRUE(node);
+  auto out = node->advertise<argraph::Clock>("/tick");
+  ASSERT_TRUE(out);
+  node->create_timer(100ms, [&] {
+    std::int64_t now = node->now_ns();
+    ASSERT_TRUE(out->build_and_publish(now, [&](auto& fbb) {
+      return argraph::CreateClock(fbb, std::uint64_t(now));
+    }));
+  });
+  bus::Graph g{graph};
+  const auto& ack_t = msgs::type_info<argraph::LockstepAck>();
+  const auto& clk_t = msgs::type_info<argraph::Clock>();
+  auto acks = bus::Subscriber::create(g, "/argraph/lockstep", {std::string(ack_t.name), ack_t.schema_hash});
+  auto ticks = bus::Subscriber::create(g, "/tick", {std::string(clk_t.name), clk_t.schema_hash});
+  auto clock = bus::Publisher::create(g, "/clock", {std::string(clk_t.name), clk_t.schema_hash});
+  ASSERT_TRUE(acks && ticks && clock);
+  std::thread spinner([&] { EXPECT_TRUE(node->spin()); });
+  const std::int64_t t0 = 5'000'000'000;
+  int ticks_seen = 0;
+  for (int i = 0; i <= 4; ++i) {
+    std::int64_t t = t0 + i * 100'000'000;
+    flatbuffers::FlatBufferBuilder fbb;
+    fbb.Finish(argraph::CreateClock(fbb, std::uint64_t(t)));
+    ASSERT_TRUE(clock->publish_copy(std::as_bytes(std::span(fbb.GetBufferPointer(), fbb.GetSize())), t));
+    ASSERT_TRUE(*acks->wait(10s)) << "no ack for /clock " << i;
+    auto a = acks->take();
+    ASSERT_TRUE(a && *a);
+    EXPECT_EQ(flatbuffers::GetRoot<argraph::LockstepAck>((*a)->data().data())->topic()->str(), "/clock");
+    auto tick = ticks->take();
+    ASSERT_TRUE(tick);
+    if (i == 0) {
+      EXPECT_FALSE(*tick) << "the first /clock only arms the timer";
+    } else {
+      ASSERT_TRUE(*tick) << "ack of /clock " << i << " came before the timer's output";
+      EXPECT_EQ((*tick)->stamp_ns(), t);
+      ++ticks_seen;
+    }
+  }
+  node->request_shutdown();
+  spinner.join();
+  EXPECT_EQ(ticks_seen, 4);
+}
+
 TEST(NodeRuntime, RequestShutdownEndsSpin) {
   auto node = make(options(unique_graph()));
   auto sub = node->subscribe<argraph::Clock>("/x", [](const argraph::Clock&, const bus::Sample&) {});

@@ -24,7 +24,8 @@
 // message taken, also when it was malformed and skipped; messages of /clock are acked after
 // the timers they made due have run. Topics under /argraph/ are never acked.
 //
-// Status: every status_period (default 1 s, steady clock) an argraph.NodeStatus on
+// Status: on the first spin and then every status_period (default 1 s, steady clock) an
+// argraph.NodeStatus on
 // /argraph/status with per-topic messages, rate_hz, drops and errors (topics under /argraph/
 // are left out), the mean callback time over the period and the last error; a last one with
 // state STOPPING when the node is destroyed.
