@@ -205,6 +205,35 @@ TEST(FastMode, ReachesThePaperRestPoseWithFarFewerQueries) {
   }
 }
 
+TEST(FastMode, NeverSkipsASurfaceOnePixelThin) {
+  // A wall 5 m away with a one-pixel-thin wire 1 m away along image row 500: both modes must
+  // stop on the wire, at the same step.
+  const Pinhole cam = test_camera();
+  cv::Mat depth(cam.height_px, cam.width_px, CV_32FC1, cv::Scalar(5.0f));
+  depth.row(500).setTo(1.0f);
+  const DepthCollider collider = make_collider(depth);
+  const auto pts = box_points();
+  Pose T0 = Pose::Identity();
+  T0.translation() = cam.BackProject(499.5, 250, 1.5);
+  PlacementOptions paper, fast;
+  fast.mode = PlacementMode::kFast;
+  auto a = drop_on_depth(collider, pts, T0, paper);
+  auto b = drop_on_depth(collider, pts, T0, fast);
+  ASSERT_TRUE(a && b);
+  for (const PlacementSummary* s : {&*a, &*b}) {
+    EXPECT_EQ(s->status, PlacementStatus::kRested) << s->message;
+    ASSERT_FALSE(s->contacts_camera_m.empty());
+    for (const Vector3d& c : s->contacts_camera_m) {
+      Vector2d uv;
+      cam.Project(c, &uv);
+      EXPECT_NEAR(uv.y(), 499.5, 1.0) << "contact not on the wire";
+    }
+  }
+  EXPECT_EQ(a->translation_steps, b->translation_steps);
+  EXPECT_TRUE(a->T_camera_object.isApprox(b->T_camera_object, 1e-12));
+  EXPECT_LT(b->queries() * 10, a->queries());
+}
+
 TEST(Gravity, WorldDownOnATiltedPlaneAlsoSettlesFlat) {
   const Vector3d fwd = R_camera_level(kPitch) * Vector3d::UnitZ();
   const Vector3d n = Eigen::AngleAxisd(deg(20), fwd) * up_camera(kPitch);

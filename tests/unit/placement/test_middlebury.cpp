@@ -108,12 +108,14 @@ TEST(Middlebury, BoxDroppedOnTheMotorcycleSeatRestsOnTheGroundTruthSurface) {
   Pose T0 = Pose::Identity();
   T0.translation() = cam.BackProject(230, 130, z_seat);
   const auto points = *tested_points(make_box_mesh(Vector3d(0.08, 0.08, 0.08)), TestedPoints::kBoundingBox);
+  std::vector<Pose> rest;
   for (PlacementMode mode : {PlacementMode::kPaper, PlacementMode::kFast}) {
     SCOPED_TRACE(mode == PlacementMode::kPaper ? "paper" : "fast");
     PlacementOptions o;
     o.mode = mode;
     auto r = drop_on_depth(*collider, points, T0, o);
     ASSERT_TRUE(r);
+    rest.push_back(r->T_camera_object);
     EXPECT_EQ(r->status, PlacementStatus::kRested) << r->message;
     ASSERT_GE(r->contacts_camera_m.size(), 1u);
     for (const Vector3d& c : r->contacts_camera_m) {
@@ -147,6 +149,12 @@ TEST(Middlebury, BoxDroppedOnTheMotorcycleSeatRestsOnTheGroundTruthSurface) {
       EXPECT_LT(gap, 1.5 * pw + 1e-3) << "contact floats above the fitted surface";
     }
   }
+  // Fast mode rests where paper mode does (within 1 px and 0.5 degrees).
+  Vector2d a, b;
+  cam.Project(rest[0].translation(), &a);
+  cam.Project(rest[1].translation(), &b);
+  EXPECT_LE((a - b).norm(), 1.0);
+  EXPECT_LE(Eigen::AngleAxisd(rest[0].linear().transpose() * rest[1].linear()).angle() * 180 / M_PI, 0.5);
 }
 
 }  // namespace
