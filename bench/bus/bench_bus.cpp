@@ -18,8 +18,10 @@
 // fixed time (argraph reliable subscribers, iceoryx WAIT_FOR_CONSUMER/BLOCK_PRODUCER, ZeroMQ
 // XPUB_NODROP, blocking socket writes); msgs_per_s is the slowest subscriber's rate.
 // Modes: futex = blocking wait (argraph futex, iceoryx WaitSet, blocking recv/read);
-// spin = busy polling (argraph kSpinThenFutex with a long spin, iceoryx take() polling,
-// MSG_DONTWAIT / ZMQ_DONTWAIT polling).
+// spin = busy polling for 200 us after each message, then the blocking wait (argraph
+// kSpinThenFutex, iceoryx take() polling, MSG_DONTWAIT / ZMQ_DONTWAIT polling); the
+// publisher's 100 us gap is shorter, so a subscriber with its own CPU is polling when the
+// message comes.
 //
 // Flags: --quick (fewer samples), --impl a,b (subset), --payload n,m (subset),
 //        --no-same-cpu (skip the same_cpu rows), --roudi PATH (default /usr/bin/iox-roudi).
@@ -116,6 +118,11 @@ struct Config {
   int tput_ms = 300;
   int gap_us = 100;
 };
+
+// Spin mode: every subscriber busy-polls this long after each message before it blocks
+// (longer than the publisher's gap, so a lone subscriber is spinning when the next message
+// comes; bounded, so several subscribers sharing a CPU take turns instead of starving).
+std::int64_t spin_ns(const Config& cfg) { return cfg.mode == "spin" ? 200'000 : 0; }
 
 void pin(int cpu) {
   if (cpu < 0) return;
@@ -339,7 +346,7 @@ int argraph_sub(Ctl* c, const Config& cfg) {
   so.reliability = Reliability::kReliable;
   if (cfg.mode == "spin") {
     so.wait_mode = WaitMode::kSpinThenFutex;
-    so.spin = std::chrono::seconds(1);
+    so.spin = std::chrono::nanoseconds(spin_ns(cfg));
   }
   auto sub = Subscriber::create(Graph{cfg.endpoint}, "/bench", TypeId{}, so);
   if (!sub) {
@@ -412,13 +419,14 @@ int iceoryx_sub(Ctl* c, const Config& cfg) {
   so.queueFullPolicy = iox::popo::QueueFullPolicy::BLOCK_PRODUCER;
   iox::popo::UntypedSubscriber sub(iox_service(cfg), so);
   iox::popo::WaitSet<> ws;
-  if (cfg.mode == "futex") ws.attachState(sub, iox::popo::SubscriberState::HAS_DATA).or_else([](auto) {
+  ws.attachState(sub, iox::popo::SubscriberState::HAS_DATA).or_else([](auto) {
     std::fprintf(stderr, "bench_bus: iceoryx attachState failed\n");
   });
   const void* held = nullptr;
   SubOps ops;
   ops.receive = [&](std::int64_t timeout, Received* out) {
     const std::int64_t deadline = now_ns() + timeout;
+    const std::int64_t spin_until = now_ns() + spin_ns(cfg);
     for (;;) {
       bool got = false;
       sub.take().and_then([&](const void* p) {
@@ -430,12 +438,10 @@ int iceoryx_sub(Ctl* c, const Config& cfg) {
         out->size = cfg.payload;
         return true;
       }
-      if (now_ns() > deadline) return false;
-      if (cfg.mode == "futex") {
-        ws.timedWait(iox::units::Duration::fromMilliseconds(200));
-      } else {
-        relax();
-      }
+      const std::int64_t t = now_ns();
+      if (t > deadline) return false;
+      if (t < spin_until) relax();
+      else ws.timedWait(iox::units::Duration::fromMilliseconds(200));
     }
   };
   ops.release = [&] {
@@ -495,20 +501,21 @@ int zeromq_sub(Ctl* c, const Config& cfg) {
   SubOps ops;
   ops.receive = [&](std::int64_t timeout, Received* out) {
     const std::int64_t deadline = now_ns() + timeout;
+    const std::int64_t spin_until = now_ns() + spin_ns(cfg);
     for (;;) {
-      int flags = cfg.mode == "spin" ? ZMQ_DONTWAIT : 0;
-      if (cfg.mode == "futex") {
+      const bool spinning = now_ns() < spin_until;
+      if (!spinning) {
         int ms = int(std::max<std::int64_t>(1, (deadline - now_ns()) / 1000000));
         zmq_setsockopt(s, ZMQ_RCVTIMEO, &ms, sizeof ms);
       }
-      int n = zmq_msg_recv(&msg, s, flags);
+      int n = zmq_msg_recv(&msg, s, spinning ? ZMQ_DONTWAIT : 0);
       if (n >= 0) {
         out->data = static_cast<const std::byte*>(zmq_msg_data(&msg));
         out->size = zmq_msg_size(&msg);
         return true;
       }
       if (now_ns() > deadline) return false;
-      if (cfg.mode == "spin") relax();
+      if (spinning) relax();
     }
   };
   ops.release = [] {};
@@ -583,8 +590,9 @@ int uds_sub(Ctl* c, const Config& cfg) {
   SubOps ops;
   ops.receive = [&](std::int64_t timeout, Received* out) {
     const std::int64_t deadline = now_ns() + timeout;
+    const std::int64_t spin_until = now_ns() + spin_ns(cfg);
     while (have < buf.size()) {
-      if (cfg.mode == "futex") {
+      if (now_ns() >= spin_until) {
         pollfd p{fd, POLLIN, 0};
         int ms = int(std::max<std::int64_t>(1, (deadline - now_ns()) / 1000000));
         if (have == 0 && poll(&p, 1, ms) <= 0) return false;
@@ -635,6 +643,19 @@ int run_role(const Config& cfg) {
 // ------------------------------------------------------------------------------------------
 // Orchestrator
 
+// What an interrupted run must clean up (SIGINT / SIGTERM of the orchestrator).
+std::vector<pid_t> g_children;
+pid_t g_roudi = -1;
+char g_ctl_name[128] = "";
+
+void on_signal(int sig) {
+  for (pid_t p : g_children) kill(p, SIGKILL);
+  if (g_roudi > 0) kill(g_roudi, SIGTERM);
+  if (g_ctl_name[0]) shm_unlink(g_ctl_name);
+  if (g_roudi > 0) waitpid(g_roudi, nullptr, 0);
+  _exit(128 + sig);
+}
+
 pid_t spawn(const std::vector<std::string>& args) {
   std::vector<std::string> a = args;
   std::vector<char*> argv;
@@ -646,6 +667,7 @@ pid_t spawn(const std::vector<std::string>& args) {
   pid_t pid = -1;
   if (posix_spawn(&pid, "/proc/self/exe", &fa, nullptr, argv.data(), environ) != 0) pid = -1;
   posix_spawn_file_actions_destroy(&fa);
+  if (pid > 0) g_children.push_back(pid);
   return pid;
 }
 
@@ -715,6 +737,7 @@ Row run_row(const std::string& self, int row_id, const std::string& impl, const 
   int tput_ms = quick ? 100 : 300;
   std::string ctl_name = "/argraph_bench_ctl_" + std::to_string(getpid()) + "_" + std::to_string(row_id);
   shm_unlink(ctl_name.c_str());
+  std::snprintf(g_ctl_name, sizeof g_ctl_name, "%s", ctl_name.c_str());
   Ctl* c = map_ctl(ctl_name, true);
   if (!c) {
     r.error = "cannot create control segment";
@@ -767,6 +790,16 @@ Row run_row(const std::string& self, int row_id, const std::string& impl, const 
   r.rate = std::isinf(rate) ? NAN : rate;
   munmap(c, sizeof(Ctl));
   shm_unlink(ctl_name.c_str());
+  g_ctl_name[0] = 0;
+  if (impl == "iceoryx") {  // runtime sockets iceoryx leaves in /tmp when a process dies
+    std::vector<std::string> names{"argraph_bench_pub_" + std::to_string(pub)};
+    for (pid_t k : kids) names.push_back("argraph_bench_sub_" + std::to_string(k));
+    for (const auto& n : names) {
+      unlink(("/tmp/" + n).c_str());
+      unlink(("/tmp/" + n + ".lock").c_str());
+    }
+  }
+  g_children.clear();
   if (impl == "argraph") {
     auto cleaned = argraph::bus::clean_dead_segments(argraph::bus::Graph{endpoint});
     (void)cleaned;
@@ -892,6 +925,8 @@ int main(int argc, char** argv) {
   if (!cfg.role.empty()) return run_role(cfg);
 
   signal(SIGPIPE, SIG_IGN);
+  signal(SIGINT, on_signal);
+  signal(SIGTERM, on_signal);
   const std::string self = "/proc/self/exe";
   std::vector<std::size_t> sizes;
   for (auto& p : split(payloads)) {
@@ -914,6 +949,7 @@ int main(int argc, char** argv) {
     std::string roudi_err;
     std::string roudi_cfg = "/tmp/argraph_bench_roudi_" + std::to_string(getpid()) + ".toml";
     if (impl == "iceoryx") roudi_pid = start_roudi(roudi, roudi_cfg, &roudi_err);
+    g_roudi = roudi_pid;
     for (const std::string mode : {"futex", "spin"}) {
       for (int subs : {1, 4}) {
         std::vector<std::string> placements{"cross_cpu"};
@@ -932,6 +968,7 @@ int main(int argc, char** argv) {
       }
     }
     if (roudi_pid > 0) stop_roudi(roudi_pid);
+    g_roudi = -1;
     std::remove(roudi_cfg.c_str());
   }
   // Goals of the issue, as ratios of p50s measured above.

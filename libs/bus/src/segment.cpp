@@ -402,6 +402,25 @@ BusResult<std::shared_ptr<Attachment>> attach(const AttachRequest& r, std::uint6
         retry = true;
       } else {
         reclaim_dead_locked(m->v);
+        std::uint32_t live = 0;
+        for (std::uint32_t i = 0; i < kMaxParticipants; ++i)
+          if (m->v.participants()[i].pid.load() != 0) ++live;
+        const bool options_differ =
+            r.wanted && !r.wanted->adopt_existing &&
+            (r.wanted->slot_bytes != h->slot_bytes || r.wanted->slots != h->slots ||
+             r.wanted->history_depth != h->history_depth);
+        const bool type_differs =
+            !r.type.name.empty() && h->type_name[0] != 0 &&
+            (r.type.name != h->type_name ||
+             (h->schema_hash != 0 && r.type.schema_hash != 0 &&
+              h->schema_hash != r.type.schema_hash));
+        if (live == 0 && (options_differ || type_differs)) {
+          // Left behind by processes that all died: nobody can be using it, so a restarted
+          // participant with other options or another type replaces it.
+          h->superseded.store(1);
+          if (m->still_linked()) shm_unlink(shm_name.c_str());
+          continue;  // (the guard unlocks) create afresh
+        }
         // Type first: a publisher that would replace a provisional segment must still
         // match the type its subscribers asked for.
         auto typed = check_type_locked(h, r);

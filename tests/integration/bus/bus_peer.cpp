@@ -199,9 +199,9 @@ int run_many(int argc, char** argv) {
   std::vector<Subscriber> subs;
   for (int i = 0; i < n; ++i) {
     std::string topic = "/many/t" + std::to_string(i);
-    auto p = Publisher::create(g, topic, TypeId{}, topic_options(256, 4, false));
+    auto p = Publisher::create(g, topic, TypeId{"test.Many", 1}, topic_options(256, 4, false));
     if (!p) die(p.error().message);
-    auto s = Subscriber::create(g, topic, TypeId{});
+    auto s = Subscriber::create(g, topic, TypeId{"test.Many", 1});
     if (!s) die(s.error().message);
     pubs.push_back(std::move(*p));
     subs.push_back(std::move(*s));

@@ -404,6 +404,24 @@ TEST_F(BusProcesses, CleanDeadSegmentsRemovesGraphOfKilledProcess) {
   EXPECT_TRUE(segment_files(graph_).empty());
 }
 
+TEST_F(BusProcesses, RestartWithOtherOptionsOrTypeReplacesSegmentOfDeadProcesses) {
+  Child many({"many", graph_.name, "2"});
+  ASSERT_EQ(many.read_line(), "ready");
+  // While its participants live, other options are refused...
+  auto refused = Publisher::create(graph_, "/many/t0", TypeId{}, checked_options(8192, 6));
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().code, Error::kOptionsMismatch);
+  many.kill_now();
+  // ...once they are all dead, a restarted publisher with new options takes the topic over,
+  auto pub = Publisher::create(graph_, "/many/t0", TypeId{}, checked_options(8192, 6));
+  ASSERT_TRUE(pub) << pub.error().message;
+  EXPECT_EQ(pub->slot_bytes(), 8192u);
+  // and so does one with another type on a segment whose type was fixed by the dead ones.
+  auto typed = Subscriber::create(graph_, "/many/t1", TypeId{"test.Other", 5});
+  ASSERT_TRUE(typed) << typed.error().message;
+  EXPECT_EQ(typed->type().name, "test.Other");
+}
+
 TEST_F(BusProcesses, SubscriberRssDoesNotGrowOverOneMillionMessages) {
   constexpr long kCount = 1000000;
   PublisherOptions po;
