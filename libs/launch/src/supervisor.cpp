@@ -247,6 +247,7 @@ class Supervisor {
   void spawn(Proc& p) {
     const NodeSpec& n = *p.spec;
     const std::string name = n.full_name();
+    p.report.starts += 1;  // counts failed starts too, so respawn limits hold
     // Everything the child needs is built before fork().
     std::vector<std::string> args = n.argv();
     std::vector<char*> argv;
@@ -313,7 +314,6 @@ class Supervisor {
     close(ex[1]);
     tell_guardian('S', pid);
     p.pid = pid;
-    p.report.starts += 1;
     int exec_errno = 0;
     ssize_t got;
     while ((got = read(ex[0], &exec_errno, sizeof exec_errno)) < 0 && errno == EINTR) {
