@@ -5,6 +5,10 @@
 #include <string>
 #include <sys/wait.h>
 
+#include <fstream>
+
+#include <argraph/placement/mesh.h>
+#include <argraph/scene/camera_model.h>
 #include <argraph/scene/pfm.h>
 
 #include "scenes.h"
@@ -60,6 +64,37 @@ TEST(PlacementSolverCli, DropsABoxOntoAFloorAndPrintsTheRestPoseAsJson) {
     EXPECT_NE(r.out.find("\"queries\":"), std::string::npos);
     EXPECT_NE(r.out.find("\"ms\":"), std::string::npos);
   }
+}
+
+TEST(PlacementSolverCli, ModelFileWithCalibrationFileAndHullPointsRestsInFastMode) {
+  const Pinhole cam = test_camera();
+  const double pitch = deg(45);
+  const Plane floor = floor_plane(pitch, 1.0);
+  const std::string dir = ::testing::TempDir();
+  const std::string depth = dir + "/placement_floor_model.pfm", calib = dir + "/placement_camera.yaml",
+                    obj = dir + "/placement_box.obj";
+  ASSERT_TRUE(scene::write_pfm(depth, render(cam, floor)));
+  ASSERT_TRUE(scene::write_camera_model(
+      calib, scene::CameraModel::pinhole(cam.width_px, cam.height_px, cam.fx, cam.fy, cam.cx, cam.cy)));
+  {
+    const Mesh box = make_box_mesh(Eigen::Vector3d(0.2, 0.2, 0.2), 4);  // 98 vertices, 8 on the hull
+    std::ofstream out(obj);
+    for (const auto& v : box.vertices_m) out << "v " << v.x() << " " << v.y() << " " << v.z() << "\n";
+    for (const auto& t : box.triangles) out << "f " << t[0] + 1 << " " << t[1] + 1 << " " << t[2] + 1 << "\n";
+  }
+  const Eigen::Vector3d c = Eigen::Vector3d(0, 0, 1.0 / std::sin(pitch)) + up_camera(pitch) * 0.2;
+  const Eigen::Quaterniond q(R_camera_level(pitch));
+  char pose[256];
+  std::snprintf(pose, sizeof pose, "%.9f,%.9f,%.9f,%.9f,%.9f,%.9f,%.9f", c.x(), c.y(), c.z(), q.x(), q.y(), q.z(), q.w());
+  const CliRun r = run("--depth " + depth + " --calibration " + calib + " --model " + obj + " --points hull --mode fast" +
+                       " --pose " + pose + " --json");
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_NE(r.out.find("\"status\":\"rested\""), std::string::npos) << r.out;
+  double p[3];
+  const auto at = r.out.find("\"pose\":[");
+  ASSERT_NE(at, std::string::npos) << r.out;
+  ASSERT_EQ(std::sscanf(r.out.c_str() + at, "\"pose\":[%lf,%lf,%lf", &p[0], &p[1], &p[2]), 3);
+  EXPECT_NEAR(floor.Distance(Eigen::Vector3d(p[0], p[1], p[2])), 0.1, 0.004) << r.out;
 }
 
 TEST(PlacementSolverCli, MissingDepthFileIsABadInputNamingTheFile) {
