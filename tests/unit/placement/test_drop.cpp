@@ -89,6 +89,7 @@ TEST_P(DropOnFloor, LevelBoxEndsWithItsFourBottomVerticesOnTheFloor) {
   for (const Vector3d& c : s->contacts_camera_m) {
     EXPECT_LT(std::abs(floor.Distance(c)), 0.005);
   }
+  for (const Vector3d& p : pts) EXPECT_FALSE(collider.PointCollides(s->T_camera_object * p)) << "rest pose penetrates";
 }
 
 TEST_P(DropOnFloor, OnAPlaneTiltedTwentyDegreesTheBottomFaceEndsParallelWithThreeContacts) {
@@ -109,6 +110,7 @@ TEST_P(DropOnFloor, OnAPlaneTiltedTwentyDegreesTheBottomFaceEndsParallelWithThre
   const Vector3d bottom_normal = s->T_camera_object.linear() * Vector3d(0, -1, 0);
   EXPECT_LT(angle_between_deg(bottom_normal, n), 1.0);
   for (const Vector3d& c : s->contacts_camera_m) EXPECT_LT(std::abs(tilted.Distance(c)), 0.005);
+  for (const Vector3d& p : pts) EXPECT_FALSE(collider.PointCollides(s->T_camera_object * p)) << "rest pose penetrates";
 }
 
 TEST_P(DropOnFloor, BoxAboveAHoleFallsThroughToTheSurfaceBelow) {
