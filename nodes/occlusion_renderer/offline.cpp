@@ -2,9 +2,11 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <limits>
 
+#include <CLI/CLI.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include <argraph/render/occlusion_renderer.h>
@@ -205,6 +207,40 @@ Result<void, OfflineError> run_offline(const OfflineOptions& o) {
   if (sel.mask)
     if (auto w = write("--mask-out", o.mask_out_path, out.mask); !w) return w;
   return {};
+}
+
+bool wants_offline(int argc, const char* const* argv) {
+  for (int i = 1; i < argc; ++i)
+    if (std::strcmp(argv[i], "--image") == 0 || std::strncmp(argv[i], "--image=", 8) == 0) return true;
+  return false;
+}
+
+int run_offline_cli(int argc, char** argv) {
+  OfflineOptions o;
+  CLI::App app{"occlusion_renderer: draws virtual objects over an image, hidden by real surfaces"};
+  app.add_option("--image", o.image_path, "camera image (undistorted or rectified)")->required();
+  app.add_option("--depth", o.depth_path, "depth map PFM, metres along z (inf/NaN unknown)");
+  app.add_option("--disparity", o.disparity_path, "disparity PFM, pixels (inf/NaN unknown)");
+  app.add_option("--middlebury-calib", o.middlebury_calib_path, "Middlebury calib.txt (f, baseline, doffs)");
+  app.add_option("--baseline-m", o.baseline_m, "stereo baseline for --disparity without calib.txt");
+  app.add_option("--doffs-px", o.doffs_px, "disparity offset for --disparity without calib.txt");
+  app.add_option("--calibration", o.calibration_path, "camera file (argraph, ROS, OpenCV YAML) or calib.txt");
+  app.add_option("--object", o.objects, "virtual object MODEL:x,y,z,qx,qy,qz,qw[:r,g,b] (camera frame, m)");
+  app.add_option("--phantom", o.phantoms, "real object model MODEL:x,y,z,qx,qy,qz,qw (camera frame, m)");
+  app.add_option("--mesh", o.mesh_path, "depth mesh OBJ/PLY in the camera frame (--mode mesh)");
+  app.add_option("--mode", o.mode, "none|model|zbuffer|mesh|mixed")->capture_default_str();
+  app.add_option("--near", o.near_m, "near clip, metres")->capture_default_str();
+  app.add_option("--far", o.far_m, "far clip, metres")->capture_default_str();
+  app.add_option("--out", o.out_path, "composite image")->required();
+  app.add_option("--key-out", o.key_out_path, "key image (virtual objects on black)");
+  app.add_option("--mask-out", o.mask_out_path, "mask image (255 = virtual)");
+  CLI11_PARSE(app, argc, argv);
+  auto ok = run_offline(o);
+  if (!ok) {
+    std::fprintf(stderr, "occlusion_renderer: %s\n", ok.error().message.c_str());
+    return ok.error().code == OfflineError::kUsage ? 2 : 1;
+  }
+  return 0;
 }
 
 }  // namespace argraph::occlusion_node

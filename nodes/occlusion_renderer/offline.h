@@ -31,7 +31,13 @@ struct OfflineOptions {
 
 enum class OfflineError { kUsage, kInput, kRender, kOutput };
 
-/// Loads everything, renders one frame and writes the outputs; `log` lines go to stderr.
+/// Loads everything, renders one frame and writes the outputs; the EGL choice goes to stderr.
 Result<void, OfflineError> run_offline(const OfflineOptions& options);
+
+/// True when the command line asks for the offline mode (it has --image).
+bool wants_offline(int argc, const char* const* argv);
+/// Parses the offline flags (CLI11), runs, prints errors; returns the exit code (0 ok,
+/// 1 input/render/output error, 2 usage error).
+int run_offline_cli(int argc, char** argv);
 
 }  // namespace argraph::occlusion_node

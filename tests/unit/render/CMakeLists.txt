@@ -12,3 +12,12 @@ if(TARGET occlusion_renderer)
     LABELS unit)
   add_dependencies(test_occlusion_renderer_node occlusion_renderer)
 endif()
+
+# The node in bus mode, as a process on a private graph.
+if(TARGET occlusion_renderer AND TARGET argraph::node AND TARGET argraph::convert)
+  argraph_test(test_occlusion_renderer_bus
+    SOURCES test_occlusion_renderer_bus.cpp
+    LIBS argraph::node argraph::convert argraph::msgs argraph::scene opencv_core
+    LABELS unit)
+  add_dependencies(test_occlusion_renderer_bus occlusion_renderer)
+endif()

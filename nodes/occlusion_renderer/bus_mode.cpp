@@ -1,0 +1,313 @@
+#include "bus_mode.h"
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <opencv2/imgproc.hpp>
+#include <spdlog/spdlog.h>
+
+#include <argraph/convert/convert.h>
+#include <argraph/msgs/DepthMesh_generated.h>
+#include <argraph/msgs/FrameTransforms_generated.h>
+#include <argraph/msgs/SceneObjects_generated.h>
+#include <argraph/node/start.h>
+#include <argraph/render/occlusion_renderer.h>
+#include <argraph/scene/camera_model.h>
+
+namespace argraph::occlusion_node {
+namespace {
+
+struct SceneEntry {
+  std::string id;
+  bool real = false;
+  std::string model_key;  // "box:SX,SY,SZ" or a path
+  scene::Pose T_parent_object = scene::Pose::Identity();
+  std::string parent_frame;
+  std::optional<std::array<float, 4>> color_rgba;
+  std::optional<render::OcclusionMode> occlusion;
+};
+
+std::optional<render::OcclusionMode> occlusion_of(argraph::OcclusionMode m) {
+  switch (m) {
+    case argraph::OcclusionMode::NONE: return render::OcclusionMode::kNone;
+    case argraph::OcclusionMode::MODEL: return render::OcclusionMode::kModel;
+    case argraph::OcclusionMode::ZBUFFER: return render::OcclusionMode::kZBuffer;
+    case argraph::OcclusionMode::MESH: return render::OcclusionMode::kMesh;
+    case argraph::OcclusionMode::MIXED: return render::OcclusionMode::kMixed;
+    default: return std::nullopt;
+  }
+}
+
+class OcclusionRendererNode {
+ public:
+  explicit OcclusionRendererNode(node::Node& n) : n_(n) {
+    const auto& p = n.params();
+    camera_frame_ = p.get_string("camera_frame");
+    model_dir_ = p.get_string("model_dir");
+    publish_key_ = p.get_bool("publish_key");
+    publish_mask_ = p.get_bool("publish_mask");
+    options_.near_m = p.get_double("near_m");
+    options_.far_m = p.get_double("far_m");
+    options_.cull_back_faces = p.get_bool("cull_back_faces");
+    options_.intrinsics = p.get_string("intrinsics") == "P" ? render::Intrinsics::kP : render::Intrinsics::kK;
+  }
+
+  bool start() {
+    auto mode = render::parse_occlusion_mode(n_.params().get_string("mode"));
+    if (!mode) return n_.log().error("parameter mode: {}", mode.error().message), false;
+    options_.mode = *mode;
+    std::string why;
+    if (!options_.IsValid(&why)) return n_.log().error("parameters: {}", why), false;
+    node::SubscribeOptions latched;
+    latched.bus.history = 1;
+    const std::string file = n_.params().get_string("calibration");
+    if (!file.empty()) {
+      auto cam = scene::read_camera_model(file);
+      if (!cam) return n_.log().error("{}", cam.error().message), false;
+      if (!set_camera(*cam)) return false;
+    } else if (!subscribe<foxglove::CameraCalibration>("/camera/left/calibration", latched,
+                                                        &OcclusionRendererNode::on_calibration)) {
+      return false;
+    }
+    return subscribe<foxglove::RawImage>("/camera/left/image", {}, &OcclusionRendererNode::on_image) &&
+           subscribe<foxglove::FrameTransforms>("/tf", {}, &OcclusionRendererNode::on_tf) &&
+           subscribe<foxglove::RawImage>("/stereo/depth", {}, &OcclusionRendererNode::on_depth) &&
+           subscribe<argraph::DepthMesh>("/stereo/mesh", {}, &OcclusionRendererNode::on_mesh) &&
+           subscribe<argraph::SceneObjects>("/scene/objects", latched, &OcclusionRendererNode::on_scene);
+  }
+
+ private:
+  template <class T>
+  bool subscribe(const char* topic, const node::SubscribeOptions& o,
+                 void (OcclusionRendererNode::*fn)(const T&, const bus::Sample&)) {
+    auto sub = n_.subscribe<T>(topic, [this, fn](const T& m, const bus::Sample& s) { (this->*fn)(m, s); }, o);
+    if (!sub) n_.log().error("{}", sub.error().message);
+    return bool(sub);
+  }
+
+  bool set_camera(const scene::CameraModel& cam) {
+    if (renderer_) {
+      auto ok = renderer_->set_camera(cam);
+      if (!ok) return n_.report_error("calibration: " + ok.error().message), false;
+    } else {
+      auto r = render::OcclusionRenderer::create(cam, options_);
+      if (!r) return n_.report_error("renderer: " + r.error().message), false;
+      renderer_.emplace(std::move(*r));
+      n_.log().info("{}", renderer_->context_info().summary());
+    }
+    if (camera_frame_.empty()) camera_frame_ = cam.frame_id.empty() ? "camera" : cam.frame_id;
+    width_ = cam.width_px;
+    height_ = cam.height_px;
+    return true;
+  }
+
+  void on_calibration(const foxglove::CameraCalibration& m, const bus::Sample&) {
+    auto cam = convert::camera_model(m);
+    if (!cam) return n_.report_error("calibration: " + cam.error().message);
+    scene::CameraModel c = *cam;
+    if (options_.intrinsics == render::Intrinsics::kK && !c.undistorted()) {
+      n_.log().warn("calibration has distortion: images are taken as undistorted with K");
+      c.D.assign(c.D.size(), 0.0);
+    }
+    set_camera(c);
+  }
+
+  void on_tf(const foxglove::FrameTransforms& m, const bus::Sample&) {
+    if (!m.transforms()) return;
+    for (const auto* t : *m.transforms()) {
+      auto pose = convert::pose(*t);
+      if (!pose || !t->child_frame_id()) {
+        n_.report_error("/tf: malformed transform skipped");
+        continue;
+      }
+      tf_[t->child_frame_id()->str()] = {t->parent_frame_id() ? t->parent_frame_id()->str() : "", *pose};
+    }
+  }
+
+  void on_depth(const foxglove::RawImage& m, const bus::Sample&) {
+    auto view = convert::image_view(m);
+    if (!view || view->type() != CV_32FC1) return n_.report_error("/stereo/depth: expected 32FC1");
+    view->copyTo(depth_m_);
+  }
+
+  void on_mesh(const argraph::DepthMesh& m, const bus::Sample&) {
+    mesh_vertices_.clear();
+    mesh_indices_.clear();
+    if (m.vertices()) mesh_vertices_.assign(m.vertices()->begin(), m.vertices()->end());
+    if (m.indices()) mesh_indices_.assign(m.indices()->begin(), m.indices()->end());
+  }
+
+  void on_scene(const argraph::SceneObjects& m, const bus::Sample&) {
+    scene_.clear();
+    if (!m.objects()) return;
+    for (const auto* o : *m.objects()) {
+      SceneEntry e;
+      e.id = o->id() ? o->id()->str() : "";
+      e.real = o->role() == argraph::ObjectRole::REAL;
+      if (o->model_uri() && o->model_uri()->size() > 0) {
+        const std::string uri = o->model_uri()->str();
+        e.model_key = (uri[0] == '/' || model_dir_.empty()) ? uri : model_dir_ + "/" + uri;
+      } else if (o->box_size()) {
+        e.model_key = "box:" + std::to_string(o->box_size()->x()) + "," + std::to_string(o->box_size()->y()) +
+                      "," + std::to_string(o->box_size()->z());
+      } else {
+        n_.report_error("/scene/objects: object '" + e.id + "' has neither model_uri nor box_size");
+        continue;
+      }
+      if (const auto* p = o->pose()) {
+        const auto& t = p->translation();
+        e.T_parent_object = scene::Pose::Identity();
+        e.T_parent_object.translation() = Eigen::Vector3d(t.x(), t.y(), t.z());
+        e.T_parent_object.linear() = Eigen::Quaterniond(p->qw(), p->qx(), p->qy(), p->qz()).normalized().toRotationMatrix();
+      }
+      e.parent_frame = o->parent_frame() ? o->parent_frame()->str() : "";
+      if (o->color() && o->color()->size() >= 3) {
+        const auto* c = o->color();
+        e.color_rgba = std::array<float, 4>{c->Get(0), c->Get(1), c->Get(2), c->size() > 3 ? c->Get(3) : 1.0f};
+      }
+      e.occlusion = occlusion_of(o->occlusion());
+      scene_.push_back(std::move(e));
+    }
+  }
+
+  std::optional<render::ModelId> model(const std::string& key) {
+    if (auto it = models_.find(key); it != models_.end()) return it->second;
+    if (failed_models_.count(key)) return std::nullopt;
+    auto m = render::load_model_spec(key);
+    auto id = m ? renderer_->add_model(*m) : render::RenderResult<render::ModelId>(unexpected(m.error()));
+    if (!id) {
+      failed_models_.insert({key, true});
+      n_.report_error("model: " + id.error().message);
+      return std::nullopt;
+    }
+    models_[key] = *id;
+    return *id;
+  }
+
+  // T_camera_object through /tf: the object's own transform if any, then its parent up to
+  // the camera frame (parent = camera, or parent = frame of the camera's /tf parent).
+  std::optional<scene::Pose> camera_pose(const SceneEntry& e) {
+    std::string parent = e.parent_frame;
+    scene::Pose T = e.T_parent_object;
+    if (auto it = tf_.find(e.id); !e.id.empty() && it != tf_.end()) {
+      parent = it->second.first;
+      T = it->second.second;
+    }
+    if (parent.empty() || parent == camera_frame_) return T;
+    if (auto cam = tf_.find(camera_frame_); cam != tf_.end()) {
+      if (cam->second.first == parent) return cam->second.second.inverse() * T;  // T_camera_parent * T
+      if (auto up = tf_.find(parent); up != tf_.end() && up->second.first == cam->second.first)
+        return cam->second.second.inverse() * up->second.second * T;
+    }
+    if (!unresolved_.count(e.id + "@" + parent)) {
+      unresolved_.insert({e.id + "@" + parent, true});
+      n_.report_error("object '" + e.id + "': no /tf from '" + parent + "' to the camera frame '" +
+                      camera_frame_ + "' (skipped)");
+    }
+    return std::nullopt;
+  }
+
+  void on_image(const foxglove::RawImage& m, const bus::Sample& sample) {
+    if (!renderer_) {
+      if (!warned_no_camera_) n_.report_error("no calibration yet: waiting for /camera/left/calibration");
+      warned_no_camera_ = true;
+      return;
+    }
+    auto view = convert::image_view(m);
+    if (!view) return n_.report_error("/camera/left/image: " + view.error().message);
+    cv::Mat image = *view;
+    const std::string enc = m.encoding() ? m.encoding()->str() : "";
+    if (enc == "rgb8") cv::cvtColor(*view, image, cv::COLOR_RGB2BGR);
+    if (enc == "rgba8") cv::cvtColor(*view, image, cv::COLOR_RGBA2BGRA);
+    if (image.depth() != CV_8U) return n_.report_error("/camera/left/image: encoding '" + enc + "' is not 8-bit");
+    std::vector<render::VirtualObject> objects;
+    std::vector<render::PhantomObject> phantoms;
+    for (const auto& e : scene_) {
+      auto id = model(e.model_key);
+      auto T = id ? camera_pose(e) : std::nullopt;
+      if (!T) continue;
+      if (e.real) {
+        phantoms.push_back({*id, *T, render::ParentFrame::kCamera});
+      } else {
+        objects.push_back({*id, *T, render::ParentFrame::kCamera, e.occlusion, e.color_rgba});
+      }
+    }
+    render::FrameInput in;
+    in.image = image;
+    if (depth_m_.cols == width_ && depth_m_.rows == height_) {
+      in.depth_m = depth_m_;
+    } else if (!depth_m_.empty() && !warned_depth_size_) {
+      warned_depth_size_ = true;
+      n_.report_error("/stereo/depth: size differs from the camera (ignored)");
+    }
+    in.depth_mesh = {mesh_vertices_, mesh_indices_};
+    in.objects = objects;
+    in.phantoms = phantoms;
+    const render::OutputSelection sel{true, publish_key_, publish_mask_};
+    auto ok = renderer_->render(in, sel, &out_);
+    if (!ok) return n_.report_error(ok.error().message);
+    const std::string frame = m.frame_id() ? m.frame_id()->str() : camera_frame_;
+    publish(composite_pub_, "/render/composite", out_.composite, "bgr8", frame, sample.stamp_ns());
+    if (publish_key_) publish(key_pub_, "/render/key", out_.key, "bgr8", frame, sample.stamp_ns());
+    if (publish_mask_) publish(mask_pub_, "/render/mask", out_.mask, "mono8", frame, sample.stamp_ns());
+  }
+
+  void publish(node::Publisher<foxglove::RawImage>& pub, const char* topic, const cv::Mat& image,
+               const char* encoding, const std::string& frame, std::int64_t stamp_ns) {
+    if (!pub.valid()) {
+      bus::TopicOptions t;
+      t.slot_bytes = image.total() * image.elemSize() + (64 << 10);
+      t.slots = 8;
+      auto p = n_.advertise<foxglove::RawImage>(topic, t);
+      if (!p) return n_.report_error(p.error().message);
+      pub = std::move(*p);
+    }
+    auto r = pub.build_and_publish(stamp_ns, [&](auto& b) {
+      return convert::build_image(b, image, encoding, frame, stamp_ns);
+    });
+    if (!r) n_.report_error(r.error().message);
+  }
+
+  node::Node& n_;
+  render::RendererOptions options_;
+  std::optional<render::OcclusionRenderer> renderer_;
+  std::string camera_frame_, model_dir_;
+  bool publish_key_ = true, publish_mask_ = false;
+  int width_ = 0, height_ = 0;
+  std::map<std::string, std::pair<std::string, scene::Pose>> tf_;  // child -> parent, T
+  std::vector<SceneEntry> scene_;
+  std::map<std::string, render::ModelId> models_;
+  std::map<std::string, bool> failed_models_, unresolved_;
+  cv::Mat depth_m_;
+  std::vector<float> mesh_vertices_;
+  std::vector<std::uint32_t> mesh_indices_;
+  render::FrameOutputs out_;
+  bool warned_no_camera_ = false, warned_depth_size_ = false;
+  node::Publisher<foxglove::RawImage> composite_pub_, key_pub_, mask_pub_;
+};
+
+}  // namespace
+
+int run_bus(int argc, char** argv) {
+  node::Params p;
+  p.declare_string("mode", "zbuffer", "occlusion mode: none|model|zbuffer|mesh|mixed")
+      .declare_string("calibration", "", "camera file; empty: use /camera/left/calibration")
+      .declare_string("intrinsics", "K", "K (undistorted images) or P (rectified images)")
+      .declare_string("camera_frame", "", "optical frame of the camera; empty: the calibration's")
+      .declare_string("model_dir", "", "directory for relative model_uri of /scene/objects")
+      .declare_double("near_m", 0.05, "near clip, metres", {1e-4, 1e3})
+      .declare_double("far_m", 100.0, "far clip, metres", {1e-3, 1e6})
+      .declare_bool("cull_back_faces", true, "skip back faces (off for open models)")
+      .declare_bool("publish_key", true, "publish /render/key")
+      .declare_bool("publish_mask", false, "publish /render/mask");
+  auto started = node::start_node(argc, argv, "occlusion_renderer", std::move(p),
+                                  "Virtual objects over the camera image, hidden by real surfaces");
+  if (!started.node) return started.exit_code;
+  OcclusionRendererNode node(*started.node);
+  if (!node.start()) return 1;
+  return started.node->spin() ? 0 : 1;
+}
+
+}  // namespace argraph::occlusion_node
