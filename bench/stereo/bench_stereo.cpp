@@ -197,6 +197,7 @@ bool apply_setting(st::MatcherOptions* o, const std::string& kv) {
   else if (k == "disc_conf") o->discontinuity_confidence = v;
   else if (k == "fill_conf") o->fill_confidence = v;
   else if (k == "keep") o->keep_matched = v != 0;
+  else if (k == "color_guide") o->color_guide = v != 0;
   else if (k == "min_conf") o->min_confidence = v;
   else return false;
   return true;

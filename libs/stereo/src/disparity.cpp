@@ -161,7 +161,11 @@ Result<DisparityResult, StereoError> StereoMatcher::compute(const cv::Mat& left,
       cv::cvtColor(left, l8, cv::COLOR_BGR2GRAY);
       cv::cvtColor(right, r8, cv::COLOR_BGR2GRAY);
     }
-    im.guide = l8;
+    if (o.color_guide || l8.channels() == 1) {
+      im.guide = l8;
+    } else {
+      cv::cvtColor(l8, im.guide, cv::COLOR_BGR2GRAY);
+    }
     if (s > 1) {
       cv::resize(l8, im.left_in, cv::Size(), 1.0 / s, 1.0 / s, cv::INTER_AREA);
       cv::resize(r8, im.right_in, cv::Size(), 1.0 / s, 1.0 / s, cv::INTER_AREA);

@@ -64,6 +64,9 @@ struct MatcherOptions {
   // -- refinement (edge-aware hole filling) --
   // Turn the refinement off to get SGBM's raw, holey output (NaN holes).
   bool refine = true;
+  // Guide the smoother with the colour left image (true) or its grey version (false). Grey
+  // was worse on every dataset (tsukuba 3.50 vs 2.63 %, motorcycle 14.0 vs 10.1 % bad-2.0).
+  bool color_guide = true;
   // Fast global smoother strength and colour sensitivity (guide intensities 0..255).
   // lambda 2000 beat 500 / 8000 (WLS's default) / 20000; sigma 1.5 beat 1 and 3 (3 bleeds
   // across edges: motorcycle 25 % bad).
@@ -107,7 +110,9 @@ struct MatcherSummary {
 
 struct DisparityResult {
   cv::Mat disparity_px;      // CV_32FC1, pixels, NaN = unknown
-  cv::Mat confidence;        // CV_32FC1 in [0, 1]: 1 = SGBM match kept, lower = filled
+  cv::Mat confidence;        // CV_32FC1 in [0, 1]: 1 = SGBM match kept; discontinuity_
+                             // confidence = kept but next to a disparity step; lower =
+                             // filled (the spread confidence; ~0 far from any match)
   cv::Mat raw_disparity_px;  // CV_32FC1 SGBM output before refinement, NaN = rejected
   MatcherSummary summary;
 };
