@@ -29,6 +29,8 @@ bool RegistrationOptions::IsValid(std::string* error) const {
   if (!(max_refine_iterations >= 1)) return bad("max_refine_iterations must be >= 1");
   if (!(final_inlier_threshold_px > 0)) return bad("final_inlier_threshold_px must be > 0");
   if (min_inliers < 4) return bad("min_inliers must be >= 4");
+  if (!(adaptive_inlier_sigmas >= 0)) return bad("adaptive_inlier_sigmas must be >= 0");
+  if (max_relabel_rounds < 0) return bad("max_relabel_rounds must be >= 0");
   if (!std::isfinite(loss_scale_px)) return bad("loss_scale_px must be finite");
   return true;
 }
@@ -158,13 +160,17 @@ CalibResult<Registration> refine(const Vec3s& pts, const Vec2s& px, const scene:
   reg.summary.initial_rms_px = rms_of(reg.residuals_px, inliers);
   std::array<double, 6> x = to_params(T_guess);
   std::unique_ptr<ceres::Problem> problem;
+  double final_threshold = options.final_inlier_threshold_px;
+  double loss_scale = options.loss_scale_px;
+  bool plain_least_squares = false;
   auto build_and_solve = [&]() -> int {
     ceres::Problem::Options po;
     problem = std::make_unique<ceres::Problem>(po);
     for (size_t i = 0; i < pts.size(); ++i) {
       if (!inliers[i]) continue;
       auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 6>(new ReprojectionCost(in, pts[i], px[i]));
-      ceres::LossFunction* loss = options.loss_scale_px > 0 ? new ceres::HuberLoss(options.loss_scale_px) : nullptr;
+      ceres::LossFunction* loss =
+          options.loss_scale_px > 0 && !plain_least_squares ? new ceres::HuberLoss(loss_scale) : nullptr;
       problem->AddResidualBlock(cost, loss, x.data());
     }
     ceres::Solver::Options so;
@@ -183,16 +189,47 @@ CalibResult<Registration> refine(const Vec3s& pts, const Vec2s& px, const scene:
     const int iters = build_and_solve();
     if (iters < 0) return fail(Error::kSolverFailed, "registration: Ceres refinement found no usable solution");
     reg.summary.refine_iterations = iters;
-    // Relabel with the refined pose; re-solve once when the inlier set changed.
-    std::vector<double> res;
-    compute_residuals(pts, px, in, from_params(x), &res, &behind);
-    std::vector<bool> relabel(pts.size());
-    for (size_t i = 0; i < pts.size(); ++i) relabel[i] = !behind[i] && res[i] <= options.final_inlier_threshold_px;
-    if (relabel != inliers && std::count(relabel.begin(), relabel.end(), true) >= options.min_inliers) {
+    // Relabel with the refined pose and re-solve until the inlier set is stable. The inlier
+    // threshold adapts to the noise: a robust sigma from the median inlier residual (for 2D
+    // Gaussian noise the median residual norm is 1.1774 sigma).
+    for (int round = 0; round < options.max_relabel_rounds; ++round) {
+      std::vector<double> res;
+      compute_residuals(pts, px, in, from_params(x), &res, &behind);
+      std::vector<double> in_res;
+      for (size_t i = 0; i < pts.size(); ++i)
+        if (inliers[i] && !behind[i]) in_res.push_back(res[i]);
+      double threshold = options.final_inlier_threshold_px;
+      if (options.adaptive_inlier_sigmas > 0 && !in_res.empty()) {
+        std::nth_element(in_res.begin(), in_res.begin() + in_res.size() / 2, in_res.end());
+        const double sigma = in_res[in_res.size() / 2] / 1.1774;
+        threshold = std::max(threshold, options.adaptive_inlier_sigmas * sigma);
+        // Huber at 1.345 sigma keeps 95% of least squares' efficiency on Gaussian noise.
+        if (options.loss_scale_px > 0) loss_scale = std::max(options.loss_scale_px, 1.345 * sigma);
+      }
+      std::vector<bool> relabel(pts.size());
+      for (size_t i = 0; i < pts.size(); ++i) relabel[i] = !behind[i] && res[i] <= threshold;
+      final_threshold = threshold;
+      if ((relabel == inliers && loss_scale == options.loss_scale_px) ||
+          std::count(relabel.begin(), relabel.end(), true) < options.min_inliers)
+        break;
+      if (relabel == inliers && round > 0) break;
       inliers = relabel;
       const int more = build_and_solve();
       if (more < 0) return fail(Error::kSolverFailed, "registration: Ceres refinement found no usable solution");
       reg.summary.refine_iterations += more;
+    }
+    // Last pass: plain least squares over the final inliers (the maximum-likelihood pose
+    // for Gaussian pixel noise once the outliers are gone).
+    if (options.final_least_squares && options.loss_scale_px > 0) {
+      std::vector<double> res;
+      compute_residuals(pts, px, in, from_params(x), &res, &behind);
+      for (size_t i = 0; i < pts.size(); ++i) inliers[i] = !behind[i] && res[i] <= final_threshold;
+      if (std::count(inliers.begin(), inliers.end(), true) >= options.min_inliers) {
+        plain_least_squares = true;
+        const int more = build_and_solve();
+        if (more < 0) return fail(Error::kSolverFailed, "registration: Ceres refinement found no usable solution");
+        reg.summary.refine_iterations += more;
+      }
     }
   }
   reg.T_camera_object = from_params(x);
@@ -200,7 +237,7 @@ CalibResult<Registration> refine(const Vec3s& pts, const Vec2s& px, const scene:
   for (size_t i = 0; i < pts.size(); ++i) {
     if (behind[i] && inliers[i])
       return fail(Error::kDegenerate, "registration: model point " + std::to_string(i) + " lies behind the camera");
-    if (options.refine) inliers[i] = !behind[i] && reg.residuals_px[i] <= options.final_inlier_threshold_px;
+    if (options.refine) inliers[i] = !behind[i] && reg.residuals_px[i] <= final_threshold;
   }
   // All points behind the camera (only possible when refined from a bad guess).
   reg.inliers = inliers;

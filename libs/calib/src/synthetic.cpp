@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
+
+#include <argraph/calib/registration.h>
 
 #include <opencv2/aruco.hpp>
 #include <opencv2/aruco/charuco.hpp>
@@ -171,6 +174,36 @@ CalibResult<cv::Mat> render_marker_scene(const MarkerScene& scene, const scene::
   } catch (const cv::Exception& e) {
     return fail(Error::kSolverFailed, std::string("synthetic view: OpenCV: ") + e.what());
   }
+}
+
+SyntheticLandmarks make_synthetic_landmarks(int count, const scene::Pose& T_camera_object,
+                                            const scene::CameraModel& cam, double noise_px, double outlier_fraction,
+                                            std::uint64_t seed, double box_m) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> box(-0.5 * box_m, 0.5 * box_m), uu(0, cam.width_px - 1),
+      vv(0, cam.height_px - 1);
+  std::normal_distribution<double> noise(0, noise_px > 0 ? noise_px : 1.0);
+  SyntheticLandmarks s;
+  const int n_out = static_cast<int>(std::lround(outlier_fraction * count));
+  for (int tries = 0; static_cast<int>(s.points_object_m.size()) < count && tries < 1000 * count; ++tries) {
+    const Eigen::Vector3d p(box(rng), box(rng), box(rng));
+    const Eigen::Vector3d pc = T_camera_object * p;
+    if (pc.z() <= 0) continue;
+    Eigen::Vector2d px = project_px(cam, pc);
+    if (!(px.x() >= 0 && px.x() < cam.width_px && px.y() >= 0 && px.y() < cam.height_px)) continue;
+    if (noise_px > 0) px += Eigen::Vector2d(noise(rng), noise(rng));
+    const bool out = static_cast<int>(s.points_object_m.size()) < n_out;
+    if (out) {
+      Eigen::Vector2d o;
+      do o = Eigen::Vector2d(uu(rng), vv(rng));
+      while ((o - px).norm() < 20);
+      px = o;
+    }
+    s.points_object_m.push_back(p);
+    s.pixels_px.push_back(px);
+    s.is_outlier.push_back(out);
+  }
+  return s;
 }
 
 }  // namespace argraph::calib

@@ -37,11 +37,20 @@ struct RegistrationOptions {
   bool use_ransac = true;
   /// Ceres refinement after RANSAC (false: the RANSAC pose, re-fitted on inliers by OpenGV).
   bool refine = true;
-  /// Robust (Huber) loss scale, pixels; <= 0 means plain least squares.
+  /// Robust (Huber) loss scale, pixels; <= 0 means plain least squares. During re-labelling
+  /// it grows to 1.345 x the estimated noise sigma when that is larger.
   double loss_scale_px = 1.0;
   int max_refine_iterations = 50;
-  /// Residuals of refined inliers above this are re-labelled outliers, pixels.
+  /// Finish with plain least squares over the final inliers (maximum likelihood for Gaussian
+  /// pixel noise; the robust loss only serves to separate the outliers).
+  bool final_least_squares = true;
+  /// After refinement points are re-labelled: inliers are those with a residual below
+  /// max(final_inlier_threshold_px, adaptive_inlier_sigmas x a robust noise sigma estimated
+  /// from the median inlier residual); then refined again, up to max_relabel_rounds times.
+  /// The adaptive part keeps inliers of noisy data that a fixed RANSAC threshold cuts off.
   double final_inlier_threshold_px = 3.0;
+  double adaptive_inlier_sigmas = 3.0;  // 0 = fixed threshold only
+  int max_relabel_rounds = 4;
   /// Estimate the 6x6 pose covariance (ceres::Covariance).
   bool compute_covariance = true;
   /// Fewest inliers for a valid registration.

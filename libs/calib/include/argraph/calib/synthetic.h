@@ -7,6 +7,9 @@
 // Thread-safety: free functions; deterministic for a given seed.
 
 #include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
 
 #include <opencv2/core.hpp>
 
@@ -34,5 +37,20 @@ struct SyntheticViewOptions {
 CalibResult<cv::Mat> render_marker_scene(const MarkerScene& scene, const scene::CameraModel& camera,
                                          const scene::Pose& T_camera_world,
                                          const SyntheticViewOptions& options = {});
+
+/// Landmarks with ground truth for registration tests and benchmarks: `count` model points
+/// uniform in a cube of side box_m around the object origin whose projections through
+/// T_camera_object fall inside the image, their pixels with Gaussian noise (noise_px sigma,
+/// per axis), and the first round(outlier_fraction * count) of them replaced by outliers
+/// (uniform pixels at least 20 px from the true one).
+struct SyntheticLandmarks {
+  std::vector<Eigen::Vector3d> points_object_m;
+  std::vector<Eigen::Vector2d> pixels_px;
+  std::vector<bool> is_outlier;
+};
+SyntheticLandmarks make_synthetic_landmarks(int count, const scene::Pose& T_camera_object,
+                                            const scene::CameraModel& camera, double noise_px,
+                                            double outlier_fraction, std::uint64_t seed,
+                                            double box_m = 0.4);
 
 }  // namespace argraph::calib

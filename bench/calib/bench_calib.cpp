@@ -1,0 +1,235 @@
+// bench_calib: registration accuracy and time against pixel noise and outliers (ours: OpenGV
+// P3P-RANSAC + Ceres; peers in the same run: OpenCV solvePnPRansac with EPnP and SQPnP, each
+// followed by solvePnPRefineLM on its inliers), and marker-tracker frames/s at 640x480 on one
+// core (ours with and without the previous-pose prior; peer: cv::aruco detectMarkers +
+// estimatePoseBoard). One JSON object per line on stdout.
+//   bench_calib [--trials N] [--points N] [--frames N]
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include <opencv2/aruco.hpp>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+
+#include <argraph/calib/markers.h>
+#include <argraph/calib/registration.h>
+#include <argraph/calib/synthetic.h>
+
+using namespace argraph;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+double ms_since(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+scene::Pose pose_of(double rx, double ry, double rz, const Eigen::Vector3d& t) {
+  scene::Pose T = scene::Pose::Identity();
+  T.linear() = (Eigen::AngleAxisd(rz, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(ry, Eigen::Vector3d::UnitY()) *
+                Eigen::AngleAxisd(rx, Eigen::Vector3d::UnitX()))
+                   .toRotationMatrix();
+  T.translation() = t;
+  return T;
+}
+
+struct Stats {
+  std::vector<double> rot, tr, ms;
+  int failures = 0;
+};
+
+void print(const char* impl, double noise, double outliers, int points, const Stats& s) {
+  std::printf(
+      "{\"bench\":\"registration\",\"impl\":\"%s\",\"noise_px\":%.2f,\"outliers\":%.2f,\"points\":%d,"
+      "\"trials\":%zu,\"failures\":%d,\"rot_err_deg\":%.5f,\"trans_err_pct\":%.5f,\"rot_err_deg_p90\":%.5f,"
+      "\"ms\":%.4f}\n",
+      impl, noise, outliers, points, s.rot.size() + s.failures, s.failures, median(s.rot), median(s.tr),
+      [&]() -> double {
+        auto v = s.rot;
+        if (v.empty()) return NAN;
+        std::sort(v.begin(), v.end());
+        return v[std::min(v.size() - 1, v.size() * 9 / 10)];
+      }(),
+      median(s.ms));
+  std::fflush(stdout);
+}
+
+scene::Pose from_cv(const cv::Mat& rvec, const cv::Mat& tvec) {
+  cv::Mat R;
+  cv::Rodrigues(rvec, R);
+  scene::Pose T = scene::Pose::Identity();
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) T.linear()(i, j) = R.at<double>(i, j);
+    T.translation()(i) = tvec.at<double>(i);
+  }
+  return T;
+}
+
+void bench_registration(int trials, int points) {
+  auto cam = scene::CameraModel::pinhole(640, 480, 600, 605, 322, 241);
+  cam.D = {-0.21, 0.06, 0.0008, -0.0005, 0.0};
+  cv::Mat K(3, 3, CV_64F, cam.K.data()), D(1, 5, CV_64F, cam.D.data());
+  const double threshold_px = 2.0;
+  for (double noise : {0.0, 0.5, 1.0, 2.0}) {
+    for (double outliers : {0.0, 0.1, 0.3, 0.5}) {
+      Stats ours, epnp, sqpnp;
+      for (int t = 0; t < trials; ++t) {
+        const scene::Pose truth =
+            pose_of(0.4 * std::sin(t), 0.5 * std::cos(1.7 * t), 0.3 * t, Eigen::Vector3d(0.05 * std::sin(3.0 * t), 0.03, 1.0 + 0.02 * t));
+        const auto s = calib::make_synthetic_landmarks(points, truth, cam, noise, outliers, 1000 + t);
+        const double dist = truth.translation().norm();
+        {
+          calib::RegistrationOptions o;
+          o.ransac_threshold_px = threshold_px;
+          o.compute_covariance = false;
+          const auto t0 = Clock::now();
+          auto r = calib::register_landmarks(s.points_object_m, s.pixels_px, cam, o);
+          const double ms = ms_since(t0);
+          if (r) {
+            ours.rot.push_back(calib::rotation_error_deg(r->T_camera_object, truth));
+            ours.tr.push_back(100 * calib::translation_error_m(r->T_camera_object, truth) / dist);
+            ours.ms.push_back(ms);
+          } else {
+            ++ours.failures;
+          }
+        }
+        std::vector<cv::Point3d> obj;
+        std::vector<cv::Point2d> img;
+        for (size_t i = 0; i < s.pixels_px.size(); ++i) {
+          obj.emplace_back(s.points_object_m[i].x(), s.points_object_m[i].y(), s.points_object_m[i].z());
+          img.emplace_back(s.pixels_px[i].x(), s.pixels_px[i].y());
+        }
+        for (int flag : {cv::SOLVEPNP_EPNP, cv::SOLVEPNP_SQPNP}) {
+          Stats& st = flag == cv::SOLVEPNP_EPNP ? epnp : sqpnp;
+          cv::Mat rvec, tvec, inl;
+          const auto t0 = Clock::now();
+          bool ok = false;
+          try {
+            ok = cv::solvePnPRansac(obj, img, K, D, rvec, tvec, false, 500, static_cast<float>(threshold_px), 0.999,
+                                    inl, flag);
+            if (ok && inl.rows >= 4) {
+              std::vector<cv::Point3d> o2;
+              std::vector<cv::Point2d> i2;
+              for (int k = 0; k < inl.rows; ++k) {
+                o2.push_back(obj[static_cast<size_t>(inl.at<int>(k))]);
+                i2.push_back(img[static_cast<size_t>(inl.at<int>(k))]);
+              }
+              cv::solvePnPRefineLM(o2, i2, K, D, rvec, tvec);
+            }
+          } catch (const cv::Exception&) {
+            ok = false;
+          }
+          const double ms = ms_since(t0);
+          if (ok) {
+            const scene::Pose T = from_cv(rvec, tvec);
+            st.rot.push_back(calib::rotation_error_deg(T, truth));
+            st.tr.push_back(100 * calib::translation_error_m(T, truth) / dist);
+            st.ms.push_back(ms);
+          } else {
+            ++st.failures;
+          }
+        }
+      }
+      print("argraph", noise, outliers, points, ours);
+      print("opencv_epnp", noise, outliers, points, epnp);
+      print("opencv_sqpnp", noise, outliers, points, sqpnp);
+    }
+  }
+}
+
+void bench_tracker(int frames) {
+  cv::setNumThreads(1);
+  const auto cam = scene::CameraModel::pinhole(640, 480, 600, 600, 319.5, 239.5);
+  calib::MarkerScene scene;
+  calib::MarkerObject o;
+  o.kind = calib::MarkerObjectKind::kGridBoard;
+  o.markers_x = 5;
+  o.markers_y = 7;
+  o.marker_m = 0.04;
+  o.separation_m = 0.01;
+  // cv::aruco 4.6 boards: y down, z into the board; flip so the face looks along world +z.
+  o.T_world_object.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  o.T_world_object.translation() = Eigen::Vector3d(-0.12, 0.17, 0);
+  scene.objects.push_back(o);
+  // A slowly moving camera 0.6 m above the board.
+  std::vector<cv::Mat> images;
+  std::vector<scene::Pose> truths;
+  for (int k = 0; k < 8; ++k) {
+    scene::Pose T_world_camera = pose_of(M_PI + 0.02 * k, 0.015 * k, 0.01 * k, Eigen::Vector3d(0.005 * k, 0, 0.6));
+    truths.push_back(T_world_camera.inverse());
+    calib::SyntheticViewOptions so;
+    so.noise_sigma = 2.0;
+    so.seed = 10 + k;
+    auto img = calib::render_marker_scene(scene, cam, truths.back(), so);
+    if (!img) {
+      std::fprintf(stderr, "bench_calib: %s\n", img.error().message.c_str());
+      return;
+    }
+    images.push_back(*img);
+  }
+  for (const char* impl : {"argraph", "argraph_no_prior", "opencv_aruco"}) {
+    auto tracker = calib::MarkerTracker::create(scene, cam);
+    if (!tracker) return;
+    auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_250);
+    auto board = cv::aruco::GridBoard::create(5, 7, 0.04f, 0.01f, dict);
+    auto params = cv::aruco::DetectorParameters::create();
+    params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
+    cv::Mat K(3, 3, CV_64F, const_cast<double*>(cam.K.data())), D = cv::Mat::zeros(1, 5, CV_64F);
+    std::vector<double> rot;
+    int ok = 0;
+    const auto t0 = Clock::now();
+    for (int f = 0; f < frames; ++f) {
+      const size_t k = static_cast<size_t>(f) % images.size();
+      if (std::strcmp(impl, "opencv_aruco") == 0) {
+        std::vector<std::vector<cv::Point2f>> c;
+        std::vector<int> ids;
+        cv::aruco::detectMarkers(images[k], dict, c, ids, params);
+        cv::Vec3d rvec, tvec;
+        if (cv::aruco::estimatePoseBoard(c, ids, board, K, D, rvec, tvec) > 0) {
+          ++ok;
+          cv::Mat T_board = (cv::Mat_<double>(3, 1) << tvec[0], tvec[1], tvec[2]);
+          cv::Mat R_board = (cv::Mat_<double>(3, 1) << rvec[0], rvec[1], rvec[2]);
+          rot.push_back(calib::rotation_error_deg(from_cv(R_board, T_board) * o.T_world_object.inverse(), truths[k]));
+        }
+      } else {
+        if (std::strcmp(impl, "argraph_no_prior") == 0) tracker->reset();
+        auto e = tracker->estimate(images[k]);
+        if (e) {
+          ++ok;
+          rot.push_back(calib::rotation_error_deg(e->T_camera_world, truths[k]));
+        }
+      }
+    }
+    const double ms = ms_since(t0);
+    std::printf(
+        "{\"bench\":\"tracker\",\"impl\":\"%s\",\"width\":640,\"height\":480,\"markers\":35,\"threads\":1,"
+        "\"frames\":%d,\"ok\":%d,\"fps\":%.1f,\"ms_per_frame\":%.3f,\"rot_err_deg\":%.4f}\n",
+        impl, frames, ok, 1000.0 * frames / ms, ms / frames, median(rot));
+    std::fflush(stdout);
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int trials = 30, points = 50, frames = 100;
+  for (int i = 1; i + 1 < argc; i += 2) {
+    if (!std::strcmp(argv[i], "--trials")) trials = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--points")) points = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--frames")) frames = std::atoi(argv[i + 1]);
+  }
+  bench_registration(trials, points);
+  bench_tracker(frames);
+  return 0;
+}
