@@ -198,6 +198,7 @@ bool apply_setting(st::MatcherOptions* o, const std::string& kv) {
   else if (k == "fill_conf") o->fill_confidence = v;
   else if (k == "keep") o->keep_matched = v != 0;
   else if (k == "color_guide") o->color_guide = v != 0;
+  else if (k == "fgs_iter") o->fgs_iterations = int(v);
   else if (k == "min_conf") o->min_confidence = v;
   else return false;
   return true;

@@ -90,6 +90,7 @@ bool MatcherOptions::IsValid(std::string* error) const {
   if (speckle_window_px < 0 || speckle_range_px < 0) return bad("speckle values must be >= 0");
   if (prefilter_cap < 1 || prefilter_cap > 63) return bad("prefilter_cap: 1..63");
   if (!(fgs_lambda > 0) || !(fgs_sigma_color > 0)) return bad("fgs_lambda, fgs_sigma_color > 0");
+  if (fgs_iterations < 1 || fgs_iterations > 10) return bad("fgs_iterations: 1..10");
   if (discontinuity_radius_px < 0 || !(discontinuity_step_px > 0))
     return bad("discontinuity_radius_px >= 0 and discontinuity_step_px > 0");
   if (!(discontinuity_confidence >= 0 && discontinuity_confidence <= 1))
@@ -261,7 +262,8 @@ Result<DisparityResult, StereoError> StereoMatcher::compute(const cv::Mat& left,
     if (o.fill_confidence > 0) prefill_rows(valid, float(o.fill_confidence), &d0, &im.conf);
     cv::multiply(d0, im.conf, weighted);
     auto fgs = cv::ximgproc::createFastGlobalSmootherFilter(im.guide, o.fgs_lambda,
-                                                            o.fgs_sigma_color);
+                                                            o.fgs_sigma_color, 0.25,
+                                                            o.fgs_iterations);
     cv::Mat num, den;
     fgs->filter(weighted, num);
     fgs->filter(im.conf, den);

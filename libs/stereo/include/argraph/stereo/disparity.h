@@ -72,6 +72,10 @@ struct MatcherOptions {
   // across edges: motorcycle 25 % bad).
   double fgs_lambda = 2000.0;
   double fgs_sigma_color = 1.5;
+  // Smoother passes (each is one horizontal + one vertical sweep): cost is linear in it.
+  // 1 scored within 0.2 points of 3 (OpenCV's default) on every dataset, at a third of
+  // the cost: the row pre-fill already gives the holes their values.
+  int fgs_iterations = 1;
   // Pixels within this radius of a disparity step larger than discontinuity_step_px lose
   // confidence (SGBM fattens foreground there), so the guide redraws those edges.
   int discontinuity_radius_px = 2;
