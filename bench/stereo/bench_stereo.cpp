@@ -5,7 +5,8 @@
 // Scoring (Middlebury): over the non-occluded pixels with known ground truth, a pixel is bad
 // when it has no estimate or |d - d_gt| > 2 px; avgerr_px is the mean |d - d_gt| over the
 // scored pixels that have an estimate; density is the share of all pixels with an estimate.
-// ms is the median of --runs runs (default 3) after one warm-up, cv::getNumThreads() threads;
+// ms is the median of --runs runs (default 5, taken round-robin over the impls) after one
+// warm-up, cv::getNumThreads() threads;
 // loadavg is the machine's 1-minute load average when the line was printed (ratios between
 // impls of one dataset are what to compare; absolute ms only when loadavg < cores).
 #include <algorithm>
@@ -16,6 +17,7 @@
 #include <cstring>
 #include <functional>
 #include <limits>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -206,8 +208,24 @@ bool apply_setting(st::MatcherOptions* o, const std::string& kv) {
 
 }  // namespace
 
+// One implementation under test: run() computes a disparity map into out (CV_32FC1, NaN
+// unknown); times are collected round-robin with the others so that load changes hit all.
+struct Impl {
+  std::string name;
+  std::function<void()> run;
+  cv::Mat out;
+  std::vector<double> ms;
+  st::MatcherSummary summary;  // argraph impls only
+  bool ours = false;
+};
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0 : v[v.size() / 2];
+}
+
 int main(int argc, char** argv) {
-  int runs = 3;
+  int runs = 5;
   bool mesh = true;
   std::string only;
   std::vector<std::string> settings;
@@ -219,7 +237,8 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--set") && i + 1 < argc) settings.push_back(argv[++i]);
     else if (!std::strcmp(argv[i], "--no-peers")) peers = false;
     else {
-      std::fprintf(stderr, "usage: bench_stereo [--runs N] [--no-mesh] [--dataset NAME] [--no-peers]"
+      std::fprintf(stderr,
+                   "usage: bench_stereo [--runs N] [--no-mesh] [--dataset NAME] [--no-peers]"
                    " [--set key=value ...]\n");
       return 2;
     }
@@ -230,22 +249,32 @@ int main(int argc, char** argv) {
     cv::Mat gl, gr;
     cv::cvtColor(ds.left, gl, cv::COLOR_BGR2GRAY);
     cv::cvtColor(ds.right, gr, cv::COLOR_BGR2GRAY);
-    double sgbm_ms = 1;
-    if (peers) {  // plain StereoBM
+    std::vector<std::unique_ptr<Impl>> impls;
+    if (peers) {
+      // Plain StereoBM (grey), with the same LR check and speckle filter as the SGBM peer.
       auto bm = cv::StereoBM::create(nd, 15);
       bm->setDisp12MaxDiff(1);
       bm->setSpeckleWindowSize(100);
       bm->setSpeckleRange(2);
-      cv::Mat d16;
-      const double ms = time_median(runs, [&] { bm->compute(gl, gr, d16); });
-      emit(ds, "opencv-bm", score(from_fixed16(d16, 0), ds), ms);
-    }
-    if (peers) {  // plain StereoSGBM 3-way, MEASURED.md parameters
+      auto a = std::make_unique<Impl>();
+      a->name = "opencv-bm";
+      a->run = [bm, &gl, &gr, p = a.get()] {
+        cv::Mat d16;
+        bm->compute(gl, gr, d16);
+        p->out = from_fixed16(d16, 0);
+      };
+      impls.push_back(std::move(a));
+      // Plain StereoSGBM 3-way, MEASURED.md parameters.
       auto sg = cv::StereoSGBM::create(0, nd, 5, 8 * 3 * 25, 32 * 3 * 25, 1, 63, 10, 100, 2,
                                        cv::StereoSGBM::MODE_SGBM_3WAY);
-      cv::Mat d16;
-      sgbm_ms = time_median(runs, [&] { sg->compute(ds.left, ds.right, d16); });
-      emit(ds, "opencv-sgbm3way", score(from_fixed16(d16, 0), ds), sgbm_ms);
+      auto b = std::make_unique<Impl>();
+      b->name = "opencv-sgbm3way";
+      b->run = [sg, &ds, p = b.get()] {
+        cv::Mat d16;
+        sg->compute(ds.left, ds.right, d16);
+        p->out = from_fixed16(d16, 0);
+      };
+      impls.push_back(std::move(b));
     }
     for (int variant = 0; variant < 2; ++variant) {
       st::MatcherOptions o;
@@ -265,16 +294,48 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "bench_stereo: %s\n", m.error().message.c_str());
         return 1;
       }
-      st::DisparityResult r;
-      const double ms = time_median(runs, [&] { r = std::move(*m->compute(ds.left, ds.right)); });
-      char extra[256];
-      std::snprintf(extra, sizeof extra,
-                    ",\"x_sgbm_ms\":%.2f,\"match_ms\":%.1f,\"refine_ms\":%.1f,\"valid_fraction\":%.4f",
-                    ms / sgbm_ms, r.summary.match_ms, r.summary.refine_ms,
-                    r.summary.valid_fraction);
-      emit(ds, variant ? "argraph-fast" : "argraph", score(r.disparity_px, ds), ms, extra);
-      if (variant == 0 && mesh) run_mesh(ds, r.disparity_px);
+      auto matcher = std::make_shared<st::StereoMatcher>(std::move(*m));
+      auto c = std::make_unique<Impl>();
+      c->name = variant ? "argraph-fast" : "argraph";
+      c->ours = true;
+      c->run = [matcher, &ds, p = c.get()] {
+        auto r = matcher->compute(ds.left, ds.right);
+        if (!r) return;
+        p->out = r->disparity_px;
+        p->summary = r->summary;
+      };
+      impls.push_back(std::move(c));
     }
+    for (auto& i : impls) i->run();  // warm-up
+    for (int r = 0; r < runs; ++r) {
+      for (auto& i : impls) {
+        const auto t0 = std::chrono::steady_clock::now();
+        i->run();
+        i->ms.push_back(
+            std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
+                .count());
+      }
+    }
+    double sgbm_ms = 0;
+    for (auto& i : impls)
+      if (i->name == "opencv-sgbm3way") sgbm_ms = median(i->ms);
+    for (auto& i : impls) {
+      const double ms = median(i->ms);
+      std::string extra;
+      if (i->ours) {
+        char buf[256];
+        std::snprintf(buf, sizeof buf,
+                      ",\"x_sgbm_ms\":%.2f,\"match_ms\":%.1f,\"refine_ms\":%.1f,"
+                      "\"valid_fraction\":%.4f",
+                      sgbm_ms > 0 ? ms / sgbm_ms : 0.0, i->summary.match_ms,
+                      i->summary.refine_ms, i->summary.valid_fraction);
+        extra = buf;
+      }
+      emit(ds, i->name.c_str(), score(i->out, ds), ms, extra);
+    }
+    if (mesh)
+      for (auto& i : impls)
+        if (i->name == "argraph") run_mesh(ds, i->out);
   }
   return 0;
 }
