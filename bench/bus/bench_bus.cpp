@@ -210,15 +210,37 @@ int run_pub_driver(Ctl* c, const Config& cfg, PubOps& ops) {
     return ops.commit();
   };
   // Warm-up: until every subscriber receives (slow joiners), then a few more.
-  // Until the first message reaches everyone, retry every 20 ms (connections being set
-  // up); after that, wait as long as a large message may take.
-  int warm_ok = 0;
-  for (int i = 0; i < 3000 && warm_ok < cfg.warmup; ++i) {
+  // Connect: send every 20 ms until every subscriber has received something (slow joiners
+  // of ZeroMQ and iceoryx miss the first ones), then let them drain, then warm up.
+  for (int i = 0;; ++i) {
+    bool all = true;
+    for (int j = 0; j < cfg.subs; ++j)
+      if (c->ack[j].load() == 0) all = false;
+    if (all) break;
+    if (i == 1500) {
+      set_error(c, "subscribers did not receive any message in 30 s");
+      return 1;
+    }
     if (!send(kPhaseWarm)) {
       set_error(c, "publish failed in warm-up");
       return 1;
     }
-    if (wait_acks(c, cfg, k, warm_ok == 0 ? 20'000'000 : 5'000'000'000LL)) ++warm_ok;
+    const std::int64_t until = now_ns() + 20'000'000;
+    while (now_ns() < until) {
+      bool got = true;
+      for (int j = 0; j < cfg.subs; ++j)
+        if (c->ack[j].load() == 0) got = false;
+      if (got) break;
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    }
+  }
+  int warm_ok = wait_acks(c, cfg, k, 30'000'000'000LL) ? 0 : -1000000;
+  for (int i = 0; i < cfg.warmup && warm_ok >= 0; ++i) {
+    if (!send(kPhaseWarm)) {
+      set_error(c, "publish failed in warm-up");
+      return 1;
+    }
+    if (wait_acks(c, cfg, k, 10'000'000'000LL)) ++warm_ok;
   }
   if (warm_ok < cfg.warmup) {
     set_error(c, "subscribers did not receive warm-up messages");
@@ -469,10 +491,10 @@ int zeromq_pub(Ctl* c, const Config& cfg) {
   PubOps ops;
   ops.begin = [&]() { return buf.data(); };
   ops.commit = [&]() {
-    for (int tries = 0; tries < 1000000; ++tries) {
+    for (int tries = 0; tries < 31000; ++tries) {  // about 30 s
       if (zmq_send(s, buf.data(), buf.size(), ZMQ_DONTWAIT) >= 0) return true;
       if (zmq_errno() != EAGAIN) return false;
-      std::this_thread::sleep_for(std::chrono::microseconds(20));
+      std::this_thread::sleep_for(std::chrono::microseconds(tries < 1000 ? 20 : 1000));
     }
     return false;
   };
@@ -647,11 +669,13 @@ int run_role(const Config& cfg) {
 std::vector<pid_t> g_children;
 pid_t g_roudi = -1;
 char g_ctl_name[128] = "";
+char g_endpoint[128] = "";
 
 void on_signal(int sig) {
   for (pid_t p : g_children) kill(p, SIGKILL);
   if (g_roudi > 0) kill(g_roudi, SIGTERM);
   if (g_ctl_name[0]) shm_unlink(g_ctl_name);
+  if (g_endpoint[0] == '/') unlink(g_endpoint);
   if (g_roudi > 0) waitpid(g_roudi, nullptr, 0);
   _exit(128 + sig);
 }
@@ -747,6 +771,7 @@ Row run_row(const std::string& self, int row_id, const std::string& impl, const 
   std::string endpoint;
   if (impl == "argraph") endpoint = "bench" + std::to_string(getpid()) + "r" + std::to_string(row_id);
   else endpoint = "/tmp/argraph_bench_" + std::to_string(getpid()) + "_" + std::to_string(row_id);
+  std::snprintf(g_endpoint, sizeof g_endpoint, "%s", endpoint.c_str());
   const int pub_cpu = 0;
   auto sub_cpu = [&](int i) {
     if (placement == "same_cpu" || ncpu < 2) return 0;

@@ -402,8 +402,9 @@ struct Subscriber::Impl {
     signal_progress(h);
   }
 
-  BusResult<bool> open() {
+  BusResult<bool> open(std::int64_t prefer_existing_ns = 0) {
     AttachRequest r;
+    r.prefer_existing_ns = prefer_existing_ns;
     r.graph = graph.name;
     r.topic = topic;
     r.type = type;
@@ -425,7 +426,7 @@ struct Subscriber::Impl {
     if (!att->map->h()->superseded.load(std::memory_order_acquire)) return true;
     demote();
     att.reset();
-    auto r = open();
+    auto r = open(200'000'000);  // the replacing publisher creates the new segment
     if (!r) return r;
     // Every message of the replacing segment was published after we joined the old one.
     next_seq = 1;

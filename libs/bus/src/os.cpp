@@ -201,27 +201,40 @@ int futex_waitv(const WaitvEntry* entries, std::size_t n, std::int64_t timeout_n
   return errno;
 }
 
-std::uint64_t process_start_ticks(pid_t pid) {
+namespace {
+// Reads /proc/<pid>/stat once: the state letter (field 3) and starttime (field 22).
+bool read_proc_stat(pid_t pid, char* state, std::uint64_t* start_ticks) {
   char path[64];
   std::snprintf(path, sizeof path, "/proc/%d/stat", int(pid));
   FILE* f = std::fopen(path, "re");
-  if (!f) return 0;
+  if (!f) return false;
   char buf[1024];
   std::size_t n = std::fread(buf, 1, sizeof buf - 1, f);
   std::fclose(f);
   buf[n] = 0;
   // The command name (field 2) is in parentheses and may contain spaces: skip to the last ')'.
   char* p = std::strrchr(buf, ')');
-  if (!p) return 0;
+  if (!p) return false;
   ++p;
-  // Fields after ')': state(3) ppid(4) ... starttime is field 22, i.e. the 20th after ')'.
   int field = 2;
   char* save = nullptr;
+  *start_ticks = 0;
   for (char* tok = strtok_r(p, " ", &save); tok; tok = strtok_r(nullptr, " ", &save)) {
     ++field;
-    if (field == 22) return std::strtoull(tok, nullptr, 10);
+    if (field == 3) *state = tok[0];
+    if (field == 22) {
+      *start_ticks = std::strtoull(tok, nullptr, 10);
+      return true;
+    }
   }
-  return 0;
+  return false;
+}
+}  // namespace
+
+std::uint64_t process_start_ticks(pid_t pid) {
+  char state = 0;
+  std::uint64_t ticks = 0;
+  return read_proc_stat(pid, &state, &ticks) ? ticks : 0;
 }
 
 pid_t self_pid() { return getpid(); }
@@ -231,26 +244,14 @@ std::uint64_t self_start_ticks() { return process_start_ticks(getpid()); }
 bool process_alive(std::uint32_t pid, std::uint64_t start_ticks) {
   if (pid == 0) return false;
   if (kill(pid_t(pid), 0) != 0 && errno == ESRCH) return false;
-  if (start_ticks != 0) {
-    std::uint64_t now = process_start_ticks(pid_t(pid));
-    if (now != 0 && now != start_ticks) return false;  // pid reused by another process
-    if (now == 0) {
-      // /proc unreadable (e.g. hidepid) or the process just exited: trust kill() again.
-      if (kill(pid_t(pid), 0) != 0 && errno == ESRCH) return false;
-    }
+  char state = 0;
+  std::uint64_t now = 0;
+  if (!read_proc_stat(pid_t(pid), &state, &now)) {
+    // /proc unreadable (hidepid, another namespace) or the process just exited.
+    return !(kill(pid_t(pid), 0) != 0 && errno == ESRCH);
   }
-  // A zombie still answers kill(): treat it as dead (it will never touch the segment again).
-  char path[64];
-  std::snprintf(path, sizeof path, "/proc/%u/stat", pid);
-  if (FILE* f = std::fopen(path, "re")) {
-    char buf[512];
-    std::size_t n = std::fread(buf, 1, sizeof buf - 1, f);
-    std::fclose(f);
-    buf[n] = 0;
-    if (char* p = std::strrchr(buf, ')')) {
-      if (p[1] == ' ' && (p[2] == 'Z' || p[2] == 'X')) return false;
-    }
-  }
+  if (state == 'Z' || state == 'X') return false;  // a zombie never touches the segment again
+  if (start_ticks != 0 && now != 0 && now != start_ticks) return false;  // pid reused
   return true;
 }
 

@@ -381,7 +381,13 @@ BusResult<std::shared_ptr<Attachment>> attach(const AttachRequest& r, std::uint6
   const bool provisional = r.wanted == nullptr;
 
   std::uint32_t displaced = 0;  // subscribers of a provisional segment this publisher replaced
+  const std::int64_t prefer_until = r.prefer_existing_ns > 0 ? mono_ns() + r.prefer_existing_ns : 0;
   for (int attempt = 0; attempt < 1000; ++attempt) {
+    if (prefer_until != 0) {
+      struct stat st {};
+      while (stat(shm_path(shm_name).c_str(), &st) != 0 && mono_ns() < prefer_until)
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
     bool exists = false;
     auto created = create_segment(shm_name, r.topic, create_opts, r.type, provisional, &exists);
     if (!created) return fail(created.error().code, created.error().message);

@@ -56,6 +56,9 @@ struct AttachRequest {
   const TopicOptions* wanted = nullptr;
   /// Subscribers: history requested (sets the start sequence of a reliable reader).
   std::uint32_t history = 0;
+  /// When > 0: for up to this long, wait for someone else's segment instead of creating one
+  /// (a subscriber following a replaced segment lets the replacing publisher create it).
+  std::int64_t prefer_existing_ns = 0;
 };
 
 /// Why a mapped header's geometry is unusable, or "" when it is consistent.

@@ -548,6 +548,49 @@ TEST(BusWaitSet, ReportsOnlyReadySubscribers) {
   EXPECT_TRUE(after->empty());
 }
 
+TEST(BusWaitSet, FollowsSubscriberWhoseProvisionalSegmentIsReplaced) {
+  Graph g = unique_graph();
+  auto sub = Subscriber::create(g, "/ws_early", raw());  // provisional, default options
+  ASSERT_TRUE(sub);
+  WaitSet ws;
+  ws.add(*sub);
+  std::vector<std::size_t> ready;
+  std::thread waiter([&] {
+    auto r = ws.wait(60s);
+    ASSERT_TRUE(r);
+    ready = *r;
+  });
+  std::this_thread::sleep_for(10ms);
+  auto pub = Publisher::create(g, "/ws_early", raw(), small(3));  // replaces the segment
+  ASSERT_TRUE(pub) << pub.error().message;
+  ASSERT_TRUE(pub->publish_copy(bytes_of("after"), 0));
+  waiter.join();
+  ASSERT_EQ(ready, std::vector<std::size_t>{0});
+  auto s = sub->take();
+  ASSERT_TRUE(s && s->has_value());
+  EXPECT_EQ(text_of(**s), "after");
+}
+
+TEST(BusWaitSet, SpinModeSubscribersAreReported) {
+  Graph g = unique_graph();
+  auto pub = Publisher::create(g, "/ws_spin", raw(), small());
+  SubscriberOptions so;
+  so.wait_mode = WaitMode::kSpinThenFutex;
+  so.spin = 200us;
+  auto sub = Subscriber::create(g, "/ws_spin", raw(), so);
+  ASSERT_TRUE(pub && sub);
+  WaitSet ws;
+  ws.add(*sub);
+  std::thread t([&] {
+    std::this_thread::sleep_for(5ms);
+    ASSERT_TRUE(pub->publish_copy(bytes_of("x"), 0));
+  });
+  auto r = ws.wait(60s);
+  t.join();
+  ASSERT_TRUE(r);
+  EXPECT_EQ(*r, std::vector<std::size_t>{0});
+}
+
 TEST(BusSample, SampleOutlivesSubscriberAndPublisher) {
   Graph g = unique_graph();
   std::optional<Sample> kept;
