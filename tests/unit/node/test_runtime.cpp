@@ -85,6 +85,37 @@ TEST(NodeRuntime, TypedMessagePublishedInTheSlotReachesASubscriber) {
   EXPECT_EQ(sub->errors(), 0u);
 }
 
+TEST(NodeRuntime, SubscribingWithAnotherTypeIsAnErrorNamingBothTypes) {
+  auto node = make(options(unique_graph()));
+  auto pub = node->advertise<argraph::Clock>("/typed");
+  ASSERT_TRUE(pub);
+  auto sub = node->subscribe<foxglove::RawImage>(
+      "/typed", [](const foxglove::RawImage&, const bus::Sample&) {});
+  ASSERT_FALSE(sub);
+  EXPECT_EQ(sub.error().code, Error::kBus);
+  EXPECT_NE(sub.error().message.find("argraph.Clock"), std::string::npos) << sub.error().message;
+  EXPECT_NE(sub.error().message.find("foxglove.RawImage"), std::string::npos) << sub.error().message;
+}
+
+TEST(NodeRuntime, RemappedAndNamespacedTopicsMeetOnTheBus) {
+  std::string graph = unique_graph();
+  NodeOptions po = options(graph, "producer");
+  po.ns = "/left";
+  auto producer = make(po);
+  NodeOptions co = options(graph, "consumer");
+  co.remaps = {{"input", "/left/image"}};
+  auto consumer = make(co);
+  auto pub = producer->advertise<argraph::Clock>("image");  // -> /left/image
+  ASSERT_TRUE(pub);
+  EXPECT_EQ(pub->topic(), "/left/image");
+  int got = 0;
+  auto sub = consumer->subscribe<argraph::Clock>("input", [&](const argraph::Clock&, const bus::Sample&) { ++got; });
+  ASSERT_TRUE(sub);
+  EXPECT_EQ(sub->topic(), "/left/image");
+  ASSERT_TRUE(pub->build_and_publish(1, [](auto& fbb) { return argraph::CreateClock(fbb, 1); }));
+  EXPECT_TRUE(spin_until(*consumer, [&] { return got == 1; }));
+}
+
 TEST(NodeRuntime, MessageLargerThanTheSlotFailsWithTooLarge) {
   auto node = make(options(unique_graph()));
   bus::TopicOptions small;
