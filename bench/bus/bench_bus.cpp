@@ -756,7 +756,7 @@ Row run_row(const std::string& self, int row_id, const std::string& impl, const 
             std::string* cpus) {
   Row r{impl, mode, placement, subs, payload};
   const int ncpu = int(std::thread::hardware_concurrency());
-  int samples = payload <= 4096 ? 2000 : payload <= 1000000 ? 1000 : 300;
+  int samples = payload <= 4096 ? 2000 : payload <= 1000000 ? 500 : 200;
   if (quick) samples = payload <= 1000000 ? samples / 5 : 60;
   int tput_ms = quick ? 100 : 300;
   std::string ctl_name = "/argraph_bench_ctl_" + std::to_string(getpid()) + "_" + std::to_string(row_id);

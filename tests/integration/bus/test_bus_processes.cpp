@@ -156,6 +156,24 @@ class Child {
   std::string buf_;
 };
 
+// Waits until /proc says the process is stopped (SIGSTOP is delivered asynchronously).
+bool wait_stopped(pid_t pid) {
+  for (int i = 0; i < 10000; ++i) {
+    char path[64];
+    std::snprintf(path, sizeof path, "/proc/%d/stat", int(pid));
+    if (FILE* f = std::fopen(path, "r")) {
+      char buf[512] = {};
+      std::size_t n = std::fread(buf, 1, sizeof buf - 1, f);
+      std::fclose(f);
+      buf[n] = 0;
+      const char* p = std::strrchr(buf, ')');
+      if (p && (p[2] == 'T' || p[2] == 't')) return true;
+    }
+    std::this_thread::sleep_for(1ms);
+  }
+  return false;
+}
+
 class BusProcesses : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -352,6 +370,7 @@ TEST_F(BusProcesses, ReliableTimeoutAcrossProcessesWhenReaderStalls) {
   Child reader({"sub", graph_.name, "/stall", "1000000", "reliable", "slow"});
   ASSERT_EQ(reader.read_line(), "ready");
   kill(reader.pid(), SIGSTOP);
+  ASSERT_TRUE(wait_stopped(reader.pid()));
   int ok = 0;
   Error err = Error::kInvalidArgument;
   for (int i = 0; i < 20; ++i) {
