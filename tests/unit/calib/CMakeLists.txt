@@ -9,3 +9,11 @@ argraph_test(test_calib
     test_pointer.cpp
   LIBS argraph::calib argraph::scene
   LABELS unit)
+if(TARGET tracker)
+  argraph_test(test_tracker_node
+    SOURCES test_tracker_bus.cpp
+    LIBS argraph::calib argraph::scene argraph::node argraph::convert
+    LABELS unit
+    RUN_SERIAL)
+  add_dependencies(test_tracker_node tracker)
+endif()

@@ -1,0 +1,196 @@
+#include "tracker_node.h"
+
+#include <memory>
+#include <string>
+
+#include <opencv2/imgproc.hpp>
+#include <spdlog/spdlog.h>
+
+#include <argraph/convert/convert.h>
+#include <argraph/msgs/FrameTransforms_generated.h>
+#include <argraph/msgs/MarkerDetections_generated.h>
+#include <argraph/msgs/RawImage_generated.h>
+#include <argraph/msgs/SceneObjects_generated.h>
+#include <argraph/scene/camera_model.h>
+
+namespace argraph::tracker {
+
+void declare_params(node::Params& p) {
+  p.declare_string("markers", "", "marker scene file (YAML: dictionary, objects with poses in world)");
+  p.declare_string("calibration", "", "camera file; empty: take the latched calibration topic");
+  p.declare_string("image", "/camera/left/image", "input images (foxglove.RawImage, 8-bit)");
+  p.declare_string("calibration_topic", "/camera/left/calibration", "camera calibration topic");
+  p.declare_string("world_frame", "world", "parent frame of the published camera pose");
+  p.declare_string("camera_frame", "", "child frame; empty: the image's frame_id");
+  p.declare_bool("publish_objects", false, "publish the scene's boards as real objects on /scene/objects");
+  p.declare_double("ransac_threshold_px", 2.0, "RANSAC inlier threshold", {0.1, 100});
+  p.declare_double("prior_max_rms_px", 1.5, "refine from the previous pose while its RMS stays below this; 0: never",
+                   {0, 100});
+}
+
+namespace {
+
+argraph::Transform to_msg(const scene::Pose& T) {
+  const Eigen::Quaterniond q(T.rotation());
+  const Eigen::Vector3d t = T.translation();
+  return argraph::Transform(argraph::Vec3(t.x(), t.y(), t.z()), q.x(), q.y(), q.z(), q.w());
+}
+
+struct State {
+  node::Node* n = nullptr;
+  calib::MarkerScene scene;
+  calib::MarkerTrackerOptions options;
+  std::optional<calib::MarkerTracker> tracker;
+  node::Publisher<argraph::MarkerDetections> markers_pub;
+  node::Publisher<foxglove::FrameTransforms> tf_pub;
+  node::Publisher<argraph::SceneObjects> objects_pub;
+  std::vector<node::Subscription> subs;
+  std::string world_frame, camera_frame;
+
+  std::optional<scene::CameraModel> camera;
+
+  bool set_camera(const scene::CameraModel& cam) {
+    // A latched calibration arrives again on every reconnect: keep the tracker (and its
+    // previous pose) when nothing changed.
+    if (tracker && camera && camera->K == cam.K && camera->D == cam.D && camera->width_px == cam.width_px &&
+        camera->height_px == cam.height_px)
+      return true;
+    camera = cam;
+    auto t = calib::MarkerTracker::create(scene, cam, options);
+    if (!t) {
+      n->report_error("tracker: " + t.error().message);
+      return false;
+    }
+    tracker.emplace(std::move(*t));
+    n->log().info("tracking with camera {}x{} fx {:.1f}", cam.width_px, cam.height_px, cam.fx());
+    return true;
+  }
+
+  void on_image(const foxglove::RawImage& msg, const bus::Sample& sample) {
+    if (!tracker) return;  // no calibration yet
+    auto view = convert::image_view(msg);
+    if (!view) return n->report_error("image: " + view.error().message);
+    cv::Mat img = *view;
+    if (img.type() == CV_8UC4) cv::cvtColor(*view, img, cv::COLOR_BGRA2GRAY);
+    if (img.depth() != CV_8U) return n->report_error("image: expected an 8-bit encoding, got " + msg.encoding()->str());
+    const std::int64_t stamp = sample.stamp_ns();
+    const std::string frame = camera_frame.empty() && msg.frame_id() ? msg.frame_id()->str() : camera_frame;
+    auto est = tracker->estimate(img);
+    std::vector<calib::MarkerDetection> seen;
+    if (est) {
+      seen = est->markers;
+    } else if (auto d = tracker->detect(img)) {
+      seen = *d;
+    }
+    auto r = markers_pub.build_and_publish(stamp, [&](flatbuffers::FlatBufferBuilder& b) {
+      std::vector<argraph::MarkerCorners> corners;
+      for (const auto& m : seen) {
+        const auto& c = m.corners_px;
+        corners.emplace_back(m.id, float(c[0].x()), float(c[0].y()), float(c[1].x()), float(c[1].y()),
+                             float(c[2].x()), float(c[2].y()), float(c[3].x()), float(c[3].y()));
+      }
+      return argraph::CreateMarkerDetectionsDirect(b, std::uint64_t(stamp), frame.c_str(), scene.dictionary.c_str(),
+                                                   &corners, bool(est), est ? float(est->rms_px) : -1.0f,
+                                                   est ? float(est->quality) : 0.0f, est ? est->num_points : 0);
+    });
+    if (!r) n->report_error("/markers: " + r.error().message);
+    if (!est) {
+      if (est.error().code != calib::Error::kBoardNotFound) n->report_error("pose: " + est.error().message);
+      return;
+    }
+    const scene::Pose T_world_camera = est->T_camera_world.inverse();
+    auto t = tf_pub.build_and_publish(stamp, [&](flatbuffers::FlatBufferBuilder& b) {
+      std::vector<flatbuffers::Offset<foxglove::FrameTransform>> tfs = {
+          convert::build_transform(b, T_world_camera, world_frame, frame, stamp)};
+      return foxglove::CreateFrameTransformsDirect(b, &tfs);
+    });
+    if (!t) n->report_error("/tf: " + t.error().message);
+  }
+
+  void publish_objects() {
+    auto r = objects_pub.build_and_publish(n->now_ns(), [&](flatbuffers::FlatBufferBuilder& b) {
+      std::vector<flatbuffers::Offset<argraph::SceneObject>> objs;
+      for (const auto& o : scene.objects) {
+        // A thin box over the printed area, centred on it (object frames: see markers.h).
+        double w = o.size_m, h = o.size_m;
+        scene::Pose centre = scene::Pose::Identity();
+        if (o.kind == calib::MarkerObjectKind::kGridBoard) {
+          w = o.markers_x * (o.marker_m + o.separation_m) - o.separation_m;
+          h = o.markers_y * (o.marker_m + o.separation_m) - o.separation_m;
+          centre.translation() = Eigen::Vector3d(w / 2, h / 2, 0);
+        } else if (o.kind == calib::MarkerObjectKind::kCharuco) {
+          w = o.squares_x * o.square_m;
+          h = o.squares_y * o.square_m;
+          centre.translation() = Eigen::Vector3d(w / 2, h / 2, 0);
+        }
+        const argraph::Vec3 box(w, h, 0.002);
+        const argraph::Transform pose = to_msg(o.T_world_object * centre);
+        const std::vector<float> color = {1, 1, 1, 1};
+        objs.push_back(argraph::CreateSceneObjectDirect(b, o.name.c_str(), argraph::ObjectRole::REAL, "", &box, &pose,
+                                                        world_frame.c_str(), &color, argraph::OcclusionMode::DEFAULT));
+      }
+      return argraph::CreateSceneObjectsDirect(b, std::uint64_t(n->now_ns()), &objs);
+    });
+    if (!r) n->report_error("/scene/objects: " + r.error().message);
+  }
+};
+
+}  // namespace
+
+bool start(node::Node& n) {
+  auto st = std::make_shared<State>();
+  st->n = &n;
+  const auto& p = n.params();
+  auto scene = calib::load_marker_scene(p.get_string("markers"));
+  if (!scene) return n.log().error("markers: {}", scene.error().message), false;
+  st->scene = *scene;
+  st->options.registration.ransac_threshold_px = p.get_double("ransac_threshold_px");
+  st->options.prior_max_rms_px = p.get_double("prior_max_rms_px");
+  st->world_frame = p.get_string("world_frame");
+  st->camera_frame = p.get_string("camera_frame");
+
+  auto markers_pub = n.advertise<argraph::MarkerDetections>("/markers");
+  auto tf_pub = n.advertise<foxglove::FrameTransforms>("/tf");
+  if (!markers_pub || !tf_pub) return n.log().error("cannot open /markers or /tf"), false;
+  st->markers_pub = std::move(*markers_pub);
+  st->tf_pub = std::move(*tf_pub);
+  if (p.get_bool("publish_objects")) {
+    bus::TopicOptions latched;
+    latched.history_depth = 1;
+    latched.slot_bytes = 256 << 10;
+    auto op = n.advertise<argraph::SceneObjects>("/scene/objects", latched);
+    if (!op) return n.log().error("cannot open /scene/objects: {}", op.error().message), false;
+    st->objects_pub = std::move(*op);
+    st->publish_objects();
+  }
+
+  const std::string file = p.get_string("calibration");
+  if (!file.empty()) {
+    auto cam = scene::read_camera_model(file);
+    if (!cam) return n.log().error("{}", cam.error().message), false;
+    if (!st->set_camera(*cam)) return false;
+  } else {
+    node::SubscribeOptions latched;
+    latched.bus.history = 1;
+    auto sub = n.subscribe<foxglove::CameraCalibration>(
+        p.get_string("calibration_topic"),
+        [st](const foxglove::CameraCalibration& m, const bus::Sample&) {
+          auto cam = convert::camera_model(m);
+          if (!cam) return st->n->report_error("calibration: " + cam.error().message);
+          st->set_camera(*cam);
+        },
+        latched);
+    if (!sub) return n.log().error("{}", sub.error().message), false;
+    st->subs.push_back(std::move(*sub));
+  }
+  auto sub = n.subscribe<foxglove::RawImage>(
+      p.get_string("image"), [st](const foxglove::RawImage& m, const bus::Sample& s) { st->on_image(m, s); });
+  if (!sub) return n.log().error("{}", sub.error().message), false;
+  st->subs.push_back(std::move(*sub));
+  // The node keeps its subscriptions alive; the state lives as long as their callbacks.
+  static std::shared_ptr<State> keep;
+  keep = st;
+  return true;
+}
+
+}  // namespace argraph::tracker

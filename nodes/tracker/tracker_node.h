@@ -1,0 +1,20 @@
+#pragma once
+// The tracker node's bridge between the bus and calib::MarkerTracker: images in, marker
+// detections on /markers, T_world_camera on /tf (foxglove.FrameTransforms, refined from the
+// previous frame's pose, with its quality on /markers), the scene's marker objects as real
+// objects latched on /scene/objects (optional). Single-threaded (runs on the node's executor).
+
+#include <optional>
+
+#include <argraph/calib/markers.h>
+#include <argraph/node/node.h>
+
+namespace argraph::tracker {
+
+/// Declares the node's parameters.
+void declare_params(node::Params& params);
+
+/// Subscribes and advertises; returns false (after logging why) on bad parameters or files.
+bool start(node::Node& n);
+
+}  // namespace argraph::tracker
