@@ -15,6 +15,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <functional>
 #include <limits>
 #include <memory>
@@ -215,9 +216,18 @@ struct Impl {
   std::function<void()> run;
   cv::Mat out;
   std::vector<double> ms;
+  std::vector<double> cpu_ms;  // process CPU time (all threads) per run
   st::MatcherSummary summary;  // argraph impls only
   bool ours = false;
 };
+
+// CPU time of this process (all threads), ms: less sensitive than wall time to other
+// processes sharing the cores.
+double cpu_now_ms() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
+}
 
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
@@ -309,11 +319,13 @@ int main(int argc, char** argv) {
     for (auto& i : impls) i->run();  // warm-up
     for (int r = 0; r < runs; ++r) {
       for (auto& i : impls) {
+        const double c0 = cpu_now_ms();
         const auto t0 = std::chrono::steady_clock::now();
         i->run();
         i->ms.push_back(
             std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
                 .count());
+        i->cpu_ms.push_back(cpu_now_ms() - c0);
       }
     }
     double sgbm_ms = 0;
@@ -322,6 +334,11 @@ int main(int argc, char** argv) {
     for (auto& i : impls) {
       const double ms = median(i->ms);
       std::string extra;
+      {
+        char buf[64];
+        std::snprintf(buf, sizeof buf, ",\"cpu_ms\":%.1f", median(i->cpu_ms));
+        extra = buf;
+      }
       if (i->ours) {
         char buf[256];
         std::snprintf(buf, sizeof buf,
@@ -329,7 +346,7 @@ int main(int argc, char** argv) {
                       "\"valid_fraction\":%.4f",
                       sgbm_ms > 0 ? ms / sgbm_ms : 0.0, i->summary.match_ms,
                       i->summary.refine_ms, i->summary.valid_fraction);
-        extra = buf;
+        extra += buf;
       }
       emit(ds, i->name.c_str(), score(i->out, ds), ms, extra);
     }
