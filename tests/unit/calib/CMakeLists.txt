@@ -17,3 +17,10 @@ if(TARGET tracker)
     RUN_SERIAL)
   add_dependencies(test_tracker_node tracker)
 endif()
+if(TARGET calibrator)
+  argraph_test(test_calibrator_cli
+    SOURCES test_calibrator_cli.cpp
+    LIBS argraph::calib argraph::scene
+    LABELS unit)
+  add_dependencies(test_calibrator_cli calibrator)
+endif()
