@@ -321,6 +321,33 @@ TEST_F(NodeProcesses, CleanRemovesTheSegmentsOfAKilledNode) {
   EXPECT_TRUE(topics->empty());
 }
 
+TEST_F(NodeProcesses, TopicHzReportsTheRateOfAPublisher) {
+  Child pub = spawn({kBin + "/argraph", "topic", "pub", "/beat", "argraph.Clock", "{stamp_ns: 1}",
+                     "--rate", "20", "--count", "200"});
+  std::string out;
+  ASSERT_EQ(run({kBin + "/argraph", "topic", "hz", "/beat", "--count", "2", "--timeout", "20"}, &out), 0);
+  auto pos = out.rfind("average rate: ");
+  ASSERT_NE(pos, std::string::npos) << out;
+  double hz = std::stod(out.substr(pos + 14));
+  EXPECT_GT(hz, 5.0) << out;  // 20 Hz, generous bounds for a loaded machine
+  EXPECT_LT(hz, 60.0) << out;
+  kill(pub.pid, SIGTERM);
+  EXPECT_EQ(wait_exit(pub.pid), 0);
+}
+
+TEST_F(NodeProcesses, EveryCommandHasHelp) {
+  for (std::vector<std::string> cmd :
+       {std::vector<std::string>{"topic", "--help"}, {"topic", "echo", "--help"},
+        {"topic", "pub", "--help"}, {"topic", "hz", "--help"}, {"topic", "list", "--help"},
+        {"node", "--help"}, {"node", "list", "--help"}, {"clean", "--help"}}) {
+    cmd.insert(cmd.begin(), kBin + "/argraph");
+    std::string out;
+    EXPECT_EQ(run(cmd, &out), 0) << cmd[1];
+    EXPECT_NE(out.find("Usage"), std::string::npos) << out;
+  }
+  EXPECT_EQ(run({kBin + "/argraph", "topic", "echo"}), 2);  // missing TOPIC
+}
+
 TEST_F(NodeProcesses, ParamsSchemaAndBadParamsOfANodeExecutable) {
   std::string out;
   ASSERT_EQ(run({kBin + "/relay", "--params-schema"}, &out), 0);
