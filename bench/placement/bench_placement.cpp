@@ -56,7 +56,7 @@ int main() {
   objects.push_back({"all", *tested_points(make_box_mesh(size, 41), TestedPoints::kAllVertices)});
 
   // The rest pose on the floor: a level box standing on the floor point seen at (499.5, 640).
-  const Vector3d F = cam.BackProject(499.5, 640, floor_depth(cam, 499.5, 640));
+  const Vector3d F = cam.back_project(499.5, 640, floor_depth(cam, 499.5, 640));
   Pose rest = Pose::Identity();
   rest.linear() = Eigen::AngleAxisd(kPitch, Vector3d::UnitX()).toRotationMatrix();
   rest.translation() = F + kUp * (size.y() / 2 + 1e-4);
@@ -72,7 +72,7 @@ int main() {
     for (int v = 0; v < cam.height_px; ++v) {
       for (int u = 0; u < cam.width_px; ++u) depth.at<float>(v, u) = static_cast<float>(plane_depth(cam, n, d, u, v));
     }
-    auto collider = DepthCollider::Create(depth, cam);
+    auto collider = DepthCollider::create(depth, cam);
     if (!collider) {
       std::fprintf(stderr, "%s\n", collider.error().message.c_str());
       return 1;
@@ -115,8 +115,8 @@ int main() {
             paper_result = s;
           } else {
             Vector2d a, b;
-            cam.Project(paper_result.T_camera_object.translation(), &a);
-            cam.Project(s.T_camera_object.translation(), &b);
+            cam.project(paper_result.T_camera_object.translation(), &a);
+            cam.project(s.T_camera_object.translation(), &b);
             const double rot_deg =
                 Eigen::AngleAxisd(paper_result.T_camera_object.linear().transpose() * s.T_camera_object.linear())
                     .angle() * 180.0 / 3.14159265358979323846;

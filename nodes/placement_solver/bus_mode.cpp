@@ -61,7 +61,7 @@ class PlacementNode {
     if (!file.empty()) {
       auto m = scene::read_camera_model(file);
       if (!m) return n_.log().error("{}", m.error().message), false;
-      camera_ = pl::Pinhole::From(*m);
+      camera_ = pl::Pinhole::from(*m);
     } else {
       node::SubscribeOptions latched;
       latched.bus.history = 1;
@@ -70,7 +70,7 @@ class PlacementNode {
           [this](const foxglove::CameraCalibration& m, const bus::Sample&) {
             auto model = convert::camera_model(m);
             if (!model) return n_.report_error("calibration: " + model.error().message);
-            camera_ = pl::Pinhole::From(*model);
+            camera_ = pl::Pinhole::from(*model);
             collider_.reset();
           },
           latched);
@@ -152,7 +152,7 @@ class PlacementNode {
     if (depth_.empty() || !camera_) return invalid(id, "no depth map or calibration received yet");
     if (!r.start()) return invalid(id, "request has no start pose");
     if (!collider_) {
-      auto c = pl::DepthCollider::Create(depth_, *camera_, dopt_);
+      auto c = pl::DepthCollider::create(depth_, *camera_, dopt_);
       if (!c) return invalid(id, "depth: " + c.error().message);
       collider_.emplace(std::move(*c));
     }

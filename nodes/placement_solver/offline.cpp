@@ -82,7 +82,7 @@ int run_offline(int argc, const char* const* argv) {
   } else {
     auto m = scene::read_camera_model(calib_path);
     if (!m) return bad_input(m.error().message);
-    pinhole = Pinhole::From(*m);
+    pinhole = Pinhole::from(*m);
   }
   auto depth = scene::read_pfm(depth_path);
   if (!depth) return bad_input(depth.error().message);
@@ -90,7 +90,7 @@ int run_offline(int argc, const char* const* argv) {
   DepthColliderOptions dopt;
   dopt.unknown_is_solid = unknown_solid;
   dopt.off_image_is_solid = off_image_solid;
-  auto collider = DepthCollider::Create(*depth, pinhole, dopt);
+  auto collider = DepthCollider::create(*depth, pinhole, dopt);
   if (!collider) return bad_input("--depth '" + depth_path + "': " + collider.error().message);
 
   Mesh mesh;

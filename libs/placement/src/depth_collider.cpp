@@ -6,7 +6,7 @@
 
 namespace argraph::placement {
 
-Pinhole Pinhole::From(const scene::CameraModel& camera) {
+Pinhole Pinhole::from(const scene::CameraModel& camera) {
   Pinhole p;
   const bool has_p = camera.P[0] != 0;
   p.fx = has_p ? camera.P[0] : camera.fx();
@@ -18,17 +18,17 @@ Pinhole Pinhole::From(const scene::CameraModel& camera) {
   return p;
 }
 
-bool Pinhole::Project(const Eigen::Vector3d& p, Eigen::Vector2d* uv) const {
+bool Pinhole::project(const Eigen::Vector3d& p, Eigen::Vector2d* uv) const {
   if (!(p.z() > 1e-12)) return false;
   *uv = Eigen::Vector2d(fx * p.x() / p.z() + cx, fy * p.y() / p.z() + cy);
   return true;
 }
 
-Eigen::Vector3d Pinhole::BackProject(double u, double v, double z) const {
+Eigen::Vector3d Pinhole::back_project(double u, double v, double z) const {
   return Eigen::Vector3d((u - cx) * z / fx, (v - cy) * z / fy, z);
 }
 
-bool Pinhole::InImage(const Eigen::Vector2d& uv) const {
+bool Pinhole::in_image(const Eigen::Vector2d& uv) const {
   const double iu = std::floor(uv.x() + 0.5), iv = std::floor(uv.y() + 0.5);
   return iu >= 0 && iv >= 0 && iu <= width_px - 1 && iv <= height_px - 1;
 }
@@ -51,7 +51,7 @@ bool DepthColliderOptions::IsValid(std::string* error) const {
   return true;
 }
 
-Result<DepthCollider, PlacementError> DepthCollider::Create(const cv::Mat& depth_m,
+Result<DepthCollider, PlacementError> DepthCollider::create(const cv::Mat& depth_m,
                                                             const Pinhole& camera,
                                                             const DepthColliderOptions& options) {
   std::string why;
@@ -109,15 +109,15 @@ Result<DepthCollider, PlacementError> DepthCollider::Create(const cv::Mat& depth
   return c;
 }
 
-double DepthCollider::DepthAt(double u, double v) const {
+double DepthCollider::depth_at(double u, double v) const {
   const int w = widths_[0], h = heights_[0];
   if (!(std::abs(u) < 1e9) || !(std::abs(v) < 1e9)) return std::numeric_limits<double>::quiet_NaN();
   if (options_.lookup == DepthLookup::kBilinear) {
     const double x0 = std::floor(u), y0 = std::floor(v);
     const int ix = static_cast<int>(x0), iy = static_cast<int>(y0);
     if (ix >= 0 && iy >= 0 && ix + 1 < w && iy + 1 < h) {
-      const double a = Level0(ix, iy), b = Level0(ix + 1, iy), c = Level0(ix, iy + 1),
-                   d = Level0(ix + 1, iy + 1);
+      const double a = level0(ix, iy), b = level0(ix + 1, iy), c = level0(ix, iy + 1),
+                   d = level0(ix + 1, iy + 1);
       if (std::isfinite(a) && std::isfinite(b) && std::isfinite(c) && std::isfinite(d)) {
         const double fu = u - x0, fv = v - y0;
         return (1 - fv) * ((1 - fu) * a + fu * b) + fv * ((1 - fu) * c + fu * d);
@@ -126,19 +126,19 @@ double DepthCollider::DepthAt(double u, double v) const {
   }
   const int iu = static_cast<int>(std::floor(u + 0.5)), iv = static_cast<int>(std::floor(v + 0.5));
   if (iu < 0 || iv < 0 || iu >= w || iv >= h) return std::numeric_limits<double>::quiet_NaN();
-  return Level0(iu, iv);
+  return level0(iu, iv);
 }
 
-bool DepthCollider::PointCollides(const Eigen::Vector3d& p) const {
+bool DepthCollider::point_collides(const Eigen::Vector3d& p) const {
   ++point_queries_;
   Eigen::Vector2d uv;
-  if (!camera_.Project(p, &uv)) return options_.off_image_is_solid;
-  const double d = DepthAt(uv.x(), uv.y());
+  if (!camera_.project(p, &uv)) return options_.off_image_is_solid;
+  const double d = depth_at(uv.x(), uv.y());
   if (std::isnan(d)) return options_.off_image_is_solid;
   return p.z() >= d;
 }
 
-bool DepthCollider::RegionFree(double u_min, double u_max, double v_min, double v_max,
+bool DepthCollider::region_free(double u_min, double u_max, double v_min, double v_max,
                                double z_max) const {
   const int w = widths_[0], h = heights_[0];
   if (!(u_min <= u_max) || !(v_min <= v_max)) return false;  // NaN or empty: be cautious

@@ -36,7 +36,7 @@ scene::Pose Segment::At(int k) const {
 
 int Backend::FirstHit(const Segment& seg, int n, std::vector<Vector3d>* contacts_object) {
   for (int k = 1; k <= n; ++k) {
-    if (Collides(seg.At(k), contacts_object)) return k;
+    if (collides(seg.At(k), contacts_object)) return k;
   }
   return 0;
 }
@@ -83,7 +83,7 @@ double Engine::MaxPixelMove(const Pose& a, const Pose& b) const {
   double worst = 0;
   Vector2d ua, ub;
   for (const Vector3d& p : points_) {
-    if (!camera_.Project(a * p, &ua) || !camera_.Project(b * p, &ub)) continue;
+    if (!camera_.project(a * p, &ua) || !camera_.project(b * p, &ub)) continue;
     worst = std::max(worst, (ub - ua).norm());
   }
   return worst;
@@ -92,7 +92,7 @@ double Engine::MaxPixelMove(const Pose& a, const Pose& b) const {
 bool Engine::AllOffImage(const Pose& T) const {
   Vector2d uv;
   for (const Vector3d& p : points_) {
-    if (camera_.Project(T * p, &uv) && camera_.InImage(uv)) return false;
+    if (camera_.project(T * p, &uv) && camera_.in_image(uv)) return false;
   }
   return true;
 }
@@ -110,9 +110,9 @@ Vector3d Engine::GravityStepAt(const Vector3d& P) const {
   if (speed < 1e-12) return g * (z / camera_.fx);  // moving along its ray: a pixel's worth
   double s = 1.0 / speed;
   Vector2d u0, u1;
-  camera_.Project(P, &u0);
+  camera_.project(P, &u0);
   for (int it = 0; it < 3; ++it) {  // exact one pixel (the projection is not linear)
-    if (!camera_.Project(P + s * g, &u1)) {
+    if (!camera_.project(P + s * g, &u1)) {
       s *= 0.5;
       continue;
     }
@@ -292,7 +292,7 @@ PlacementSummary Engine::Drop(const Pose& T_start) {
     for (const Vector3d& c : contacts) out.contacts_camera_m.push_back(T * c);
     return out;
   };
-  if (backend_.Collides(T, &contacts)) {
+  if (backend_.collides(T, &contacts)) {
     return finish(PlacementStatus::kStartedInCollision,
                   std::to_string(contacts.size()) + " tested point(s) collide at the start pose");
   }
@@ -383,7 +383,7 @@ PlacementSummary Engine::Move(const Pose& T_start, const Vector3d& translation_m
     for (const Vector3d& c : contacts) out.contacts_camera_m.push_back(T * c);
     return out;
   };
-  if (backend_.Collides(T, &contacts)) {
+  if (backend_.collides(T, &contacts)) {
     return finish(PlacementStatus::kStartedInCollision, "a tested point collides at the start pose");
   }
   Segment seg;

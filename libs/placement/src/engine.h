@@ -34,7 +34,7 @@ class Backend {
  public:
   virtual ~Backend() = default;
   /// True when the object collides at T; appends the contacts (object frame) to *contacts.
-  virtual bool Collides(const scene::Pose& T, std::vector<Eigen::Vector3d>* contacts_object) = 0;
+  virtual bool collides(const scene::Pose& T, std::vector<Eigen::Vector3d>* contacts_object) = 0;
   /// The first k in [1, n] at which seg.At(k) collides (contacts at that k appended), or 0.
   /// The default steps one by one.
   virtual int FirstHit(const Segment& seg, int n, std::vector<Eigen::Vector3d>* contacts_object);

@@ -57,7 +57,7 @@ ModelCollider::ModelCollider(ModelCollider&&) noexcept = default;
 ModelCollider& ModelCollider::operator=(ModelCollider&&) noexcept = default;
 ModelCollider::~ModelCollider() = default;
 
-Result<ModelCollider, PlacementError> ModelCollider::Create(const Mesh& object_mesh) {
+Result<ModelCollider, PlacementError> ModelCollider::create(const Mesh& object_mesh) {
   auto model = build_bvh(object_mesh, "virtual object");
   if (!model) return unexpected(model.error());
   auto impl = std::make_unique<Impl>();
@@ -66,7 +66,7 @@ Result<ModelCollider, PlacementError> ModelCollider::Create(const Mesh& object_m
   return ModelCollider(std::move(impl));
 }
 
-Result<void, PlacementError> ModelCollider::AddRealObject(const std::string& id, const Mesh& mesh,
+Result<void, PlacementError> ModelCollider::add_real_object(const std::string& id, const Mesh& mesh,
                                                           const Pose& T_camera_real) {
   if (!T_camera_real.matrix().allFinite()) {
     return fail(PlacementError::kInvalidArgument, "real object '" + id + "': pose is not finite");
@@ -83,9 +83,9 @@ Result<void, PlacementError> ModelCollider::AddRealObject(const std::string& id,
 
 std::size_t ModelCollider::real_object_count() const { return impl_->reals.size(); }
 std::uint64_t ModelCollider::queries() const { return impl_->queries; }
-void ModelCollider::ResetCounters() const { impl_->queries = 0; }
+void ModelCollider::reset_counters() const { impl_->queries = 0; }
 
-bool ModelCollider::Collides(const Pose& T_camera_object, std::vector<ModelContact>* contacts,
+bool ModelCollider::collides(const Pose& T_camera_object, std::vector<ModelContact>* contacts,
                              int max_contacts) const {
   ++impl_->queries;
   impl_->object->setTransform(fcl::Transform3d(T_camera_object.matrix()));
@@ -112,9 +112,9 @@ namespace {
 class ModelBackend : public detail::Backend {
  public:
   explicit ModelBackend(const ModelCollider& collider) : collider_(collider) {}
-  bool Collides(const Pose& T, std::vector<Vector3d>* contacts_object) override {
+  bool collides(const Pose& T, std::vector<Vector3d>* contacts_object) override {
     scratch_.clear();
-    if (!collider_.Collides(T, contacts_object ? &scratch_ : nullptr)) return false;
+    if (!collider_.collides(T, contacts_object ? &scratch_ : nullptr)) return false;
     if (contacts_object) {
       const Pose inv = T.inverse();
       for (const ModelContact& c : scratch_) contacts_object->push_back(inv * c.position_camera_m);

@@ -60,10 +60,10 @@ class DepthBackend : public detail::Backend {
     }
   }
 
-  bool Collides(const Pose& T, std::vector<Vector3d>* contacts) override {
+  bool collides(const Pose& T, std::vector<Vector3d>* contacts) override {
     bool any = false;
     for (const Vector3d& p : points_) {
-      if (collider_.PointCollides(T * p)) {
+      if (collider_.point_collides(T * p)) {
         any = true;
         if (contacts) contacts->push_back(p);
       }
@@ -152,7 +152,7 @@ class DepthBackend : public detail::Backend {
       v0 = std::min(v0, v);
       v1 = std::max(v1, v);
     }
-    return collider_.RegionFree(u0, u1, v0, v1, hi.z());
+    return collider_.region_free(u0, u1, v0, v1, hi.z());
   }
 
   void Search(int node_id, int k0, int k1) {
@@ -162,7 +162,7 @@ class DepthBackend : public detail::Backend {
     const bool leaf = node.left < 0;
     if (leaf && k0 == k1) {
       const int idx = perm_[static_cast<std::size_t>(node.begin)];
-      if (collider_.PointCollides(seg_->At(k0) * points_[static_cast<std::size_t>(idx)])) {
+      if (collider_.point_collides(seg_->At(k0) * points_[static_cast<std::size_t>(idx)])) {
         if (k0 < best_) {
           best_ = k0;
           hits_.clear();

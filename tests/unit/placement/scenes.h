@@ -31,7 +31,7 @@ struct Plane {
   Eigen::Vector3d n;
   double d;
   /// Depth (z) where the ray of pixel (u, v) meets the plane; NaN when it does not (in front).
-  double DepthAt(const Pinhole& c, double u, double v) const {
+  double depth_at(const Pinhole& c, double u, double v) const {
     const Eigen::Vector3d r((u - c.cx) / c.fx, (v - c.cy) / c.fy, 1);
     const double den = n.dot(r);
     if (std::abs(den) < 1e-12) return std::numeric_limits<double>::quiet_NaN();
@@ -54,7 +54,7 @@ inline Plane floor_plane(double pitch_rad, double height_m) { return {up_camera(
 inline cv::Mat render(const Pinhole& c, const Plane& p) {
   cv::Mat depth(c.height_px, c.width_px, CV_32FC1);
   for (int v = 0; v < c.height_px; ++v) {
-    for (int u = 0; u < c.width_px; ++u) depth.at<float>(v, u) = static_cast<float>(p.DepthAt(c, u, v));
+    for (int u = 0; u < c.width_px; ++u) depth.at<float>(v, u) = static_cast<float>(p.depth_at(c, u, v));
   }
   return depth;
 }
@@ -69,15 +69,15 @@ inline Eigen::Matrix3d R_camera_level(double pitch_rad) {
 inline double pixel_worth(const Pinhole& c, const Plane& p, const Eigen::Vector3d& X,
                           const Eigen::Vector2d& dir = Eigen::Vector2d(0, 1)) {
   Eigen::Vector2d uv;
-  c.Project(X, &uv);
-  return std::abs(p.DepthAt(c, uv.x() + dir.x(), uv.y() + dir.y()) - p.DepthAt(c, uv.x(), uv.y()));
+  c.project(X, &uv);
+  return std::abs(p.depth_at(c, uv.x() + dir.x(), uv.y() + dir.y()) - p.depth_at(c, uv.x(), uv.y()));
 }
 
 /// Depth gap (plane depth along X's ray minus X's z): > 0 in front of the plane.
 inline double depth_gap(const Pinhole& c, const Plane& p, const Eigen::Vector3d& X) {
   Eigen::Vector2d uv;
-  c.Project(X, &uv);
-  return p.DepthAt(c, uv.x(), uv.y()) - X.z();
+  c.project(X, &uv);
+  return p.depth_at(c, uv.x(), uv.y()) - X.z();
 }
 
 }  // namespace argraph::placement::testing

@@ -33,7 +33,7 @@ Pose level_box_above(const Vector3d& p, double lift_m) {
 }
 
 DepthCollider make_collider(const cv::Mat& depth, DepthColliderOptions o = {}) {
-  auto c = DepthCollider::Create(depth, test_camera(), o);
+  auto c = DepthCollider::create(depth, test_camera(), o);
   EXPECT_TRUE(c) << c.error().message;
   return *c;
 }
@@ -49,7 +49,7 @@ struct PixelStepCheck {
       ++steps;
       for (const Vector3d& p : points) {
         Vector2d a, b;
-        if (!cam.Project(e.T_before * p, &a) || !cam.Project(e.T_after * p, &b)) continue;
+        if (!cam.project(e.T_before * p, &a) || !cam.project(e.T_after * p, &b)) continue;
         worst_px = std::max(worst_px, (b - a).norm());
       }
     };
@@ -89,7 +89,7 @@ TEST_P(DropOnFloor, LevelBoxEndsWithItsFourBottomVerticesOnTheFloor) {
   for (const Vector3d& c : s->contacts_camera_m) {
     EXPECT_LT(std::abs(floor.Distance(c)), 0.005);
   }
-  for (const Vector3d& p : pts) EXPECT_FALSE(collider.PointCollides(s->T_camera_object * p)) << "rest pose penetrates";
+  for (const Vector3d& p : pts) EXPECT_FALSE(collider.point_collides(s->T_camera_object * p)) << "rest pose penetrates";
 }
 
 TEST_P(DropOnFloor, OnAPlaneTiltedTwentyDegreesTheBottomFaceEndsParallelWithThreeContacts) {
@@ -110,14 +110,14 @@ TEST_P(DropOnFloor, OnAPlaneTiltedTwentyDegreesTheBottomFaceEndsParallelWithThre
   const Vector3d bottom_normal = s->T_camera_object.linear() * Vector3d(0, -1, 0);
   EXPECT_LT(angle_between_deg(bottom_normal, n), 1.0);
   for (const Vector3d& c : s->contacts_camera_m) EXPECT_LT(std::abs(tilted.Distance(c)), 0.005);
-  for (const Vector3d& p : pts) EXPECT_FALSE(collider.PointCollides(s->T_camera_object * p)) << "rest pose penetrates";
+  for (const Vector3d& p : pts) EXPECT_FALSE(collider.point_collides(s->T_camera_object * p)) << "rest pose penetrates";
 }
 
 TEST_P(DropOnFloor, BoxAboveAHoleFallsThroughToTheSurfaceBelow) {
   const Pinhole cam = test_camera();
   const Plane upper = floor_plane(kPitch, kHeight), lower = floor_plane(kPitch, kHeight + 0.15);
   const auto pts = box_points();
-  const Vector3d top_floor_point = cam.BackProject(499.5, 200, upper.DepthAt(cam, 499.5, 200));
+  const Vector3d top_floor_point = cam.back_project(499.5, 200, upper.depth_at(cam, 499.5, 200));
   const Pose T0 = level_box_above(top_floor_point, 0.1);
   // The hole: the image region the box sweeps on its way down to the lower floor, plus margin.
   const double t_end = (0.1 + 0.15) / std::cos(kPitch) + 0.03;
@@ -125,7 +125,7 @@ TEST_P(DropOnFloor, BoxAboveAHoleFallsThroughToTheSurfaceBelow) {
   for (double t : {0.0, t_end}) {
     for (const Vector3d& p : pts) {
       Vector2d uv;
-      cam.Project(T0 * p + Vector3d(0, t, 0), &uv);
+      cam.project(T0 * p + Vector3d(0, t, 0), &uv);
       u0 = std::min(u0, uv.x()), u1 = std::max(u1, uv.x()), v0 = std::min(v0, uv.y()), v1 = std::max(v1, uv.y());
     }
   }
@@ -144,7 +144,7 @@ TEST_P(DropOnFloor, BoxAboveAHoleFallsThroughToTheSurfaceBelow) {
   ASSERT_FALSE(s->contacts_camera_m.empty());
   for (const Vector3d& c : s->contacts_camera_m) {
     Vector2d uv;
-    cam.Project(c, &uv);
+    cam.project(c, &uv);
     EXPECT_LT(std::abs(lower.Distance(c)), 0.005) << "contact not on the lower surface: pixel " << uv.transpose()
         << " hole " << u0 << ".." << u1 << " x " << v0 << ".." << v1 << " " << s->message;
     EXPECT_LT(upper.Distance(c), -0.14) << "contact not below the upper surface";
@@ -199,8 +199,8 @@ TEST(FastMode, ReachesThePaperRestPoseWithFarFewerQueries) {
     ASSERT_TRUE(a && b);
     EXPECT_EQ(a->status, b->status);
     Vector2d ua, ub;
-    test_camera().Project(a->T_camera_object.translation(), &ua);
-    test_camera().Project(b->T_camera_object.translation(), &ub);
+    test_camera().project(a->T_camera_object.translation(), &ua);
+    test_camera().project(b->T_camera_object.translation(), &ub);
     EXPECT_LE((ua - ub).norm(), 1.0);
     EXPECT_LE(rotation_difference_deg(a->T_camera_object, b->T_camera_object), 0.5);
     EXPECT_LT(b->queries() * 5, a->queries()) << "paper " << a->queries() << " fast " << b->queries();
@@ -216,7 +216,7 @@ TEST(FastMode, NeverSkipsASurfaceOnePixelThin) {
   const DepthCollider collider = make_collider(depth);
   const auto pts = box_points();
   Pose T0 = Pose::Identity();
-  T0.translation() = cam.BackProject(499.5, 250, 1.5);
+  T0.translation() = cam.back_project(499.5, 250, 1.5);
   PlacementOptions paper, fast;
   fast.mode = PlacementMode::kFast;
   auto a = drop_on_depth(collider, pts, T0, paper);
@@ -227,7 +227,7 @@ TEST(FastMode, NeverSkipsASurfaceOnePixelThin) {
     ASSERT_FALSE(s->contacts_camera_m.empty());
     for (const Vector3d& c : s->contacts_camera_m) {
       Vector2d uv;
-      cam.Project(c, &uv);
+      cam.project(c, &uv);
       EXPECT_NEAR(uv.y(), 499.5, 1.0) << "contact not on the wire";
     }
   }

@@ -93,7 +93,7 @@ TEST(Middlebury, BoxDroppedOnTheMotorcycleSeatRestsOnTheGroundTruthSurface) {
       depth.at<float>(v, u) = std::isfinite(d) ? static_cast<float>(f * B / (d + doffs)) : NAN;
     }
   }
-  auto collider = DepthCollider::Create(depth, cam);
+  auto collider = DepthCollider::create(depth, cam);
   ASSERT_TRUE(collider) << collider.error().message;
   // The seat top around pixel (230, 185); start an 8 cm cube at the seat's depth, 50 px higher.
   std::vector<float> seat;
@@ -106,7 +106,7 @@ TEST(Middlebury, BoxDroppedOnTheMotorcycleSeatRestsOnTheGroundTruthSurface) {
   std::nth_element(seat.begin(), seat.begin() + seat.size() / 2, seat.end());
   const double z_seat = seat[seat.size() / 2];
   Pose T0 = Pose::Identity();
-  T0.translation() = cam.BackProject(230, 130, z_seat);
+  T0.translation() = cam.back_project(230, 130, z_seat);
   const auto points = *tested_points(make_box_mesh(Vector3d(0.08, 0.08, 0.08)), TestedPoints::kBoundingBox);
   std::vector<Pose> rest;
   for (PlacementMode mode : {PlacementMode::kPaper, PlacementMode::kFast}) {
@@ -120,7 +120,7 @@ TEST(Middlebury, BoxDroppedOnTheMotorcycleSeatRestsOnTheGroundTruthSurface) {
     ASSERT_GE(r->contacts_camera_m.size(), 1u);
     for (const Vector3d& c : r->contacts_camera_m) {
       Vector2d uv;
-      ASSERT_TRUE(cam.Project(c, &uv));
+      ASSERT_TRUE(cam.project(c, &uv));
       // The surface near the contact: a least-squares plane z = a u + b v + e through the
       // ground-truth depth of a 7 x 7 window (pixels of the same surface: within 5 cm).
       const int cu = static_cast<int>(std::lround(uv.x())), cv_ = static_cast<int>(std::lround(uv.y()));
@@ -151,8 +151,8 @@ TEST(Middlebury, BoxDroppedOnTheMotorcycleSeatRestsOnTheGroundTruthSurface) {
   }
   // Fast mode rests where paper mode does (within 1 px and 0.5 degrees).
   Vector2d a, b;
-  cam.Project(rest[0].translation(), &a);
-  cam.Project(rest[1].translation(), &b);
+  cam.project(rest[0].translation(), &a);
+  cam.project(rest[1].translation(), &b);
   EXPECT_LE((a - b).norm(), 1.0);
   EXPECT_LE(Eigen::AngleAxisd(rest[0].linear().transpose() * rest[1].linear()).angle() * 180 / M_PI, 0.5);
 }

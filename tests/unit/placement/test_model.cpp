@@ -29,11 +29,11 @@ Pose slab_pose() { return level_pose(floor_centre() - up_camera(kPitch) * 0.05);
 const Vector3d kSlab(4, 0.1, 4);
 
 TEST(ModelCollider, OverlapGivesContactsWithPenetrationAndSeparationGivesNone) {
-  auto c = ModelCollider::Create(make_box_mesh(Vector3d(0.2, 0.2, 0.2)));
+  auto c = ModelCollider::create(make_box_mesh(Vector3d(0.2, 0.2, 0.2)));
   ASSERT_TRUE(c) << c.error().message;
-  ASSERT_TRUE(c->AddRealObject("floor", make_box_mesh(kSlab), slab_pose()));
+  ASSERT_TRUE(c->add_real_object("floor", make_box_mesh(kSlab), slab_pose()));
   std::vector<ModelContact> contacts;
-  EXPECT_TRUE(c->Collides(level_pose(floor_centre() + up_camera(kPitch) * 0.09), &contacts));
+  EXPECT_TRUE(c->collides(level_pose(floor_centre() + up_camera(kPitch) * 0.09), &contacts));
   ASSERT_FALSE(contacts.empty());
   double deepest = 0;
   for (const ModelContact& k : contacts) {
@@ -44,11 +44,11 @@ TEST(ModelCollider, OverlapGivesContactsWithPenetrationAndSeparationGivesNone) {
   }
   EXPECT_GT(deepest, 0.0);
   EXPECT_LE(deepest, 0.011);
-  EXPECT_FALSE(c->Collides(level_pose(floor_centre() + up_camera(kPitch) * 0.11)));
+  EXPECT_FALSE(c->collides(level_pose(floor_centre() + up_camera(kPitch) * 0.11)));
   EXPECT_EQ(c->queries(), 2u);
 }
 
-TEST(ModelCollider, MeshWithoutTrianglesIsRejected) { EXPECT_FALSE(ModelCollider::Create(Mesh{})); }
+TEST(ModelCollider, MeshWithoutTrianglesIsRejected) { EXPECT_FALSE(ModelCollider::create(Mesh{})); }
 
 // Depth of the floor plus an axis-aligned (level) crate, by ray casting.
 cv::Mat render_floor_and_crate(const Pinhole& cam, const Pose& T_camera_crate, const Vector3d& crate) {
@@ -92,24 +92,24 @@ TEST(ModelPlacement, PlacesAnObjectBehindARealOneWhereDepthBasedCollisionCannot)
   o.gravity.frame = GravityFrame::kCamera;
   o.gravity.direction = -up;
 
-  auto depth = DepthCollider::Create(render_floor_and_crate(cam, T_crate, crate), cam);
+  auto depth = DepthCollider::create(render_floor_and_crate(cam, T_crate, crate), cam);
   ASSERT_TRUE(depth);
   auto by_depth = drop_on_depth(*depth, points, T0, o);
   ASSERT_TRUE(by_depth);
   EXPECT_EQ(by_depth->status, PlacementStatus::kStartedInCollision)
       << "behind a visible surface is solid for depth-based collision";
 
-  auto models = ModelCollider::Create(object);
+  auto models = ModelCollider::create(object);
   ASSERT_TRUE(models);
-  ASSERT_TRUE(models->AddRealObject("floor", make_box_mesh(kSlab), slab_pose()));
-  ASSERT_TRUE(models->AddRealObject("crate", make_box_mesh(crate), T_crate));
+  ASSERT_TRUE(models->add_real_object("floor", make_box_mesh(kSlab), slab_pose()));
+  ASSERT_TRUE(models->add_real_object("crate", make_box_mesh(crate), T_crate));
   auto by_model = drop_on_models(*models, cam, points, T0, o);
   ASSERT_TRUE(by_model) << by_model.error().message;
   EXPECT_EQ(by_model->status, PlacementStatus::kRested) << by_model->message;
   const Vector3d end = by_model->T_camera_object.translation();
   EXPECT_NEAR(up.dot(end - floor_centre()), 0.075, 0.004) << "rests on the floor";
   EXPECT_NEAR(fwd.dot(end - floor_centre()), 0.3, 1e-6) << "still behind the crate";
-  EXPECT_FALSE(models->Collides(by_model->T_camera_object)) << "the rest pose does not penetrate";
+  EXPECT_FALSE(models->collides(by_model->T_camera_object)) << "the rest pose does not penetrate";
   ASSERT_FALSE(by_model->contacts_camera_m.empty());
   for (const Vector3d& c : by_model->contacts_camera_m) EXPECT_NEAR(up.dot(c - floor_centre()), 0, 0.004);
 }

@@ -37,13 +37,13 @@ struct Pinhole {
 
   /// From a camera model: its rectified projection P when set, else K; distortion ignored
   /// (depth maps are rectified).
-  static Pinhole From(const scene::CameraModel& camera);
+  static Pinhole from(const scene::CameraModel& camera);
   /// Projects a camera-frame point (metres) to pixel coordinates; false when z <= 0.
-  bool Project(const Eigen::Vector3d& p_camera_m, Eigen::Vector2d* uv_px) const;
+  bool project(const Eigen::Vector3d& p_camera_m, Eigen::Vector2d* uv_px) const;
   /// The camera-frame point at pixel (u, v) with depth z_m.
-  Eigen::Vector3d BackProject(double u_px, double v_px, double z_m) const;
+  Eigen::Vector3d back_project(double u_px, double v_px, double z_m) const;
   /// True when pixel coordinates round to a pixel of the image.
-  bool InImage(const Eigen::Vector2d& uv_px) const;
+  bool in_image(const Eigen::Vector2d& uv_px) const;
   bool IsValid(std::string* error) const;
 };
 
@@ -65,37 +65,37 @@ struct DepthColliderOptions {
   bool IsValid(std::string* error) const;
 };
 
-/// A depth map plus camera, answering collision queries. Build with Create().
+/// A depth map plus camera, answering collision queries. Build with create().
 class DepthCollider {
  public:
   /// Copies depth_m (CV_32FC1, camera.width_px x camera.height_px) and builds the pyramid.
   /// Fails with kInvalidArgument when the type or size does not match or intrinsics are bad.
-  static Result<DepthCollider, PlacementError> Create(const cv::Mat& depth_m,
+  static Result<DepthCollider, PlacementError> create(const cv::Mat& depth_m,
                                                       const Pinhole& camera,
                                                       const DepthColliderOptions& options = {});
 
   /// True when the camera-frame point (metres) collides. Counts one point query.
-  bool PointCollides(const Eigen::Vector3d& p_camera_m) const;
+  bool point_collides(const Eigen::Vector3d& p_camera_m) const;
 
   /// Conservative region test over pixel coordinates [u_min, u_max] x [v_min, v_max]: true
   /// only when every lookup a point inside could make is free for any z <= z_max_m.
   /// Counts one region query when it reads the pyramid (at most 4 tiles of one level).
-  bool RegionFree(double u_min_px, double u_max_px, double v_min_px, double v_max_px,
+  bool region_free(double u_min_px, double u_max_px, double v_min_px, double v_max_px,
                   double z_max_m) const;
 
   /// The depth a point at pixel coordinates (u, v) is compared with (metres; +inf unknown
   /// and free, -inf unknown and solid, NaN off-image). Does not count a query.
-  double DepthAt(double u_px, double v_px) const;
+  double depth_at(double u_px, double v_px) const;
 
   const Pinhole& camera() const { return camera_; }
   const DepthColliderOptions& options() const { return options_; }
   std::uint64_t point_queries() const { return point_queries_; }
   std::uint64_t region_queries() const { return region_queries_; }
-  void ResetCounters() const { point_queries_ = region_queries_ = 0; }
+  void reset_counters() const { point_queries_ = region_queries_ = 0; }
 
  private:
   DepthCollider() = default;
-  float Level0(int x, int y) const { return levels_[0][static_cast<std::size_t>(y) * widths_[0] + x]; }
+  float level0(int x, int y) const { return levels_[0][static_cast<std::size_t>(y) * widths_[0] + x]; }
 
   Pinhole camera_;
   DepthColliderOptions options_;

@@ -35,23 +35,23 @@ class ModelCollider {
  public:
   /// Builds the BVH of the virtual object's mesh (object frame, metres). kInvalidArgument
   /// when it has no triangles.
-  static Result<ModelCollider, PlacementError> Create(const Mesh& object_mesh);
+  static Result<ModelCollider, PlacementError> create(const Mesh& object_mesh);
   ModelCollider(ModelCollider&&) noexcept;
   ModelCollider& operator=(ModelCollider&&) noexcept;
   ~ModelCollider();
 
   /// Registers a real object (mesh in its own frame, metres) at T_camera_real.
-  Result<void, PlacementError> AddRealObject(const std::string& id, const Mesh& mesh,
+  Result<void, PlacementError> add_real_object(const std::string& id, const Mesh& mesh,
                                              const scene::Pose& T_camera_real);
   std::size_t real_object_count() const;
 
   /// True when the object at T_camera_object intersects any real object. When contacts is
   /// not null, it receives up to max_contacts contacts per real object. Counts one query.
-  bool Collides(const scene::Pose& T_camera_object, std::vector<ModelContact>* contacts = nullptr,
+  bool collides(const scene::Pose& T_camera_object, std::vector<ModelContact>* contacts = nullptr,
                 int max_contacts = 16) const;
 
   std::uint64_t queries() const;
-  void ResetCounters() const;
+  void reset_counters() const;
 
  private:
   struct Impl;
