@@ -2,6 +2,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
 find_package(glm REQUIRED)
 find_package(assimp REQUIRED)
+find_package(meshoptimizer CONFIG REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 argraph_library(render
   SOURCES
@@ -15,4 +16,4 @@ argraph_library(render
     src/model_loader.cpp
     src/occlusion_renderer.cpp
   PUBLIC_LIBS argraph::core argraph::scene opencv_core
-  PRIVATE_LIBS PkgConfig::EPOXY glm::glm assimp::assimp opencv_imgproc opencv_imgcodecs)
+  PRIVATE_LIBS PkgConfig::EPOXY glm::glm assimp::assimp meshoptimizer::meshoptimizer opencv_imgproc opencv_imgcodecs)

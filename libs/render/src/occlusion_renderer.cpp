@@ -12,6 +12,8 @@
 #include <glm/gtc/type_ptr.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <meshoptimizer.h>
+
 #include "gl/framebuffer.h"
 #include "gl/mesh_buffer.h"
 #include "gl/shader_program.h"
@@ -56,8 +58,17 @@ bool RendererOptions::IsValid(std::string* error) const {
 
 namespace {
 
+struct Lod {
+  std::size_t first = 0;  // first index in the part's index buffer
+  std::size_t count = 0;  // indices
+  double error_m = 0;     // geometric error of this level, metres (model frame)
+};
+
 struct GpuPart {
   gl::MeshBuffer mesh;
+  std::vector<Lod> lods;  // lods[0]: full detail; coarser ones after it
+  glm::vec3 centre{0.0f};  // bounding sphere, model frame
+  float radius = 0;
   gl::Texture2D texture;
   bool textured = false;
   std::array<float, 4> color_bgra{};
@@ -118,10 +129,34 @@ struct OcclusionRenderer::Impl {
     return {};
   }
 
+  FrameStats* stats = nullptr;  // of the frame being drawn
+
+  // The coarsest level whose error projects below lod_max_error_px at the part's nearest point.
+  const Lod& pick_lod(const GpuPart& part, const glm::mat4& T_camera_object) const {
+    const float max_px = options.lod_max_error_px;
+    if (max_px <= 0 || part.lods.size() == 1) return part.lods[0];
+    const float z = (T_camera_object * glm::vec4(part.centre, 1.0f)).z - part.radius;
+    if (z <= float(projection.near_m)) return part.lods[0];
+    const double px_per_m = std::max(projection.fx, projection.fy) / z;
+    size_t best = 0;
+    for (size_t i = 1; i < part.lods.size(); ++i)
+      if (part.lods[i].error_m * px_per_m <= max_px) best = i;
+    return part.lods[best];
+  }
+
+  void draw_part(const GpuPart& part, const glm::mat4& T_camera_object) {
+    const Lod& lod = pick_lod(part, T_camera_object);
+    part.mesh.draw_range(lod.first, lod.count);
+    if (stats) {
+      stats->triangles_drawn += lod.count / 3;
+      stats->triangles_full += part.lods[0].count / 3;
+    }
+  }
+
   void draw_object_depth(const GpuModel& m, const glm::mat4& T_camera_object) {
     const glm::mat4 clip = clip_from_camera * T_camera_object;
     glUniformMatrix4fv(do_clip, 1, GL_FALSE, glm::value_ptr(clip));
-    for (const auto& part : m.parts) part.mesh.draw();
+    for (const auto& part : m.parts) draw_part(part, T_camera_object);
   }
 
   void draw_object_shaded(const GpuModel& m, const glm::mat4& T_camera_object,
@@ -135,7 +170,7 @@ struct OcclusionRenderer::Impl {
       glUniform4f(sh_color, c[0], c[1], c[2], c[3]);
       glUniform1i(sh_textured, textured ? 1 : 0);
       if (textured) part.texture.bind(0);
-      part.mesh.draw();
+      draw_part(part, T_camera_object);
     }
   }
 };
@@ -246,9 +281,35 @@ RenderResult<ModelId> OcclusionRenderer::add_model(const Model& model) {
     }
     GpuPart gp;
     const bool textured = !part.texture_bgr.empty() && !part.uvs.empty();
+    std::vector<std::uint32_t> indices = part.indices;
+    gp.lods.push_back({0, indices.size(), 0.0});
+    glm::vec3 lo(1e30f), hi(-1e30f);
+    for (size_t v = 0; v < nv; ++v) {
+      const glm::vec3 p = glm::make_vec3(&part.positions_m[3 * v]);
+      lo = glm::min(lo, p);
+      hi = glm::max(hi, p);
+    }
+    gp.centre = (lo + hi) * 0.5f;
+    gp.radius = glm::length(hi - lo) * 0.5f;
+    // Levels of detail: halve the triangles while meshoptimizer manages to.
+    if (impl_->options.lod_max_error_px > 0 && part.triangle_count() >= 512) {
+      const float scale = meshopt_simplifyScale(part.positions_m.data(), nv, 3 * sizeof(float));
+      std::vector<std::uint32_t> level(part.indices.size());
+      size_t previous = part.indices.size();
+      for (size_t target = previous / 2; target >= 3 * 128; target /= 2) {
+        float error = 0;
+        const size_t n = meshopt_simplify(level.data(), part.indices.data(), part.indices.size(),
+                                          part.positions_m.data(), nv, 3 * sizeof(float), target,
+                                          0.05f, 0, &error);
+        if (n == 0 || n > previous * 9 / 10) break;
+        gp.lods.push_back({indices.size(), n, double(error) * scale});
+        indices.insert(indices.end(), level.begin(), level.begin() + long(n));
+        previous = n;
+      }
+    }
     gp.mesh.upload(part.positions_m, part.normals, textured ? std::span<const float>(part.uvs)
                                                             : std::span<const float>(),
-                   part.indices, false);
+                   indices, false);
     gp.color_bgra = to_bgra(part.color_rgba);
     if (textured) {
       cv::Mat bgra;
@@ -360,6 +421,9 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
   }
 
   // --- draw ------------------------------------------------------------------------------
+  out->stats = FrameStats{};
+  out->stats.passes = int(groups.size());
+  I.stats = &out->stats;
   I.fbo.bind();
   I.fbo.set_draw_buffers((select.composite ? 1u : 0u) | (select.key ? 2u : 0u) | (select.mask ? 4u : 0u));
   glViewport(0, 0, W, H);
@@ -416,6 +480,8 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
       glDisable(GL_CULL_FACE);
       glUniformMatrix4fv(I.do_clip, 1, GL_FALSE, glm::value_ptr(I.clip_from_camera));
       I.depth_mesh->draw();
+      out->stats.triangles_drawn += I.depth_mesh->index_count() / 3;
+      out->stats.triangles_full += I.depth_mesh->index_count() / 3;
       if (I.options.cull_back_faces) glEnable(GL_CULL_FACE);
     }
     if (groups.size() > 1) {
@@ -438,6 +504,7 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
   }
 
   glDisable(GL_CULL_FACE);
+  I.stats = nullptr;
   // --- read back -------------------------------------------------------------------------
   auto read_bgr = [&](int attachment, cv::Mat* dst) {
     I.bgra.create(H, W, CV_8UC4);

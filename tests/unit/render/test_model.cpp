@@ -202,3 +202,47 @@ TEST(Model, EmptyModelIsRejectedOnUpload) {
 
 }  // namespace
 }  // namespace argraph::render
+
+namespace argraph::render {
+namespace {
+
+cv::Mat render_sphere(OcclusionRenderer& r, ModelId id, double z, FrameStats* stats) {
+  VirtualObject o{id, testing::pose(0.05, -0.03, z), ParentFrame::kCamera, {}, {}};
+  FrameInput in;
+  in.objects = std::span<const VirtualObject>(&o, 1);
+  FrameOutputs out;
+  EXPECT_TRUE(r.render(in, OutputSelection{false, false, true}, &out));
+  *stats = out.stats;
+  return out.mask;
+}
+
+TEST(LevelOfDetail, DistantModelsDrawFewerTrianglesWithTheSameSilhouette) {
+  const auto cam = scene::CameraModel::pinhole(320, 240, 300, 300, 159.5, 119.5);
+  RendererOptions lod, full;
+  lod.mode = full.mode = OcclusionMode::kNone;
+  full.lod_max_error_px = 0;
+  auto a = OcclusionRenderer::create(cam, lod);
+  auto b = OcclusionRenderer::create(cam, full);
+  ASSERT_TRUE(a && b);
+  const Model sphere = make_sphere(0.1, 51, 100);
+  ASSERT_TRUE(a->make_current());
+  const auto ia = *a->add_model(sphere);
+  ASSERT_TRUE(b->make_current());
+  const auto ib = *b->add_model(sphere);
+  for (const double z : {0.5, 1.5, 4.0}) {
+    FrameStats sa, sb;
+    ASSERT_TRUE(a->make_current());
+    const cv::Mat ma = render_sphere(*a, ia, z, &sa);
+    ASSERT_TRUE(b->make_current());
+    const cv::Mat mb = render_sphere(*b, ib, z, &sb);
+    EXPECT_EQ(sb.triangles_drawn, sphere.triangle_count());
+    EXPECT_EQ(sa.triangles_full, sphere.triangle_count());
+    if (z > 1.0) {
+      EXPECT_LT(sa.triangles_drawn * 2, sa.triangles_full) << "z " << z;
+    }
+    EXPECT_EQ(testing::mismatches_outside(ma, mb, testing::boundary_band(mb)), 0) << "z " << z;
+  }
+}
+
+}  // namespace
+}  // namespace argraph::render

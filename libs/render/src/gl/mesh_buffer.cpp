@@ -58,13 +58,14 @@ void MeshBuffer::upload(std::span<const float> positions, std::span<const float>
   has_uvs_ = !uvs.empty();
 }
 
-void MeshBuffer::draw() const {
-  if (index_count_ == 0) return;
+void MeshBuffer::draw_range(std::size_t first, std::size_t count) const {
+  if (count == 0) return;
   glBindVertexArray(vao_);
   // Disabled attributes read the context-wide current value: set it for this mesh.
   if (!has_normals_) glVertexAttrib3f(1, 0.0f, 0.0f, -1.0f);
   if (!has_uvs_) glVertexAttrib2f(2, 0.0f, 0.0f);
-  glDrawElements(GL_TRIANGLES, GLsizei(index_count_), GL_UNSIGNED_INT, nullptr);
+  glDrawElements(GL_TRIANGLES, GLsizei(count), GL_UNSIGNED_INT,
+                 reinterpret_cast<const void*>(first * sizeof(std::uint32_t)));
 }
 
 }  // namespace argraph::render::gl

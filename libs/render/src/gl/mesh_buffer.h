@@ -23,7 +23,9 @@ class MeshBuffer {
   void upload(std::span<const float> positions, std::span<const float> normals,
               std::span<const float> uvs, std::span<const std::uint32_t> indices, bool dynamic);
   /// Draws all triangles (the caller binds the program).
-  void draw() const;
+  void draw() const { draw_range(0, index_count_); }
+  /// Draws `count` indices from index `first` (a level of detail stored after level 0).
+  void draw_range(std::size_t first, std::size_t count) const;
   std::size_t index_count() const { return index_count_; }
 
  private:

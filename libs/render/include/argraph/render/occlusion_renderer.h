@@ -80,6 +80,12 @@ struct RendererOptions {
   // Turn off for open or inconsistently wound models, which would otherwise show holes. The
   // depth mesh is never culled.
   bool cull_back_faces = true;
+  // Level of detail: a model part is drawn at the coarsest simplification (meshoptimizer,
+  // built on upload) whose geometric error projects below this many pixels at the part's
+  // nearest point. llvmpipe pays per triangle (~50 ns), and a 10k-triangle model 40 px wide
+  // has 8 triangles per pixel; 0.25 px keeps silhouettes within the 0.5 px alignment budget.
+  // 0 always draws full detail.
+  float lod_max_error_px = 0.25f;
   // EGL platform choice (GPU device when present, else Mesa surfaceless).
   EglOptions egl;
   bool IsValid(std::string* error) const;
@@ -130,11 +136,19 @@ struct OutputSelection {
   bool mask = false;
 };
 
+/// What a frame cost.
+struct FrameStats {
+  std::size_t triangles_drawn = 0;  // all passes (phantoms, depth mesh, virtual objects)
+  std::size_t triangles_full = 0;   // the same at full detail (without level of detail)
+  int passes = 0;                   // occlusion-mode groups drawn
+};
+
 /// Outputs; Mats are reallocated only when the size changes (reuse one across frames).
 struct FrameOutputs {
   cv::Mat composite;  // CV_8UC3 BGR
   cv::Mat key;        // CV_8UC3 BGR, virtual objects on black
   cv::Mat mask;       // CV_8UC1, 255 = virtual visible
+  FrameStats stats;
 };
 
 class OcclusionRenderer {
