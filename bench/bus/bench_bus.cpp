@@ -965,22 +965,29 @@ int main(int argc, char** argv) {
   }
   std::vector<Row> rows;
   int row_id = 0;
-  for (const std::string& impl : split(impls)) {
+  const std::vector<std::string> impl_list = split(impls);
+  for (const std::string& impl : impl_list) {
     if (impl != "argraph" && impl != "iceoryx" && impl != "zeromq" && impl != "uds") {
       std::fprintf(stderr, "bench_bus: unknown impl '%s'\n", impl.c_str());
       return 2;
     }
-    pid_t roudi_pid = -1;
-    std::string roudi_err;
-    std::string roudi_cfg = "/tmp/argraph_bench_roudi_" + std::to_string(getpid()) + ".toml";
-    if (impl == "iceoryx") roudi_pid = start_roudi(roudi, roudi_cfg, &roudi_err);
-    g_roudi = roudi_pid;
-    for (const std::string mode : {"futex", "spin"}) {
-      for (int subs : {1, 4}) {
-        std::vector<std::string> placements{"cross_cpu"};
-        if (same_cpu && subs == 1 && mode == std::string("futex")) placements.push_back("same_cpu");
-        for (const std::string& placement : placements) {
-          for (std::size_t payload : sizes) {
+  }
+  // The peers run one after the other for each configuration (not one peer for all
+  // configurations, then the next), so that they see the same background load: the ratios
+  // are what count. RouDi lives for the whole run.
+  pid_t roudi_pid = -1;
+  std::string roudi_err;
+  const std::string roudi_cfg = "/tmp/argraph_bench_roudi_" + std::to_string(getpid()) + ".toml";
+  if (std::find(impl_list.begin(), impl_list.end(), "iceoryx") != impl_list.end())
+    roudi_pid = start_roudi(roudi, roudi_cfg, &roudi_err);
+  g_roudi = roudi_pid;
+  for (const std::string mode : {"futex", "spin"}) {
+    for (int subs : {1, 4}) {
+      std::vector<std::string> placements{"cross_cpu"};
+      if (same_cpu && subs == 1 && mode == std::string("futex")) placements.push_back("same_cpu");
+      for (const std::string& placement : placements) {
+        for (std::size_t payload : sizes) {
+          for (const std::string& impl : impl_list) {
             Row r{impl, mode, placement, subs, payload};
             std::string cpus;
             if (impl == "iceoryx" && roudi_pid < 0) r.error = roudi_err;
@@ -992,10 +999,10 @@ int main(int argc, char** argv) {
         }
       }
     }
-    if (roudi_pid > 0) stop_roudi(roudi_pid);
-    g_roudi = -1;
-    std::remove(roudi_cfg.c_str());
   }
+  if (roudi_pid > 0) stop_roudi(roudi_pid);
+  g_roudi = -1;
+  std::remove(roudi_cfg.c_str());
   // Goals of the issue, as ratios of p50s measured above.
   auto find = [&](const std::string& impl, const std::string& mode, int subs, std::size_t payload,
                   const std::string& placement) -> const Row* {
