@@ -128,6 +128,29 @@ class ModelBackend : public detail::Backend {
   std::vector<ModelContact> scratch_;
 };
 
+// Depth map and models together: either one's collision stops a step.
+class MixedBackend : public detail::Backend {
+ public:
+  MixedBackend(const DepthCollider& depth, const ModelCollider& models, const std::vector<Vector3d>& points)
+      : depth_(depth), models_(models), points_(points) {}
+  bool StopsWhenOffImage() const override { return true; }
+  bool collides(const Pose& T, std::vector<Vector3d>* contacts_object) override {
+    bool any = false;
+    for (const Vector3d& p : points_) {
+      if (depth_.point_collides(T * p)) {
+        any = true;
+        if (contacts_object) contacts_object->push_back(p);
+      }
+    }
+    return models_.collides(T, contacts_object) || any;
+  }
+
+ private:
+  const DepthCollider& depth_;
+  ModelBackend models_;
+  const std::vector<Vector3d>& points_;
+};
+
 }  // namespace
 
 Result<PlacementSummary, PlacementError> drop_on_models(const ModelCollider& collider,
@@ -148,6 +171,26 @@ Result<PlacementSummary, PlacementError> drop_on_models(const ModelCollider& col
   detail::Engine engine(camera, points, paper, backend, observer);
   PlacementSummary s = engine.Drop(T_camera_object);
   s.point_queries = collider.queries() - q0;
+  s.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  return s;
+}
+
+Result<PlacementSummary, PlacementError> drop_on_depth_and_models(const DepthCollider& depth,
+                                                                 const ModelCollider& models,
+                                                                 const std::vector<Vector3d>& points,
+                                                                 const Pose& T_camera_object,
+                                                                 const PlacementOptions& options,
+                                                                 const StepObserver& observer) {
+  auto ok = detail::check_inputs(points, options);
+  if (!ok) return unexpected(ok.error());
+  PlacementOptions paper = options;
+  paper.mode = PlacementMode::kPaper;
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::uint64_t q0 = models.queries(), p0 = depth.point_queries();
+  MixedBackend backend(depth, models, points);
+  detail::Engine engine(depth.camera(), points, paper, backend, observer);
+  PlacementSummary s = engine.Drop(T_camera_object);
+  s.point_queries = (models.queries() - q0) + (depth.point_queries() - p0);
   s.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return s;
 }

@@ -114,5 +114,31 @@ TEST(ModelPlacement, PlacesAnObjectBehindARealOneWhereDepthBasedCollisionCannot)
   for (const Vector3d& c : by_model->contacts_camera_m) EXPECT_NEAR(up.dot(c - floor_centre()), 0, 0.004);
 }
 
+TEST(MixedPlacement, ATrackedRealModelMissingFromTheDepthMapStillSupportsTheObject) {
+  // The depth map shows only the floor (the static background); a crate registered as a
+  // model (a moving real object, tracked) stands where the box falls.
+  const Pinhole cam = test_camera();
+  const Vector3d up = up_camera(kPitch);
+  const Vector3d crate(0.4, 0.3, 0.4);
+  const Pose T_crate = level_pose(floor_centre() + up * 0.15);
+  const Mesh object = make_box_mesh(Vector3d(0.1, 0.1, 0.1));
+  const auto points = *tested_points(object, TestedPoints::kBoundingBox);
+  const Pose T0 = level_pose(floor_centre() + up * (0.3 + 0.05 + 0.1));  // 0.1 m above the crate
+  PlacementOptions o;
+  o.gravity.frame = GravityFrame::kCamera;
+  o.gravity.direction = -up;
+  auto depth = DepthCollider::create(render(cam, floor_plane(kPitch, 1.0)), cam);
+  ASSERT_TRUE(depth);
+  auto models = ModelCollider::create(object);
+  ASSERT_TRUE(models);
+  ASSERT_TRUE(models->add_real_object("crate", make_box_mesh(crate), T_crate));
+  auto only_depth = drop_on_depth(*depth, points, T0, o);
+  auto mixed = drop_on_depth_and_models(*depth, *models, points, T0, o);
+  ASSERT_TRUE(only_depth && mixed) << (mixed ? "" : mixed.error().message);
+  EXPECT_EQ(mixed->status, PlacementStatus::kRested) << mixed->message;
+  EXPECT_NEAR(up.dot(mixed->T_camera_object.translation() - floor_centre()), 0.35, 0.004) << "on the crate";
+  EXPECT_NEAR(up.dot(only_depth->T_camera_object.translation() - floor_centre()), 0.05, 0.004) << "on the floor";
+}
+
 }  // namespace
 }  // namespace argraph::placement

@@ -70,4 +70,14 @@ Result<PlacementSummary, PlacementError> drop_on_models(const ModelCollider& col
                                                        const PlacementOptions& options = {},
                                                        const StepObserver& observer = {});
 
+/// Mixing both (the paper's trade-off): the depth map for the static background and
+/// registered models for (tracked, moving) real objects. A step collides when a tested point
+/// collides with the depth map or the mesh intersects a real model; contacts come from both.
+/// Paper stepping (options.mode is ignored); off-image points follow depth_collider's options
+/// and, as in drop_on_depth, a fall ends when every tested point has left the image.
+Result<PlacementSummary, PlacementError> drop_on_depth_and_models(
+    const DepthCollider& depth, const ModelCollider& models,
+    const std::vector<Eigen::Vector3d>& points_object_m, const scene::Pose& T_camera_object,
+    const PlacementOptions& options = {}, const StepObserver& observer = {});
+
 }  // namespace argraph::placement
