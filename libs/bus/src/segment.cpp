@@ -113,6 +113,15 @@ BusResult<std::shared_ptr<Mapping>> create_segment(const std::string& shm_name,
     return fail(Error::kSystem, "topic '" + topic + "': ftruncate(" + std::to_string(l.total) +
                                     " bytes) failed: " + errno_text(e));
   }
+  // Reserve the pages now: a full /dev/shm (Docker's default is 64 MiB) then fails here with
+  // a clear error instead of a SIGBUS when a slot is first written.
+  if (int e = posix_fallocate(fd, 0, off_t(l.total)); e != 0 && e != EOPNOTSUPP && e != EINVAL) {
+    shm_unlink(shm_name.c_str());
+    return fail(Error::kSystem,
+                "topic '" + topic + "': cannot reserve " + std::to_string(l.total) +
+                    " bytes in /dev/shm (" + errno_text(e) +
+                    "): free space there (docker run --shm-size) or lower slot_bytes x slots");
+  }
   void* addr = mmap(nullptr, l.total, PROT_READ | PROT_WRITE, MAP_SHARED, fd, 0);
   if (addr == MAP_FAILED) {
     int e = errno;
