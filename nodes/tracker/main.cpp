@@ -1,7 +1,8 @@
 // tracker: follows the camera from black-square markers (ArUco markers, grid and ChArUco
 // boards at known world poses, from a marker scene file). Per image on `image`: the detected
 // markers on /markers (argraph.MarkerDetections, with the pose's RMS and quality), world <-
-// camera on /tf (foxglove.FrameTransforms); the scene's boards as real objects latched on
+// camera on /tf (foxglove.FrameTransforms) with world <- each moving object (child frame = its
+// name) and a pointer's tip ("<name>_tip"); the scene's static boards as real objects latched on
 // /scene/objects when publish_objects is set. The algorithms live in libs/calib.
 #include <argraph/node/start.h>
 

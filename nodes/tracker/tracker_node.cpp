@@ -102,6 +102,15 @@ struct State {
     auto t = tf_pub.build_and_publish(stamp, [&](flatbuffers::FlatBufferBuilder& b) {
       std::vector<flatbuffers::Offset<foxglove::FrameTransform>> tfs = {
           convert::build_transform(b, T_world_camera, world_frame, frame, stamp)};
+      // Moving objects (the pointer, tracked objects) and pointer tips.
+      for (const auto& o : est->objects) {
+        tfs.push_back(convert::build_transform(b, o.T_world_object, world_frame, o.name, stamp));
+        if (o.p_world_tip_m) {
+          scene::Pose T_world_tip = o.T_world_object;
+          T_world_tip.translation() = *o.p_world_tip_m;
+          tfs.push_back(convert::build_transform(b, T_world_tip, world_frame, o.name + "_tip", stamp));
+        }
+      }
       return foxglove::CreateFrameTransformsDirect(b, &tfs);
     });
     if (!t) n->report_error("/tf: " + t.error().message);
@@ -111,6 +120,7 @@ struct State {
     auto r = objects_pub.build_and_publish(n->now_ns(), [&](flatbuffers::FlatBufferBuilder& b) {
       std::vector<flatbuffers::Offset<argraph::SceneObject>> objs;
       for (const auto& o : scene.objects) {
+        if (o.moving) continue;  // tracked on /tf, not a static real object
         // A thin box over the printed area, centred on it (object frames: see markers.h).
         double w = o.size_m, h = o.size_m;
         scene::Pose centre = scene::Pose::Identity();

@@ -1,7 +1,8 @@
 #pragma once
 // The tracker node's bridge between the bus and calib::MarkerTracker: images in, marker
 // detections on /markers, T_world_camera on /tf (foxglove.FrameTransforms, refined from the
-// previous frame's pose, with its quality on /markers), the scene's marker objects as real
+// previous frame's pose, with its quality on /markers) and each moving object (pointer and
+// tip), the scene's static marker objects as real
 // objects latched on /scene/objects (optional). Single-threaded (runs on the node's executor).
 
 #include <optional>

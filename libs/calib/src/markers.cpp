@@ -34,6 +34,7 @@ bool MarkerScene::IsValid(std::string* error) const {
   for (const auto& o : objects) {
     const std::string name = "object '" + o.name + "'";
     if (!o.T_world_object.matrix().allFinite()) return bad(name + ": pose is not finite");
+    if (o.p_object_tip_m && !o.moving) return bad(name + ": tip_m needs moving: true");
     switch (o.kind) {
       case MarkerObjectKind::kMarker:
         if (!(o.size_m > 0)) return bad(name + ": size_m must be > 0");
@@ -103,6 +104,12 @@ CalibResult<MarkerScene> parse_marker_scene(const std::string& text) {
         return fail(Error::kParse, where + ": unknown type '" + type + "' (marker, grid_board, charuco)");
       }
 #undef ARGRAPH_FIELD
+      if (n["moving"]) o.moving = n["moving"].as<bool>();
+      if (n["tip_m"]) {
+        const auto v = n["tip_m"].as<std::vector<double>>();
+        if (v.size() != 3) return fail(Error::kParse, where + ": tip_m must be [x, y, z]");
+        o.p_object_tip_m = Eigen::Vector3d(v[0], v[1], v[2]);
+      }
       if (n["T_world_object"]) {
         auto p = scene::parse_pose(n["T_world_object"].as<std::string>());
         if (!p) return fail(Error::kParse, where + ": T_world_object: " + p.error().message);
@@ -153,6 +160,8 @@ struct MarkerTracker::Impl {
   };
   std::vector<Charuco> charucos;
   std::optional<scene::Pose> prior;
+  // Moving objects: marker corners in the object frame, by id -> (object index, corners).
+  std::map<int, std::pair<size_t, std::array<Eigen::Vector3d, 4>>> moving_markers;
 };
 
 MarkerTracker::MarkerTracker(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -190,7 +199,35 @@ CalibResult<MarkerTracker> MarkerTracker::create(const MarkerScene& scene, const
         impl->marker_world[b.ids[m]] = c;
       }
     };
-    for (const auto& o : scene.objects) {
+    for (size_t oi = 0; oi < scene.objects.size(); ++oi) {
+      const auto& o = scene.objects[oi];
+      if (o.moving) {
+        // Corners in the object's own frame.
+        std::vector<std::pair<int, std::array<Eigen::Vector3d, 4>>> corners;
+        if (o.kind == MarkerObjectKind::kMarker) {
+          const double h = 0.5 * o.size_m;
+          corners.push_back({o.id, {Eigen::Vector3d(-h, h, 0), Eigen::Vector3d(h, h, 0), Eigen::Vector3d(h, -h, 0),
+                                    Eigen::Vector3d(-h, -h, 0)}});
+        } else {
+          cv::Ptr<cv::aruco::Board> b;
+          if (o.kind == MarkerObjectKind::kGridBoard)
+            b = cv::aruco::GridBoard::create(o.markers_x, o.markers_y, static_cast<float>(o.marker_m),
+                                             static_cast<float>(o.separation_m), impl->dictionary, o.first_id);
+          else
+            b = cv::aruco::CharucoBoard::create(o.squares_x, o.squares_y, static_cast<float>(o.square_m),
+                                                static_cast<float>(o.marker_m), impl->dictionary);
+          for (size_t m = 0; m < b->ids.size(); ++m) {
+            std::array<Eigen::Vector3d, 4> c;
+            for (size_t k = 0; k < 4; ++k) {
+              const cv::Point3f& p = b->objPoints[m][k];
+              c[k] = Eigen::Vector3d(p.x, p.y, p.z);
+            }
+            corners.push_back({b->ids[m], c});
+          }
+        }
+        for (auto& [id, c] : corners) impl->moving_markers[id] = {oi, c};
+        continue;
+      }
       const scene::Pose& T = o.T_world_object;
       if (o.kind == MarkerObjectKind::kMarker) {
         const double h = 0.5 * o.size_m;
@@ -331,6 +368,33 @@ CalibResult<CameraPoseEstimate> MarkerTracker::estimate(const cv::Mat& image) {
   est.quality = static_cast<double>(est.registration.summary.num_inliers) / est.num_points *
                 std::exp(-est.rms_px / 2.0);
   impl_->prior = est.T_camera_world;
+  // Moving objects, each on its own corners.
+  if (!impl_->moving_markers.empty()) {
+    std::map<size_t, std::pair<std::vector<Eigen::Vector3d>, std::vector<Eigen::Vector2d>>> per_object;
+    for (const auto& m : est.markers) {
+      auto it = impl_->moving_markers.find(m.id);
+      if (it == impl_->moving_markers.end()) continue;
+      auto& [pts, pxs] = per_object[it->second.first];
+      for (size_t k = 0; k < 4; ++k) {
+        pts.push_back(it->second.second[k]);
+        pxs.push_back(m.corners_px[k]);
+      }
+    }
+    const scene::Pose T_world_camera = est.T_camera_world.inverse();
+    for (auto& [oi, corr] : per_object) {
+      auto r = register_landmarks(corr.first, corr.second, impl_->camera, opt.registration);
+      if (!r) continue;
+      const auto& o = impl_->scene.objects[oi];
+      TrackedObject t;
+      t.name = o.name;
+      t.T_camera_object = r->T_camera_object;
+      t.T_world_object = T_world_camera * r->T_camera_object;
+      t.num_points = static_cast<int>(corr.first.size());
+      t.rms_px = r->summary.rms_px;
+      if (o.p_object_tip_m) t.p_world_tip_m = t.T_world_object * *o.p_object_tip_m;
+      est.objects.push_back(t);
+    }
+  }
   return est;
 }
 

@@ -318,6 +318,46 @@ TEST(MarkerTracker, RefinesFromThePreviousPose) {
   EXPECT_LT(rotation_error_deg(second->T_camera_world, first->T_camera_world), 1e-3);
 }
 
+TEST(MarkerTracker, TracksAMovingPointerAndItsTip) {
+  const auto cam = scene::CameraModel::pinhole(640, 480, 600, 600, 319.5, 239.5);
+  MarkerScene scene = synthetic_cases()[0].scene;  // static grid board
+  MarkerObject pointer;
+  pointer.name = "pointer";
+  pointer.id = 100;
+  pointer.size_m = 0.06;
+  pointer.moving = true;
+  pointer.p_object_tip_m = Eigen::Vector3d(0, -0.12, 0);
+  pointer.T_world_object = make_pose(0.2, -0.3, 0.4, 0.18, 0.05, 0.05);  // where it is drawn
+  scene.objects.push_back(pointer);
+  auto tracker = MarkerTracker::create(scene, cam);
+  ASSERT_TRUE(tracker) << tracker.error().message;
+  const scene::Pose truth = testing::look_at({0.05, 0.1, 0.6}, {0.03, 0, 0}, 0.1).inverse();
+  auto img = render_marker_scene(scene, cam, truth);
+  ASSERT_TRUE(img) << img.error().message;
+  auto e = tracker->estimate(*img);
+  ASSERT_TRUE(e) << e.error().message;
+  EXPECT_EQ(e->num_points, 48) << "the pointer is left out of the camera pose";
+  EXPECT_LT(rotation_error_deg(e->T_camera_world, truth), 0.3);
+  ASSERT_EQ(e->objects.size(), 1u);
+  const auto& t = e->objects[0];
+  EXPECT_EQ(t.name, "pointer");
+  EXPECT_LT(rotation_error_deg(t.T_world_object, pointer.T_world_object), 1.0);
+  ASSERT_TRUE(t.p_world_tip_m.has_value());
+  EXPECT_LT((*t.p_world_tip_m - pointer.T_world_object * *pointer.p_object_tip_m).norm(), 0.005);
+}
+
+TEST(MarkerScene, ParsesAMovingPointerWithItsTip) {
+  auto s = parse_marker_scene(
+      "objects:\n  - {type: marker, id: 1, size_m: 0.1}\n"
+      "  - {name: pointer, type: marker, id: 7, size_m: 0.03, moving: true, tip_m: [0, -0.1, 0.002]}\n");
+  ASSERT_TRUE(s) << s.error().message;
+  ASSERT_TRUE(s->objects[1].moving);
+  ASSERT_TRUE(s->objects[1].p_object_tip_m.has_value());
+  EXPECT_DOUBLE_EQ(s->objects[1].p_object_tip_m->y(), -0.1);
+  auto bad = parse_marker_scene("objects:\n  - {type: marker, id: 1, size_m: 0.1, tip_m: [0, 0, 0]}\n");
+  EXPECT_FALSE(bad);
+}
+
 TEST(MarkerTracker, ImageWithoutSceneMarkersIsBoardNotFound) {
   const auto cam = scene::CameraModel::pinhole(640, 480, 600, 600, 319.5, 239.5);
   auto tracker = MarkerTracker::create(synthetic_cases()[0].scene, cam);

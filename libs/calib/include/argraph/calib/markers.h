@@ -17,7 +17,9 @@
 //        separation_m: 0.01, first_id: 0, T_world_object: "0,0,0,0,0,0,1"}
 //     - {name: ch, type: charuco, squares_x: 5, squares_y: 7, square_m: 0.04, marker_m: 0.02,
 //        T_world_object: "0,0,0,0,0,0,1"}
-// T_world_object defaults to identity. Marker ids must be unique across the scene.
+//     - {name: pointer, type: marker, id: 7, size_m: 0.03, moving: true, tip_m: [0, -0.1, 0]}
+// T_world_object defaults to identity. Marker ids must be unique across the scene. Objects
+// with `moving: true` are tracked, not used for the camera pose; `tip_m` is a pointer's tip.
 //
 // Thread-safety: MarkerTracker is not thread-safe (it keeps the previous pose); one per
 // camera thread. It owns its dictionary and boards.
@@ -51,7 +53,13 @@ struct MarkerObject {
   int first_id = 0;         // kGridBoard
   int squares_x = 0, squares_y = 0;  // kCharuco
   double square_m = 0;      // kCharuco
+  /// Where the object is in the world (static objects), or its initial guess (moving).
   scene::Pose T_world_object = scene::Pose::Identity();
+  /// A moving object (the pointer, a tracked real object): left out of the camera pose and
+  /// tracked on its own in each image (marker corners only, also for ChArUco boards).
+  bool moving = false;
+  /// Pointer tip in the object frame (from calibrate_pivot), metres; moving objects only.
+  std::optional<Eigen::Vector3d> p_object_tip_m;
 };
 
 struct MarkerScene {
@@ -86,6 +94,16 @@ struct MarkerTrackerOptions {
   bool IsValid(std::string* error) const;
 };
 
+/// A moving object seen in an image.
+struct TrackedObject {
+  std::string name;
+  scene::Pose T_camera_object = scene::Pose::Identity();
+  scene::Pose T_world_object = scene::Pose::Identity();  // T_camera_world^-1 * T_camera_object
+  int num_points = 0;
+  double rms_px = -1;
+  std::optional<Eigen::Vector3d> p_world_tip_m;  // pointers: the tip in the world
+};
+
 struct CameraPoseEstimate {
   scene::Pose T_camera_world = scene::Pose::Identity();
   std::vector<MarkerDetection> markers;  // every detected marker, known to the scene or not
@@ -95,6 +113,8 @@ struct CameraPoseEstimate {
   double quality = 0;
   bool from_prior = false;               // refined from the previous pose (no RANSAC)
   Registration registration;
+  /// Moving objects seen in this image (with >= 4 corners and a valid registration).
+  std::vector<TrackedObject> objects;
 };
 
 class MarkerTracker {
