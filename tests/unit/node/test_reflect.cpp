@@ -60,5 +60,35 @@ TEST(Reflect, BadJsonAndMalformedBytesAreErrorsNotCrashes) {
   EXPECT_EQ(verify_message(ti, {}).error().code, Error::kMalformed);
 }
 
+TEST(Reflect, CorruptedBuffersNeverCrashTheDecoder) {
+  flatbuffers::FlatBufferBuilder fbb;
+  std::vector<flatbuffers::Offset<argraph::TopicStats>> topics;
+  for (int i = 0; i < 3; ++i)
+    topics.push_back(argraph::CreateTopicStatsDirect(fbb, "/t", "argraph.Clock",
+                                                     argraph::TopicDirection::PUBLISH, 1, 2, 3, 4));
+  fbb.Finish(argraph::CreateNodeStatusDirect(fbb, 1, "/n", 2, argraph::NodeState::RUNNING,
+                                             &topics, 0.5, "err"));
+  const auto good = bytes_of(fbb);
+  const auto& ti = msgs::type_info<argraph::NodeStatus>();
+  std::uint32_t rng = 12345;
+  auto next = [&] { return rng = rng * 1664525u + 1013904223u; };
+  int decoded = 0, rejected = 0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    auto bad = good;
+    if (trial % 3 == 0) bad.resize(next() % good.size());  // truncated
+    for (int k = 0; k < 1 + int(next() % 4) && !bad.empty(); ++k)
+      bad[next() % bad.size()] = std::byte(next() & 0xff);  // flipped bytes
+    auto json = message_to_json(ti, bad);
+    if (json) {
+      ++decoded;
+    } else {
+      EXPECT_EQ(json.error().code, Error::kMalformed);
+      ++rejected;
+    }
+  }
+  EXPECT_GT(rejected, 0);
+  EXPECT_EQ(decoded + rejected, 2000);
+}
+
 }  // namespace
 }  // namespace argraph::node
