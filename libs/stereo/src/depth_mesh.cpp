@@ -155,14 +155,13 @@ Result<DepthMeshResult, StereoError> build_depth_mesh(const cv::Mat& depth_m,
     out.resize(n);
     if (o.method == DecimationMethod::kMeshopt && o.lock_border && n > 3 * target + 3 * target / 5) {
       // Locked borders alone can hold more vertices than the target allows (small targets,
-      // ragged silhouettes): finish without the lock so the count is still met.
-      std::vector<std::uint32_t> again(n);
-      float e2 = 0;
-      n = meshopt_simplify(again.data(), out.data(), n, m.vertices_m.data(), m.vertex_count(),
-                           3 * sizeof(float), 3 * target, rel_error, 0, &e2);
-      again.resize(n);
-      out.swap(again);
-      result_error = std::max(result_error, e2);
+      // ragged silhouettes): simplify the full mesh again without the lock so the count is
+      // met (measured better than finishing the locked result: Aloe full size 7.9 vs 13 m).
+      out.resize(m.indices.size());
+      n = meshopt_simplify(out.data(), m.indices.data(), m.indices.size(), m.vertices_m.data(),
+                           m.vertex_count(), 3 * sizeof(float), 3 * target, rel_error, 0,
+                           &result_error);
+      out.resize(n);
     }
     m.indices.swap(out);
     compact(&m);

@@ -58,7 +58,8 @@ struct MeshOptions {
   // image border) in place, so decimation never moves an occluding edge. Measured (bench):
   // max depth error against the full tessellation 0.36 vs 1.7 m on cones, 0.6 vs 5.6 m on
   // Aloe 640x480 at 10k triangles, and the best coverage; it costs ~10% more time. When
-  // the locked result is still over 1.2x the target, a second, unlocked pass meets it.
+  // the locked result is still over 1.2x the target (borders too long for it, e.g. 10k
+  // triangles for a 1282x1110 map), the full mesh is simplified again without the lock.
   bool lock_border = true;
   bool IsValid(std::string* error) const;
 };
