@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 #include <spdlog/spdlog.h>
 
+#include <argraph/calib/point_files.h>
 #include <argraph/convert/convert.h>
 #include <argraph/msgs/FrameTransforms_generated.h>
 #include <argraph/msgs/MarkerDetections_generated.h>
@@ -16,7 +17,11 @@
 namespace argraph::tracker {
 
 void declare_params(node::Params& p) {
-  p.declare_string("markers", "", "marker scene file (YAML: dictionary, objects with poses in world)");
+  p.declare_string("markers", "", "marker scene file (YAML: dictionary, objects with poses in world); empty: no "
+                   "image tracking");
+  p.declare_string("external_poses", "",
+                   "CSV of an external 6-DOF tracker (stamp_ns,child_frame,x,y,z,qx,qy,qz,qw; T_world_child), "
+                   "replayed on /tf at its recorded timing");
   p.declare_string("calibration", "", "camera file; empty: take the latched calibration topic");
   p.declare_string("image", "/camera/left/image", "input images (foxglove.RawImage, 8-bit)");
   p.declare_string("calibration_topic", "/camera/left/calibration", "camera calibration topic");
@@ -45,6 +50,35 @@ struct State {
   node::Publisher<foxglove::FrameTransforms> tf_pub;
   node::Publisher<argraph::SceneObjects> objects_pub;
   std::vector<node::Subscription> subs;
+  // External tracker replay.
+  std::vector<calib::StampedPose> external;
+  size_t next_external = 0;
+  std::int64_t replay_start_ns = -1;
+  node::Timer replay_timer;
+
+  // Publishes every external reading that is due: live, at its offset from the first reading
+  // after the node started (stamped now); on the replay clock, when the clock passes it.
+  void replay_due() {
+    const std::int64_t now = n->now_ns();
+    if (replay_start_ns < 0) replay_start_ns = now;
+    while (next_external < external.size()) {
+      const auto& e = external[next_external];
+      const std::int64_t due =
+          n->use_sim_time() ? e.stamp_ns : replay_start_ns + (e.stamp_ns - external.front().stamp_ns);
+      if (due > now) break;
+      auto t = tf_pub.build_and_publish(due, [&](flatbuffers::FlatBufferBuilder& b) {
+        std::vector<flatbuffers::Offset<foxglove::FrameTransform>> tfs = {
+            convert::build_transform(b, e.T_world_child, world_frame, e.child_frame, due)};
+        return foxglove::CreateFrameTransformsDirect(b, &tfs);
+      });
+      if (!t) n->report_error("/tf: " + t.error().message);
+      ++next_external;
+    }
+    if (next_external == external.size()) {
+      n->log().info("external tracker recording replayed ({} readings)", external.size());
+      replay_timer.cancel();
+    }
+  }
   std::string world_frame, camera_frame;
 
   std::optional<scene::CameraModel> camera;
@@ -151,9 +185,9 @@ bool start(node::Node& n) {
   auto st = std::make_shared<State>();
   st->n = &n;
   const auto& p = n.params();
-  auto scene = calib::load_marker_scene(p.get_string("markers"));
-  if (!scene) return n.log().error("markers: {}", scene.error().message), false;
-  st->scene = *scene;
+  const std::string markers_file = p.get_string("markers"), external_file = p.get_string("external_poses");
+  if (markers_file.empty() && external_file.empty())
+    return n.log().error("set markers (a marker scene file) and/or external_poses (a tracker CSV)"), false;
   st->options.registration.ransac_threshold_px = p.get_double("ransac_threshold_px");
   st->options.prior_max_rms_px = p.get_double("prior_max_rms_px");
   st->world_frame = p.get_string("world_frame");
@@ -164,6 +198,19 @@ bool start(node::Node& n) {
   if (!markers_pub || !tf_pub) return n.log().error("cannot open /markers or /tf"), false;
   st->markers_pub = std::move(*markers_pub);
   st->tf_pub = std::move(*tf_pub);
+  if (!external_file.empty()) {
+    auto ext = calib::read_pose_stream(external_file);
+    if (!ext) return n.log().error("external_poses: {}", ext.error().message), false;
+    st->external = std::move(*ext);
+    if (!st->external.empty()) st->replay_timer = n.create_timer(std::chrono::milliseconds(1), [st] { st->replay_due(); });
+  }
+  // The state lives as long as the node's callbacks.
+  static std::shared_ptr<State> keep;
+  keep = st;
+  if (markers_file.empty()) return true;
+  auto scene = calib::load_marker_scene(markers_file);
+  if (!scene) return n.log().error("markers: {}", scene.error().message), false;
+  st->scene = *scene;
   if (p.get_bool("publish_objects")) {
     bus::TopicOptions latched;
     latched.history_depth = 1;
@@ -197,9 +244,6 @@ bool start(node::Node& n) {
       p.get_string("image"), [st](const foxglove::RawImage& m, const bus::Sample& s) { st->on_image(m, s); });
   if (!sub) return n.log().error("{}", sub.error().message), false;
   st->subs.push_back(std::move(*sub));
-  // The node keeps its subscriptions alive; the state lives as long as their callbacks.
-  static std::shared_ptr<State> keep;
-  keep = st;
   return true;
 }
 

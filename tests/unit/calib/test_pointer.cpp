@@ -131,3 +131,43 @@ TEST(PointRegistration, MismatchedCountsAreAnError) {
 
 }  // namespace
 }  // namespace argraph::calib
+
+#include <argraph/calib/point_files.h>
+
+#include <filesystem>
+#include <fstream>
+
+namespace argraph::calib {
+namespace {
+
+TEST(PoseStream, ReadsATrackerRecording) {
+  const auto path = std::filesystem::temp_directory_path() / "argraph_pose_stream.csv";
+  {
+    std::ofstream f(path);
+    f << "stamp_ns,child_frame,x,y,z,qx,qy,qz,qw\n# magnetic tracker\n100,pointer,0.1,0.2,0.3,0,0,0,1\n"
+         "200, pointer , 0.1,0.2,0.4, 0,0,0.7071068,0.7071068\n";
+  }
+  auto s = read_pose_stream(path.string());
+  ASSERT_TRUE(s) << s.error().message;
+  ASSERT_EQ(s->size(), 2u);
+  EXPECT_EQ((*s)[1].stamp_ns, 200);
+  EXPECT_EQ((*s)[1].child_frame, "pointer");
+  EXPECT_NEAR((*s)[1].T_world_child.translation().z(), 0.4, 1e-12);
+  EXPECT_NEAR((*s)[1].T_world_child.linear()(1, 0), 1.0, 1e-6);
+  {
+    std::ofstream f(path);
+    f << "100,pointer,0.1,0.2,0.3,0,0,0,1\n50,pointer,0.1,0.2,0.3,0,0,0,1\n";
+  }
+  auto back = read_pose_stream(path.string());
+  ASSERT_FALSE(back);
+  EXPECT_NE(back.error().message.find(":2:"), std::string::npos) << back.error().message;
+  {
+    std::ofstream f(path);
+    f << "100,pointer,0.1,nan,0.3,0,0,0,1\n";
+  }
+  EXPECT_FALSE(read_pose_stream(path.string()));
+  std::filesystem::remove(path);
+}
+
+}  // namespace
+}  // namespace argraph::calib

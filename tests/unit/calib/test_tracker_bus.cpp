@@ -133,5 +133,47 @@ TEST(TrackerNode, ImagesOfAKnownBoardGiveItsPoseOnTf) {
   EXPECT_LT(translation_error_m(got, T_world_camera), 0.005 * T_world_camera.translation().norm());
 }
 
+TEST(TrackerNode, ReplaysAnExternalTrackerRecordingOnTf) {
+  const std::string graph = "calibext" + std::to_string(getpid());
+  const auto csv = std::filesystem::temp_directory_path() / ("argraph_external_" + std::to_string(getpid()) + ".csv");
+  {
+    std::ofstream f(csv);
+    f << "stamp_ns,child_frame,x,y,z,qx,qy,qz,qw\n";
+    for (int i = 0; i < 10; ++i) f << 1000000000LL + i * 50000000LL << ",pointer," << 0.01 * i << ",0,0.5,0,0,0,1\n";
+  }
+  node::NodeOptions no;
+  no.name = "tracker_ext_test";
+  no.graph = graph;
+  no.status_period = 0ms;
+  no.handle_signals = false;
+  no.log_level = "off";
+  auto made = node::Node::create(no);
+  ASSERT_TRUE(made) << made.error().message;
+  node::Node& n = **made;
+  std::vector<double> xs;
+  std::vector<std::int64_t> stamps;
+  auto tf_sub = n.subscribe<foxglove::FrameTransforms>("/tf", [&](const foxglove::FrameTransforms& m, const bus::Sample& s) {
+    if (!m.transforms() || m.transforms()->size() != 1) return;
+    if (m.transforms()->Get(0)->child_frame_id()->str() != "pointer") return;
+    auto p = convert::pose(*m.transforms()->Get(0));
+    if (p) xs.push_back(p->translation().x());
+    stamps.push_back(s.stamp_ns());
+  });
+  ASSERT_TRUE(tf_sub);
+  Child tracker(graph, {"--param", "external_poses=" + csv.string()});
+  ASSERT_GT(tracker.pid, 0);
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  while (std::chrono::steady_clock::now() < deadline && xs.size() < 10) (void)n.spin_once(20ms);
+  std::filesystem::remove(csv);
+  // Readings published before this subscriber connected may be missed; those seen are in
+  // order, 50 ms apart in stamp, with their recorded poses.
+  ASSERT_GE(xs.size(), 3u);
+  for (size_t i = 1; i < xs.size(); ++i) {
+    EXPECT_NEAR(xs[i] - xs[i - 1], 0.01, 1e-9);
+    EXPECT_EQ(stamps[i] - stamps[i - 1], 50000000);
+  }
+  EXPECT_NEAR(xs.back(), 0.09, 1e-9);
+}
+
 }  // namespace
 }  // namespace argraph::calib
