@@ -119,7 +119,9 @@ std::vector<StereoDataset> load_datasets() {
     d.name = "aloe";
     d.left = cv::imread(cv_data + "aloeL.jpg", cv::IMREAD_COLOR);
     d.right = cv::imread(cv_data + "aloeR.jpg", cv::IMREAD_COLOR);
-    d.gt_px = gt_from_pgm(cv_data + "aloeGT.png", 1.0);  // measured: value = disparity, 0 unknown
+    // Measured: aloeGT.png is at the scale of aloeL.jpg (1282x1110; median SGBM / GT ratio
+    // 1.002, quartiles 1.000 / 1.007), value = disparity in pixels, 0 = unknown (3.4 %).
+    d.gt_px = gt_from_pgm(cv_data + "aloeGT.png", 1.0);
     d.num_disparities = 224;                             // GT max 211
     d.focal_px = 3740;                                   // nominal (Middlebury 2006 full size)
     d.baseline_m = 0.16;
@@ -150,7 +152,9 @@ std::vector<StereoDataset> load_datasets() {
     d.name = "motorcycle";
     d.left = cv::imread(sk + "motorcycle_left.png", cv::IMREAD_COLOR);
     d.right = cv::imread(sk + "motorcycle_right.png", cv::IMREAD_COLOR);
-    d.gt_px = read_npz_first_array(sk + "motorcycle_disp.npz");  // 741x500 like the pair
+    // Checked: the npz holds a 500x741 float32 array, the size of the png pair (so not
+    // downscaled against it), inf = unknown (27226 px), finite values 7.2 .. 59.9 px.
+    d.gt_px = read_npz_first_array(sk + "motorcycle_disp.npz");
     if (!d.gt_px.empty()) d.gt_px.setTo(kNaN, d.gt_px == std::numeric_limits<float>::infinity());
     d.num_disparities = 64;  // GT 7.2 .. 59.9
     // Middlebury 2014 Motorcycle calib.txt scaled to the 1/4 size of the skimage copy.

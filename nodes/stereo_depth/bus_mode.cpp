@@ -231,7 +231,11 @@ int run_bus(int argc, char** argv) {
       .declare_int("mesh_triangles", 10000, "triangles of the decimated mesh", {1, 1e7})
       .declare_int("mesh_grid_step_px", 2, "tessellation grid step, pixels", {1, 64});
   auto started = node::start_node(argc, argv, "stereo_depth", std::move(p),
-                                  "Dense depth and its mesh from a stereo pair");
+                                  "Dense depth and its mesh from a stereo pair. Offline mode: "
+                                  "stereo_depth --left L --right R (--calibration F | "
+                                  "--middlebury-calib C) --disparity-out D.pfm [--depth-out "
+                                  "Z.pfm] [--mesh-out M.ply] [--json] (--left L --help: all "
+                                  "offline flags)");
   if (!started.node) return started.exit_code;
   StereoDepthNode node(*started.node);
   if (!node.start()) return 1;
