@@ -3,6 +3,10 @@
 // the transfer floor in the same process: upload the RGB image (as BGRA) and the R32F depth,
 // read back RGBA8, draw nothing. One JSON line per configuration on stdout.
 //
+// Rows: "lod_px" is the renderer's level-of-detail budget (0 = full detail; one zbuffer row
+// at 640x480 / 10 objects is repeated at full detail), "triangles_drawn" what it drew,
+// "ms" the median wall time, "cpu_ms" the mean process CPU time (all llvmpipe threads).
+//
 // Usage: bench_render [--quick]   (LP_NUM_THREADS defaults to 2 here: the CI machine has 2
 // cores; set it to override.)
 #include <algorithm>
@@ -11,6 +15,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <string>
 #include <vector>
 
@@ -29,23 +34,39 @@ double ms_since(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
 
-// Median ms of `fn` over at least min_frames and about budget_ms, after 3 warm-up calls.
+// CPU time of the whole process (all llvmpipe threads), ms: robust on a shared machine.
+double process_cpu_ms() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return double(t.tv_sec) * 1e3 + double(t.tv_nsec) / 1e6;
+}
+
+struct Timing {
+  double ms = 0;      // median wall time per frame
+  double cpu_ms = 0;  // mean process CPU time per frame
+};
+
+// Timing of `fn` over at least min_frames and about budget_ms, after 3 warm-up calls.
 template <class Fn>
-double median_ms(Fn&& fn, int min_frames, double budget_ms) {
+Timing time_frames(Fn&& fn, int min_frames, double budget_ms) {
   for (int i = 0; i < 3; ++i) fn();
   std::vector<double> t;
   const auto start = Clock::now();
+  const double cpu0 = process_cpu_ms();
   while (int(t.size()) < min_frames || (ms_since(start) < budget_ms && t.size() < 500)) {
     const auto t0 = Clock::now();
     fn();
     t.push_back(ms_since(t0));
   }
+  Timing out;
+  out.cpu_ms = (process_cpu_ms() - cpu0) / double(t.size());
   std::nth_element(t.begin(), t.begin() + long(t.size() / 2), t.end());
-  return t[t.size() / 2];
+  out.ms = t[t.size() / 2];
+  return out;
 }
 
 // The floor: raw GL on the renderer's context, same formats as the renderer.
-double transfer_floor_ms(int w, int h, const cv::Mat& bgra, const cv::Mat& depth, double budget_ms) {
+Timing transfer_floor(int w, int h, const cv::Mat& bgra, const cv::Mat& depth, double budget_ms) {
   GLuint tex[3], fbo;
   glCreateTextures(GL_TEXTURE_2D, 3, tex);
   glTextureStorage2D(tex[0], 1, GL_RGBA8, w, h);
@@ -57,7 +78,7 @@ double transfer_floor_ms(int w, int h, const cv::Mat& bgra, const cv::Mat& depth
   std::vector<unsigned char> out(size_t(w) * size_t(h) * 4);
   glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
   glPixelStorei(GL_PACK_ALIGNMENT, 1);
-  const double ms = median_ms(
+  const Timing ms = time_frames(
       [&] {
         glTextureSubImage2D(tex[0], 0, 0, 0, w, h, GL_RGBA, GL_UNSIGNED_BYTE, bgra.data);
         glTextureSubImage2D(tex[1], 0, 0, 0, w, h, GL_RED, GL_FLOAT, depth.data);
@@ -121,10 +142,18 @@ int main(int argc, char** argv) {
     const std::vector<render::PhantomObject> phantoms{
         {real_box, Eigen::Isometry3d(Eigen::Translation3d(0, 0, 2.0)), render::ParentFrame::kCamera}};
 
-    const double floor_ms = transfer_floor_ms(W, H, bgra, depth, budget_ms);
+    // A second renderer at full detail (no level of detail), for one comparison row.
+    render::RendererOptions full_options;
+    full_options.lod_max_error_px = 0;
+    auto full = render::OcclusionRenderer::create(cam, full_options);
+    if (!full) return 1;
+    const auto full_sphere = *full->add_model(render::make_sphere(0.07, 51, 100));
+    if (!r->make_current()) return 1;
+    const Timing fl = transfer_floor(W, H, bgra, depth, budget_ms);
+    const double floor_ms = fl.ms;
     std::printf("{\"bench\":\"render_floor\",\"width\":%d,\"height\":%d,\"floor_ms\":%.3f,"
-                "\"renderer\":\"%s\",\"platform\":\"%s\",\"lp_num_threads\":\"%s\"}\n",
-                W, H, floor_ms, info.gl_renderer.c_str(), info.platform.c_str(), lp ? lp : "");
+                "\"floor_cpu_ms\":%.3f,\"renderer\":\"%s\",\"platform\":\"%s\",\"lp_num_threads\":\"%s\"}\n",
+                W, H, floor_ms, fl.cpu_ms, info.gl_renderer.c_str(), info.platform.c_str(), lp ? lp : "");
     std::fflush(stdout);
     for (const int n : {1, 10, 100}) {
       // Spheres on a grid in a 1.2 x 0.9 m window at 1.5 .. 2.7 m: some hidden, some not.
@@ -138,6 +167,7 @@ int main(int argc, char** argv) {
         objects.push_back({sphere, Eigen::Isometry3d(Eigen::Translation3d(x, y, z)),
                            render::ParentFrame::kCamera, {}, std::array<float, 4>{0.9f, 0.5f, 0.1f, 1}});
       }
+      std::vector<render::VirtualObject> objects_full = objects;
       for (auto mode : {render::OcclusionMode::kNone, render::OcclusionMode::kModel,
                         render::OcclusionMode::kZBuffer, render::OcclusionMode::kMesh,
                         render::OcclusionMode::kMixed}) {
@@ -148,18 +178,32 @@ int main(int argc, char** argv) {
         if (mode == render::OcclusionMode::kZBuffer || mode == render::OcclusionMode::kMixed) in.depth_m = depth;
         if (mode == render::OcclusionMode::kModel || mode == render::OcclusionMode::kMixed) in.phantoms = phantoms;
         if (mode == render::OcclusionMode::kMesh) in.depth_mesh = {mesh_v, mesh_i};
-        render::FrameOutputs out;
-        bool ok = true;
-        const double ms = median_ms([&] { ok = ok && bool(r->render(in, {}, &out)); }, 5, budget_ms);
-        if (!ok) {
-          std::fprintf(stderr, "bench_render: render failed\n");
-          return 1;
+        for (auto* rr : {&*r, full ? &*full : nullptr}) {
+          if (rr == nullptr || (rr == &*full && !(mode == render::OcclusionMode::kZBuffer && n == 10))) continue;
+          if (!rr->make_current()) return 1;
+          rr->set_mode(mode);
+          render::FrameInput fin = in;
+          if (rr == &*full) {  // the same scene, model ids of the full-detail renderer
+            for (auto& o : objects_full) o.model = full_sphere;
+            fin.objects = objects_full;
+            fin.phantoms = {};
+          }
+          render::FrameOutputs out;
+          bool ok = true;
+          const Timing t = time_frames([&] { ok = ok && bool(rr->render(fin, {}, &out)); }, 5, budget_ms);
+          if (!ok) {
+            std::fprintf(stderr, "bench_render: render failed\n");
+            return 1;
+          }
+          std::printf("{\"bench\":\"render\",\"mode\":\"%s\",\"width\":%d,\"height\":%d,\"objects\":%d,"
+                      "\"triangles\":%zu,\"triangles_drawn\":%zu,\"lod_px\":%.2f,\"ms\":%.3f,\"fps\":%.1f,"
+                      "\"cpu_ms\":%.3f,\"floor_ms\":%.3f,\"floor_cpu_ms\":%.3f,\"renderer\":\"%s\"}\n",
+                      render::to_string(mode), W, H, n, size_t(n) * 10000, out.stats.triangles_drawn,
+                      double(rr->options().lod_max_error_px), t.ms, 1000.0 / t.ms, t.cpu_ms, floor_ms,
+                      fl.cpu_ms, info.gl_renderer.c_str());
+          std::fflush(stdout);
         }
-        std::printf("{\"bench\":\"render\",\"mode\":\"%s\",\"width\":%d,\"height\":%d,\"objects\":%d,"
-                    "\"triangles\":%zu,\"ms\":%.3f,\"fps\":%.1f,\"floor_ms\":%.3f,\"renderer\":\"%s\"}\n",
-                    render::to_string(mode), W, H, n, size_t(n) * 10000, ms, 1000.0 / ms, floor_ms,
-                    info.gl_renderer.c_str());
-        std::fflush(stdout);
+        if (!r->make_current()) return 1;
       }
     }
   }

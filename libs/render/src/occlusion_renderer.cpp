@@ -96,11 +96,12 @@ struct OcclusionRenderer::Impl {
   RendererOptions options;
   PinholeProjection projection;
   glm::mat4 clip_from_camera{1.0f};
-  gl::ShaderProgram background;
   gl::ShaderProgram shaded;
   gl::ShaderProgram depth_only;
+  gl::ShaderProgram depth_pass;  // depth map -> depth buffer
+  GLint dp_ab = -1;
   GLuint empty_vao = 0;
-  gl::Texture2D image_tex, depth_tex, composite_tex, key_tex, mask_tex;
+  gl::Texture2D depth_m_tex, composite_tex, key_tex, mask_tex;
   gl::Framebuffer fbo;
   std::unique_ptr<gl::MeshBuffer> depth_mesh;
   std::vector<GpuModel> models;
@@ -108,7 +109,6 @@ struct OcclusionRenderer::Impl {
   std::vector<glm::mat4> camera_from_object;  // per virtual object, this frame
 
   // Uniform locations.
-  GLint bg_has_image = -1, bg_write_depth = -1, bg_depth_ab = -1;
   GLint sh_clip = -1, sh_cam = -1, sh_textured = -1, sh_color = -1, sh_light = -1, sh_ad = -1;
   GLint do_clip = -1, do_cam = -1;
 
@@ -118,8 +118,7 @@ struct OcclusionRenderer::Impl {
   }
 
   RenderResult<void> resize(int w, int h) {
-    image_tex = gl::Texture2D(GL_RGBA8, w, h);
-    depth_tex = gl::Texture2D(GL_R32F, w, h);
+    depth_m_tex = gl::Texture2D(GL_R32F, w, h);
     composite_tex = gl::Texture2D(GL_RGBA8, w, h);
     key_tex = gl::Texture2D(GL_RGBA8, w, h);
     mask_tex = gl::Texture2D(GL_R8, w, h);
@@ -202,20 +201,19 @@ RenderResult<OcclusionRenderer> OcclusionRenderer::create(const scene::CameraMod
   auto impl = std::make_unique<Impl>(std::move(*ctx));
   impl->options = options;
 
-  auto bg = gl::ShaderProgram::create("background", shaders::kBackgroundVertex,
-                                      shaders::kBackgroundFragment);
-  if (!bg) return unexpected(bg.error());
   auto sh = gl::ShaderProgram::create("shaded", shaders::kObjectVertex, shaders::kObjectFragment);
   if (!sh) return unexpected(sh.error());
+  auto zp = gl::ShaderProgram::create("depth pass", shaders::kDepthPassVertex,
+                                      shaders::kDepthPassFragment);
+  if (!zp) return unexpected(zp.error());
+  impl->depth_pass = std::move(*zp);
+  impl->dp_ab = impl->depth_pass.uniform("u_depth_ab");
+  glCreateVertexArrays(1, &impl->empty_vao);
   auto dp = gl::ShaderProgram::create("depth-only", shaders::kObjectVertex, nullptr);
   if (!dp) return unexpected(dp.error());
-  impl->background = std::move(*bg);
   impl->shaded = std::move(*sh);
   impl->depth_only = std::move(*dp);
   Impl& I = *impl;
-  I.bg_has_image = I.background.uniform("u_has_image");
-  I.bg_write_depth = I.background.uniform("u_write_depth");
-  I.bg_depth_ab = I.background.uniform("u_depth_ab");
   I.sh_clip = I.shaded.uniform("u_clip_from_object");
   I.sh_cam = I.shaded.uniform("u_camera_from_object");
   I.sh_textured = I.shaded.uniform("u_textured");
@@ -224,7 +222,6 @@ RenderResult<OcclusionRenderer> OcclusionRenderer::create(const scene::CameraMod
   I.sh_ad = I.shaded.uniform("u_ambient_diffuse");
   I.do_clip = I.depth_only.uniform("u_clip_from_object");
   I.do_cam = I.depth_only.uniform("u_camera_from_object");
-  glCreateVertexArrays(1, &I.empty_vao);
   glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE);
   // Image rows go to GL rows unflipped, which mirrors the window: front faces wind clockwise.
   glFrontFace(GL_CW);
@@ -397,7 +394,9 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
     need_mesh |= g == OcclusionMode::kMesh && !mesh.indices.empty();
   }
 
-  // --- uploads ---------------------------------------------------------------------------
+  // --- uploads: the image straight into the composite (no colour pass), the depth map into
+  // an R32F texture for the depth pass ------------------------------------------------------
+  const cv::Mat* image_bgra = nullptr;
   if (!frame.image.empty()) {
     const cv::Mat* src = &frame.image;
     if (frame.image.channels() != 4 || !frame.image.isContinuous()) {
@@ -409,11 +408,11 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
       }
       src = &I.bgra;
     }
-    I.image_tex.upload(GL_RGBA, GL_UNSIGNED_BYTE, src->data);
+    image_bgra = src;
   }
   if (need_depth) {
     const cv::Mat d = frame.depth_m.isContinuous() ? frame.depth_m : frame.depth_m.clone();
-    I.depth_tex.upload(GL_RED, GL_FLOAT, d.data);
+    I.depth_m_tex.upload(GL_RED, GL_FLOAT, d.data);
   }
   if (need_mesh) {
     if (!I.depth_mesh) I.depth_mesh = std::make_unique<gl::MeshBuffer>();
@@ -429,43 +428,38 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
   glViewport(0, 0, W, H);
   glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
   glDepthMask(GL_TRUE);
-  glClearDepth(1.0);
-  glClear(GL_DEPTH_BUFFER_BIT);
-  const float a = float(I.projection.far_m / (I.projection.far_m - I.projection.near_m));
-  auto background_pass = [&](bool colour, bool depth) {
-    I.background.use();
-    glUniform1i(I.bg_has_image, frame.image.empty() ? 0 : 1);
-    glUniform1i(I.bg_write_depth, depth ? 1 : 0);
-    glUniform2f(I.bg_depth_ab, a, a * float(I.projection.near_m));
-    I.image_tex.bind(0);
-    I.depth_tex.bind(1);
-    const GLboolean c = colour ? GL_TRUE : GL_FALSE;
-    glColorMask(c, c, c, c);
-    if (depth) {
-      glEnable(GL_DEPTH_TEST);
-      glDepthFunc(GL_ALWAYS);
-    } else {
-      glDisable(GL_DEPTH_TEST);
-    }
-    glBindVertexArray(I.empty_vao);
-    glDrawArrays(GL_TRIANGLES, 0, 3);
-    glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
-  };
-  const bool first_depth = !groups.empty() && uses_depth_map(groups[0]) && have_depth;
-  background_pass(true, first_depth);
+  glDisable(GL_SCISSOR_TEST);
+  const float black[4] = {0, 0, 0, 1}, zero[4] = {0, 0, 0, 0};
+  if (image_bgra != nullptr && select.composite) {
+    I.composite_tex.upload(GL_RGBA, GL_UNSIGNED_BYTE, image_bgra->data);
+  } else {
+    glClearBufferfv(GL_COLOR, 0, black);
+  }
+  glClearBufferfv(GL_COLOR, 1, black);  // no-ops for outputs not selected (GL_NONE)
+  glClearBufferfv(GL_COLOR, 2, zero);
   if (I.options.cull_back_faces) glEnable(GL_CULL_FACE);
 
   const glm::vec3 light = glm::normalize(glm::make_vec3(I.options.light_direction_camera.data()));
   for (size_t gi = 0; gi < groups.size(); ++gi) {
     const OcclusionMode g = groups[gi];
-    if (gi > 0) {
-      glDepthMask(GL_TRUE);
+    glDepthMask(GL_TRUE);
+    if (uses_depth_map(g) && have_depth) {
+      // Every pixel is written: no clear needed.
+      const float a = float(I.projection.far_m / (I.projection.far_m - I.projection.near_m));
+      I.depth_pass.use();
+      glUniform2f(I.dp_ab, a, a * float(I.projection.near_m));
+      I.depth_m_tex.bind(1);
+      glDisable(GL_CULL_FACE);
+      glEnable(GL_DEPTH_TEST);
+      glDepthFunc(GL_ALWAYS);
+      glColorMask(GL_FALSE, GL_FALSE, GL_FALSE, GL_FALSE);
+      glBindVertexArray(I.empty_vao);
+      glDrawArrays(GL_TRIANGLES, 0, 3);
+      glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+      if (I.options.cull_back_faces) glEnable(GL_CULL_FACE);
+    } else {
+      glClearDepth(1.0);
       glClear(GL_DEPTH_BUFFER_BIT);
-      if (uses_depth_map(g) && have_depth) {
-        glDisable(GL_CULL_FACE);
-        background_pass(false, true);
-        if (I.options.cull_back_faces) glEnable(GL_CULL_FACE);
-      }
     }
     // Real occluders and the other groups' virtual objects, depth only.
     glEnable(GL_DEPTH_TEST);

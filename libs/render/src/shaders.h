@@ -5,35 +5,21 @@
 
 namespace argraph::render::shaders {
 
-// Full-screen triangle: the camera image into the composite, black into key and mask, and
-// (u_write_depth) the depth map into the depth buffer: d = a - b / z, unknown -> 1 (far).
-inline constexpr const char* kBackgroundVertex = R"(#version 450 core
+// Full-screen triangle writing the depth map into the depth buffer (colour writes off):
+// window depth d = a - b / z; unknown depth (NaN, inf, <= 0) -> 1 (far), never occludes.
+inline constexpr const char* kDepthPassVertex = R"(#version 450 core
 void main() {
   vec2 p = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2));
   gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
 }
 )";
 
-inline constexpr const char* kBackgroundFragment = R"(#version 450 core
-layout(binding = 0) uniform sampler2D u_image;
+inline constexpr const char* kDepthPassFragment = R"(#version 450 core
 layout(binding = 1) uniform sampler2D u_depth;
-uniform int u_has_image;
-uniform int u_write_depth;
 uniform vec2 u_depth_ab;
-layout(location = 0) out vec4 o_composite;
-layout(location = 1) out vec4 o_key;
-layout(location = 2) out float o_mask;
 void main() {
-  ivec2 p = ivec2(gl_FragCoord.xy);
-  o_composite = u_has_image != 0 ? texelFetch(u_image, p, 0) : vec4(0.0, 0.0, 0.0, 1.0);
-  o_key = vec4(0.0, 0.0, 0.0, 1.0);
-  o_mask = 0.0;
-  float d = 1.0;
-  if (u_write_depth != 0) {
-    float z = texelFetch(u_depth, p, 0).r;
-    if (z > 0.0 && !isinf(z)) d = clamp(u_depth_ab.x - u_depth_ab.y / z, 0.0, 1.0);
-  }
-  gl_FragDepth = d;
+  float z = texelFetch(u_depth, ivec2(gl_FragCoord.xy), 0).r;
+  gl_FragDepth = (z > 0.0 && !isinf(z)) ? clamp(u_depth_ab.x - u_depth_ab.y / z, 0.0, 1.0) : 1.0;
 }
 )";
 

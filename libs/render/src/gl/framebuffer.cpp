@@ -4,7 +4,8 @@
 
 namespace argraph::render::gl {
 
-RenderResult<Framebuffer> Framebuffer::create(const std::vector<const Texture2D*>& colour) {
+RenderResult<Framebuffer> Framebuffer::create(const std::vector<const Texture2D*>& colour,
+                                              const Texture2D* depth) {
   if (colour.empty()) return fail(RenderError::kInvalidArgument, "framebuffer without colour");
   Framebuffer fb;
   fb.width_ = colour[0]->width_px();
@@ -17,9 +18,13 @@ RenderResult<Framebuffer> Framebuffer::create(const std::vector<const Texture2D*
   }
   glNamedFramebufferDrawBuffers(fb.id_, GLsizei(draw.size()), draw.data());
   fb.attachments_ = int(colour.size());
-  glCreateRenderbuffers(1, &fb.depth_);
-  glNamedRenderbufferStorage(fb.depth_, GL_DEPTH_COMPONENT32F, fb.width_, fb.height_);
-  glNamedFramebufferRenderbuffer(fb.id_, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, fb.depth_);
+  if (depth != nullptr) {
+    glNamedFramebufferTexture(fb.id_, GL_DEPTH_ATTACHMENT, depth->id(), 0);
+  } else {
+    glCreateRenderbuffers(1, &fb.depth_);
+    glNamedRenderbufferStorage(fb.depth_, GL_DEPTH_COMPONENT32F, fb.width_, fb.height_);
+    glNamedFramebufferRenderbuffer(fb.id_, GL_DEPTH_ATTACHMENT, GL_RENDERBUFFER, fb.depth_);
+  }
   GLenum status = glCheckNamedFramebufferStatus(fb.id_, GL_FRAMEBUFFER);
   if (status != GL_FRAMEBUFFER_COMPLETE) {
     return fail(RenderError::kGl, "framebuffer incomplete (status " + std::to_string(status) + ")");

@@ -15,9 +15,11 @@ namespace argraph::render::gl {
 class Framebuffer {
  public:
   Framebuffer() = default;
-  /// Attaches colour[i] to GL_COLOR_ATTACHMENT0 + i (all of one size) and a 32F depth buffer;
-  /// fails with kGl when incomplete. The textures must outlive the framebuffer.
-  static RenderResult<Framebuffer> create(const std::vector<const Texture2D*>& colour);
+  /// Attaches colour[i] to GL_COLOR_ATTACHMENT0 + i (all of one size) and `depth` (a
+  /// GL_DEPTH_COMPONENT32F texture, so that depth can be uploaded) or, when null, a 32F depth
+  /// renderbuffer; fails with kGl when incomplete. The textures must outlive the framebuffer.
+  static RenderResult<Framebuffer> create(const std::vector<const Texture2D*>& colour,
+                                          const Texture2D* depth = nullptr);
   Framebuffer(Framebuffer&& o) noexcept { *this = static_cast<Framebuffer&&>(o); }
   Framebuffer& operator=(Framebuffer&& o) noexcept;
   Framebuffer(const Framebuffer&) = delete;
