@@ -89,6 +89,16 @@ TEST(LaunchBus, SwappingRelayForAnotherExecutableKeepsTheTopicsFlowing) {
   EXPECT_TRUE(no_topics_within(graph, 10)) << join(topics_of(graph));
 }
 
+TEST(LaunchBus, NodeKilledAfterGraceLeavesNoSegmentsBehind) {
+  const std::string graph = unique_graph("grace");
+  LauncherProcess l({graphs_dir() + "/stubborn_echo.yaml", "graph:=" + graph, "--grace", "0.5"});
+  ASSERT_TRUE(l.wait_for("^\\[echo\\] echo ready", 30)) << l.output();
+  ASSERT_FALSE(topics_of(graph).empty()) << "the echo node owns its topics";
+  kill(l.pid(), SIGTERM);
+  EXPECT_EQ(l.wait_exit(60), 1) << "a node that needed SIGKILL fails the graph\n" << l.output();
+  EXPECT_TRUE(topics_of(graph).empty()) << "left behind: " << join(topics_of(graph));
+}
+
 TEST(LaunchBus, SigkillOfLauncherLeavesNoOrphanAndNoSegments) {
   const std::string graph = unique_graph("kill");
   LauncherProcess l({graphs_dir() + "/stubborn_echo.yaml", "graph:=" + graph, "--grace", "0.5"});

@@ -162,5 +162,28 @@ TEST(LaunchIntegration, ParamsAreCheckedAgainstTheSchemaTheExecutablePrints) {
   EXPECT_TRUE(l.matching("probe . started").empty()) << "nothing starts\n" << l.output();
 }
 
+TEST(LaunchIntegration, MissingLaunchFileExitsTwoNamingTheFile) {
+  LauncherProcess l({graph("no_such_file.yaml")});
+  EXPECT_EQ(l.wait_exit(60), 2) << l.output();
+  std::string want = graph("no_such_file.yaml");
+  want += ": cannot open launch file '.*': No such file or directory$";
+  EXPECT_FALSE(l.matching(want).empty()) << l.output();
+}
+
+TEST(LaunchIntegration, ArgumentWithoutColonEqualsIsRejected) {
+  LauncherProcess l({graph("swap.yaml"), "talker_exec=launch_probe_b"});
+  EXPECT_EQ(l.wait_exit(60), 2) << l.output();
+  EXPECT_FALSE(l.matching("argument 'talker_exec=launch_probe_b': expected NAME:=VALUE").empty())
+      << l.output();
+}
+
+TEST(LaunchIntegration, UndeclaredCommandLineArgumentIsAnError) {
+  LauncherProcess l({graph("swap.yaml"), "talkr_exec:=launch_probe_b"});
+  EXPECT_EQ(l.wait_exit(60), 2) << l.output();
+  EXPECT_FALSE(l.matching("argument 'talkr_exec' given on the command line is not declared in "
+                          "args \\(declared: talker_exec\\)").empty())
+      << l.output();
+}
+
 }  // namespace
 }  // namespace argraph::launch::testing
