@@ -54,6 +54,7 @@ class PlacementNode {
   explicit PlacementNode(node::Node& n) : n_(n) {
     dopt_.unknown_is_solid = n.params().get_bool("unknown_is_solid");
     dopt_.off_image_is_solid = n.params().get_bool("off_image_is_solid");
+    check_support_ = n.params().get_bool("check_support");
   }
 
   bool start() {
@@ -161,6 +162,7 @@ class PlacementNode {
     pl::PlacementOptions o;
     o.mode = r.mode() == argraph::PlacementMode::FAST ? pl::PlacementMode::kFast : pl::PlacementMode::kPaper;
     o.max_steps = static_cast<int>(std::min<std::uint32_t>(r.max_steps(), 1u << 30));
+    o.check_support = check_support_;
     if (r.gravity() && vec(*r.gravity()).norm() > 0) o.gravity.direction = vec(*r.gravity());
     switch (r.gravity_frame()) {
       case argraph::GravityFrame::SCREEN: o.gravity.frame = pl::GravityFrame::kScreen; break;
@@ -215,6 +217,7 @@ class PlacementNode {
 
   node::Node& n_;
   pl::DepthColliderOptions dopt_;
+  bool check_support_ = false;
   std::optional<pl::Pinhole> camera_;
   cv::Mat depth_;
   std::int64_t depth_stamp_ns_ = 0;
@@ -231,7 +234,8 @@ int run_bus(int argc, char** argv) {
   node::Params p;
   p.declare_string("calibration", "", "camera file; empty: use /stereo/calibration")
       .declare_bool("unknown_is_solid", false, "unknown depth is solid (default: free)")
-      .declare_bool("off_image_is_solid", false, "off-image is solid (default: free)");
+      .declare_bool("off_image_is_solid", false, "off-image is solid (default: free)")
+      .declare_bool("check_support", false, "tip objects whose centroid overhangs the support (paper: off)");
   auto started = node::start_node(argc, argv, "placement_solver", std::move(p),
                                   "Automatic placement of virtual objects on the depth map");
   if (!started.node) return started.exit_code;

@@ -47,7 +47,7 @@ int run_offline(int argc, const char* const* argv) {
   std::string depth_path, calib_path, camera_text, box_text, model_path, pose_text, move_text;
   std::string gravity_text = "screen", mode_text = "paper", points_text = "bbox";
   int max_steps = 10000;
-  bool json = false, unknown_solid = false, off_image_solid = false;
+  bool json = false, unknown_solid = false, off_image_solid = false, check_support = false;
   app.add_option("--depth", depth_path, "depth map (PFM, metres, inf = unknown)")->required();
   auto* calib = app.add_option("--calibration", calib_path, "camera file (argraph, ROS, OpenCV)");
   auto* cam = app.add_option("--camera", camera_text, "fx,fy,cx,cy,width,height (pixels)");
@@ -63,6 +63,7 @@ int run_offline(int argc, const char* const* argv) {
   app.add_option("--max-steps", max_steps, "upper bound on steps");
   app.add_flag("--unknown-solid", unknown_solid, "unknown depth is solid (default free)");
   app.add_flag("--off-image-solid", off_image_solid, "off-image is solid (default free)");
+  app.add_flag("--check-support", check_support, "tip objects whose centroid overhangs the support");
   app.add_flag("--json", json, "print one JSON object");
   try {
     app.parse(argc, argv);
@@ -115,6 +116,7 @@ int run_offline(int argc, const char* const* argv) {
   PlacementOptions options;
   options.mode = mode_text == "fast" ? PlacementMode::kFast : PlacementMode::kPaper;
   options.max_steps = max_steps;
+  options.check_support = check_support;
   if (gravity_text != "screen") {
     if (!parse_numbers(gravity_text, 3, &v)) {
       return bad_input("--gravity '" + gravity_text + "': expected screen or x,y,z");

@@ -4,10 +4,12 @@
 //                    (--box SX,SY,SZ | --model FILE) --pose x,y,z,qx,qy,qz,qw
 //                    [--gravity screen|x,y,z] [--mode paper|fast] [--points bbox|hull|all]
 //                    [--move x,y,z] [--max-steps N] [--unknown-solid] [--off-image-solid]
+//                    [--check-support]
 //                    [--json]
 // Depth: PFM of z in metres (inf or NaN unknown), aligned with the (rectified) camera.
 // Pose: start T_camera_object, metres, quaternion x,y,z,w; camera frame x right, y down,
 // z forward. Gravity: "screen" (image +y, the default) or a camera-frame vector x,y,z.
+// --check-support: at three contacts, tip the object if its centroid overhangs the support.
 // --move: instead of dropping, translate by x,y,z (camera frame) and stop at the first contact.
 // Output (--json): {"status":..,"pose":[x,y,z,qx,qy,qz,qw],"contacts":[[x,y,z],..],
 // "steps":..,"queries":..,"ms":..,"message":..}; without --json a line for people.

@@ -274,6 +274,52 @@ int contact_rank(const std::vector<Vector3d>& c, double eps, Vector3d* c2) {
   return 2;
 }
 
+// Whether `com` projects along G inside the support polygon of `contacts` (camera frame).
+// When it does not, *a and *b are the indices of the overhung polygon edge.
+bool supported(const std::vector<Vector3d>& contacts, const Vector3d& com, const Vector3d& G, double eps,
+               int* a, int* b) {
+  const Vector3d e1 = G.unitOrthogonal(), e2 = G.cross(e1);
+  std::vector<std::pair<Vector2d, int>> pts;
+  for (std::size_t i = 0; i < contacts.size(); ++i) {
+    pts.push_back({Vector2d(contacts[i].dot(e1), contacts[i].dot(e2)), static_cast<int>(i)});
+  }
+  std::sort(pts.begin(), pts.end(), [](const auto& p, const auto& q) {
+    return p.first.x() < q.first.x() || (p.first.x() == q.first.x() && p.first.y() < q.first.y());
+  });
+  auto cross = [](const Vector2d& o, const Vector2d& p, const Vector2d& q) {
+    return (p - o).x() * (q - o).y() - (p - o).y() * (q - o).x();
+  };
+  std::vector<std::pair<Vector2d, int>> hull(2 * pts.size());
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < pts.size(); ++i) {  // Andrew's monotone chain, counter-clockwise
+    while (k >= 2 && cross(hull[k - 2].first, hull[k - 1].first, pts[i].first) <= 0) --k;
+    hull[k++] = pts[i];
+  }
+  for (std::size_t i = pts.size() - 1, t = k + 1; i-- > 0;) {
+    while (k >= t && cross(hull[k - 2].first, hull[k - 1].first, pts[i].first) <= 0) --k;
+    hull[k++] = pts[i];
+  }
+  hull.resize(k > 1 ? k - 1 : k);
+  if (hull.size() < 3) return true;  // degenerate polygon: leave it to the contact logic
+  const Vector2d c(com.dot(e1), com.dot(e2));
+  double worst = -eps;
+  bool inside = true;
+  for (std::size_t i = 0; i < hull.size(); ++i) {
+    const auto& p = hull[i];
+    const auto& q = hull[(i + 1) % hull.size()];
+    const double len = (q.first - p.first).norm();
+    if (len <= 0) continue;
+    const double d = cross(p.first, q.first, c) / len;  // < 0: outside this edge
+    if (d < worst) {
+      worst = d;
+      inside = false;
+      *a = p.second;
+      *b = q.second;
+    }
+  }
+  return inside;
+}
+
 }  // namespace
 
 PlacementSummary Engine::Drop(const Pose& T_start) {
@@ -302,6 +348,7 @@ PlacementSummary Engine::Drop(const Pose& T_start) {
   Phase phase = Phase::kFalling;
   Vector3d c1o = Vector3d::Zero(), c2o = Vector3d::Zero();
   double turned_rad = 0;
+  int tips = 0;
   std::vector<Vector3d> fresh;
   while (true) {
     const int done = out.translation_steps + out.rotation_steps;
@@ -358,7 +405,26 @@ PlacementSummary Engine::Drop(const Pose& T_start) {
     const int rank = contact_rank(contacts, eps, &c2);
     const int had = phase == Phase::kFalling ? 0 : (phase == Phase::kPoint ? 1 : 2);
     if (rank >= 3) {
-      return finish(PlacementStatus::kRested, "at rest on " + std::to_string(contacts.size()) + " contacts");
+      int a = 0, b = 0;
+      std::vector<Vector3d> cam;
+      for (const Vector3d& c : contacts) cam.push_back(T * c);
+      Vector3d com = Vector3d::Zero();
+      for (const Vector3d& p : points_) com += T * p;
+      com /= static_cast<double>(points_.size());
+      if (!options_.check_support || supported(cam, com, gravity_camera_, eps, &a, &b)) {
+        return finish(PlacementStatus::kRested, "at rest on " + std::to_string(contacts.size()) + " contacts");
+      }
+      if (++tips > 32) {
+        return finish(PlacementStatus::kRested, "at rest: still overhanging after 32 tips");
+      }
+      // Tip about the overhung edge: it becomes the contact edge.
+      const Vector3d ca = contacts[static_cast<std::size_t>(a)], cb = contacts[static_cast<std::size_t>(b)];
+      contacts = {ca, cb};
+      phase = Phase::kEdge;
+      c1o = ca;
+      c2o = cb;
+      turned_rad = 0;
+      continue;
     }
     if (rank <= had) {
       return finish(PlacementStatus::kRested,

@@ -252,6 +252,34 @@ TEST(Gravity, WorldDownOnATiltedPlaneAlsoSettlesFlat) {
   EXPECT_LT(angle_between_deg(s->T_camera_object.linear() * Vector3d(0, -1, 0), n), 1.0);
 }
 
+TEST(Support, ATallBoxOnASlopeStandsInPaperModeAndTopplesWhenSupportIsChecked) {
+  // A 0.1 x 0.5 x 0.1 m box on a 20 degree slope under world gravity: flush with the slope its
+  // centroid overhangs the downhill edge (0.25 tan 20 = 0.09 m > 0.05 m).
+  const Vector3d fwd = R_camera_level(kPitch) * Vector3d::UnitZ();
+  const Vector3d n = Eigen::AngleAxisd(deg(20), fwd) * up_camera(kPitch);
+  const DepthCollider collider = make_collider(render(test_camera(), Plane{n, n.dot(floor_centre())}));
+  const auto pts = *tested_points(make_box_mesh(Vector3d(0.1, 0.5, 0.1)), TestedPoints::kBoundingBox);
+  Pose T0 = Pose::Identity();
+  T0.linear() = R_camera_level(kPitch);
+  T0.translation() = floor_centre() + up_camera(kPitch) * (0.25 + 0.1);
+  PlacementOptions o;
+  o.gravity.frame = GravityFrame::kCamera;
+  o.gravity.direction = -up_camera(kPitch);
+  auto standing = drop_on_depth(collider, pts, T0, o);
+  o.check_support = true;
+  PixelStepCheck check{pts};
+  auto toppled = drop_on_depth(collider, pts, T0, o, check.observer());
+  ASSERT_TRUE(standing && toppled);
+  EXPECT_EQ(standing->status, PlacementStatus::kRested) << standing->message;
+  EXPECT_EQ(toppled->status, PlacementStatus::kRested) << toppled->message;
+  const Vector3d long_axis_standing = standing->T_camera_object.linear() * Vector3d::UnitY();
+  const Vector3d long_axis_toppled = toppled->T_camera_object.linear() * Vector3d::UnitY();
+  EXPECT_LT(angle_between_deg(-long_axis_standing, n), 1.0) << "paper: stands flush on the slope";
+  EXPECT_NEAR(angle_between_deg(long_axis_toppled, n), 90.0, 2.0) << "checked: lies on its side";
+  EXPECT_LE(check.worst_px, 1.0 + 1e-9);
+  for (const Vector3d& p : pts) EXPECT_FALSE(collider.point_collides(toppled->T_camera_object * p));
+}
+
 TEST(Move, ARequestedTranslationIntoTheFloorStopsAtTheFirstContact) {
   const Plane floor = floor_plane(kPitch, kHeight);
   const DepthCollider collider = make_collider(render(test_camera(), floor));

@@ -47,8 +47,8 @@
 // - Gravity not in screen space (camera, object, world): steps go along that 3D direction,
 //   scaled so the fastest-moving tested point moves exactly one pixel. Object-space gravity
 //   is taken in the object frame of the start pose and held fixed in the camera frame.
-// - Third contact: at rest, as in the paper (whether the support triangle holds the centre of
-//   mass is not checked).
+// - Third contact: at rest, as in the paper; with check_support the support polygon must also
+//   hold the centroid of the tested points, else the object tips about the overhung edge.
 //
 // Thread-safety: the functions keep no state; the collider they are given is used (and its
 // counters incremented) by one call at a time.
@@ -106,6 +106,11 @@ struct PlacementOptions {
   /// The most a block of rotation steps turns (radians): keeps the one-pixel bound valid and
   /// kFast's swept bounds tight.
   double block_angle_rad = 0.2;
+  /// Off (the paper): the third contact ends the placement. On: at three or more contacts the
+  /// centroid of the tested points must project (along gravity) inside the support polygon
+  /// of the contacts; otherwise the object tips about the polygon edge it overhangs, and goes
+  /// on until it is supported (or tips past max_tip_angle_rad: kNoSupport).
+  bool check_support = false;
   bool IsValid(std::string* error) const;
 };
 
