@@ -19,7 +19,10 @@ constexpr double kPitch = 0.7853981633974483;  // 45 degrees down
 constexpr double kHeight = 1.0;                 // camera height above the floor, metres
 const Vector3d kBoxSize(0.3, 0.2, 0.3);         // object y (height) is world down
 
-std::vector<Vector3d> box_points() { return *tested_points(make_box_mesh(kBoxSize), TestedPoints::kBoundingBox); }
+const std::vector<Vector3d>& box_points() {
+  static const std::vector<Vector3d> points = *tested_points(make_box_mesh(kBoxSize), TestedPoints::kBoundingBox);
+  return points;
+}
 
 // The floor point seen at the image centre.
 Vector3d floor_centre() { return Vector3d(0, 0, kHeight / std::sin(kPitch)); }
@@ -186,24 +189,35 @@ INSTANTIATE_TEST_SUITE_P(Modes, DropOnFloor, ::testing::Values(PlacementMode::kP
 
 TEST(FastMode, ReachesThePaperRestPoseWithFarFewerQueries) {
   const Vector3d fwd = R_camera_level(kPitch) * Vector3d::UnitZ();
+  const auto all = *tested_points(make_box_mesh(kBoxSize, 10), TestedPoints::kAllVertices);  // 602
   for (double tilt_deg : {0.0, 20.0}) {
-    SCOPED_TRACE("tilt " + std::to_string(tilt_deg));
-    const Vector3d n = Eigen::AngleAxisd(deg(tilt_deg), fwd) * up_camera(kPitch);
-    const DepthCollider collider = make_collider(render(test_camera(), Plane{n, n.dot(floor_centre())}));
-    const auto pts = box_points();
-    const Pose T0 = level_box_above(floor_centre(), 0.17);
-    PlacementOptions paper, fast;
-    fast.mode = PlacementMode::kFast;
-    auto a = drop_on_depth(collider, pts, T0, paper);
-    auto b = drop_on_depth(collider, pts, T0, fast);
-    ASSERT_TRUE(a && b);
-    EXPECT_EQ(a->status, b->status);
-    Vector2d ua, ub;
-    test_camera().project(a->T_camera_object.translation(), &ua);
-    test_camera().project(b->T_camera_object.translation(), &ub);
-    EXPECT_LE((ua - ub).norm(), 1.0);
-    EXPECT_LE(rotation_difference_deg(a->T_camera_object, b->T_camera_object), 0.5);
-    EXPECT_LT(b->queries() * 5, a->queries()) << "paper " << a->queries() << " fast " << b->queries();
+    for (bool world_gravity : {false, true}) {
+      for (const auto* pts : {&box_points(), &all}) {
+        SCOPED_TRACE("tilt " + std::to_string(tilt_deg) + (world_gravity ? " world gravity " : " screen gravity ") +
+                     std::to_string(pts->size()) + " points");
+        const Vector3d n = Eigen::AngleAxisd(deg(tilt_deg), fwd) * up_camera(kPitch);
+        const DepthCollider collider = make_collider(render(test_camera(), Plane{n, n.dot(floor_centre())}));
+        const Pose T0 = level_box_above(floor_centre(), 0.17);
+        PlacementOptions paper, fast;
+        if (world_gravity) {
+          paper.gravity.frame = GravityFrame::kCamera;
+          paper.gravity.direction = -up_camera(kPitch);
+        }
+        fast = paper;
+        fast.mode = PlacementMode::kFast;
+        auto a = drop_on_depth(collider, *pts, T0, paper);
+        auto b = drop_on_depth(collider, *pts, T0, fast);
+        ASSERT_TRUE(a && b);
+        EXPECT_EQ(a->status, PlacementStatus::kRested) << a->message;
+        EXPECT_EQ(a->status, b->status);
+        Vector2d ua, ub;
+        test_camera().project(a->T_camera_object.translation(), &ua);
+        test_camera().project(b->T_camera_object.translation(), &ub);
+        EXPECT_LE((ua - ub).norm(), 1.0);
+        EXPECT_LE(rotation_difference_deg(a->T_camera_object, b->T_camera_object), 0.5);
+        EXPECT_LT(b->queries() * 5, a->queries()) << "paper " << a->queries() << " fast " << b->queries();
+      }
+    }
   }
 }
 
