@@ -115,7 +115,15 @@ int run_intrinsics(const IntrinsicsArgs& a) {
   o.rational_model = a.rational;
   auto r = calib::calibrate_intrinsics(views, o);
   if (!r) return report_error(a.json, cmd, r.error().code, r.error().message);
-  auto saved = calib::save_intrinsics(a.out, *r);
+  scene::CameraFileFormat format = scene::CameraFileFormat::kArgraph;
+  if (a.format == "ros")
+    format = scene::CameraFileFormat::kRosCameraInfo;
+  else if (a.format == "opencv")
+    format = scene::CameraFileFormat::kOpenCv;
+  else if (a.format != "argraph")
+    return report_error(a.json, cmd, calib::Error::kInvalidInput,
+                        "--format must be argraph, ros or opencv, not '" + a.format + "'");
+  auto saved = calib::save_intrinsics(a.out, *r, format);
   const auto& c = r->camera;
   if (a.json) {
     std::cout << "{\"command\":\"intrinsics\",\"ok\":" << (saved ? "true" : "false")

@@ -8,7 +8,7 @@
 namespace argraph::calibrator {
 
 struct IntrinsicsArgs {
-  std::string images, board, out;
+  std::string images, board, out, format = "argraph";
   bool json = false, rational = false;
   int min_views = 5;
   double max_rms_px = 1.0;

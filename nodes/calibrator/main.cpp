@@ -22,6 +22,8 @@ int main(int argc, char** argv) {
   intr->add_option("--board", ia.board, "chessboard:COLSxROWS:SQUARE_M or charuco:COLSxROWS:SQUARE_M:MARKER_M[:DICT]")
       ->required();
   intr->add_option("--out", ia.out, "calibration file to write (argraph.camera/1 YAML)")->required();
+  intr->add_option("--format", ia.format, "file format: argraph, ros (camera_info YAML) or opencv (FileStorage)")
+      ->capture_default_str();
   intr->add_option("--min-views", ia.min_views, "fewest usable views")->capture_default_str();
   intr->add_option("--max-rms-px", ia.max_rms_px, "quality threshold")->capture_default_str();
   intr->add_flag("--rational", ia.rational, "fit the rational distortion model (k4 k5 k6)");

@@ -203,11 +203,12 @@ CalibResult<IntrinsicsResult> calibrate_intrinsics(const std::vector<BoardObserv
   return result;
 }
 
-CalibResult<void> save_intrinsics(const std::string& path, const IntrinsicsResult& result) {
+CalibResult<void> save_intrinsics(const std::string& path, const IntrinsicsResult& result,
+                                  scene::CameraFileFormat format) {
   if (!result.summary.meets_quality)
     return fail(Error::kQualityThreshold, "not writing " + path + ": calibration misses its quality threshold (" +
                                               result.summary.termination + ")");
-  auto w = scene::write_camera_model(path, result.camera);
+  auto w = scene::write_camera_model(path, result.camera, format);
   if (!w) return fail(Error::kIo, w.error().message);
   return {};
 }

@@ -73,6 +73,24 @@ TEST(CalibratorCli, IntrinsicsWritesTheCalibrationAndPrintsJson) {
   fs::remove(out);
 }
 
+TEST(CalibratorCli, WritesRosAndOpenCvFormatsToo) {
+  if (!testing::have_doc_images()) GTEST_SKIP() << "opencv-doc images not installed";
+  for (const char* format : {"ros", "opencv"}) {
+    const auto out = temp(std::string(format) + ".yaml");
+    auto r = calibrator("intrinsics --images '" + std::string(testing::kOpencvDocData) +
+                        "/left0[1-9].jpg' --board chessboard:9x6:0.025 --format " + format + " --out " + out.string());
+    EXPECT_EQ(r.code, 0) << format;
+    auto back = scene::read_camera_model(out.string());
+    ASSERT_TRUE(back) << format << ": " << back.error().message;
+    EXPECT_GT(back->fx(), 500.0);
+    fs::remove(out);
+  }
+  EXPECT_EQ(calibrator("intrinsics --images '" + std::string(testing::kOpencvDocData) +
+                       "/left0[1-9].jpg' --board chessboard:9x6:0.025 --format xml --out /tmp/x.yaml")
+                .code,
+            2);
+}
+
 TEST(CalibratorCli, MissedQualityThresholdWritesNothingAndExitsOne) {
   if (!testing::have_doc_images()) GTEST_SKIP() << "opencv-doc images not installed";
   const auto out = temp("strict.yaml");

@@ -67,9 +67,11 @@ struct IntrinsicsResult {
 CalibResult<IntrinsicsResult> calibrate_intrinsics(const std::vector<BoardObservation>& views,
                                                    const IntrinsicsOptions& options = {});
 
-/// Writes result.camera (scene::write_camera_model, our YAML) unless the calibration missed
-/// its quality threshold: then kQualityThreshold and nothing is written. kIo on write errors.
-CalibResult<void> save_intrinsics(const std::string& path, const IntrinsicsResult& result);
+/// Writes result.camera (scene::write_camera_model: our YAML, ROS camera_info YAML or OpenCV
+/// FileStorage) unless the calibration missed its quality threshold: then kQualityThreshold
+/// and nothing is written. kIo on write errors.
+CalibResult<void> save_intrinsics(const std::string& path, const IntrinsicsResult& result,
+                                  scene::CameraFileFormat format = scene::CameraFileFormat::kArgraph);
 
 /// Projects board points of a view with a camera and pose: the RMS (pixels) of the
 /// differences to the observed pixels. Used by tests and reports.
