@@ -110,7 +110,7 @@ std::string describe(const LaunchGraph& graph) {
 LaunchResult<std::string> find_executable(const std::string& exec,
                                           const std::vector<std::string>& search_dirs) {
   auto usable = [](const std::string& p) {
-    struct stat st{};
+    struct stat st {};
     return stat(p.c_str(), &st) == 0 && S_ISREG(st.st_mode) && access(p.c_str(), X_OK) == 0;
   };
   if (exec.empty()) return fail(Error::kNotFound, "exec is empty");
@@ -123,8 +123,8 @@ LaunchResult<std::string> find_executable(const std::string& exec,
     std::string p = d + "/" + exec;
     if (usable(p)) return p;
   }
-  return fail(Error::kNotFound, "executable '" + exec +
-                                    "' not found (looked in the argraph binary folder and PATH)");
+  return fail(Error::kNotFound,
+              "executable '" + exec + "' not found (looked in the argraph binary folder and PATH)");
 }
 
 std::vector<std::string> default_search_dirs() {
@@ -196,10 +196,14 @@ bool is_identifier(const std::string& s) {
 
 const char* kind_name(const YAML::Node& n) {
   switch (n.Type()) {
-    case YAML::NodeType::Map: return "a map";
-    case YAML::NodeType::Sequence: return "a list";
-    case YAML::NodeType::Null: return "nothing";
-    default: return "a scalar";
+    case YAML::NodeType::Map:
+      return "a map";
+    case YAML::NodeType::Sequence:
+      return "a list";
+    case YAML::NodeType::Null:
+      return "nothing";
+    default:
+      return "a scalar";
   }
 }
 
@@ -286,8 +290,8 @@ class Loader {
       }
       seen[k] = at(f, key);
       if (!known.empty() && std::find(known.begin(), known.end(), k) == known.end()) {
-        error(at(f, key), "unknown key '" + k + "' in " + context + " (expected one of: " +
-                              join(known) + ")");
+        error(at(f, key),
+              "unknown key '" + k + "' in " + context + " (expected one of: " + join(known) + ")");
         continue;
       }
       fn(k, key, kv.second);
@@ -317,8 +321,8 @@ class Loader {
       }
       std::size_t close = s.find(')', i + 2);
       if (close == std::string::npos) {
-        error(at_offset(f, n, i), "unterminated substitution '" + s.substr(i) +
-                                      "' (expected ')' after '$(')");
+        error(at_offset(f, n, i),
+              "unterminated substitution '" + s.substr(i) + "' (expected ')' after '$(')");
         return std::nullopt;
       }
       std::string inner = s.substr(i + 2, close - i - 2);
@@ -333,9 +337,9 @@ class Loader {
           ok = false;  // reported where the argument is declared
         } else {
           auto names = f.arg_names();
-          error(at_offset(f, n, i), "unresolved substitution " + whole + ": no argument '" + a +
-                                        "' is declared (declared: " +
-                                        (names.empty() ? "none" : join(names)) + ")");
+          error(at_offset(f, n, i),
+                "unresolved substitution " + whole + ": no argument '" + a +
+                    "' is declared (declared: " + (names.empty() ? "none" : join(names)) + ")");
           ok = false;
         }
       } else if (fn == "env" && !a.empty() && extra.empty()) {
@@ -346,8 +350,7 @@ class Loader {
         } else {
           error(at_offset(f, n, i), "unresolved substitution " + whole +
                                         ": environment variable '" + a +
-                                        "' is not set (give a default: $(env " + a +
-                                        " DEFAULT))");
+                                        "' is not set (give a default: $(env " + a + " DEFAULT))");
           ok = false;
         }
       } else if (fn == "dirname" && a.empty()) {
@@ -368,8 +371,8 @@ class Loader {
   std::optional<std::string> scalar(const FileCtx& f, const YAML::Node& n,
                                     const std::string& what) {
     if (!n.IsScalar()) {
-      error(at(f, n), what + ": expected " + (n.IsNull() ? "a value" : "a scalar") + ", got " +
-                          kind_name(n));
+      error(at(f, n),
+            what + ": expected " + (n.IsNull() ? "a value" : "a scalar") + ", got " + kind_name(n));
       return std::nullopt;
     }
     return subst(f, n);
@@ -431,7 +434,8 @@ class Loader {
     try {
       doc = YAML::Load(buf.str());
     } catch (const YAML::ParserException& e) {
-      error(SourceLocation{path, e.mark.line + 1, e.mark.column + 1}, "YAML syntax error: " + e.msg);
+      error(SourceLocation{path, e.mark.line + 1, e.mark.column + 1},
+            "YAML syntax error: " + e.msg);
       return;
     } catch (const YAML::Exception& e) {
       error(file_start, "YAML error: " + e.msg);
@@ -444,7 +448,8 @@ class Loader {
     FileCtx f{path, fs::absolute(path).parent_path().lexically_normal().string(), {}, {}};
     if (!doc.IsMap()) {
       error(at(f, doc), std::string("expected a map with keys graph, args, include, nodes at "
-                                    "top level, got ") + kind_name(doc));
+                                    "top level, got ") +
+                            kind_name(doc));
       return;
     }
     stack_.push_back(canonical);
@@ -467,8 +472,8 @@ class Loader {
           graph.graph = *g;
           graph_set_ = true;
         } else {
-          error(at(f, graph_node), "graph: expected a name of letters, digits, '_', '-', '.', got '" +
-                                       *g + "'");
+          error(at(f, graph_node),
+                "graph: expected a name of letters, digits, '_', '-', '.', got '" + *g + "'");
         }
       }
     }
@@ -486,62 +491,64 @@ class Loader {
       error(at(f, args), std::string("args: expected a map of NAME: {default: .., doc: ..}, got ") +
                              kind_name(args));
     } else if (args && args.IsMap()) {
-      for_each_key(f, args, {}, "args", [&](const std::string& name, const YAML::Node& key,
-                                            const YAML::Node& v) {
-        if (!is_identifier(name)) {
-          error(at(f, key), "argument name '" + name +
-                                "' is invalid (expected letters, digits and '_', not starting "
-                                "with a digit)");
-          return;
-        }
-        YAML::Node def = absent();
-        bool has_default = false;
-        if (v.IsScalar()) {
-          def = v;
-          has_default = true;
-        } else if (v.IsMap()) {
-          for_each_key(f, v, {"default", "doc"}, "argument '" + name + "'",
-                       [&](const std::string& k, const YAML::Node&, const YAML::Node& val) {
-                         if (k == "default") {
-                           if (val.IsScalar()) {
-                             def = val;
-                             has_default = true;
-                           } else if (!val.IsNull()) {
-                             error(at(f, val), "argument '" + name +
-                                                   "': default: expected a scalar, got " +
-                                                   kind_name(val));
-                           }
-                         } else if (k == "doc" && !val.IsScalar()) {
-                           error(at(f, val), "argument '" + name + "': doc: expected a string");
-                         }
-                       });
-        } else if (!v.IsNull()) {
-          error(at(f, v), "argument '" + name +
-                              "': expected a default value or a map {default: .., doc: ..}, got " +
-                              kind_name(v));
-          return;
-        }
-        auto g = given.find(name);
-        if (g != given.end()) {
-          g->second.used = true;
-          f.args.emplace_back(name, g->second.value);
-        } else if (has_default) {
-          if (auto d = subst(f, def)) {
-            f.args.emplace_back(name, *d);
-          } else {
-            f.failed_args.insert(name);
-          }
-        } else if (root) {
-          f.failed_args.insert(name);
-          error(at(f, key), "argument '" + name +
-                                "' has no default and is not given (expected " + name +
-                                ":=VALUE on the command line)");
-        } else {
-          f.failed_args.insert(name);
-          error(included_from, "include of '" + f.path + "' does not set argument '" + name +
-                                   "', which has no default (expected it under args:)");
-        }
-      });
+      for_each_key(
+          f, args, {}, "args",
+          [&](const std::string& name, const YAML::Node& key, const YAML::Node& v) {
+            if (!is_identifier(name)) {
+              error(at(f, key), "argument name '" + name +
+                                    "' is invalid (expected letters, digits and '_', not starting "
+                                    "with a digit)");
+              return;
+            }
+            YAML::Node def = absent();
+            bool has_default = false;
+            if (v.IsScalar()) {
+              def = v;
+              has_default = true;
+            } else if (v.IsMap()) {
+              for_each_key(f, v, {"default", "doc"}, "argument '" + name + "'",
+                           [&](const std::string& k, const YAML::Node&, const YAML::Node& val) {
+                             if (k == "default") {
+                               if (val.IsScalar()) {
+                                 def = val;
+                                 has_default = true;
+                               } else if (!val.IsNull()) {
+                                 error(at(f, val), "argument '" + name +
+                                                       "': default: expected a scalar, got " +
+                                                       kind_name(val));
+                               }
+                             } else if (k == "doc" && !val.IsScalar()) {
+                               error(at(f, val), "argument '" + name + "': doc: expected a string");
+                             }
+                           });
+            } else if (!v.IsNull()) {
+              error(at(f, v),
+                    "argument '" + name +
+                        "': expected a default value or a map {default: .., doc: ..}, got " +
+                        kind_name(v));
+              return;
+            }
+            auto g = given.find(name);
+            if (g != given.end()) {
+              g->second.used = true;
+              f.args.emplace_back(name, g->second.value);
+            } else if (has_default) {
+              if (auto d = subst(f, def)) {
+                f.args.emplace_back(name, *d);
+              } else {
+                f.failed_args.insert(name);
+              }
+            } else if (root) {
+              f.failed_args.insert(name);
+              error(at(f, key), "argument '" + name +
+                                    "' has no default and is not given (expected " + name +
+                                    ":=VALUE on the command line)");
+            } else {
+              f.failed_args.insert(name);
+              error(included_from, "include of '" + f.path + "' does not set argument '" + name +
+                                       "', which has no default (expected it under args:)");
+            }
+          });
     }
     for (auto& [name, g] : given) {
       if (g.used) continue;
@@ -561,14 +568,16 @@ class Loader {
   void load_includes(const FileCtx& f, const YAML::Node& include, int depth) {
     if (include.IsNull()) return;
     if (!include.IsSequence()) {
-      error(at(f, include), std::string("include: expected a list of {file: .., args: {..}}, got ") +
-                                kind_name(include));
+      error(at(f, include),
+            std::string("include: expected a list of {file: .., args: {..}}, got ") +
+                kind_name(include));
       return;
     }
     for (const auto& entry : include) {
       if (!entry.IsMap()) {
-        error(at(f, entry), std::string("include entry: expected a map {file: .., args: {..}}, got ") +
-                                kind_name(entry));
+        error(at(f, entry),
+              std::string("include entry: expected a map {file: .., args: {..}}, got ") +
+                  kind_name(entry));
         continue;
       }
       YAML::Node file_node = absent(), args_node = absent();
@@ -619,8 +628,9 @@ class Loader {
   void load_nodes(const FileCtx& f, const YAML::Node& nodes) {
     if (nodes.IsNull()) return;
     if (!nodes.IsSequence()) {
-      error(at(f, nodes), std::string("nodes: expected a list of nodes (- name: .. exec: ..), got ") +
-                              kind_name(nodes));
+      error(at(f, nodes),
+            std::string("nodes: expected a list of nodes (- name: .. exec: ..), got ") +
+                kind_name(nodes));
       return;
     }
     int index = 0;
@@ -683,8 +693,8 @@ class Loader {
       auto s = scalar(f, ns, label + ": ns");
       if (!s) {
         ok = false;
-      } else if (!s->empty() && ((*s)[0] != '/' || s->back() == '/' ||
-                                 s->find("//") != std::string::npos)) {
+      } else if (!s->empty() &&
+                 ((*s)[0] != '/' || s->back() == '/' || s->find("//") != std::string::npos)) {
         error(at(f, ns), label + ": ns: expected '/name[/name...]', got '" + *s + "'");
         ok = false;
       } else {
@@ -737,8 +747,8 @@ class Loader {
         spec.exec_path = *path;
         schema = &schema_for(*path);
         if (!schema->ok) {
-          error(at(f, exec_node), label + ": exec '" + *e + "' gives no parameter schema: " +
-                                      schema->error);
+          error(at(f, exec_node),
+                label + ": exec '" + *e + "' gives no parameter schema: " + schema->error);
           ok = false;
           schema = nullptr;
         }
@@ -759,25 +769,25 @@ class Loader {
       return false;
     }
     bool ok = true;
-    for_each_key(f, v, {}, what, [&](const std::string& k, const YAML::Node& key,
-                                     const YAML::Node& val) {
-      if (identifier_keys && !is_identifier(k)) {
-        error(at(f, key), what + ": '" + k + "' is not a valid variable name");
-        ok = false;
-        return;
-      }
-      auto s = scalar(f, val, what + ": '" + k + "'");
-      if (!s) {
-        ok = false;
-        return;
-      }
-      if (!identifier_keys && s->empty()) {
-        error(at(f, val), what + ": '" + k + "': expected a topic name, got ''");
-        ok = false;
-        return;
-      }
-      out->emplace_back(k, *s);
-    });
+    for_each_key(f, v, {}, what,
+                 [&](const std::string& k, const YAML::Node& key, const YAML::Node& val) {
+                   if (identifier_keys && !is_identifier(k)) {
+                     error(at(f, key), what + ": '" + k + "' is not a valid variable name");
+                     ok = false;
+                     return;
+                   }
+                   auto s = scalar(f, val, what + ": '" + k + "'");
+                   if (!s) {
+                     ok = false;
+                     return;
+                   }
+                   if (!identifier_keys && s->empty()) {
+                     error(at(f, val), what + ": '" + k + "': expected a topic name, got ''");
+                     ok = false;
+                     return;
+                   }
+                   out->emplace_back(k, *s);
+                 });
     return ok;
   }
 
@@ -824,48 +834,54 @@ class Loader {
     const std::string what = label + ": qos";
     if (v.IsNull()) return true;
     if (!v.IsMap()) {
-      error(at(f, v), what + ": expected a map TOPIC: {reliability: .., history: .., slots: .., "
-                             "slot_bytes: ..}, got " + kind_name(v));
+      error(at(f, v), what +
+                          ": expected a map TOPIC: {reliability: .., history: .., slots: .., "
+                          "slot_bytes: ..}, got " +
+                          kind_name(v));
       return false;
     }
     bool ok = true;
-    for_each_key(f, v, {}, what, [&](const std::string& topic, const YAML::Node&,
-                                     const YAML::Node& q) {
-      const std::string tw = what + ": '" + topic + "'";
-      if (!q.IsMap()) {
-        error(at(f, q), tw + ": expected a map {reliability: .., history: .., slots: .., "
-                             "slot_bytes: ..}, got " + kind_name(q));
-        ok = false;
-        return;
-      }
-      TopicQos t;
-      t.topic = topic;
-      for_each_key(f, q, {"reliability", "history", "slots", "slot_bytes"}, tw,
-                   [&](const std::string& k, const YAML::Node&, const YAML::Node& val) {
-                     if (k == "reliability") {
-                       auto s = scalar(f, val, tw + ": reliability");
-                       if (s && (*s == "reliable" || *s == "best_effort")) {
-                         t.reliability = *s;
-                       } else {
-                         if (s) {
-                           error(at(f, val), tw + ": reliability: expected reliable or "
-                                                  "best_effort, got '" + *s + "'");
+    for_each_key(
+        f, v, {}, what, [&](const std::string& topic, const YAML::Node&, const YAML::Node& q) {
+          const std::string tw = what + ": '" + topic + "'";
+          if (!q.IsMap()) {
+            error(at(f, q), tw +
+                                ": expected a map {reliability: .., history: .., slots: .., "
+                                "slot_bytes: ..}, got " +
+                                kind_name(q));
+            ok = false;
+            return;
+          }
+          TopicQos t;
+          t.topic = topic;
+          for_each_key(f, q, {"reliability", "history", "slots", "slot_bytes"}, tw,
+                       [&](const std::string& k, const YAML::Node&, const YAML::Node& val) {
+                         if (k == "reliability") {
+                           auto s = scalar(f, val, tw + ": reliability");
+                           if (s && (*s == "reliable" || *s == "best_effort")) {
+                             t.reliability = *s;
+                           } else {
+                             if (s) {
+                               error(at(f, val), tw +
+                                                     ": reliability: expected reliable or "
+                                                     "best_effort, got '" +
+                                                     *s + "'");
+                             }
+                             ok = false;
+                           }
+                           return;
                          }
-                         ok = false;
-                       }
-                       return;
-                     }
-                     double min = k == "history" ? 0 : 1;
-                     auto d = number(f, val, tw + ": " + k, min, true);
-                     if (!d) {
-                       ok = false;
-                       return;
-                     }
-                     auto i = static_cast<long long>(*d);
-                     (k == "history" ? t.history : k == "slots" ? t.slots : t.slot_bytes) = i;
-                   });
-      out->push_back(std::move(t));
-    });
+                         double min = k == "history" ? 0 : 1;
+                         auto d = number(f, val, tw + ": " + k, min, true);
+                         if (!d) {
+                           ok = false;
+                           return;
+                         }
+                         auto i = static_cast<long long>(*d);
+                         (k == "history" ? t.history : k == "slots" ? t.slots : t.slot_bytes) = i;
+                       });
+          out->push_back(std::move(t));
+        });
     return ok;
   }
 
@@ -878,104 +894,106 @@ class Loader {
       return false;
     }
     bool ok = true;
-    for_each_key(f, v, {}, label + ": params", [&](const std::string& name, const YAML::Node& key,
-                                                   const YAML::Node& val) {
-      const std::string pw = "parameter '" + name + "' of " + label;
-      const ParamSpec* spec = nullptr;
-      if (schema) {
-        spec = schema->schema.find(name);
-        if (!spec) {
-          error(at(f, key), label + " (exec '" + exec + "') has no parameter '" + name +
-                                "' (its parameters: " + schema->schema.names() + ")");
-          ok = false;
-          return;
-        }
-      }
-      // Gather the scalar items: a YAML list, or a scalar (which may be "[a,b]" for lists).
-      std::vector<std::pair<std::string, YAML::Node>> items;
-      bool list_value = false;
-      if (val.IsSequence()) {
-        list_value = true;
-        for (const auto& e : val) {
-          if (!e.IsScalar()) {
-            error(at(f, e), pw + ": expected a list of scalars, got " + kind_name(e) +
-                                " as an element");
-            ok = false;
-            return;
-          }
-          auto s = subst(f, e);
-          if (!s) {
-            ok = false;
-            return;
-          }
-          items.emplace_back(*s, e);
-        }
-      } else if (val.IsScalar()) {
-        auto s = subst(f, val);
-        if (!s) {
-          ok = false;
-          return;
-        }
-        if (spec && is_list(spec->type) && !s->empty() && (*s)[0] == '[') {
-          list_value = true;
-          try {
-            YAML::Node parsed = YAML::Load(*s);
-            if (!parsed.IsSequence()) throw YAML::Exception(YAML::Mark(), "not a list");
-            for (const auto& e : parsed) {
-              if (!e.IsScalar()) throw YAML::Exception(YAML::Mark(), "nested");
-              items.emplace_back(e.Scalar(), val);
+    for_each_key(
+        f, v, {}, label + ": params",
+        [&](const std::string& name, const YAML::Node& key, const YAML::Node& val) {
+          const std::string pw = "parameter '" + name + "' of " + label;
+          const ParamSpec* spec = nullptr;
+          if (schema) {
+            spec = schema->schema.find(name);
+            if (!spec) {
+              error(at(f, key), label + " (exec '" + exec + "') has no parameter '" + name +
+                                    "' (its parameters: " + schema->schema.names() + ")");
+              ok = false;
+              return;
             }
-          } catch (const YAML::Exception&) {
-            error(at(f, val), pw + ": expected " + std::string(param_type_name(spec->type)) +
-                                  " like [a, b], got '" + *s + "'");
+          }
+          // Gather the scalar items: a YAML list, or a scalar (which may be "[a,b]" for lists).
+          std::vector<std::pair<std::string, YAML::Node>> items;
+          bool list_value = false;
+          if (val.IsSequence()) {
+            list_value = true;
+            for (const auto& e : val) {
+              if (!e.IsScalar()) {
+                error(at(f, e),
+                      pw + ": expected a list of scalars, got " + kind_name(e) + " as an element");
+                ok = false;
+                return;
+              }
+              auto s = subst(f, e);
+              if (!s) {
+                ok = false;
+                return;
+              }
+              items.emplace_back(*s, e);
+            }
+          } else if (val.IsScalar()) {
+            auto s = subst(f, val);
+            if (!s) {
+              ok = false;
+              return;
+            }
+            if (spec && is_list(spec->type) && !s->empty() && (*s)[0] == '[') {
+              list_value = true;
+              try {
+                YAML::Node parsed = YAML::Load(*s);
+                if (!parsed.IsSequence()) throw YAML::Exception(YAML::Mark(), "not a list");
+                for (const auto& e : parsed) {
+                  if (!e.IsScalar()) throw YAML::Exception(YAML::Mark(), "nested");
+                  items.emplace_back(e.Scalar(), val);
+                }
+              } catch (const YAML::Exception&) {
+                error(at(f, val), pw + ": expected " + std::string(param_type_name(spec->type)) +
+                                      " like [a, b], got '" + *s + "'");
+                ok = false;
+                return;
+              }
+            } else {
+              items.emplace_back(*s, val);
+            }
+          } else {
+            error(at(f, val), pw + ": expected " +
+                                  (spec ? std::string(param_type_name(spec->type)) : "a value") +
+                                  ", got " + kind_name(val));
             ok = false;
             return;
           }
-        } else {
-          items.emplace_back(*s, val);
-        }
-      } else {
-        error(at(f, val), pw + ": expected " +
-                              (spec ? std::string(param_type_name(spec->type)) : "a value") +
-                              ", got " + kind_name(val));
-        ok = false;
-        return;
-      }
-      ParamSetting p;
-      p.name = name;
-      p.where = at(f, val);
-      if (!spec) {  // no schema to check against (its absence is reported already)
-        p.type = list_value ? ParamType::kStringList : ParamType::kString;
-      } else {
-        p.type = spec->type;
-        if (is_list(spec->type) != list_value) {
-          error(at(f, val), pw + ": expected " + std::string(param_type_name(spec->type)) +
-                                ", got " + (list_value ? "a list" : "'" + items[0].first + "'"));
-          ok = false;
-          return;
-        }
-      }
-      std::string rendered;
-      for (std::size_t index = 0; index < items.size(); ++index) {
-        const auto& [text, node] = items[index];
-        std::string value = text;
-        if (spec) {
-          auto r = check_scalar(*spec, element_type(spec->type), text);
-          if (!r) {
-            std::string element =
-                list_value ? "element " + std::to_string(index + 1) + ": " : std::string();
-            error(at(f, node), pw + ": " + element + r.error().message);
-            ok = false;
-            return;
+          ParamSetting p;
+          p.name = name;
+          p.where = at(f, val);
+          if (!spec) {  // no schema to check against (its absence is reported already)
+            p.type = list_value ? ParamType::kStringList : ParamType::kString;
+          } else {
+            p.type = spec->type;
+            if (is_list(spec->type) != list_value) {
+              error(at(f, val), pw + ": expected " + std::string(param_type_name(spec->type)) +
+                                    ", got " +
+                                    (list_value ? "a list" : "'" + items[0].first + "'"));
+              ok = false;
+              return;
+            }
           }
-          value = *r;
-        }
-        if (list_value && needs_quotes(value)) value = json_quote(value);
-        rendered += (rendered.empty() ? "" : ",") + value;
-      }
-      p.value = list_value ? "[" + rendered + "]" : rendered;
-      out->push_back(std::move(p));
-    });
+          std::string rendered;
+          for (std::size_t index = 0; index < items.size(); ++index) {
+            const auto& [text, node] = items[index];
+            std::string value = text;
+            if (spec) {
+              auto r = check_scalar(*spec, element_type(spec->type), text);
+              if (!r) {
+                std::string element =
+                    list_value ? "element " + std::to_string(index + 1) + ": " : std::string();
+                error(at(f, node), pw + ": " + element + r.error().message);
+                ok = false;
+                return;
+              }
+              value = *r;
+            }
+            if (list_value && needs_quotes(value)) value = json_quote(value);
+            rendered += (rendered.empty() ? "" : ",") + value;
+          }
+          p.value = list_value ? "[" + rendered + "]" : rendered;
+          out->push_back(std::move(p));
+        });
     return ok;
   }
 };

@@ -22,7 +22,7 @@
 namespace argraph::launch {
 namespace {
 
-constexpr std::string_view kTypeNames[] = {"bool",   "int",      "double",     "string",
+constexpr std::string_view kTypeNames[] = {"bool",     "int",         "double",     "string",
                                            "int_list", "double_list", "string_list"};
 
 std::string format_number(double v) {
@@ -75,10 +75,14 @@ bool is_list(ParamType type) {
 
 ParamType element_type(ParamType type) {
   switch (type) {
-    case ParamType::kIntList: return ParamType::kInt;
-    case ParamType::kDoubleList: return ParamType::kDouble;
-    case ParamType::kStringList: return ParamType::kString;
-    default: return type;
+    case ParamType::kIntList:
+      return ParamType::kInt;
+    case ParamType::kDoubleList:
+      return ParamType::kDouble;
+    case ParamType::kStringList:
+      return ParamType::kString;
+    default:
+      return type;
   }
 }
 
@@ -274,9 +278,9 @@ Result<NodeSchema, SchemaError> probe_schema(const std::string& exec_path, doubl
   while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
   }
   if (timed_out) {
-    return fail(SchemaError::kTimeout,
-                "'" + exec_path + " --params-schema' did not finish within " +
-                    format_number(timeout_s) + " s");
+    return fail(SchemaError::kTimeout, "'" + exec_path +
+                                           " --params-schema' did not finish within " +
+                                           format_number(timeout_s) + " s");
   }
   std::string err_text = text[1];
   while (!err_text.empty() && (err_text.back() == '\n' || err_text.back() == '\r')) {
@@ -284,16 +288,17 @@ Result<NodeSchema, SchemaError> probe_schema(const std::string& exec_path, doubl
   }
   if (auto nl = err_text.rfind('\n'); nl != std::string::npos) err_text = err_text.substr(nl + 1);
   if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-    std::string how = WIFEXITED(status) ? "exited with code " + std::to_string(WEXITSTATUS(status))
-                                        : "was killed by signal " + std::to_string(WTERMSIG(status));
+    std::string how = WIFEXITED(status)
+                          ? "exited with code " + std::to_string(WEXITSTATUS(status))
+                          : "was killed by signal " + std::to_string(WTERMSIG(status));
     return fail(SchemaError::kFailed, "'" + exec_path + " --params-schema' " + how +
                                           (err_text.empty() ? "" : ": " + err_text));
   }
   auto schema = parse_node_schema(text[0]);
   if (!schema) {
-    return fail(SchemaError::kInvalid,
-                "'" + exec_path + " --params-schema' printed no valid schema: " +
-                    schema.error().message);
+    return fail(
+        SchemaError::kInvalid,
+        "'" + exec_path + " --params-schema' printed no valid schema: " + schema.error().message);
   }
   return schema;
 }

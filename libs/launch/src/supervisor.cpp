@@ -100,8 +100,10 @@ std::string describe_status(int status) {
       if (line == "D") done = true;
       if (line.size() > 2 && (line[0] == 'S' || line[0] == 'E')) {
         pid_t g = static_cast<pid_t>(std::atol(line.c_str() + 2));
-        if (line[0] == 'S') groups.insert(g);
-        else groups.erase(g);
+        if (line[0] == 'S')
+          groups.insert(g);
+        else
+          groups.erase(g);
       }
     }
   }
@@ -133,8 +135,8 @@ struct Stream {
 struct Proc {
   const NodeSpec* spec = nullptr;
   NodeReport report;
-  pid_t pid = 0;                 // running process (also its process group), 0 when none
-  std::int64_t restart_at = 0;   // steady ns of a pending restart, 0 when none
+  pid_t pid = 0;                // running process (also its process group), 0 when none
+  std::int64_t restart_at = 0;  // steady ns of a pending restart, 0 when none
   double next_backoff_s = 0;
 };
 
@@ -258,15 +260,16 @@ class Supervisor {
     for (char** e = environ; e && *e; ++e) {
       std::string s = *e;
       std::string key = s.substr(0, s.find('='));
-      bool overridden = std::any_of(extra.begin(), extra.end(),
-                                    [&](const auto& kv) { return kv.first == key; });
+      bool overridden =
+          std::any_of(extra.begin(), extra.end(), [&](const auto& kv) { return kv.first == key; });
       if (!overridden) env_strings.push_back(std::move(s));
     }
     for (const auto& [k, v] : extra) {
       // A later entry of the same name wins.
-      env_strings.erase(std::remove_if(env_strings.begin(), env_strings.end(),
-                                       [&](const std::string& s) { return s.rfind(k + "=", 0) == 0; }),
-                        env_strings.end());
+      env_strings.erase(
+          std::remove_if(env_strings.begin(), env_strings.end(),
+                         [&](const std::string& s) { return s.rfind(k + "=", 0) == 0; }),
+          env_strings.end());
       env_strings.push_back(k + "=" + v);
     }
     std::vector<char*> envp;
@@ -497,9 +500,9 @@ class Supervisor {
       }
       if (s.fd >= 0) emit(s, false);
     }
-    streams_.erase(std::remove_if(streams_.begin(), streams_.end(),
-                                  [](const Stream& s) { return s.fd < 0; }),
-                   streams_.end());
+    streams_.erase(
+        std::remove_if(streams_.begin(), streams_.end(), [](const Stream& s) { return s.fd < 0; }),
+        streams_.end());
   }
 
   bool finished() const {

@@ -21,7 +21,9 @@
 
 namespace argraph::launch::testing {
 
-inline std::string bin(const std::string& name) { return std::string(ARGRAPH_BIN_DIR) + "/" + name; }
+inline std::string bin(const std::string& name) {
+  return std::string(ARGRAPH_BIN_DIR) + "/" + name;
+}
 inline std::string graphs_dir() {
   return std::string(ARGRAPH_SOURCE_DIR) + "/tests/integration/launch/graphs";
 }

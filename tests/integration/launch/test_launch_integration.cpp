@@ -17,9 +17,13 @@ TEST(LaunchIntegration, NodeOutputLinesArePrefixedWithNodeName) {
   EXPECT_EQ(*code, 0) << l.output();
   const std::string out = l.output();
   EXPECT_FALSE(l.matching("^\\[talker\\] probe a started pid=[0-9]+ name=talker ns= "
-                          "graph=launch_it_two$").empty()) << out;
+                          "graph=launch_it_two$")
+                   .empty())
+      << out;
   EXPECT_FALSE(l.matching("^\\[/group/listener\\] probe b started pid=[0-9]+ name=listener "
-                          "ns=/group graph=launch_it_two$").empty()) << out;
+                          "ns=/group graph=launch_it_two$")
+                   .empty())
+      << out;
   EXPECT_FALSE(l.matching("^\\[talker\\] message hi$").empty()) << out;
   EXPECT_FALSE(l.matching("^\\[talker\\] talker on stderr$").empty()) << out;
   EXPECT_FALSE(l.matching("^\\[talker\\] partial line without newline$").empty()) << out;
@@ -134,10 +138,14 @@ TEST(LaunchIntegration, DryRunPrintsCommandLinesAndStartsNothing) {
                           " --name talker --param message=hi --param run_s=0.5 --param rate=20 "
                           "--param gains=\\[0.5,1.5\\] --param ids=\\[1,2,3\\] "
                           "--param tags=\\[x,y\\] --param 'stderr_line=talker on stderr' "
-                          "--remap /out:=/chatter$").empty()) << out;
+                          "--remap /out:=/chatter$")
+                   .empty())
+      << out;
   EXPECT_FALSE(l.matching("^  env: PROBE_ENV=from_launch ARGRAPH_GRAPH=launch_it_two "
                           "ARGRAPH_NODE=talker ARGRAPH_QOS=/chatter:reliability=reliable,"
-                          "history=1$").empty()) << out;
+                          "history=1$")
+                   .empty())
+      << out;
 }
 
 TEST(LaunchIntegration, ParamsAreCheckedAgainstTheSchemaTheExecutablePrints) {
@@ -181,7 +189,8 @@ TEST(LaunchIntegration, UndeclaredCommandLineArgumentIsAnError) {
   LauncherProcess l({graph("swap.yaml"), "talkr_exec:=launch_probe_b"});
   EXPECT_EQ(l.wait_exit(60), 2) << l.output();
   EXPECT_FALSE(l.matching("argument 'talkr_exec' given on the command line is not declared in "
-                          "args \\(declared: talker_exec\\)").empty())
+                          "args \\(declared: talker_exec\\)")
+                   .empty())
       << l.output();
 }
 

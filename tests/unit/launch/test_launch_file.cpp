@@ -115,8 +115,9 @@ TEST_F(LaunchFileTest, CommandLineArgumentThatIsNotDeclaredIsAnError) {
   auto g = load_launch_file(path, {{"speed", "3"}}, fakes_.options(), &d);
   ASSERT_FALSE(g);
   ASSERT_EQ(d.size(), 1u);
-  EXPECT_EQ(d[0].to_string(), path + ": argument 'speed' given on the command line is not "
-                                     "declared in args (declared: rate)");
+  EXPECT_EQ(d[0].to_string(), path +
+                                  ": argument 'speed' given on the command line is not "
+                                  "declared in args (declared: rate)");
 }
 
 TEST_F(LaunchFileTest, EnvSubstitutionReadsTheEnvironmentOrItsDefault) {
@@ -282,9 +283,8 @@ nodes:
     env: {X: "1"}
 )"));
   const auto& n = g.nodes[0];
-  EXPECT_THAT(n.argv(), ElementsAre("/fake/bin/talker", "--name", "cam", "--ns", "/left",
-                                    "--param", "rate=5", "--param", "ids=[1,2]", "--remap",
-                                    "/a:=/b"));
+  EXPECT_THAT(n.argv(), ElementsAre("/fake/bin/talker", "--name", "cam", "--ns", "/left", "--param",
+                                    "rate=5", "--param", "ids=[1,2]", "--remap", "/a:=/b"));
   EXPECT_THAT(node_environment(g, n),
               ElementsAre(Pair("X", "1"), Pair("ARGRAPH_GRAPH", "g"),
                           Pair("ARGRAPH_NODE", "/left/cam"), Pair("ARGRAPH_QOS", "/b:history=2")));
@@ -311,8 +311,8 @@ TEST_F(LaunchFileTest, MissingTopLevelFileIsNotFound) {
   auto g = load_launch_file(dir_ + "/nope.yaml", {}, fakes_.options());
   ASSERT_FALSE(g);
   EXPECT_EQ(g.error().code, Error::kNotFound);
-  EXPECT_EQ(g.error().message,
-            dir_ + "/nope.yaml: cannot open launch file '" + dir_ + "/nope.yaml': No such file or directory");
+  EXPECT_EQ(g.error().message, dir_ + "/nope.yaml: cannot open launch file '" + dir_ +
+                                   "/nope.yaml': No such file or directory");
 }
 
 TEST(ParseArgAssignment, SplitsAtTheFirstColonEquals) {

@@ -5,7 +5,7 @@ nodes:
     exec: launch_probe_a
   - name: boss
     exec: launch_probe_b
-    params: {run_s: 0.3, exit_code: 5}
+    params: {run_s: 1.0, exit_code: 5}
     required: true
   - name: late
     exec: launch_probe_a

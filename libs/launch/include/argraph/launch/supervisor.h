@@ -44,18 +44,18 @@ struct SupervisorOptions {
 /// How one node fared.
 struct NodeReport {
   std::string name;
-  int starts = 0;            // times its process was started (1 + restarts)
-  int last_exit_code = -1;   // exit code of its last run; -1 when killed by a signal
-  int last_signal = 0;       // signal that ended its last run, 0 when it exited
-  bool failed = false;       // ended on its own with a non-zero code or a signal
-  bool killed = false;       // needed SIGKILL after the grace period
+  int starts = 0;           // times its process was started (1 + restarts)
+  int last_exit_code = -1;  // exit code of its last run; -1 when killed by a signal
+  int last_signal = 0;      // signal that ended its last run, 0 when it exited
+  bool failed = false;      // ended on its own with a non-zero code or a signal
+  bool killed = false;      // needed SIGKILL after the grace period
 };
 
 /// How the graph ended.
 struct Summary {
-  bool ok = true;            // every node ended cleanly (or was stopped on request)
+  bool ok = true;                  // every node ended cleanly (or was stopped on request)
   bool stopped_by_signal = false;  // SIGINT/SIGTERM reached the launcher
-  std::string reason;        // why the graph stopped, for the log
+  std::string reason;              // why the graph stopped, for the log
   std::vector<NodeReport> nodes;
   /// 0 when ok, 1 otherwise.
   int exit_code() const { return ok ? 0 : 1; }
