@@ -21,10 +21,11 @@
 namespace argraph::stereo {
 
 struct PipelineOptions {
-  RectifierOptions rectifier;  // used only when built from a StereoModel
+  RectifierOptions rectifier;  // used only when built from a StereoModel or two cameras
   MatcherOptions matcher;
   MeshOptions mesh;
-  // The mesh costs ~10-30 ms per 640x480 frame: only build it when someone wants it.
+  // The mesh costs ~100 ms per 640x480 frame at grid step 2 (~20 ms at step 4) on this
+  // 2-core machine: only build it when someone wants it.
   bool build_mesh = false;
   bool IsValid(std::string* error) const;
 };
@@ -39,7 +40,8 @@ struct PipelineSummary {
 };
 
 struct StereoFrame {
-  cv::Mat left_rect;       // rectified left image (the input itself when already rectified)
+  cv::Mat left_rect;       // rectified left image (shares the input's pixels when the pair
+                           // was already rectified)
   DisparityResult disparity;
   cv::Mat depth_m;         // CV_32FC1, metres, NaN = unknown
   std::optional<DepthMesh> mesh;
