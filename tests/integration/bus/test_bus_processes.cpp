@@ -442,6 +442,9 @@ TEST_F(BusProcesses, RestartWithOtherOptionsOrTypeReplacesSegmentOfDeadProcesses
 }
 
 TEST_F(BusProcesses, SubscriberRssDoesNotGrowOverOneMillionMessages) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "AddressSanitizer's quarantine keeps freed memory: RSS grows by design";
+#endif
   constexpr long kCount = 1000000;
   PublisherOptions po;
   po.reliable_timeout = 60s;
