@@ -4,15 +4,28 @@
 //   calibrator register --calibration FILE --model-points FILE --image-points FILE [--json]
 //   calibrator pivot --poses FILE [--json]
 //   calibrator pointer-register --model-points FILE --touched-points FILE [--json]
+//   calibrator node [--param board=...] [--param trigger=TOPIC] ...   (bus node; bus_mode.h)
 // Exit codes: 0 ok, 1 calibration failed or missed its quality threshold (nothing written),
 // 2 bad input. The algorithms live in libs/calib; this file only parses arguments.
 #include <CLI/CLI.hpp>
 
+#include <cstdio>
+#include <cstring>
+
+#include "bus_mode.h"
 #include "commands.h"
 
 using namespace argraph::calibrator;
 
 int main(int argc, char** argv) {
+  if (argc > 1 && std::strcmp(argv[1], "node") == 0) {
+#ifdef ARGRAPH_CALIBRATOR_NODE
+    return run_node(argc, argv);
+#else
+    std::fprintf(stderr, "calibrator: built without the node runtime; `calibrator node` is unavailable\n");
+    return 2;
+#endif
+  }
   CLI::App app{"argraph calibrator: intrinsics, stereo, registration, pointer calibration"};
   app.require_subcommand(1);
 

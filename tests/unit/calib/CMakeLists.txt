@@ -9,13 +9,13 @@ argraph_test(test_calib
     test_pointer.cpp
   LIBS argraph::calib argraph::scene
   LABELS unit)
-if(TARGET tracker)
+if(TARGET tracker AND TARGET calibrator AND TARGET argraph::node)
   argraph_test(test_tracker_node
-    SOURCES test_tracker_bus.cpp
+    SOURCES test_tracker_bus.cpp test_calibrator_bus.cpp
     LIBS argraph::calib argraph::scene argraph::node argraph::convert
     LABELS unit
     RUN_SERIAL)
-  add_dependencies(test_tracker_node tracker)
+  add_dependencies(test_tracker_node tracker calibrator)
 endif()
 if(TARGET calibrator)
   argraph_test(test_calibrator_cli
