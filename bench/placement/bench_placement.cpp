@@ -105,11 +105,12 @@ int main() {
           const bool paper = mode == PlacementMode::kPaper;
           std::printf(
               "{\"bench\":\"placement\",\"mode\":\"%s\",\"surface\":\"%s\",\"points\":%zu,\"drop_px\":%d,"
-              "\"ms\":%.4f,\"queries\":%llu,\"point_queries\":%llu,\"region_queries\":%llu,\"steps\":%d,"
+              "\"ms\":%.4f,\"queries\":%llu,\"point_queries\":%llu,\"region_queries\":%llu,\"tile_reads\":%llu,\"steps\":%d,"
               "\"rotation_steps\":%d,\"status\":\"%s\",\"contacts\":%zu",
               paper ? "paper" : "fast", surface, obj.points.size(), drop_px, ms[ms.size() / 2],
               static_cast<unsigned long long>(s.queries()), static_cast<unsigned long long>(s.point_queries),
-              static_cast<unsigned long long>(s.region_queries), s.steps(), s.rotation_steps, to_string(s.status),
+              static_cast<unsigned long long>(s.region_queries),
+              static_cast<unsigned long long>(s.region_tile_reads), s.steps(), s.rotation_steps, to_string(s.status),
               s.contacts_camera_m.size());
           if (paper) {
             paper_result = s;
@@ -120,8 +121,11 @@ int main() {
             const double rot_deg =
                 Eigen::AngleAxisd(paper_result.T_camera_object.linear().transpose() * s.T_camera_object.linear())
                     .angle() * 180.0 / 3.14159265358979323846;
-            std::printf(",\"pose_diff_px\":%.4f,\"rot_diff_deg\":%.4f,\"query_ratio\":%.1f", (a - b).norm(),
-                        rot_deg, double(paper_result.queries()) / double(std::max<std::uint64_t>(1, s.queries())));
+            std::printf(
+              ",\"pose_diff_px\":%.4f,\"rot_diff_deg\":%.4f,\"query_ratio\":%.1f,\"lookup_ratio\":%.1f",
+              (a - b).norm(), rot_deg, double(paper_result.queries()) / double(std::max<std::uint64_t>(1, s.queries())),
+              double(paper_result.point_queries) /
+                  double(std::max<std::uint64_t>(1, s.point_queries + s.region_tile_reads)));
           }
           std::printf("}\n");
           std::fflush(stdout);

@@ -168,6 +168,7 @@ bool DepthCollider::region_free(double u_min, double u_max, double v_min, double
   for (int ty = y0 >> l; ty <= (y1 >> l); ++ty) {
     for (int tx = x0 >> l; tx <= (x1 >> l); ++tx) {
       m = std::min(m, lev[static_cast<std::size_t>(ty) * lw + tx]);
+      ++region_tile_reads_;
     }
   }
   return z_max < m;

@@ -210,11 +210,13 @@ Result<PlacementSummary, PlacementError> run_on_depth(const DepthCollider& colli
   auto ok = detail::check_inputs(points, options);
   if (!ok) return unexpected(ok.error());
   const auto t0 = std::chrono::steady_clock::now();
-  const std::uint64_t p0 = collider.point_queries(), r0 = collider.region_queries();
+  const std::uint64_t p0 = collider.point_queries(), r0 = collider.region_queries(),
+                      t0_reads = collider.region_tile_reads();
   DepthBackend backend(collider, points, options.mode == PlacementMode::kFast);
   PlacementSummary s = run(backend);
   s.point_queries = collider.point_queries() - p0;
   s.region_queries = collider.region_queries() - r0;
+  s.region_tile_reads = collider.region_tile_reads() - t0_reads;
   s.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   return s;
 }

@@ -91,7 +91,9 @@ class DepthCollider {
   const DepthColliderOptions& options() const { return options_; }
   std::uint64_t point_queries() const { return point_queries_; }
   std::uint64_t region_queries() const { return region_queries_; }
-  void reset_counters() const { point_queries_ = region_queries_ = 0; }
+  /// Pyramid tiles read by region queries (1 to 4 each).
+  std::uint64_t region_tile_reads() const { return region_tile_reads_; }
+  void reset_counters() const { point_queries_ = region_queries_ = region_tile_reads_ = 0; }
 
  private:
   DepthCollider() = default;
@@ -105,6 +107,7 @@ class DepthCollider {
   std::vector<int> widths_, heights_;
   mutable std::uint64_t point_queries_ = 0;
   mutable std::uint64_t region_queries_ = 0;
+  mutable std::uint64_t region_tile_reads_ = 0;
 };
 
 }  // namespace argraph::placement

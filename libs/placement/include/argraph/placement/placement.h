@@ -140,9 +140,11 @@ struct PlacementSummary {
   int translation_steps = 0;  // accepted one-pixel translation steps
   int rotation_steps = 0;     // accepted rotation steps
   std::uint64_t point_queries = 0;
-  std::uint64_t region_queries = 0;  // kFast only
+  std::uint64_t region_queries = 0;  // kFast only: swept-volume tests on the pyramid
+  std::uint64_t region_tile_reads = 0;  // kFast only: pyramid tiles those tests read (<= 4 each)
   double ms = 0;  // wall time of the call (steady clock), milliseconds
   int steps() const { return translation_steps + rotation_steps; }
+  /// Collision queries: point queries plus region queries (each one lookup of <= 4 tiles).
   std::uint64_t queries() const { return point_queries + region_queries; }
 };
 
