@@ -27,6 +27,10 @@ int launch_main(int argc, char** argv) {
   app.add_flag("--check", check_only, "validate only; print nothing when the file is good");
   app.add_option("--grace", grace_s, "seconds between SIGTERM and SIGKILL when stopping nodes")
       ->check(CLI::PositiveNumber);
+  app.footer(
+      "Exit code: 0 when every node ended cleanly or was stopped by SIGINT/SIGTERM; 1 when a\n"
+      "node failed or had to be killed; 2 for usage errors and launch-file errors (each\n"
+      "printed as FILE:LINE:COL: message). Format: launch/README.md.");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

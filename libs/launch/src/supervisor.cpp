@@ -138,6 +138,7 @@ struct Proc {
   pid_t pid = 0;                // running process (also its process group), 0 when none
   std::int64_t restart_at = 0;  // steady ns of a pending restart, 0 when none
   double next_backoff_s = 0;
+  std::int64_t started_at = 0;  // steady ns of the last start
 };
 
 class Supervisor {
@@ -317,6 +318,7 @@ class Supervisor {
     close(ex[1]);
     tell_guardian('S', pid);
     p.pid = pid;
+    p.started_at = steady_now_ns();
     int exec_errno = 0;
     ssize_t got;
     while ((got = read(ex[0], &exec_errno, sizeof exec_errno)) < 0 && errno == EINTR) {
@@ -396,6 +398,10 @@ class Supervisor {
       return;
     }
     const RespawnPolicy& r = p.spec->respawn;
+    // A run that lasted longer than the longest back-off was healthy: start over.
+    if (p.started_at > 0 && steady_now_ns() - p.started_at >= std::int64_t(r.backoff_max_s * 1e9)) {
+      p.next_backoff_s = r.backoff_s;
+    }
     const int restarts = std::max(0, p.report.starts - 1);
     if (r.enabled && (r.max_tries == 0 || restarts < r.max_tries)) {
       double delay = p.next_backoff_s;

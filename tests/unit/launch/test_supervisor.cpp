@@ -98,6 +98,24 @@ TEST_F(SupervisorTest, FailingNodeIsRespawnedThenReportedAsFailed) {
   EXPECT_TRUE(s->nodes[0].failed);
 }
 
+TEST_F(SupervisorTest, BackoffGrowsAfterQuickExitsAndResetsAfterAHealthyRun) {
+  LaunchGraph g;
+  g.graph = "unit_supervisor";
+  NodeSpec quick = script_node("quick", "exit 1");
+  quick.respawn = RespawnPolicy{true, 2, 0.05, 10, 2};
+  NodeSpec steady = script_node("steady", "sleep 0.3; exit 1");
+  steady.respawn = RespawnPolicy{true, 2, 0.05, 0.2, 2};
+  g.nodes = {quick, steady};
+  auto s = run_graph(g, options());
+  ASSERT_TRUE(s) << s.error().message;
+  const std::string err = slurp(err_path_);
+  EXPECT_NE(err.find("node 'quick' exited with code 1; restart 2/2 in 0.1 s"), std::string::npos)
+      << err;
+  EXPECT_NE(err.find("node 'steady' exited with code 1; restart 2/2 in 0.05 s"),
+            std::string::npos)
+      << err;
+}
+
 TEST_F(SupervisorTest, RequiredNodeEndStopsTheOthers) {
   LaunchGraph g;
   g.graph = "unit_supervisor";

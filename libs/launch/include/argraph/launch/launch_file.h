@@ -42,7 +42,8 @@ struct Diagnostic {
 
 /// Restart policy of a node. A node restarts after any exit (not when the graph is stopping)
 /// until it has been restarted max_tries times; the wait before restart k (1-based) is
-/// min(backoff_s * backoff_factor^(k-1), backoff_max_s) seconds.
+/// min(backoff_s * backoff_factor^(k-1), backoff_max_s) seconds; a run that lasted at least
+/// backoff_max_s resets the wait to backoff_s (the restart count keeps growing).
 struct RespawnPolicy {
   bool enabled = false;
   /// Restarts allowed; 0 = no limit.
