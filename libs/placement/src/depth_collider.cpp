@@ -162,16 +162,15 @@ bool DepthCollider::region_free(double u_min, double u_max, double v_min, double
   std::size_t l = 0;
   while (l + 1 < levels_.size() && ((x1 >> l) - (x0 >> l) > 1 || (y1 >> l) - (y0 >> l) > 1)) ++l;
   ++region_queries_;
-  float m = std::numeric_limits<float>::infinity();
   const std::vector<float>& lev = levels_[l];
   const int lw = widths_[l];
   for (int ty = y0 >> l; ty <= (y1 >> l); ++ty) {
     for (int tx = x0 >> l; tx <= (x1 >> l); ++tx) {
-      m = std::min(m, lev[static_cast<std::size_t>(ty) * lw + tx]);
       ++region_tile_reads_;
+      if (!(z_max < lev[static_cast<std::size_t>(ty) * lw + tx])) return false;  // a surface may be hit
     }
   }
-  return z_max < m;
+  return true;
 }
 
 }  // namespace argraph::placement
