@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
@@ -260,7 +261,6 @@ class Loader {
     std::string error;
   };
   std::map<std::string, SchemaEntry> schemas_;
-  bool graph_set_ = false;
 
   SourceLocation at(const FileCtx& f, const YAML::Node& n) const {
     const auto m = n.Mark();
@@ -470,7 +470,6 @@ class Loader {
         });
         if (good) {
           graph.graph = *g;
-          graph_set_ = true;
         } else {
           error(at(f, graph_node),
                 "graph: expected a name of letters, digits, '_', '-', '.', got '" + *g + "'");
