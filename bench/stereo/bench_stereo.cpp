@@ -4,7 +4,8 @@
 //
 // Scoring (Middlebury): over the non-occluded pixels with known ground truth, a pixel is bad
 // when it has no estimate or |d - d_gt| > 2 px; avgerr_px is the mean |d - d_gt| over the
-// scored pixels that have an estimate; density is the share of all pixels with an estimate.
+// scored pixels that have an estimate; density is the share of all pixels with an estimate;
+// bad2_disc_pct is bad-2.0 over the pixels near depth discontinuities (Middlebury disc.png).
 // ms is the median of --runs runs (default 5, taken round-robin over the impls) after one
 // warm-up, cv::getNumThreads() threads;
 // loadavg is the machine's 1-minute load average when the line was printed (ratios between
@@ -42,6 +43,20 @@ constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 struct Score {
   double bad2_pct = 0, avgerr_px = 0, density = 0;
 };
+
+// bad-2.0 % over the pixels of `mask` with known ground truth (unknown estimates bad).
+double bad2_in(const cv::Mat& d, const StereoDataset& ds, const cv::Mat& mask) {
+  long n = 0, bad = 0;
+  for (int y = 0; y < d.rows; ++y)
+    for (int x = 0; x < d.cols; ++x) {
+      const float g = ds.gt_px.at<float>(y, x);
+      if (!mask.at<uchar>(y, x) || !std::isfinite(g)) continue;
+      ++n;
+      const float v = d.at<float>(y, x);
+      bad += !std::isfinite(v) || std::abs(v - g) > 2.0f;
+    }
+  return n ? 100.0 * bad / n : 0.0;
+}
 
 Score score(const cv::Mat& d, const StereoDataset& ds) {
   long n = 0, bad = 0, n_est = 0, n_finite = 0;
@@ -335,9 +350,14 @@ int main(int argc, char** argv) {
       const double ms = median(i->ms);
       std::string extra;
       {
-        char buf[64];
+        char buf[96];
         std::snprintf(buf, sizeof buf, ",\"cpu_ms\":%.1f", median(i->cpu_ms));
         extra = buf;
+        if (!ds.disc_mask.empty()) {  // edges: where occlusion quality is decided
+          std::snprintf(buf, sizeof buf, ",\"bad2_disc_pct\":%.2f",
+                        bad2_in(i->out, ds, ds.disc_mask));
+          extra += buf;
+        }
       }
       if (i->ours) {
         char buf[256];

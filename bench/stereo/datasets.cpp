@@ -184,6 +184,7 @@ std::vector<StereoDataset> load_datasets() {
     d.num_disparities = 16;
     d.focal_px = 615;
     d.baseline_m = 0.1;
+    d.disc_mask = cv::imread(p + "disc.png", cv::IMREAD_GRAYSCALE) == 255;
     add(&out, d, p + "nonocc.png");
   }
   for (const char* scene : {"cones", "teddy"}) {
@@ -196,6 +197,7 @@ std::vector<StereoDataset> load_datasets() {
     d.num_disparities = 64;
     d.focal_px = 1000;
     d.baseline_m = 0.16;
+    d.disc_mask = cv::imread(p + "disc.png", cv::IMREAD_GRAYSCALE) == 255;
     add(&out, d, p + "nonocc.png");
   }
   return out;

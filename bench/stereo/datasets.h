@@ -12,6 +12,7 @@ struct StereoDataset {
   cv::Mat left, right;   // CV_8UC3, rectified
   cv::Mat gt_px;         // CV_32FC1 disparity, pixels; NaN = unknown
   cv::Mat eval_mask;     // CV_8UC1, nonzero = scored (non-occluded and known)
+  cv::Mat disc_mask;     // CV_8UC1, nonzero = near a depth discontinuity (Middlebury disc.png)
   int num_disparities = 64;
   double focal_px = 1000, baseline_m = 0.1, doffs_px = 0;  // for depth / mesh figures
 };
