@@ -17,10 +17,12 @@ namespace {
 constexpr const char* kUsage =
     "usage: stereo_depth --left L --right R (--calibration FILE | --middlebury-calib calib.txt)\n"
     "                    --disparity-out D.pfm [--depth-out Z.pfm] [--mesh-out M.ply] [--json]\n"
-    "                    [--num-disparities N] [--downscale 1|2] [--mesh-triangles N]\n";
+    "                    [--confidence-out C.pfm] [--num-disparities N] [--downscale 1|2]\n"
+    "                    [--mesh-triangles N]\n";
 
 struct Args {
-  std::string left, right, calibration, middlebury, disparity_out, depth_out, mesh_out;
+  std::string left, right, calibration, middlebury, disparity_out, depth_out, mesh_out,
+      confidence_out;
   bool json = false;
   int num_disparities = 0;  // 0: from calib.txt ndisp, or 128
   int downscale = 1;
@@ -73,6 +75,7 @@ bool parse(int argc, const char* const* argv, Args* a, std::string* error) {
                      : flag == "--disparity-out"    ? &a->disparity_out
                      : flag == "--depth-out"        ? &a->depth_out
                      : flag == "--mesh-out"         ? &a->mesh_out
+                     : flag == "--confidence-out"   ? &a->confidence_out
                                                     : nullptr;
     int* n = flag == "--num-disparities" ? &a->num_disparities
              : flag == "--downscale"     ? &a->downscale
@@ -167,6 +170,9 @@ int run_offline(int argc, const char* const* argv) {
     return failure(a, 1, w.error().message);
   if (!a.depth_out.empty())
     if (auto w = scene::write_pfm(a.depth_out, frame->depth_m); !w)
+      return failure(a, 1, w.error().message);
+  if (!a.confidence_out.empty())
+    if (auto w = scene::write_pfm(a.confidence_out, frame->disparity.confidence); !w)
       return failure(a, 1, w.error().message);
   if (!a.mesh_out.empty() && frame->mesh)
     if (auto w = stereo::write_ply(a.mesh_out, *frame->mesh); !w)

@@ -58,7 +58,7 @@ class StereoDepthCli : public ::testing::Test {
 TEST_F(StereoDepthCli, MiddleburyCalibWritesDisparityDepthAndMesh) {
   ASSERT_EQ(run(pair() + " --middlebury-calib '" + path("calib.txt") + "' --disparity-out '" +
                 path("d.pfm") + "' --depth-out '" + path("z.pfm") + "' --mesh-out '" +
-                path("m.ply") + "' --json"),
+                path("m.ply") + "' --confidence-out '" + path("c.pfm") + "' --json"),
             0)
       << err_;
   EXPECT_NE(out_.find("\"status\":\"ok\""), std::string::npos) << out_;
@@ -71,6 +71,10 @@ TEST_F(StereoDepthCli, MiddleburyCalibWritesDisparityDepthAndMesh) {
   ASSERT_TRUE(z);
   EXPECT_NEAR(z->at<float>(115, 170), 500 * 0.1 / 18, 0.1);
   EXPECT_EQ(slurp(path("m.ply")).rfind("ply\n", 0), 0u);
+  auto c = scene::read_pfm(path("c.pfm"));
+  ASSERT_TRUE(c);
+  EXPECT_FLOAT_EQ(c->at<float>(20, 280), 1.0f);  // matched background
+  EXPECT_LT(c->at<float>(120, 5), 0.5f);         // left border: filled
 }
 
 TEST_F(StereoDepthCli, StereoCalibrationFileRectifiesAndWrites) {
