@@ -173,18 +173,21 @@ Result<void, OfflineError> run_offline(const OfflineOptions& o) {
     if (!id) return unexpected(id.error());
     phantoms.push_back({*id, spec.T_camera_object, render::ParentFrame::kCamera});
   }
-  render::Model mesh_model;
+  std::vector<float> mesh_vertices;  // every part of the mesh file, camera frame
+  std::vector<std::uint32_t> mesh_indices;
   if (!o.mesh_path.empty()) {
     auto m = render::load_model(o.mesh_path);
     if (!m) return fail(OfflineError::kInput, "--mesh: " + m.error().message);
-    mesh_model = std::move(*m);
+    for (const auto& part : m->parts) {
+      const auto base = std::uint32_t(mesh_vertices.size() / 3);
+      mesh_vertices.insert(mesh_vertices.end(), part.positions_m.begin(), part.positions_m.end());
+      for (auto i : part.indices) mesh_indices.push_back(base + i);
+    }
   }
   render::FrameInput in;
   in.image = image;
   in.depth_m = *depth;
-  if (!mesh_model.parts.empty()) {
-    in.depth_mesh = {mesh_model.parts[0].positions_m, mesh_model.parts[0].indices};
-  }
+  in.depth_mesh = {mesh_vertices, mesh_indices};
   in.objects = objects;
   in.phantoms = phantoms;
   render::OutputSelection sel{true, !o.key_out_path.empty(), !o.mask_out_path.empty()};

@@ -114,6 +114,24 @@ TEST_F(OfflineNode, ModelModeWithPhantomsMatchesZBuffer) {
   EXPECT_GT(cv::countNonZero(m1), 200);
 }
 
+TEST_F(OfflineNode, MeshModeWithADepthMeshFileMatchesZBuffer) {
+  // The wall (2 m) and the face (1 m) as two quads in an OBJ, camera frame.
+  std::ofstream(path("mesh.obj")) << "v -10 -10 2\nv 10 -10 2\nv 10 10 2\nv -10 10 2\n"
+                                     "v -0.3 -0.3 1\nv 0.3 -0.3 1\nv 0.3 0.3 1\nv -0.3 0.3 1\n"
+                                     "o wall\nf 1 2 3\nf 1 3 4\no face\nf 5 6 7\nf 5 7 8\n";
+  const ProcessResult a = run_node("--image " + path("image.png") + " --calibration " + path("cam.yaml") + " " +
+                                   kObject + " --mesh " + path("mesh.obj") + " --mode mesh --out " + path("c1.png") +
+                                   " --mask-out " + path("m1.png"));
+  ASSERT_EQ(a.rc, 0) << a.output;
+  const ProcessResult b = run_node("--image " + path("image.png") + " --depth " + path("depth.pfm") +
+                                   " --calibration " + path("cam.yaml") + " " + kObject +
+                                   " --mode zbuffer --out " + path("c2.png") + " --mask-out " + path("m2.png"));
+  ASSERT_EQ(b.rc, 0) << b.output;
+  const cv::Mat m1 = cv::imread(path("m1.png"), cv::IMREAD_GRAYSCALE), m2 = cv::imread(path("m2.png"), cv::IMREAD_GRAYSCALE);
+  EXPECT_LE(cv::countNonZero(m1 != m2), 120);
+  EXPECT_GT(cv::countNonZero(m1), 200);
+}
+
 TEST_F(OfflineNode, MissingImageIsNamedInTheError) {
   const ProcessResult r = run_node("--image " + path("missing.png") + " --calibration " + path("cam.yaml") + " " + kObject +
                     " --out " + path("c.png"));
