@@ -22,7 +22,8 @@ argraph_library(bag_mcap
   PUBLIC_LIBS argraph::core
   PRIVATE_LIBS zstd::libzstd_shared PkgConfig::LZ4 ZLIB::ZLIB)
 
-if(TARGET argraph::bus)
+# libs/bag is configured before libs/bus (alphabetical order): test the selection, not the target.
+if(ARGRAPH_COMPONENTS STREQUAL "all" OR "bus" IN_LIST ARGRAPH_COMPONENTS)
   argraph_library(bag
     SOURCES src/recorder.cpp src/player.cpp
     PUBLIC_LIBS argraph::bag_mcap argraph::bus argraph::msgs Threads::Threads)

@@ -222,7 +222,10 @@ inline bool parse_json_file(const std::string& path, Json* out) {
 // sorted by name, integers in decimal, bytes as [1,2,3] and maps as {k:v,...} sorted by key.
 inline std::string bytes_text(std::span<const std::uint8_t> b) {
   std::string o = "[";
-  for (std::size_t i = 0; i < b.size(); ++i) o += (i ? "," : "") + std::to_string(b[i]);
+  for (std::size_t i = 0; i < b.size(); ++i) {
+    if (i) o += ',';
+    o += std::to_string(b[i]);
+  }
   return o + "]";
 }
 template <class Pairs>
@@ -238,7 +241,8 @@ std::string map_text(const Pairs& kv) {
   std::string o = "{";
   bool first = true;
   for (const auto& [k, v] : m) {
-    o += (first ? "" : ",") + k + ":" + v;
+    if (!first) o += ',';
+    o += k + ":" + v;
     first = false;
   }
   return o + "}";
@@ -317,7 +321,10 @@ inline std::string canonical(const Json& rec) {
     const Json& v = kv.arr[1];
     if (v.kind == Json::kArray) {
       std::string o = "[";
-      for (std::size_t i = 0; i < v.arr.size(); ++i) o += (i ? "," : "") + v.arr[i].str;
+      for (std::size_t i = 0; i < v.arr.size(); ++i) {
+        if (i) o += ',';
+        o += v.arr[i].str;
+      }
       f[name] = o + "]";
     } else if (v.kind == Json::kObject) {
       std::map<std::string, std::string> m;
@@ -325,7 +332,8 @@ inline std::string canonical(const Json& rec) {
       std::string o = "{";
       bool first = true;
       for (const auto& [k, x] : m) {
-        o += (first ? "" : ",") + k + ":" + x;
+        if (!first) o += ',';
+        o += k + ":" + x;
         first = false;
       }
       f[name] = o + "}";

@@ -1,0 +1,334 @@
+// bench_bag: recording and replay figures, one JSON object per line.
+//   bag_raw_write      sequential write(2) of the frames to a file in the same folder (the floor)
+//   bag_record         McapWriter throughput for 921,600 B frames (none / lz4 / zstd), next to
+//                      the raw write speed measured just before in the same run
+//   bag_record_bus     the same frames published on the bus (reliable) and recorded by the
+//                      Recorder core in another thread (lz4)
+//   bag_replay_jitter  Player at 30 Hz: |actual - recorded| inter-arrival at a subscriber
+//   bag_lockstep       lockstep replay rate through player -> relay -> relay -> relay -> recorder
+//                      (real processes, nodes/relay) and whether 3 replays gave identical outputs
+// Usage: bench_bag [--dir DIR] [--frames N] [--quick]   (DIR default: /tmp)
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <flatbuffers/flatbuffers.h>
+
+#include <argraph/bag/mcap_reader.h>
+#include <argraph/bag/mcap_writer.h>
+#include <argraph/bag/player.h>
+#include <argraph/bag/recorder.h>
+#include <argraph/bus/bus.h>
+#include <argraph/bus/typed.h>
+#include <argraph/core/time.h>
+#include <argraph/msgs/Clock_generated.h>
+
+extern char** environ;
+using namespace argraph;
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr std::size_t kFrameBytes = 921600;  // 640 x 480 RGB8
+
+// A camera-like frame: smooth gradients that move with i, plus sensor noise in the low bits.
+std::vector<std::uint8_t> make_frame(int i) {
+  std::vector<std::uint8_t> f(kFrameBytes);
+  std::uint32_t x = 2463534242u + std::uint32_t(i) * 7919u;
+  for (std::size_t p = 0, px = 0; p < kFrameBytes; p += 3, ++px) {
+    const int u = int(px % 640), v = int(px / 640);
+    x ^= x << 13;
+    x ^= x >> 17;
+    x ^= x << 5;
+    const int n = int(x & 7) - 4;
+    f[p] = std::uint8_t(std::clamp((u + i * 3) / 3 + n, 0, 255));
+    f[p + 1] = std::uint8_t(std::clamp((v + i) / 2 + n, 0, 255));
+    f[p + 2] = std::uint8_t(std::clamp(((u ^ v) & 0x3f) * 2 + 64 + n, 0, 255));
+  }
+  return f;
+}
+
+double raw_write_mb_s(const std::string& path, const std::vector<std::vector<std::uint8_t>>& frames,
+                      int n) {
+  const std::int64_t t0 = steady_now_ns();
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return 0;
+  for (int i = 0; i < n; ++i) {
+    const auto& f = frames[std::size_t(i) % frames.size()];
+    std::size_t off = 0;
+    while (off < f.size()) {
+      const ssize_t w = ::write(fd, f.data() + off, f.size() - off);
+      if (w <= 0) break;
+      off += std::size_t(w);
+    }
+  }
+  ::close(fd);
+  const double s = double(steady_now_ns() - t0) * 1e-9;
+  fs::remove(path);
+  return double(n) * double(kFrameBytes) / 1e6 / s;
+}
+
+struct RecordResult {
+  double mb_s = 0, ratio = 0;
+};
+
+RecordResult mcap_write(const std::string& path, const std::vector<std::vector<std::uint8_t>>& frames,
+                        int n, bag::Compression c) {
+  bag::WriterOptions o;
+  o.compression = c;
+  const std::int64_t t0 = steady_now_ns();
+  auto w = bag::McapWriter::open(path, o);
+  if (!w) return {};
+  auto ch = w->add_channel("/camera/left/image", "flatbuffer", 0, {});
+  for (int i = 0; i < n; ++i) {
+    (void)w->write_message(*ch, std::uint32_t(i), std::uint64_t(i) * 33333333, std::uint64_t(i),
+                           frames[std::size_t(i) % frames.size()]);
+  }
+  (void)w->close();
+  const double s = double(steady_now_ns() - t0) * 1e-9;
+  const auto st = w->stats();
+  fs::remove(path);
+  return {double(n) * double(kFrameBytes) / 1e6 / s,
+          st.compressed_chunk_bytes ? double(st.uncompressed_chunk_bytes) / double(st.compressed_chunk_bytes) : 0};
+}
+
+double record_over_bus(const std::string& path, const std::vector<std::vector<std::uint8_t>>& frames,
+                       int n, std::uint64_t* dropped) {
+  const bus::Graph g{"benchbag_" + std::to_string(::getpid())};
+  bus::TopicOptions to;
+  to.slot_bytes = 1 << 20;
+  to.slots = 16;
+  auto pub = bus::Publisher::create(g, "/camera/left/image", bus::TypeId{}, to);
+  if (!pub) return 0;
+  bag::RecorderOptions ro;
+  ro.output_path = path;
+  ro.topics = {"/camera/left/image"};
+  ro.graph = g;
+  auto rec = bag::Recorder::create(ro);
+  if (!rec) return 0;
+  std::atomic<bool> stop{false};
+  std::thread t([&] { (void)rec->run(&stop); });
+  while (pub->reliable_subscriber_count() < 1) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  const std::int64_t t0 = steady_now_ns();
+  for (int i = 0; i < n; ++i) {
+    const auto& f = frames[std::size_t(i) % frames.size()];
+    (void)pub->publish_copy(std::span<const std::byte>(reinterpret_cast<const std::byte*>(f.data()), f.size()), i);
+  }
+  while (rec->stats().messages < std::uint64_t(n)) std::this_thread::sleep_for(std::chrono::microseconds(200));
+  stop = true;
+  t.join();
+  const double s = double(steady_now_ns() - t0) * 1e-9;
+  *dropped = rec->stats().dropped;
+  fs::remove(path);
+  return double(n) * double(kFrameBytes) / 1e6 / s;
+}
+
+std::vector<std::uint8_t> clock_bytes(std::uint64_t stamp) {
+  flatbuffers::FlatBufferBuilder fbb(64);
+  fbb.Finish(argraph::CreateClock(fbb, stamp));
+  return std::vector<std::uint8_t>(fbb.GetBufferPointer(), fbb.GetBufferPointer() + fbb.GetSize());
+}
+
+void write_clock_file(const std::string& path, const std::string& topic, int n, std::uint64_t period_ns) {
+  auto w = bag::McapWriter::open(path);
+  const auto& ti = msgs::type_info<argraph::Clock>();
+  auto sid = w->add_schema(ti.name, "flatbuffer", ti.bfbs);
+  auto c = w->add_channel(topic, "flatbuffer", *sid, {{"type", std::string(ti.name)}, {"slot_bytes", "4096"}});
+  for (int i = 0; i < n; ++i) {
+    const std::uint64_t t = 1'000'000'000'000ull + std::uint64_t(i) * period_ns;
+    (void)w->write_message(*c, std::uint32_t(i), t, t, clock_bytes(t));
+  }
+  (void)w->close();
+}
+
+double pct(std::vector<double> v, double p) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  std::size_t i = std::size_t(std::ceil(p * double(v.size()))) - 1;
+  return v[std::min(i, v.size() - 1)];
+}
+
+void replay_jitter(const std::string& dir, int n) {
+  const std::string path = dir + "/bench_bag_30hz.mcap";
+  write_clock_file(path, "/cam", n, 33'333'333);
+  const bus::Graph g{"benchbagj_" + std::to_string(::getpid())};
+  bus::SubscriberOptions so;
+  so.reliability = bus::Reliability::kReliable;
+  auto sub = bus::Subscriber::create(g, "/cam", bus::TypeId{}, so);
+  bag::PlayerOptions po;
+  po.path = path;
+  po.graph = g;
+  auto player = bag::Player::create(po);
+  if (!sub || !player) return;
+  std::vector<std::int64_t> at;
+  std::thread t([&] {
+    while (int(at.size()) < n) {
+      auto w = sub->wait(std::chrono::seconds(2));
+      if (!w || !*w) break;
+      while (auto s = sub->take()) {
+        if (!*s) break;
+        at.push_back(steady_now_ns());
+      }
+    }
+  });
+  auto rep = player->run();
+  t.join();
+  std::vector<double> err_us;
+  for (std::size_t i = 1; i < at.size(); ++i) {
+    err_us.push_back(std::fabs(double(at[i] - at[i - 1]) - 33'333'333.0) * 1e-3);
+  }
+  std::printf("{\"bench\":\"bag_replay_jitter\",\"rate_hz\":30,\"messages\":%zu,\"p50_us\":%.1f,"
+              "\"p99_us\":%.1f,\"max_us\":%.1f,\"publish_lateness_p99_us\":%.1f}\n",
+              at.size(), pct(err_us, 0.5), pct(err_us, 0.99),
+              err_us.empty() ? 0.0 : *std::max_element(err_us.begin(), err_us.end()),
+              rep ? rep->lateness_p99_us : -1.0);
+  std::fflush(stdout);
+  fs::remove(path);
+}
+
+struct Child {
+  pid_t pid = -1;
+  Child(const std::vector<std::string>& argv, const std::vector<std::string>& extra) {
+    std::vector<std::string> env;
+    for (char** e = environ; *e; ++e) env.emplace_back(*e);
+    env.insert(env.end(), extra.begin(), extra.end());
+    std::vector<char*> a, en;
+    for (const auto& s : argv) a.push_back(const_cast<char*>(s.c_str()));
+    a.push_back(nullptr);
+    for (const auto& s : env) en.push_back(const_cast<char*>(s.c_str()));
+    en.push_back(nullptr);
+    if (posix_spawn(&pid, a[0], nullptr, nullptr, a.data(), en.data()) != 0) pid = -1;
+  }
+  ~Child() {
+    if (pid > 0) {
+      ::kill(pid, SIGTERM);
+      waitpid(pid, nullptr, 0);
+    }
+  }
+};
+
+std::uint32_t subscribers(const bus::Graph& g, const std::string& topic) {
+  auto l = bus::list_topics(g);
+  if (!l) return 0;
+  for (const auto& t : *l) {
+    if (t.topic == topic) return t.subscribers;
+  }
+  return 0;
+}
+
+void lockstep(const std::string& dir, int n) {
+  const std::string relay = std::string(ARGRAPH_BIN_DIR) + "/relay";
+  if (::access(relay.c_str(), X_OK) != 0) {
+    std::printf("{\"bench\":\"bag_lockstep\",\"skipped\":\"no %s\"}\n", relay.c_str());
+    return;
+  }
+  const std::string in = dir + "/bench_bag_lockstep_in.mcap";
+  write_clock_file(in, "/in", n, 1'000'000);
+  std::vector<std::vector<std::vector<std::uint8_t>>> outs;
+  std::vector<double> rates;
+  for (int run = 0; run < 3; ++run) {
+    const bus::Graph g{"benchbagls" + std::to_string(run) + "_" + std::to_string(::getpid())};
+    const std::vector<std::string> env = {"ARGRAPH_LOCKSTEP=1", "ARGRAPH_GRAPH=" + g.name};
+    Child r1({relay, "--name", "relay1", "--remap", "in:=/in", "--remap", "out:=/a"}, env);
+    Child r2({relay, "--name", "relay2", "--remap", "in:=/a", "--remap", "out:=/b"}, env);
+    Child r3({relay, "--name", "relay3", "--remap", "in:=/b", "--remap", "out:=/c"}, env);
+    bag::RecorderOptions ro;
+    ro.output_path = dir + "/bench_bag_lockstep_out" + std::to_string(run) + ".mcap";
+    ro.topics = {"/c"};
+    ro.graph = g;
+    ro.lockstep = true;
+    auto rec = bag::Recorder::create(ro);
+    if (!rec) return;
+    std::atomic<bool> stop{false};
+    std::thread t([&] { (void)rec->run(&stop); });
+    for (int i = 0; i < 4000; ++i) {
+      if (subscribers(g, "/in") && subscribers(g, "/a") && subscribers(g, "/b") && subscribers(g, "/c")) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    bag::PlayerOptions po;
+    po.path = in;
+    po.graph = g;
+    po.lockstep = true;
+    auto player = bag::Player::create(po);
+    if (player) {
+      auto rep = player->run();
+      if (rep) rates.push_back(double(rep->messages) / rep->wall_s);
+      else std::fprintf(stderr, "bench_bag: lockstep: %s\n", rep.error().message.c_str());
+    }
+    stop = true;
+    t.join();
+    std::vector<std::vector<std::uint8_t>> o;
+    if (auto ix = bag::IndexedReader::open(ro.output_path)) {
+      (void)ix->read_messages({}, [&](const bag::mcap::Channel&, const bag::mcap::Message& m) {
+        o.push_back(m.data);
+        return true;
+      });
+    }
+    outs.push_back(std::move(o));
+    fs::remove(ro.output_path);
+    (void)bus::clean_dead_segments(g);
+  }
+  const bool identical = outs.size() == 3 && outs[0] == outs[1] && outs[0] == outs[2];
+  std::printf("{\"bench\":\"bag_lockstep\",\"graph\":\"player->relay->relay->relay->recorder\","
+              "\"messages\":%d,\"outputs\":%zu,\"msgs_per_s\":%.1f,\"identical_3_replays\":%s}\n",
+              n, outs.empty() ? 0 : outs[0].size(), rates.empty() ? 0.0 : pct(rates, 0.5),
+              identical ? "true" : "false");
+  std::fflush(stdout);
+  fs::remove(in);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string dir = "/tmp";
+  int frames = 300;
+  bool quick = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--dir" && i + 1 < argc) dir = argv[++i];
+    else if (a == "--frames" && i + 1 < argc) frames = std::atoi(argv[++i]);
+    else if (a == "--quick") quick = true;
+  }
+  if (quick) frames = std::min(frames, 60);
+  std::vector<std::vector<std::uint8_t>> pool;
+  for (int i = 0; i < 8; ++i) pool.push_back(make_frame(i));
+  const std::string path = dir + "/bench_bag.mcap";
+  const std::string raw_path = dir + "/bench_bag.raw";
+  (void)raw_write_mb_s(raw_path, pool, frames / 4);  // warm up the page cache and allocator
+  for (auto c : {bag::Compression::kNone, bag::Compression::kLz4, bag::Compression::kZstd}) {
+    const double raw = raw_write_mb_s(raw_path, pool, frames);
+    const RecordResult r = mcap_write(path, pool, frames, c);
+    const char* name = c == bag::Compression::kNone ? "none" : c == bag::Compression::kLz4 ? "lz4" : "zstd";
+    std::printf("{\"bench\":\"bag_record\",\"compression\":\"%s\",\"frame_bytes\":%zu,\"frames\":%d,"
+                "\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,\"of_raw\":%.2f,\"ratio\":%.2f}\n",
+                name, kFrameBytes, frames, r.mb_s, raw, raw > 0 ? r.mb_s / raw : 0, r.ratio);
+    std::fflush(stdout);
+  }
+  {
+    const double raw = raw_write_mb_s(raw_path, pool, frames);
+    std::uint64_t dropped = 0;
+    const double mb = record_over_bus(path, pool, frames, &dropped);
+    std::printf("{\"bench\":\"bag_record_bus\",\"compression\":\"lz4\",\"frame_bytes\":%zu,"
+                "\"frames\":%d,\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,\"of_raw\":%.2f,"
+                "\"dropped\":%llu}\n",
+                kFrameBytes, frames, mb, raw, raw > 0 ? mb / raw : 0,
+                static_cast<unsigned long long>(dropped));
+    std::fflush(stdout);
+  }
+  replay_jitter(dir, quick ? 60 : 150);
+  lockstep(dir, quick ? 100 : 300);
+  return 0;
+}

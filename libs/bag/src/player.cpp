@@ -1,0 +1,438 @@
+#include <argraph/bag/player.h>
+
+#include <time.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <optional>
+#include <set>
+
+#include <flatbuffers/flatbuffers.h>
+
+#include <argraph/bus/typed.h>
+#include <argraph/core/time.h>
+#include <argraph/msgs/Clock_generated.h>
+#include <argraph/msgs/LockstepAck_generated.h>
+
+#include "lockstep.h"
+
+namespace argraph::bag {
+
+bool PlayerOptions::IsValid(std::string* error) const {
+  auto bad = [&](const std::string& why) {
+    if (error) *error = why;
+    return false;
+  };
+  if (path.empty()) return bad("path is empty");
+  if (!(rate > 0) || !std::isfinite(rate)) return bad("rate must be > 0");
+  if (start_s < 0) return bad("start_s must be >= 0");
+  for (const auto& [a, b] : remaps) {
+    if (a.empty() || b.empty() || b[0] != '/') return bad("bad remap '" + a + ":=" + b + "'");
+  }
+  if (lockstep_timeout.count() <= 0) return bad("lockstep_timeout must be > 0");
+  return true;
+}
+
+namespace {
+
+std::string meta(const mcap::Channel& c, const std::string& key) {
+  for (const auto& [k, v] : c.metadata) {
+    if (k == key) return v;
+  }
+  return "";
+}
+
+std::uint64_t to_u64(const std::string& s) {
+  if (s.empty()) return 0;
+  char* end = nullptr;
+  const unsigned long long v = std::strtoull(s.c_str(), &end, 10);
+  return end && *end == 0 ? std::uint64_t(v) : 0;
+}
+
+void sleep_until_ns(std::int64_t deadline_ns) {
+  // Sleep to ~200 us before the deadline, then spin: the wake-up latency of a loaded VM
+  // would otherwise show up as jitter.
+  constexpr std::int64_t kSpinNs = 200000;
+  const std::int64_t coarse = deadline_ns - kSpinNs;
+  if (steady_now_ns() < coarse) {
+    timespec ts{time_t(coarse / 1000000000), long(coarse % 1000000000)};
+    while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+    }
+  }
+  while (steady_now_ns() < deadline_ns) {
+  }
+}
+
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0;
+  std::sort(v.begin(), v.end());
+  std::size_t i = p <= 0 ? 0 : std::size_t(std::ceil(p * double(v.size()))) - 1;
+  i = std::min(i, v.size() - 1);
+  return v[i];
+}
+
+// Our options when we create the topic (or replace a subscriber's provisional segment);
+// an existing publisher's options otherwise.
+bus::BusResult<bus::Publisher> create_publisher(const bus::Graph& g, std::string_view topic,
+                                                const bus::TypeId& type, bus::TopicOptions to) {
+  auto p = bus::Publisher::create(g, topic, type, to);
+  if (p || p.error().code != bus::Error::kOptionsMismatch) return p;
+  to.adopt_existing = true;
+  return bus::Publisher::create(g, topic, type, to);
+}
+
+struct Out {
+  bus::Publisher pub;
+  std::string topic;
+};
+
+}  // namespace
+
+struct Player::Impl {
+  PlayerOptions opt;
+  std::optional<IndexedReader> indexed;
+  std::map<std::uint16_t, mcap::Channel> channels;
+  std::map<std::uint16_t, std::string> schema_names;  // schema id -> schema name
+  std::map<std::uint16_t, std::uint64_t> max_bytes;
+  std::uint64_t first_ns = 0, last_ns = 0;
+  std::atomic<bool> stop{false};
+
+  std::map<std::uint16_t, Out> outs;
+  std::optional<bus::Publisher> clock_pub;
+  std::optional<bus::Subscriber> acks;
+  std::map<std::string, std::map<std::uint64_t, std::set<std::string>>> acked;
+  std::map<std::string, std::uint64_t> seq_at_start;
+  flatbuffers::FlatBufferBuilder fbb{64};
+
+  bool wanted(const mcap::Channel& c) const {
+    return opt.topics.empty() ||
+           std::find(opt.topics.begin(), opt.topics.end(), c.topic) != opt.topics.end();
+  }
+  std::string published_name(const std::string& topic) const {
+    for (const auto& [a, b] : opt.remaps) {
+      if (a == topic) return b;
+    }
+    return topic;
+  }
+
+  // Scans the file once (only when the summary is missing or lacks slot sizes).
+  BagResult<void> scan() {
+    auto sr = StreamReader::open(opt.path);
+    if (!sr) return unexpected(sr.error());
+    bool any = false;
+    for (;;) {
+      auto r = sr->next();
+      if (!r) {
+        if (any) break;  // damaged tail: play what is intact
+        return unexpected(r.error());
+      }
+      if (!*r) break;
+      auto& rec = (*r)->record;
+      if (auto* s = std::get_if<mcap::Schema>(&rec)) schema_names[s->id] = s->name;  // by schema id
+      if (auto* c = std::get_if<mcap::Channel>(&rec)) channels.emplace(c->id, *c);
+      if (auto* m = std::get_if<mcap::Message>(&rec)) {
+        auto& mb = max_bytes[m->channel_id];
+        mb = std::max<std::uint64_t>(mb, m->data.size());
+        if (!any || m->log_time_ns < first_ns) first_ns = m->log_time_ns;
+        if (!any || m->log_time_ns > last_ns) last_ns = m->log_time_ns;
+        any = true;
+      }
+      if (std::holds_alternative<mcap::DataEnd>(rec)) break;
+    }
+    return {};
+  }
+
+  BagResult<Out*> out_for(const mcap::Channel& c) {
+    if (auto it = outs.find(c.id); it != outs.end()) return &it->second;
+    bus::TypeId type;
+    type.name = meta(c, "type");
+    if (type.name.empty() && c.schema_id != 0) {
+      if (indexed) {
+        auto it = indexed->summary().schemas.find(c.schema_id);
+        if (it != indexed->summary().schemas.end()) type.name = it->second.name;
+      } else if (auto it = schema_names.find(c.schema_id); it != schema_names.end()) {
+        type.name = it->second;
+      }
+    }
+    const std::string hash = meta(c, "schema_hash");
+    if (!hash.empty()) type.schema_hash = std::strtoull(hash.c_str(), nullptr, 16);
+    bus::TopicOptions to;
+    std::uint64_t slot = to_u64(meta(c, "slot_bytes"));
+    if (auto it = max_bytes.find(c.id); it != max_bytes.end()) {
+      std::uint64_t need = 4096;
+      while (need < it->second + 64) need *= 2;
+      slot = std::max(slot, need);
+    }
+    if (slot > 0) to.slot_bytes = std::size_t(slot);
+    if (auto n = to_u64(meta(c, "slots")); n >= 2) to.slots = std::uint32_t(n);
+    to.history_depth = std::uint32_t(to_u64(meta(c, "history_depth")));
+    if (to.slots < to.history_depth + 2) to.slots = to.history_depth + 2;
+    const std::string name = published_name(c.topic);
+    auto p = create_publisher(opt.graph, name, type, to);
+    if (!p) return fail(Error::kBus, "publishing " + name + ": " + p.error().message);
+    auto [it, ok] = outs.emplace(c.id, Out{std::move(*p), name});
+    return &it->second;
+  }
+
+  void take_acks() {
+    if (!acks) return;
+    for (;;) {
+      auto s = acks->take();
+      if (!s || !*s) return;
+      const auto d = (*s)->data();
+      flatbuffers::Verifier v(reinterpret_cast<const std::uint8_t*>(d.data()), d.size());
+      if (!v.VerifyBuffer<argraph::LockstepAck>(nullptr)) continue;
+      const auto* ack = flatbuffers::GetRoot<argraph::LockstepAck>(d.data());
+      if (!ack->topic() || !ack->node()) continue;
+      acked[ack->topic()->str()][ack->sequence()].insert(ack->node()->str());
+    }
+  }
+
+  BagResult<void> wait_quiescent(std::vector<double>* waits) {
+    const std::int64_t t0 = steady_now_ns();
+    const std::int64_t deadline =
+        t0 + std::chrono::duration_cast<std::chrono::nanoseconds>(opt.lockstep_timeout).count();
+    for (;;) {
+      take_acks();
+      auto list = bus::list_topics(opt.graph);
+      if (!list) return fail(Error::kBus, "lockstep: listing topics: " + list.error().message);
+      std::string pending;
+      for (const auto& ti : *list) {
+        if (ti.topic.rfind("/argraph/", 0) == 0) continue;
+        if (ti.topic == kClockTopic && !opt.clock) continue;
+        if (ti.last_sequence == 0 || ti.subscribers == 0) continue;
+        if (auto it = seq_at_start.find(ti.topic);
+            it != seq_at_start.end() && it->second == ti.last_sequence) {
+          continue;  // nothing new on it since the replay started
+        }
+        std::size_t n = 0;
+        if (auto a = acked.find(ti.topic); a != acked.end()) {
+          if (auto s = a->second.find(ti.last_sequence); s != a->second.end()) n = s->second.size();
+          // Keep only what is still needed.
+          a->second.erase(a->second.begin(), a->second.lower_bound(ti.last_sequence));
+        }
+        if (n < ti.subscribers) {
+          pending += (pending.empty() ? "" : ", ") + ti.topic + " (sequence " +
+                     std::to_string(ti.last_sequence) + ": " + std::to_string(n) + " of " +
+                     std::to_string(ti.subscribers) + " subscribers acked)";
+        }
+      }
+      if (pending.empty()) {
+        waits->push_back(double(steady_now_ns() - t0) * 1e-3);
+        return {};
+      }
+      if (steady_now_ns() > deadline) {
+        return fail(Error::kTimeout,
+                    "lockstep: the graph was not quiescent " +
+                        std::to_string(opt.lockstep_timeout.count()) +
+                        " ms after the last message; still waiting on " + pending +
+                        " (do those nodes run with ARGRAPH_LOCKSTEP=1?)");
+      }
+      if (acks) (void)acks->wait(std::chrono::microseconds(500));
+    }
+  }
+
+  BagResult<void> publish_clock(std::uint64_t log_time_ns) {
+    fbb.Clear();
+    fbb.Finish(argraph::CreateClock(fbb, log_time_ns));
+    auto r = clock_pub->publish_copy(
+        std::span<const std::byte>(reinterpret_cast<const std::byte*>(fbb.GetBufferPointer()),
+                                   fbb.GetSize()),
+        std::int64_t(log_time_ns));
+    if (!r) return fail(Error::kBus, "/clock: " + r.error().message);
+    return {};
+  }
+
+  BagResult<void> for_each(const MessageFilter& f,
+                           const std::function<bool(const mcap::Channel&, const mcap::Message&)>& fn) {
+    if (indexed) return indexed->read_messages(f, fn);
+    auto sr = StreamReader::open(opt.path);
+    if (!sr) return unexpected(sr.error());
+    std::map<std::uint16_t, mcap::Channel> ch;
+    for (;;) {
+      auto r = sr->next();
+      if (!r || !*r) return {};  // a damaged tail ends the replay (scan() reported it)
+      auto& rec = (*r)->record;
+      if (auto* c = std::get_if<mcap::Channel>(&rec)) ch.emplace(c->id, *c);
+      if (auto* m = std::get_if<mcap::Message>(&rec)) {
+        auto it = ch.find(m->channel_id);
+        if (it == ch.end() || m->log_time_ns < f.start_ns || m->log_time_ns >= f.end_ns) continue;
+        if (!f.topics.empty() &&
+            std::find(f.topics.begin(), f.topics.end(), it->second.topic) == f.topics.end()) {
+          continue;
+        }
+        if (!fn(it->second, *m)) return {};
+      }
+      if (std::holds_alternative<mcap::DataEnd>(rec)) return {};
+    }
+  }
+};
+
+Player::Player() = default;
+Player::~Player() = default;
+Player::Player(Player&&) noexcept = default;
+Player& Player::operator=(Player&&) noexcept = default;
+
+BagResult<Player> Player::create(const PlayerOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) return fail(Error::kInvalidArgument, "player: " + why);
+  Player p;
+  p.impl_ = std::make_unique<Impl>();
+  Impl& s = *p.impl_;
+  s.opt = options;
+  auto ix = IndexedReader::open(options.path);
+  bool need_scan = !ix;
+  if (ix) {
+    const auto& sum = ix->summary();
+    s.channels = sum.channels;
+    if (sum.statistics) {
+      s.first_ns = sum.statistics->message_start_time_ns;
+      s.last_ns = sum.statistics->message_end_time_ns;
+    } else {
+      need_scan = true;
+    }
+    for (const auto& [id, c] : s.channels) {
+      if (to_u64(meta(c, "slot_bytes")) == 0) need_scan = true;
+    }
+    s.indexed.emplace(std::move(*ix));
+  } else if (ix.error().code == Error::kIo) {
+    return unexpected(ix.error());
+  }
+  if (need_scan) {
+    auto r = s.scan();
+    if (!r) return unexpected(r.error());
+  }
+  return p;
+}
+
+BagResult<PlayReport> Player::run(const std::atomic<bool>* stop,
+                                  const std::function<void(const PlayProgress&)>& progress) {
+  Impl& s = *impl_;
+  PlayReport rep;
+  if (s.opt.clock) {
+    bus::TopicOptions to;
+    to.slot_bytes = 1024;
+    to.slots = 64;
+    auto p = create_publisher(s.opt.graph, kClockTopic, bus::type_id<argraph::Clock>(), to);
+    if (!p) return fail(Error::kBus, "/clock: " + p.error().message);
+    s.clock_pub.emplace(std::move(*p));
+  }
+  if (s.opt.lockstep) {
+    bus::SubscriberOptions so;
+    so.reliability = bus::Reliability::kReliable;
+    auto a = bus::Subscriber::create(s.opt.graph, kLockstepTopic, bus::type_id<argraph::LockstepAck>(), so);
+    if (!a) return fail(Error::kBus, "lockstep acks: " + a.error().message);
+    s.acks.emplace(std::move(*a));
+  }
+  // Publishers up front, so that subscribers can attach before the first message.
+  for (const auto& [id, c] : s.channels) {
+    if (!s.wanted(c)) continue;
+    auto o = s.out_for(c);
+    if (!o) return unexpected(o.error());
+  }
+  if (s.opt.wait_for_subscribers.count() > 0) {
+    const std::int64_t until = steady_now_ns() + std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                                      s.opt.wait_for_subscribers).count();
+    while (steady_now_ns() < until) {
+      bool all = true;
+      for (auto& [id, o] : s.outs) all = all && o.pub.subscriber_count() > 0;
+      if (all) break;
+      timespec ts{0, 5000000};
+      nanosleep(&ts, nullptr);
+    }
+  }
+  if (auto list = bus::list_topics(s.opt.graph)) {
+    for (const auto& ti : *list) s.seq_at_start[ti.topic] = ti.last_sequence;
+  }
+
+  MessageFilter f;
+  f.topics = s.opt.topics;
+  f.start_ns = s.first_ns + std::uint64_t(s.opt.start_s * 1e9);
+  if (s.opt.duration_s >= 0) f.end_ns = f.start_ns + std::uint64_t(s.opt.duration_s * 1e9);
+  PlayProgress prog;
+  const std::uint64_t range_end = std::min<std::uint64_t>(f.end_ns, s.last_ns + 1);
+  prog.total_s = range_end > f.start_ns ? double(range_end - f.start_ns) * 1e-9 : 0;
+  std::vector<double> lateness, waits;
+  std::int64_t last_progress = 0;
+  std::optional<Failure<Error>> failed;
+  auto stopped = [&] { return s.stop.load() || (stop && stop->load()); };
+  const std::int64_t wall0 = steady_now_ns();
+
+  do {
+    std::int64_t t0 = 0;
+    std::uint64_t l0 = 0;
+    bool first = true;
+    auto r = s.for_each(f, [&](const mcap::Channel& c, const mcap::Message& m) {
+      if (stopped()) return false;
+      if (first) {
+        t0 = steady_now_ns();
+        l0 = m.log_time_ns;
+        first = false;
+      }
+      auto o = s.out_for(c);
+      if (!o) {
+        failed = o.error();
+        return false;
+      }
+      if (!s.opt.lockstep) {
+        const std::int64_t deadline =
+            t0 + std::int64_t(double(m.log_time_ns - l0) / s.opt.rate);
+        sleep_until_ns(deadline);
+        lateness.push_back(double(steady_now_ns() - deadline) * 1e-3);
+      }
+      if (s.clock_pub) {
+        if (auto cr = s.publish_clock(m.log_time_ns); !cr) {
+          failed = cr.error();
+          return false;
+        }
+      }
+      auto pr = (*o)->pub.publish_copy(
+          std::span<const std::byte>(reinterpret_cast<const std::byte*>(m.data.data()), m.data.size()),
+          std::int64_t(m.publish_time_ns));
+      if (!pr) {
+        failed = Failure<Error>{Error::kBus, (*o)->topic + ": " + pr.error().message};
+        return false;
+      }
+      rep.messages++;
+      rep.per_topic[(*o)->topic]++;
+      if (s.opt.lockstep) {
+        auto w = s.wait_quiescent(&waits);
+        if (!w) {
+          failed = w.error();
+          return false;
+        }
+      }
+      prog.messages = rep.messages;
+      prog.position_s = double(m.log_time_ns - f.start_ns) * 1e-9;
+      const std::int64_t now = steady_now_ns();
+      if (progress && now - last_progress > 100000000) {
+        last_progress = now;
+        progress(prog);
+      }
+      return true;
+    });
+    if (!r) return unexpected(r.error());
+    if (failed) return unexpected(*failed);
+    if (!stopped()) {
+      rep.loops++;
+      prog.loops = rep.loops;
+    }
+  } while (s.opt.loop && !stopped() && rep.messages > 0);
+  if (progress) progress(prog);
+  rep.lateness_p50_us = percentile(lateness, 0.5);
+  rep.lateness_p99_us = percentile(lateness, 0.99);
+  rep.lateness_max_us = lateness.empty() ? 0 : *std::max_element(lateness.begin(), lateness.end());
+  if (!waits.empty()) {
+    double sum = 0;
+    for (double w : waits) sum += w;
+    rep.lockstep_wait_mean_us = sum / double(waits.size());
+    rep.lockstep_wait_max_us = *std::max_element(waits.begin(), waits.end());
+  }
+  rep.wall_s = double(steady_now_ns() - wall0) * 1e-9;
+  return rep;
+}
+
+void Player::request_stop() { impl_->stop.store(true); }
+
+}  // namespace argraph::bag

@@ -1,0 +1,12 @@
+argraph_test(bag_process_test
+  SOURCES bag_process_test.cpp
+  LIBS argraph::bag argraph::msgs
+  LABELS integration
+  TIMEOUT 300)
+# The CLI and relay executables these tests start.
+if(TARGET argraph)
+  add_dependencies(bag_process_test argraph)
+endif()
+if(TARGET relay)
+  add_dependencies(bag_process_test relay)
+endif()

@@ -1,0 +1,431 @@
+// Recording and replay over the real bus: the Recorder and Player cores in-process, the
+// `argraph bag` CLI as a process (SIGINT closes cleanly, SIGKILL leaves a recoverable file),
+// and lockstep replay through a 3-process graph of relay nodes (nodes/relay).
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <thread>
+
+#include <flatbuffers/flatbuffers.h>
+
+#include <argraph/bag/mcap_reader.h>
+#include <argraph/bag/player.h>
+#include <argraph/bag/recorder.h>
+#include <argraph/bus/bus.h>
+#include <argraph/bus/typed.h>
+#include <argraph/core/time.h>
+#include <argraph/msgs/Clock_generated.h>
+
+#include "../../unit/bag/bag_test_util.h"
+
+extern char** environ;
+
+using namespace argraph;
+using namespace std::chrono_literals;
+using bagtest::TempDir;
+
+namespace {
+
+// A graph name of our own, so that parallel tests and other people's graphs never meet.
+bus::Graph test_graph(const std::string& tag) {
+  return bus::Graph{"bagtest_" + tag + "_" + std::to_string(::getpid())};
+}
+
+std::vector<std::byte> clock_msg(std::uint64_t stamp, std::size_t pad = 0) {
+  flatbuffers::FlatBufferBuilder fbb(64 + pad);
+  fbb.Finish(argraph::CreateClock(fbb, stamp));
+  std::vector<std::byte> out(reinterpret_cast<const std::byte*>(fbb.GetBufferPointer()),
+                             reinterpret_cast<const std::byte*>(fbb.GetBufferPointer()) + fbb.GetSize());
+  out.resize(out.size() + pad, std::byte{0});  // trailing bytes are ignored by readers
+  return out;
+}
+
+bool wait_until(const std::function<bool()>& ok, std::chrono::milliseconds timeout) {
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < end) {
+    if (ok()) return true;
+    std::this_thread::sleep_for(5ms);
+  }
+  return ok();
+}
+
+std::uint32_t subscribers(const bus::Graph& g, const std::string& topic) {
+  auto l = bus::list_topics(g);
+  if (!l) return 0;
+  for (const auto& t : *l) {
+    if (t.topic == topic) return t.subscribers;
+  }
+  return 0;
+}
+
+struct Child {
+  pid_t pid = -1;
+  Child(const std::vector<std::string>& argv, const std::vector<std::string>& extra_env) {
+    std::vector<std::string> env;
+    for (char** e = environ; *e; ++e) env.emplace_back(*e);
+    for (const auto& e : extra_env) env.push_back(e);
+    std::vector<char*> a, en;
+    for (const auto& s : argv) a.push_back(const_cast<char*>(s.c_str()));
+    a.push_back(nullptr);
+    for (const auto& s : env) en.push_back(const_cast<char*>(s.c_str()));
+    en.push_back(nullptr);
+    if (posix_spawn(&pid, a[0], nullptr, nullptr, a.data(), en.data()) != 0) pid = -1;
+  }
+  int wait_exit() {
+    int st = 0;
+    if (pid <= 0 || waitpid(pid, &st, 0) != pid) return -1;
+    pid = -1;
+    return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+  }
+  void signal(int sig) {
+    if (pid > 0) ::kill(pid, sig);
+  }
+  ~Child() {
+    if (pid > 0) {
+      ::kill(pid, SIGKILL);
+      waitpid(pid, nullptr, 0);
+    }
+  }
+};
+
+std::string bin(const std::string& name) { return std::string(ARGRAPH_BIN_DIR) + "/" + name; }
+
+// Writes a file with `n` Clock messages on `topic` every `period_ns`, log times from t0.
+void write_clock_file(const std::string& path, const std::string& topic, int n,
+                      std::uint64_t period_ns, std::uint64_t t0 = 1'000'000'000'000ull) {
+  auto w = bag::McapWriter::open(path);
+  ASSERT_TRUE(w);
+  const auto& ti = msgs::type_info<argraph::Clock>();
+  auto sid = w->add_schema(ti.name, "flatbuffer", ti.bfbs);
+  char hash[24];
+  std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(ti.schema_hash));
+  auto c = w->add_channel(topic, "flatbuffer", *sid,
+                          {{"type", std::string(ti.name)}, {"schema_hash", hash}, {"slot_bytes", "4096"},
+                           {"slots", "64"}});
+  ASSERT_TRUE(c);
+  for (int i = 0; i < n; ++i) {
+    const std::uint64_t t = t0 + std::uint64_t(i) * period_ns;
+    auto m = clock_msg(t);
+    ASSERT_TRUE(w->write_message(*c, std::uint32_t(i + 1), t, t - 5,
+                                 std::span<const std::uint8_t>(reinterpret_cast<const std::uint8_t*>(m.data()), m.size())));
+  }
+  ASSERT_TRUE(w->close());
+}
+
+std::vector<bag::mcap::Message> messages_of(const std::string& path, const std::string& topic) {
+  std::vector<bag::mcap::Message> out;
+  auto r = bag::IndexedReader::open(path);
+  EXPECT_TRUE(r) << r.error().message;
+  if (!r) return out;
+  bag::MessageFilter f;
+  f.topics = {topic};
+  EXPECT_TRUE(r->read_messages(f, [&](const bag::mcap::Channel&, const bag::mcap::Message& m) {
+    out.push_back(m);
+    return true;
+  }));
+  return out;
+}
+
+}  // namespace
+
+TEST(Recorder, RecordsEveryMessageOfReliableTopicsWithSchemaAndQosMetadata) {
+  TempDir dir;
+  const auto g = test_graph("rec");
+  bag::RecorderOptions ro;
+  ro.output_path = dir.file("rec.mcap");
+  ro.topics = {"/ticks"};
+  ro.graph = g;
+  ro.writer.chunk_size_bytes = 2000;
+  auto rec = bag::Recorder::create(ro);
+  ASSERT_TRUE(rec) << rec.error().message;
+  std::atomic<bool> stop{false};
+  std::thread t([&] { (void)rec->run(&stop); });
+  auto pub = bus::Publisher::create(g, "/ticks", bus::type_id<argraph::Clock>());
+  ASSERT_TRUE(pub) << pub.error().message;
+  ASSERT_TRUE(wait_until([&] { return pub->reliable_subscriber_count() >= 1; }, 5000ms));
+  for (int i = 0; i < 500; ++i) {
+    auto m = clock_msg(std::uint64_t(i));
+    ASSERT_TRUE(pub->publish_copy(m, 1000 + i));
+  }
+  ASSERT_TRUE(wait_until([&] { return rec->stats().messages >= 500; }, 10000ms));
+  stop = true;
+  t.join();
+  const auto st = rec->stats();
+  EXPECT_EQ(st.messages, 500u);
+  EXPECT_EQ(st.dropped, 0u);
+  auto ix = bag::IndexedReader::open(ro.output_path);
+  ASSERT_TRUE(ix) << ix.error().message;
+  ASSERT_EQ(ix->summary().channels.size(), 1u);
+  const auto& ch = ix->summary().channels.begin()->second;
+  EXPECT_EQ(ch.topic, "/ticks");
+  EXPECT_EQ(ch.message_encoding, "flatbuffer");
+  bool type_ok = false, qos_ok = false;
+  for (const auto& [k, v] : ch.metadata) {
+    type_ok |= k == "type" && v == "argraph.Clock";
+    qos_ok |= k == "qos" && v == "reliable";
+  }
+  EXPECT_TRUE(type_ok && qos_ok);
+  ASSERT_EQ(ix->summary().schemas.count(ch.schema_id), 1u);
+  const auto& schema = ix->summary().schemas.at(ch.schema_id);
+  EXPECT_EQ(schema.encoding, "flatbuffer");
+  const auto& ti = msgs::type_info<argraph::Clock>();
+  EXPECT_TRUE(std::equal(schema.data.begin(), schema.data.end(), ti.bfbs.begin(), ti.bfbs.end()));
+  const auto msgs = messages_of(ro.output_path, "/ticks");
+  ASSERT_EQ(msgs.size(), 500u);
+  for (int i = 0; i < 500; ++i) {
+    EXPECT_EQ(msgs[i].sequence, std::uint32_t(i + 1));
+    EXPECT_EQ(msgs[i].publish_time_ns, std::uint64_t(1000 + i));  // capture stamp
+    EXPECT_GT(msgs[i].log_time_ns, 1'600'000'000'000'000'000ull);  // receive wall time
+    auto want = clock_msg(std::uint64_t(i));
+    EXPECT_EQ(msgs[i].data.size(), want.size());
+  }
+}
+
+TEST(BagCli, RecordAllPicksUpNewTopicsAndClosesCleanlyOnSigint) {
+  TempDir dir;
+  const auto g = test_graph("cli");
+  const auto out = dir.file("all.mcap");
+  Child rec({bin("argraph"), "bag", "record", "-o", out, "--all", "--graph", g.name, "-q"}, {});
+  ASSERT_GT(rec.pid, 0);
+  auto x = bus::Publisher::create(g, "/x", bus::type_id<argraph::Clock>());
+  ASSERT_TRUE(x);
+  ASSERT_TRUE(wait_until([&] { return x->reliable_subscriber_count() >= 1; }, 10000ms));
+  for (int i = 0; i < 50; ++i) ASSERT_TRUE(x->publish_copy(clock_msg(std::uint64_t(i)), i));
+  auto y = bus::Publisher::create(g, "/y", bus::type_id<argraph::Clock>());  // appears later
+  ASSERT_TRUE(y);
+  ASSERT_TRUE(wait_until([&] { return y->reliable_subscriber_count() >= 1; }, 10000ms));
+  for (int i = 0; i < 20; ++i) ASSERT_TRUE(y->publish_copy(clock_msg(std::uint64_t(i)), i));
+  std::this_thread::sleep_for(200ms);
+  rec.signal(SIGINT);
+  EXPECT_EQ(rec.wait_exit(), 0);
+  auto in = bag::info(out);
+  ASSERT_TRUE(in) << in.error().message;
+  EXPECT_TRUE(in->has_summary);
+  EXPECT_EQ(in->damage, "");
+  std::map<std::string, std::uint64_t> counts;
+  for (const auto& c : in->channels) counts[c.topic] = c.message_count;
+  EXPECT_EQ(counts["/x"], 50u);
+  EXPECT_EQ(counts["/y"], 20u);
+  // `argraph bag info --json` prints the same.
+  const auto [rc, json] = bagtest::run(bin("argraph") + " bag info --json " + out);
+  EXPECT_EQ(rc, 0);
+  EXPECT_NE(json.find("\"topic\":\"/y\""), std::string::npos) << json;
+  EXPECT_NE(json.find("\"type\":\"argraph.Clock\""), std::string::npos) << json;
+}
+
+TEST(BagCli, SigkilledRecorderLeavesAFileThatRecoverRewritesWithASummary) {
+  TempDir dir;
+  const auto g = test_graph("kill");
+  const auto out = dir.file("killed.mcap");
+  Child rec({bin("argraph"), "bag", "record", "-o", out, "/big", "--graph", g.name, "-q",
+             "--chunk-size", "20000", "--compression", "none"},
+            {});
+  auto p = bus::Publisher::create(g, "/big", bus::type_id<argraph::Clock>());
+  ASSERT_TRUE(p);
+  ASSERT_TRUE(wait_until([&] { return p->reliable_subscriber_count() >= 1; }, 10000ms));
+  for (int i = 0; i < 100; ++i) ASSERT_TRUE(p->publish_copy(clock_msg(std::uint64_t(i), 5000), i));
+  // Wait until some chunks are on disk, then kill without warning.
+  ASSERT_TRUE(wait_until([&] {
+    struct stat sb{};
+    return ::stat(out.c_str(), &sb) == 0 && sb.st_size > 100000;
+  }, 10000ms));
+  std::this_thread::sleep_for(100ms);
+  rec.signal(SIGKILL);
+  rec.wait_exit();
+  auto sr = bag::StreamReader::open(out);
+  ASSERT_TRUE(sr);
+  std::string err;
+  const auto records = bagtest::canonical_stream(*sr, &err);
+  EXPECT_NE(err.find("before the Footer"), std::string::npos) << err;
+  std::size_t n = 0;
+  for (const auto& r : records) n += r.rfind("Message|", 0) == 0;
+  EXPECT_GE(n, 20u);
+  const auto fixed = dir.file("fixed.mcap");
+  const auto [rc, text] = bagtest::run(bin("argraph") + " bag recover " + out + " " + fixed);
+  EXPECT_EQ(rc, 0) << text;
+  EXPECT_NE(text.find("recovered " + std::to_string(n) + " messages"), std::string::npos) << text;
+  auto in = bag::info(fixed);
+  ASSERT_TRUE(in);
+  EXPECT_TRUE(in->has_summary);
+  EXPECT_EQ(in->message_count, n);
+}
+
+TEST(Player, RepublishesWithRecordedTimingRemapsAndClock) {
+  TempDir dir;
+  const auto g = test_graph("play");
+  const auto file = dir.file("t.mcap");
+  write_clock_file(file, "/cam", 20, 33'333'333);  // 30 Hz
+  auto sub = bus::Subscriber::create(g, "/cam2", bus::TypeId{}, {bus::Reliability::kReliable});
+  auto clk = bus::Subscriber::create(g, "/clock", bus::TypeId{}, {bus::Reliability::kReliable});
+  ASSERT_TRUE(sub && clk);
+  bag::PlayerOptions po;
+  po.path = file;
+  po.graph = g;
+  po.clock = true;
+  po.remaps = {{"/cam", "/cam2"}};
+  auto player = bag::Player::create(po);
+  ASSERT_TRUE(player) << player.error().message;
+  std::vector<std::int64_t> arrivals;
+  std::vector<std::uint64_t> stamps, clocks;
+  std::atomic<bool> done{false};
+  std::thread t([&] {
+    while (!done || arrivals.size() < 20) {
+      auto w = sub->wait(100ms);
+      if (!w || !*w) {
+        if (done) break;
+        continue;
+      }
+      while (auto s = sub->take()) {
+        if (!*s) break;
+        arrivals.push_back(steady_now_ns());
+        stamps.push_back(std::uint64_t((*s)->stamp_ns()));
+      }
+    }
+  });
+  auto rep = player->run();
+  done = true;
+  t.join();
+  ASSERT_TRUE(rep) << rep.error().message;
+  EXPECT_EQ(rep->messages, 20u);
+  ASSERT_EQ(arrivals.size(), 20u);
+  // Capture stamps are the recorded publish times.
+  for (int i = 0; i < 20; ++i) EXPECT_EQ(stamps[i], 1'000'000'000'000ull + std::uint64_t(i) * 33'333'333 - 5);
+  // The whole replay takes the recorded 19 periods (loose bound: this machine is shared).
+  const double span_ms = double(arrivals.back() - arrivals.front()) * 1e-6;
+  EXPECT_GT(span_ms, 19 * 33.3 * 0.9);
+  EXPECT_LT(span_ms, 19 * 33.3 * 1.5);
+  while (auto s = clk->take()) {
+    if (!*s) break;
+    const auto* c = flatbuffers::GetRoot<argraph::Clock>((*s)->data().data());
+    clocks.push_back(c->stamp_ns());
+  }
+  ASSERT_EQ(clocks.size(), 20u);
+  EXPECT_EQ(clocks[3], 1'000'000'000'000ull + 3 * 33'333'333ull);  // log time
+}
+
+TEST(Player, RateStartDurationAndTopicFiltersSelectTheRange) {
+  TempDir dir;
+  const auto g = test_graph("range");
+  const auto file = dir.file("r.mcap");
+  write_clock_file(file, "/a", 100, 10'000'000);  // 100 Hz, 1 s
+  auto sub = bus::Subscriber::create(g, "/a", bus::TypeId{}, {bus::Reliability::kReliable});
+  ASSERT_TRUE(sub);
+  bag::PlayerOptions po;
+  po.path = file;
+  po.graph = g;
+  po.rate = 4;
+  po.start_s = 0.2;
+  po.duration_s = 0.5;
+  auto player = bag::Player::create(po);
+  ASSERT_TRUE(player);
+  auto rep = player->run();
+  ASSERT_TRUE(rep) << rep.error().message;
+  EXPECT_EQ(rep->messages, 50u);  // log times [0.2 s, 0.7 s)
+  EXPECT_LT(rep->wall_s, 0.4);    // 0.5 s of log time at rate 4 = 0.125 s
+  std::vector<std::uint64_t> stamps;
+  while (auto s = sub->take()) {
+    if (!*s) break;
+    stamps.push_back(std::uint64_t((*s)->stamp_ns()));
+  }
+  ASSERT_EQ(stamps.size(), 50u);
+  EXPECT_EQ(stamps.front(), 1'000'000'000'000ull + 20 * 10'000'000ull - 5);
+  po.topics = {"/nothing"};
+  auto none = bag::Player::create(po);
+  ASSERT_TRUE(none);
+  auto rep2 = none->run();
+  ASSERT_TRUE(rep2);
+  EXPECT_EQ(rep2->messages, 0u);
+}
+
+TEST(Player, LockstepTimeoutNamesTheTopicsStillWaiting) {
+  TempDir dir;
+  const auto g = test_graph("lsto");
+  const auto file = dir.file("l.mcap");
+  write_clock_file(file, "/in", 3, 1'000'000);
+  // A topic (same options as the file's) with a subscriber that never acks.
+  bus::TopicOptions to;
+  to.slot_bytes = 4096;
+  to.slots = 64;
+  auto owner = bus::Publisher::create(g, "/in", bus::type_id<argraph::Clock>(), to);
+  ASSERT_TRUE(owner) << owner.error().message;
+  auto sub = bus::Subscriber::create(g, "/in", bus::TypeId{});
+  ASSERT_TRUE(sub);
+  bag::PlayerOptions po;
+  po.path = file;
+  po.graph = g;
+  po.lockstep = true;
+  po.lockstep_timeout = 300ms;
+  auto player = bag::Player::create(po);
+  ASSERT_TRUE(player);
+  auto rep = player->run();
+  ASSERT_FALSE(rep);
+  EXPECT_EQ(rep.error().code, bag::Error::kTimeout);
+  EXPECT_NE(rep.error().message.find("/in (sequence 1: 0 of 1 subscribers acked)"), std::string::npos)
+      << rep.error().message;
+}
+
+// Player -> /in -> relay1 -> /a -> relay2 (slow) -> /b -> relay3 -> /c -> recorder (acks).
+TEST(Lockstep, ThreeProcessGraphGivesIdenticalOutputsOnEveryReplay) {
+  if (::access(bin("relay").c_str(), X_OK) != 0) GTEST_SKIP() << "nodes/relay not built";
+  TempDir dir;
+  const auto file = dir.file("in.mcap");
+  write_clock_file(file, "/in", 60, 1'000'000);  // 60 messages 1 ms apart (1 kHz)
+  std::vector<std::vector<std::vector<std::uint8_t>>> outputs;
+  for (int run = 0; run < 3; ++run) {
+    SCOPED_TRACE("replay " + std::to_string(run));
+    const auto g = test_graph("ls" + std::to_string(run));
+    const std::vector<std::string> env = {"ARGRAPH_LOCKSTEP=1", "ARGRAPH_GRAPH=" + g.name};
+    Child r1({bin("relay"), "--name", "relay1", "--remap", "in:=/in", "--remap", "out:=/a"}, env);
+    Child r2({bin("relay"), "--name", "relay2", "--remap", "in:=/a", "--remap", "out:=/b",
+              "--param", "delay_ms=2"},
+             env);
+    Child r3({bin("relay"), "--name", "relay3", "--remap", "in:=/b", "--remap", "out:=/c"}, env);
+    ASSERT_TRUE(r1.pid > 0 && r2.pid > 0 && r3.pid > 0);
+    bag::RecorderOptions ro;
+    ro.output_path = dir.file("out" + std::to_string(run) + ".mcap");
+    ro.topics = {"/c"};
+    ro.graph = g;
+    ro.lockstep = true;
+    ro.node_name = "/recorder";
+    auto rec = bag::Recorder::create(ro);
+    ASSERT_TRUE(rec) << rec.error().message;
+    std::atomic<bool> stop{false};
+    std::thread rt([&] { (void)rec->run(&stop); });
+    ASSERT_TRUE(wait_until([&] {
+      return subscribers(g, "/in") >= 1 && subscribers(g, "/a") >= 1 && subscribers(g, "/b") >= 1 &&
+             subscribers(g, "/c") >= 1;
+    }, 20000ms));
+    bag::PlayerOptions po;
+    po.path = file;
+    po.graph = g;
+    po.lockstep = true;
+    po.lockstep_timeout = 10000ms;
+    auto player = bag::Player::create(po);
+    ASSERT_TRUE(player);
+    auto rep = player->run();
+    ASSERT_TRUE(rep) << rep.error().message;
+    EXPECT_EQ(rep->messages, 60u);
+    stop = true;
+    rt.join();
+    EXPECT_EQ(rec->stats().messages, 60u);  // every input made it through the chain
+    r1.signal(SIGTERM);
+    r2.signal(SIGTERM);
+    r3.signal(SIGTERM);
+    r1.wait_exit();
+    r2.wait_exit();
+    r3.wait_exit();
+    std::vector<std::vector<std::uint8_t>> out;
+    for (const auto& m : messages_of(ro.output_path, "/c")) out.push_back(m.data);
+    outputs.push_back(std::move(out));
+    (void)bus::clean_dead_segments(g);
+  }
+  ASSERT_EQ(outputs[0].size(), 60u);
+  EXPECT_EQ(outputs[0], outputs[1]);
+  EXPECT_EQ(outputs[0], outputs[2]);
+}
