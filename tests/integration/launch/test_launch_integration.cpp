@@ -170,6 +170,17 @@ TEST(LaunchIntegration, ParamsAreCheckedAgainstTheSchemaTheExecutablePrints) {
   EXPECT_TRUE(l.matching("probe . started").empty()) << "nothing starts\n" << l.output();
 }
 
+TEST(LaunchIntegration, IncludedFilesStartTheirNodesWithTheArgumentsPassed) {
+  LauncherProcess l({graph("with_include.yaml")});
+  ASSERT_EQ(l.wait_exit(60), 0) << l.output();
+  for (const char* want : {"^\\[camera_left\\] message camera left$",
+                           "^\\[camera_right\\] message camera right$",
+                           "^\\[camera_left\\] remap image:=/camera/left/image$",
+                           "^\\[camera_right\\] param run_s=0.4$"}) {
+    EXPECT_FALSE(l.matching(want).empty()) << want << "\n" << l.output();
+  }
+}
+
 TEST(LaunchIntegration, MissingLaunchFileExitsTwoNamingTheFile) {
   LauncherProcess l({graph("no_such_file.yaml")});
   EXPECT_EQ(l.wait_exit(60), 2) << l.output();
