@@ -785,7 +785,16 @@ class Loader {
                      ok = false;
                      return;
                    }
-                   out->emplace_back(k, *s);
+                   std::string from = k;
+                   if (!identifier_keys) {  // topic names may use substitutions on both sides
+                     auto r = subst(f, key);
+                     if (!r) {
+                       ok = false;
+                       return;
+                     }
+                     from = *r;
+                   }
+                   out->emplace_back(from, *s);
                  });
     return ok;
   }

@@ -104,9 +104,10 @@ TEST_F(LaunchFileTest, ArgumentDefaultsMayUseEarlierArguments) {
 nodes:
   - name: t
     exec: talker
-    remaps: {/in: $(arg topic)}
+    remaps: {/in: $(arg topic), /$(arg side)/info: /info}
 )"));
-  EXPECT_THAT(g.nodes[0].remaps, ElementsAre(Pair("/in", "/camera/left/image")));
+  EXPECT_THAT(g.nodes[0].remaps,
+              ElementsAre(Pair("/in", "/camera/left/image"), Pair("/left/info", "/info")));
 }
 
 TEST_F(LaunchFileTest, CommandLineArgumentThatIsNotDeclaredIsAnError) {
