@@ -334,6 +334,14 @@ std::uint32_t reclaim_dead_locked(const View& v) {
     parts[i].pid.store(0, std::memory_order_release);
     ++reclaimed;
   }
+  // The table is authoritative: recount, so a participant killed inside this critical
+  // section (robust mutex recovered) cannot leave reliable_count off by one.
+  std::uint32_t reliable = 0;
+  for (std::uint32_t i = 0; i < kMaxParticipants; ++i)
+    if (parts[i].pid.load(std::memory_order_acquire) != 0 &&
+        parts[i].kind.load(std::memory_order_relaxed) == kKindReliableSubscriber)
+      ++reliable;
+  h->reliable_count.store(reliable, std::memory_order_seq_cst);
   if (reclaimed) signal_progress(h);
   return reclaimed;
 }
@@ -519,8 +527,9 @@ BusResult<std::shared_ptr<Attachment>> attach(const AttachRequest& r, std::uint6
     if (retry) continue;
     if (displaced > 0) {
       // Give the subscribers of the replaced segment (woken by `superseded`) a moment to
-      // reattach, so that they do not miss the first messages. Bounded: 500 ms.
-      const std::int64_t until = mono_ns() + 500'000'000LL;
+      // reattach, so that they do not miss the first messages. Bounded: 2 s (a loaded
+      // machine may take a while to schedule them).
+      const std::int64_t until = mono_ns() + 2'000'000'000LL;
       for (;;) {
         std::uint32_t subs = 0;
         for (std::uint32_t i = 0; i < kMaxParticipants; ++i) {

@@ -647,18 +647,23 @@ TEST(BusStress, ConcurrentPublishersAndSubscribersNeverSeeTornMessages) {
   ASSERT_TRUE(p1 && p2);
   std::atomic<bool> stop{false};
   std::atomic<long> good{0}, bad{0};
-  auto reader = [&] {
-    auto sub = Subscriber::create(g, "/stress", raw());
-    ASSERT_TRUE(sub);
-    while (!stop.load()) {
-      auto s = sub->take();
+  auto s1 = Subscriber::create(g, "/stress", raw());
+  auto s2 = Subscriber::create(g, "/stress", raw());
+  ASSERT_TRUE(s1 && s2);
+  auto reader = [&](Subscriber& sub) {
+    for (;;) {
+      const bool last_round = stop.load();  // after the writers: drain what is left, then end
+      auto s = sub.take();
       ASSERT_TRUE(s);
-      if (!s->has_value()) continue;
+      if (!s->has_value()) {
+        if (last_round) break;
+        continue;
+      }
       if (check_pattern((*s)->data())) ++good;
       else ++bad;
     }
   };
-  std::thread r1(reader), r2(reader);
+  std::thread r1(reader, std::ref(*s1)), r2(reader, std::ref(*s2));
   auto writer = [&](Publisher& p, std::uint64_t base) {
     for (std::uint64_t i = 0; i < 20000; ++i) {
       auto loan = p.loan();
