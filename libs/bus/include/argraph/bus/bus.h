@@ -33,6 +33,10 @@
 // - Lifetime: the last participant closing cleanly unlinks the segment (also with history:
 //   latched messages live as long as a participant, normally the publisher). Objects
 //   inherited through fork() never deregister in the child.
+// - Memory: the creator reserves slots x slot_bytes of /dev/shm up front (posix_fallocate), so
+//   a full /dev/shm fails create() with kSystem instead of a SIGBUS later.
+// - Segments of processes that were killed stay until clean_dead_segments() (`argraph clean`)
+//   or until a new participant of that topic reclaims them.
 // - Limits: 64 participants per topic, slots in [2, 4096], slots >= history_depth + 2.
 
 #include <sys/types.h>
