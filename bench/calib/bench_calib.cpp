@@ -1,7 +1,8 @@
 // bench_calib: registration accuracy and time against pixel noise and outliers (ours: OpenGV
 // P3P-RANSAC + Ceres; peers in the same run: OpenCV solvePnPRansac with EPnP and SQPnP, each
 // followed by solvePnPRefineLM on its inliers), and marker-tracker frames/s at 640x480 on one
-// core (ours with and without the previous-pose prior; peer: cv::aruco detectMarkers +
+// core (ours with and without the previous-pose prior, and with one adaptive-threshold pass
+// instead of OpenCV's three; peer: cv::aruco detectMarkers +
 // estimatePoseBoard). One JSON object per line on stdout.
 //   bench_calib [--trials N] [--points N] [--frames N]
 #include <algorithm>
@@ -178,8 +179,11 @@ void bench_tracker(int frames) {
     }
     images.push_back(*img);
   }
-  for (const char* impl : {"argraph", "argraph_no_prior", "opencv_aruco"}) {
-    auto tracker = calib::MarkerTracker::create(scene, cam);
+  for (const char* impl : {"argraph", "argraph_no_prior", "argraph_one_threshold", "opencv_aruco"}) {
+    calib::MarkerTrackerOptions to;
+    if (std::strcmp(impl, "argraph_one_threshold") == 0)
+      to.threshold_window_min_px = to.threshold_window_max_px = 13;  // one thresholding pass
+    auto tracker = calib::MarkerTracker::create(scene, cam, to);
     if (!tracker) return;
     auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_250);
     auto board = cv::aruco::GridBoard::create(5, 7, 0.04f, 0.01f, dict);

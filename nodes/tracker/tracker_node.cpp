@@ -28,6 +28,9 @@ void declare_params(node::Params& p) {
   p.declare_string("world_frame", "world", "parent frame of the published camera pose");
   p.declare_string("camera_frame", "", "child frame; empty: the image's frame_id");
   p.declare_bool("publish_objects", false, "publish the scene's boards as real objects on /scene/objects");
+  p.declare_int("threshold_window_min_px", 3, "detector adaptive-threshold windows: smallest", {3, 201});
+  p.declare_int("threshold_window_max_px", 23, "largest (one window = one pass, about 3x faster)", {3, 201});
+  p.declare_int("threshold_window_step_px", 10, "step between windows", {1, 200});
   p.declare_double("ransac_threshold_px", 2.0, "RANSAC inlier threshold", {0.1, 100});
   p.declare_double("prior_max_rms_px", 1.5, "refine from the previous pose while its RMS stays below this; 0: never",
                    {0, 100});
@@ -190,6 +193,9 @@ bool start(node::Node& n) {
     return n.log().error("set markers (a marker scene file) and/or external_poses (a tracker CSV)"), false;
   st->options.registration.ransac_threshold_px = p.get_double("ransac_threshold_px");
   st->options.prior_max_rms_px = p.get_double("prior_max_rms_px");
+  st->options.threshold_window_min_px = int(p.get_int("threshold_window_min_px"));
+  st->options.threshold_window_max_px = int(p.get_int("threshold_window_max_px"));
+  st->options.threshold_window_step_px = int(p.get_int("threshold_window_step_px"));
   st->world_frame = p.get_string("world_frame");
   st->camera_frame = p.get_string("camera_frame");
 

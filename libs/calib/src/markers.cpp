@@ -137,6 +137,11 @@ CalibResult<MarkerScene> load_marker_scene(const std::string& path) {
 
 bool MarkerTrackerOptions::IsValid(std::string* error) const {
   if (!registration.IsValid(error)) return false;
+  if (threshold_window_min_px < 3 || threshold_window_max_px < threshold_window_min_px ||
+      threshold_window_step_px < 1) {
+    if (error) *error = "threshold windows: need 3 <= min <= max and step >= 1";
+    return false;
+  }
   if (min_charuco_corners != 0 && min_charuco_corners < 4) {
     if (error) *error = "min_charuco_corners must be 0 or >= 4";
     return false;
@@ -187,6 +192,9 @@ CalibResult<MarkerTracker> MarkerTracker::create(const MarkerScene& scene, const
     impl->dictionary = cv::aruco::getPredefinedDictionary(dict);
     impl->params = cv::aruco::DetectorParameters::create();
     if (options.subpixel_corners) impl->params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
+    impl->params->adaptiveThreshWinSizeMin = options.threshold_window_min_px;
+    impl->params->adaptiveThreshWinSizeMax = options.threshold_window_max_px;
+    impl->params->adaptiveThreshWinSizeStep = options.threshold_window_step_px;
     impl->K = detail::camera_matrix(camera);
     impl->D = detail::dist_coeffs(camera);
     auto add_board = [&](const cv::aruco::Board& b, const scene::Pose& T) {

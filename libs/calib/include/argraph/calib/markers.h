@@ -85,6 +85,12 @@ struct MarkerTrackerOptions {
   RegistrationOptions registration;
   /// Sub-pixel corner refinement of the detector (CORNER_REFINE_SUBPIX).
   bool subpixel_corners = true;
+  /// Adaptive-threshold windows the detector tries (min, max, step; pixels, odd sizes):
+  /// OpenCV's defaults 3..23 step 10 run three thresholding passes, robust to marker size and
+  /// lighting; one window (e.g. 13..13) is about 3x faster when markers are 30..150 px.
+  int threshold_window_min_px = 3;
+  int threshold_window_max_px = 23;
+  int threshold_window_step_px = 10;
   /// Use ChArUco chessboard corners (more accurate) instead of marker corners for ChArUco
   /// boards when at least this many are interpolated; 0 disables.
   int min_charuco_corners = 4;
