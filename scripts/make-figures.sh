@@ -12,7 +12,7 @@ set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 build=${1:-$here/build}
 bin=$build/bin
-out=$here/docs/figures
+out=${2:-$here/docs/figures}
 py=/usr/bin/python3
 data=/usr/share/doc/opencv-doc/examples/data
 skdata=$($py -c 'import skimage, os; print(os.path.join(os.path.dirname(skimage.__file__), "data"))')

@@ -3,6 +3,8 @@
 #include <argraph/convert/convert.h>
 #include <spdlog/spdlog.h>
 
+#include <thread>
+
 namespace argraph::grabber {
 
 namespace {
@@ -13,8 +15,17 @@ const char* image_topic(int view) {
 }  // namespace
 
 FramePublisher::FramePublisher(node::Node& node, std::string encoding,
-                               std::vector<std::string> frame_ids)
-    : node_(node), encoding_(std::move(encoding)), frame_ids_(std::move(frame_ids)) {}
+                               std::vector<std::string> frame_ids,
+                               std::chrono::milliseconds wait_for_subscribers)
+    : node_(node), wait_(wait_for_subscribers), encoding_(std::move(encoding)),
+      frame_ids_(std::move(frame_ids)) {}
+
+void FramePublisher::await_subscriber(const node::RawPublisher& pub) {
+  const auto deadline = std::chrono::steady_clock::now() + wait_;
+  while (pub.subscriber_count() == 0 && node_.ok() && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+}
 
 bool FramePublisher::publish_calibration(int view, scene::CameraModel model) {
   model.frame_id = frame_ids_[std::min<std::size_t>(view, frame_ids_.size() - 1)];
@@ -24,6 +35,7 @@ bool FramePublisher::publish_calibration(int view, scene::CameraModel model) {
   auto pub = node_.advertise<foxglove::CameraCalibration>(
       view == 0 ? "/camera/left/calibration" : "/camera/right/calibration", latched);
   if (!pub) return node_.report_error(pub.error().message), false;
+  await_subscriber(*pub);
   auto r = pub->build_and_publish(node_.now_ns(), [&](auto& b) {
     return convert::build_calibration(b, model, node_.now_ns());
   });
@@ -44,6 +56,7 @@ bool FramePublisher::publish_view(int v, const camera::FrameView& f) {
     auto pub = node_.advertise<foxglove::RawImage>(image_topic(v), t);
     if (!pub) return node_.report_error(pub.error().message), false;
     images_[v] = std::move(*pub);
+    await_subscriber(images_[v]);
   }
   const std::string& frame = frame_ids_[std::min<std::size_t>(is_float ? 0 : v, frame_ids_.size() - 1)];
   bool converted = true;
@@ -71,6 +84,7 @@ bool FramePublisher::publish(std::span<const camera::FrameView> views) {
     auto pub = node_.advertise<foxglove::FrameTransforms>("/truth/tf");
     if (!pub) return node_.report_error(pub.error().message), false;
     truth_tf_ = std::move(*pub);
+    await_subscriber(truth_tf_);
   }
   auto r = truth_tf_.build_and_publish(views[0].stamp_ns, [&](flatbuffers::FlatBufferBuilder& b) {
     std::vector<flatbuffers::Offset<foxglove::FrameTransform>> tfs;

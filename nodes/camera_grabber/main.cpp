@@ -38,6 +38,8 @@ node::Params declare() {
   p.declare_string("trigger", "off", "off, software, or a trigger line name (Line1)");
   p.declare_int("buffers", 8, "driver buffers in the pool", {2, 256});
   p.declare_bool("loop", false, "files/video: start again at the end");
+  p.declare_double("wait_for_subscribers_s", 0, "wait this long for a first subscriber of each "
+                   "new topic (recorders discovering topics)", {0, 3600});
   p.declare_int("frames", 0, "stop after this many frames (0: run until stopped)", {0, 1e12});
   return p;
 }
@@ -85,7 +87,8 @@ int main(int argc, char** argv) {
   n.log().info("{}", (*source)->describe());
 
   grabber::FramePublisher out(n, p.get_string("encoding"),
-                             {p.get_string("frame_id"), p.get_string("frame_id_right")});
+                             {p.get_string("frame_id"), p.get_string("frame_id_right")},
+                             std::chrono::milliseconds(std::int64_t(1000 * p.get_double("wait_for_subscribers_s"))));
   const std::string calib[2] = {p.get_string("calibration"), p.get_string("calibration_right")};
   const auto known = (*source)->cameras();
   for (int v = 0; v < std::min((*source)->views(), 2); ++v) {

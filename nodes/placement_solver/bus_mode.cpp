@@ -189,6 +189,16 @@ class PlacementNode {
     const argraph::Transform pose(argraph::Vec3(t.x(), t.y(), t.z()), q.x(), q.y(), q.z(), q.w());
     std::vector<argraph::Vec3> contacts;
     for (const Vector3d& c : s.contacts_camera_m) contacts.emplace_back(c.x(), c.y(), c.z());
+    // The pose goes out before the result, so that whoever waits for the result (the
+    // scenario's frame barrier) knows the pose has been published.
+    if (s.status != pl::PlacementStatus::kStartedInCollision) {  // else the object was not placed
+    auto tf = tf_pub_.build_and_publish(depth_stamp_ns_, [&](auto& b) {
+      std::vector<flatbuffers::Offset<foxglove::FrameTransform>> v{
+          convert::build_transform(b, s.T_camera_object, depth_frame_, id, depth_stamp_ns_)};
+      return foxglove::CreateFrameTransforms(b, b.CreateVector(v));
+    });
+    if (!tf) n_.report_error(tf.error().message);
+    }
     auto r = result_pub_.build_and_publish(depth_stamp_ns_, [&](auto& b) {
       return argraph::CreatePlacementResultDirect(b, std::uint64_t(depth_stamp_ns_), id.c_str(),
                                                   status_msg(s.status), &pose, &contacts,
@@ -196,13 +206,6 @@ class PlacementNode {
                                                   s.message.c_str());
     });
     if (!r) n_.report_error(r.error().message);
-    if (s.status == pl::PlacementStatus::kStartedInCollision) return;  // the object was not placed
-    auto tf = tf_pub_.build_and_publish(depth_stamp_ns_, [&](auto& b) {
-      std::vector<flatbuffers::Offset<foxglove::FrameTransform>> v{
-          convert::build_transform(b, s.T_camera_object, depth_frame_, id, depth_stamp_ns_)};
-      return foxglove::CreateFrameTransforms(b, b.CreateVector(v));
-    });
-    if (!tf) n_.report_error(tf.error().message);
   }
 
   void invalid(const std::string& id, const std::string& why) {

@@ -2,7 +2,15 @@
 // /scene/objects (argraph.SceneObjects) and, for every message on the trigger topic (by
 // default each new depth map), one argraph.PlacementRequest per object marked `drop: true`,
 // so that virtual objects fall onto the real surfaces of the current view.
+//
+// Frame barrier: the left image of a frame is held until the placement results of that
+// frame's requests are in, then republished on `image_out` (default /scenario/image). A
+// renderer fed from there draws each frame with its own depth map and resting poses, which
+// makes lockstep replays reproduce every composite exactly.
+#include <map>
+
 #include <argraph/msgs/PlacementRequest_generated.h>
+#include <argraph/msgs/PlacementResult_generated.h>
 #include <argraph/msgs/RawImage_generated.h>
 #include <argraph/msgs/SceneObjects_generated.h>
 #include <argraph/node/start.h>
@@ -33,6 +41,8 @@ int main(int argc, char** argv) {
   params.declare_string("scene", "", "scene file (format argraph.scene/1)");
   params.declare_string("trigger", "/stereo/depth", "each message here re-sends the drop requests");
   params.declare_int("max_steps", 20000, "step budget of each placement", {1, 1e7});
+  params.declare_string("image_in", "/camera/left/image", "images to hold back (empty: no barrier)");
+  params.declare_string("image_out", "/scenario/image", "where held images are republished");
   auto started = node::start_node(argc, argv, "scenario", std::move(params),
                                   "Publishes the scene's objects and placement requests");
   if (!started.node) return started.exit_code;
@@ -64,8 +74,51 @@ int main(int argc, char** argv) {
   n.log().info("published {} objects on /scene/objects", scene->objects.size());
 
   const std::uint32_t max_steps = std::uint32_t(n.params().get_int("max_steps"));
+  int drops = 0;
+  for (const auto& o : scene->objects) drops += (o.drop && !o.real) ? 1 : 0;
+
+  // The frame barrier: held images by capture stamp, and results still awaited per stamp.
+  std::map<std::int64_t, std::vector<std::byte>> held;
+  std::map<std::int64_t, int> awaited;
+  node::RawPublisher image_pub;
+  auto release = [&](std::int64_t stamp) {
+    auto it = held.find(stamp);
+    if (it == held.end() || awaited.count(stamp)) return;
+    if (!image_pub.valid()) {
+      bus::TopicOptions t;
+      t.slot_bytes = it->second.size() + (64 << 10);
+      auto p = n.advertise<foxglove::RawImage>(n.params().get_string("image_out"), t);
+      if (!p) return n.report_error(p.error().message);
+      image_pub = std::move(*p);
+    }
+    if (auto r = image_pub.publish_bytes(it->second, stamp); !r) n.report_error(r.error().message);
+    held.erase(held.begin(), std::next(it));  // older frames that never got depth go too
+  };
+  std::vector<node::Subscription> barrier;
+  if (!n.params().get_string("image_in").empty()) {
+    auto img = n.subscribe_raw(n.params().get_string("image_in"), bus::TypeId{},
+                               [&](const bus::Sample& s) {
+                                 held[s.stamp_ns()].assign(s.data().begin(), s.data().end());
+                                 if (!drops) release(s.stamp_ns());
+                               });
+    auto res = n.subscribe<argraph::PlacementResult>(
+        "/placement/result", [&](const argraph::PlacementResult& r, const bus::Sample&) {
+          const auto stamp = std::int64_t(r.stamp_ns());
+          auto it = awaited.find(stamp);
+          if (it == awaited.end()) return;
+          if (--it->second == 0) {
+            awaited.erase(it);
+            release(stamp);
+          }
+        });
+    if (!img || !res) return n.log().error("cannot subscribe the barrier topics"), 1;
+    barrier.push_back(std::move(*img));
+    barrier.push_back(std::move(*res));
+  }
+
   auto sub = n.subscribe_raw(
       n.params().get_string("trigger"), bus::TypeId{}, [&](const bus::Sample& s) {
+        if (drops) awaited[s.stamp_ns()] = drops;
         for (const auto& o : scene->objects) {
           if (!o.drop || o.real) continue;
           auto sent = request_pub->build_and_publish(s.stamp_ns(), [&](auto& b) {

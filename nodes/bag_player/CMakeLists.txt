@@ -1,0 +1,1 @@
+argraph_executable(bag_player SOURCES main.cpp LIBS argraph::node argraph::bag)

@@ -1,0 +1,59 @@
+// bag_player: `argraph bag play` as a node, so that launch files can start it (and stop the
+// graph when it is done: required: true). Parameters mirror the command's flags.
+#include <thread>
+
+#include <argraph/bag/player.h>
+#include <argraph/node/start.h>
+#include <spdlog/spdlog.h>
+
+using namespace argraph;
+
+int main(int argc, char** argv) {
+  node::Params params;
+  params.declare_string("file", "", "MCAP file to play");
+  params.declare_double("rate", 1.0, "speed factor", {1e-3, 1e3});
+  params.declare_bool("loop", false, "start again at the end");
+  params.declare_string_list("topics", {}, "only these recorded topics (empty: all)");
+  params.declare_bool("clock", false, "publish log time on /clock");
+  params.declare_bool("lockstep", false, "send each message when the graph is idle again");
+  params.declare_double("lockstep_timeout_s", 30, "longest wait for the graph per message", {0.01, 3600});
+  params.declare_double("wait_for_subscribers_s", 10, "wait this long for subscribers first", {0, 3600});
+  params.declare_double("start_s", 0, "skip this many seconds of the file", {0, 1e9});
+  params.declare_double("duration_s", -1, "play at most this many seconds (<0: all)");
+  auto started = node::start_node(argc, argv, "bag_player", std::move(params),
+                                  "Replays an MCAP file on the bus (lockstep optional)");
+  if (!started.node) return started.exit_code;
+  node::Node& n = *started.node;
+  const node::Params& p = n.params();
+  bag::PlayerOptions o;
+  o.path = p.get_string("file");
+  o.rate = p.get_double("rate");
+  o.loop = p.get_bool("loop");
+  o.topics = p.get_string_list("topics");
+  o.clock = p.get_bool("clock");
+  o.lockstep = p.get_bool("lockstep");
+  o.lockstep_timeout = std::chrono::milliseconds(std::int64_t(1000 * p.get_double("lockstep_timeout_s")));
+  o.wait_for_subscribers =
+      std::chrono::milliseconds(std::int64_t(1000 * p.get_double("wait_for_subscribers_s")));
+  o.start_s = p.get_double("start_s");
+  o.duration_s = p.get_double("duration_s");
+  o.graph = n.graph();
+  auto player = bag::Player::create(o);
+  if (!player) return n.log().error("{}", player.error().message), 1;
+  std::atomic<bool> stop{false}, done{false};
+  bag::BagResult<bag::PlayReport> report = bag::PlayReport{};
+  std::thread t([&] {
+    report = player->run(&stop, [&](const bag::PlayProgress& pr) {
+      n.log().debug("{:.2f}/{:.2f} s, {} messages", pr.position_s, pr.total_s, pr.messages);
+    });
+    done = true;
+  });
+  while (!done && n.ok()) (void)n.spin_once(std::chrono::milliseconds(100));
+  stop = true;
+  t.join();
+  if (!report) return n.log().error("{}", report.error().message), 1;
+  n.log().info("played {} messages in {:.2f} s (lockstep wait mean {:.0f} us, max {:.0f} us)",
+               report->messages, report->wall_s, report->lockstep_wait_mean_us,
+               report->lockstep_wait_max_us);
+  return 0;
+}

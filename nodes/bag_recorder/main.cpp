@@ -1,0 +1,46 @@
+// bag_recorder: `argraph bag record` as a node for launch files. Records until SIGINT/SIGTERM
+// (the launcher stops it last-started-first), then writes the summary.
+#include <thread>
+
+#include <argraph/bag/recorder.h>
+#include <argraph/node/start.h>
+#include <spdlog/spdlog.h>
+
+using namespace argraph;
+
+int main(int argc, char** argv) {
+  node::Params params;
+  params.declare_string("output", "session.mcap", "MCAP file to write");
+  params.declare_string_list("topics", {}, "topics to record (empty: all, new ones included)");
+  params.declare_string("compression", "lz4", "chunk compression", {"zstd", "lz4", "none"});
+  params.declare_int("chunk_size", 4 << 20, "chunk size in bytes", {1024, 1 << 30});
+  params.declare_bool("lockstep", false, "ack each message for lockstep replay");
+  auto started = node::start_node(argc, argv, "bag_recorder", std::move(params),
+                                  "Records bus topics into an MCAP file");
+  if (!started.node) return started.exit_code;
+  node::Node& n = *started.node;
+  const node::Params& p = n.params();
+  bag::RecorderOptions o;
+  o.output_path = p.get_string("output");
+  o.topics = p.get_string_list("topics");
+  o.all = o.topics.empty();
+  auto compression = bag::parse_compression(p.get_string("compression"));
+  if (!compression) return n.log().error("{}", compression.error().message), 2;
+  o.writer.compression = *compression;
+  o.writer.chunk_size_bytes = std::uint64_t(p.get_int("chunk_size"));
+  o.lockstep = p.get_bool("lockstep") || n.lockstep();
+  o.node_name = n.fully_qualified_name();
+  o.graph = n.graph();
+  auto recorder = bag::Recorder::create(o);
+  if (!recorder) return n.log().error("{}", recorder.error().message), 1;
+  std::atomic<bool> stop{false};
+  bag::BagResult<bag::RecorderStats> stats = bag::RecorderStats{};
+  std::thread t([&] { stats = recorder->run(&stop); });
+  while (n.ok()) (void)n.spin_once(std::chrono::milliseconds(100));
+  stop = true;
+  t.join();
+  if (!stats) return n.log().error("{}", stats.error().message), 1;
+  n.log().info("recorded {} messages ({} bytes, {} dropped) into {}", stats->messages,
+               stats->bytes, stats->dropped, o.output_path);
+  return stats->dropped ? 1 : 0;
+}
