@@ -228,6 +228,33 @@ TEST_F(NodeProcesses, LockstepAcksArriveAfterTheOutputsTheyCover) {
   EXPECT_EQ(wait_exit(relay.pid), 0);
 }
 
+TEST_F(NodeProcesses, RelayDropEveryDropsEveryNthMessage) {
+  setenv("ARGRAPH_LOCKSTEP", "1", 1);  // acks tell when the relay handled each input
+  bus::Graph g{graph_};
+  auto acks = bus::Subscriber::create(g, "/argraph/lockstep", type_id<argraph::LockstepAck>());
+  auto out = bus::Subscriber::create(g, "/out", type_id<argraph::Clock>());
+  ASSERT_TRUE(acks && out);
+  Child relay = start_relay({"--param", "drop_every=2"});
+  auto in = bus::Publisher::create(g, "/in", type_id<argraph::Clock>());
+  ASSERT_TRUE(in);
+  std::vector<std::uint64_t> relayed;
+  for (std::uint64_t i = 1; i <= 6; ++i) {
+    ASSERT_TRUE(in->publish_copy(clock_bytes(i), std::int64_t(i)));
+    ASSERT_TRUE(*acks->wait(20s)) << "no ack for message " << i;
+    auto a = acks->take();
+    ASSERT_TRUE(a && *a);
+    while (true) {
+      auto o = out->take();
+      ASSERT_TRUE(o);
+      if (!*o) break;
+      relayed.push_back(flatbuffers::GetRoot<argraph::Clock>((*o)->data().data())->stamp_ns());
+    }
+  }
+  EXPECT_EQ(relayed, (std::vector<std::uint64_t>{1, 3, 5}));
+  kill(relay.pid, SIGTERM);
+  EXPECT_EQ(wait_exit(relay.pid), 0);
+}
+
 TEST_F(NodeProcesses, TopicEchoJsonPrintsTheFieldsOfAPublishedMessage) {
   bus::TopicOptions latched;
   latched.history_depth = 1;
