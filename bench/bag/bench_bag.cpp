@@ -9,6 +9,8 @@
 //                      (real processes, nodes/relay) and whether 3 replays gave identical outputs
 // Usage: bench_bag [--dir DIR] [--frames N] [--quick]   (DIR default: /tmp)
 #include <fcntl.h>
+#include <pthread.h>
+#include <sched.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/wait.h>
@@ -86,9 +88,10 @@ struct RecordResult {
 };
 
 RecordResult mcap_write(const std::string& path, const std::vector<std::vector<std::uint8_t>>& frames,
-                        int n, bag::Compression c) {
+                        int n, bag::Compression c, bool thread) {
   bag::WriterOptions o;
   o.compression = c;
+  o.background_thread = thread;
   const std::int64_t t0 = steady_now_ns();
   auto w = bag::McapWriter::open(path, o);
   if (!w) return {};
@@ -161,7 +164,7 @@ double pct(std::vector<double> v, double p) {
   return v[std::min(i, v.size() - 1)];
 }
 
-void replay_jitter(const std::string& dir, int n) {
+void replay_jitter(const std::string& dir, int n, int rt_priority) {
   const std::string path = dir + "/bench_bag_30hz.mcap";
   write_clock_file(path, "/cam", n, 33'333'333);
   const bus::Graph g{"benchbagj_" + std::to_string(::getpid())};
@@ -171,10 +174,16 @@ void replay_jitter(const std::string& dir, int n) {
   bag::PlayerOptions po;
   po.path = path;
   po.graph = g;
+  po.realtime_priority = rt_priority;
   auto player = bag::Player::create(po);
   if (!sub || !player) return;
   std::vector<std::int64_t> at;
   std::thread t([&] {
+    if (rt_priority > 0) {
+      sched_param sp{};
+      sp.sched_priority = rt_priority;
+      pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+    }
     while (int(at.size()) < n) {
       auto w = sub->wait(std::chrono::seconds(2));
       if (!w || !*w) break;
@@ -190,9 +199,9 @@ void replay_jitter(const std::string& dir, int n) {
   for (std::size_t i = 1; i < at.size(); ++i) {
     err_us.push_back(std::fabs(double(at[i] - at[i - 1]) - 33'333'333.0) * 1e-3);
   }
-  std::printf("{\"bench\":\"bag_replay_jitter\",\"rate_hz\":30,\"messages\":%zu,\"p50_us\":%.1f,"
-              "\"p99_us\":%.1f,\"max_us\":%.1f,\"publish_lateness_p99_us\":%.1f}\n",
-              at.size(), pct(err_us, 0.5), pct(err_us, 0.99),
+  std::printf("{\"bench\":\"bag_replay_jitter\",\"rate_hz\":30,\"realtime\":%s,\"messages\":%zu,"
+              "\"p50_us\":%.1f,\"p99_us\":%.1f,\"max_us\":%.1f,\"publish_lateness_p99_us\":%.1f}\n",
+              rep && rep->realtime ? "true" : "false", at.size(), pct(err_us, 0.5), pct(err_us, 0.99),
               err_us.empty() ? 0.0 : *std::max_element(err_us.begin(), err_us.end()),
               rep ? rep->lateness_p99_us : -1.0);
   std::fflush(stdout);
@@ -308,14 +317,18 @@ int main(int argc, char** argv) {
   const std::string path = dir + "/bench_bag.mcap";
   const std::string raw_path = dir + "/bench_bag.raw";
   (void)raw_write_mb_s(raw_path, pool, frames / 4);  // warm up the page cache and allocator
-  for (auto c : {bag::Compression::kNone, bag::Compression::kLz4, bag::Compression::kZstd}) {
-    const double raw = raw_write_mb_s(raw_path, pool, frames);
-    const RecordResult r = mcap_write(path, pool, frames, c);
-    const char* name = c == bag::Compression::kNone ? "none" : c == bag::Compression::kLz4 ? "lz4" : "zstd";
-    std::printf("{\"bench\":\"bag_record\",\"compression\":\"%s\",\"frame_bytes\":%zu,\"frames\":%d,"
-                "\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,\"of_raw\":%.2f,\"ratio\":%.2f}\n",
-                name, kFrameBytes, frames, r.mb_s, raw, raw > 0 ? r.mb_s / raw : 0, r.ratio);
-    std::fflush(stdout);
+  for (bool thread : {false, true}) {
+    for (auto c : {bag::Compression::kNone, bag::Compression::kLz4, bag::Compression::kZstd}) {
+      const double raw = raw_write_mb_s(raw_path, pool, frames);
+      const RecordResult r = mcap_write(path, pool, frames, c, thread);
+      const char* name = c == bag::Compression::kNone ? "none" : c == bag::Compression::kLz4 ? "lz4" : "zstd";
+      std::printf("{\"bench\":\"bag_record\",\"compression\":\"%s\",\"writer_thread\":%s,"
+                  "\"frame_bytes\":%zu,\"frames\":%d,\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,"
+                  "\"of_raw\":%.2f,\"ratio\":%.2f}\n",
+                  name, thread ? "true" : "false", kFrameBytes, frames, r.mb_s, raw,
+                  raw > 0 ? r.mb_s / raw : 0, r.ratio);
+      std::fflush(stdout);
+    }
   }
   {
     const double raw = raw_write_mb_s(raw_path, pool, frames);
@@ -328,7 +341,8 @@ int main(int argc, char** argv) {
                 static_cast<unsigned long long>(dropped));
     std::fflush(stdout);
   }
-  replay_jitter(dir, quick ? 60 : 150);
+  replay_jitter(dir, quick ? 60 : 150, 0);
+  replay_jitter(dir, quick ? 60 : 150, 20);
   lockstep(dir, quick ? 100 : 300);
   return 0;
 }

@@ -121,6 +121,8 @@ int play(const std::vector<std::string>& args_in, const std::string& prog) {
   app.add_option("--lockstep-timeout-ms", timeout_ms, "lockstep: longest wait for the graph");
   app.add_option("--wait-for-subscribers-ms", wait_ms,
                  "wait up to this long for a subscriber on every topic before starting");
+  app.add_option("--realtime", po.realtime_priority,
+                 "replay thread SCHED_FIFO at this priority (1-99) for steadier timing");
   app.add_option("--graph", graph, "graph name (default: ARGRAPH_GRAPH or 'default')");
   app.add_flag("--quiet,-q", quiet, "no progress output");
   std::vector<std::string> args(args_in.rbegin(), args_in.rend());

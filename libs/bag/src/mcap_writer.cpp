@@ -8,7 +8,10 @@
 #include <cerrno>
 #include <cstring>
 #include <map>
+#include <condition_variable>
+#include <mutex>
 #include <optional>
+#include <thread>
 
 #include "byte_io.h"
 #include "codec.h"
@@ -90,23 +93,32 @@ struct McapWriter::Impl {
 
   std::uint64_t pos() const { return written + out.size(); }
   ~Impl() {
+    stop_worker();
     if (fd >= 0) ::close(fd);
   }
 
-  BagResult<void> check() const {
+  BagResult<void> check() {
+    std::lock_guard<std::mutex> lk(mu);
     if (poisoned) return unexpected(*poisoned);
     if (closed) return fail(Error::kClosed, path + ": writer already closed");
     return {};
   }
 
-  BagResult<void> write_all(std::span<const std::uint8_t> bytes) {
-    if (in_data_section && opt.data_section_crc) data_crc = mcap::crc32(bytes, data_crc);
+  // Writes bytes to the file. `known_crc` (the CRC-32 of exactly these bytes, when the
+  // caller has it) saves a second pass for the data-section CRC.
+  BagResult<void> write_all(std::span<const std::uint8_t> bytes,
+                            std::optional<std::uint32_t> known_crc = std::nullopt) {
+    if (in_data_section && opt.data_section_crc) {
+      data_crc = known_crc ? mcap::crc32_combine(data_crc, *known_crc, bytes.size())
+                           : mcap::crc32(bytes, data_crc);
+    }
     const std::uint8_t* p = bytes.data();
     std::size_t n = bytes.size();
     while (n > 0) {
       const ssize_t w = ::write(fd, p, n);
       if (w < 0) {
         if (errno == EINTR) continue;
+        std::lock_guard<std::mutex> lk(mu);
         poisoned = Failure<Error>{Error::kIo, path + ": write failed at byte " +
                                                   std::to_string(written) + ": " +
                                                   std::strerror(errno)};
@@ -116,6 +128,7 @@ struct McapWriter::Impl {
       n -= std::size_t(w);
       written += std::uint64_t(w);
     }
+    std::lock_guard<std::mutex> lk(mu);
     stats.file_bytes = written;
     return {};
   }
@@ -129,62 +142,144 @@ struct McapWriter::Impl {
 
   void append(const mcap::Record& r, Bytes* to) { mcap::append_record(to, r, opt.pad_records); }
 
-  BagResult<void> finish_chunk() {
-    if (chunk.empty()) return {};
-    const std::uint32_t crc = opt.chunk_crc ? mcap::crc32(chunk) : 0;
-    std::span<const std::uint8_t> payload = chunk;
+  // A completed chunk on its way to the file.
+  struct ChunkJob {
+    Bytes records;
+    std::uint64_t start_ns = 0, end_ns = 0;
+    bool has_messages = false;
+    std::vector<mcap::MessageIndex> index;
+  };
+  // Worker thread (background_thread): one job in flight, buffers recycled.
+  std::mutex mu;
+  std::condition_variable cv;
+  std::optional<ChunkJob> pending;
+  bool busy = false, quit = false;
+  std::thread worker;
+  Bytes spare;
+  Bytes job_out;
+
+  // Compresses, checksums and writes one chunk and its message indexes. Runs on the worker
+  // thread (background_thread) or inline; the main thread touches no file state meanwhile.
+  BagResult<void> process(ChunkJob& job) {
+    const Bytes& chunk_bytes = job.records;
+    const std::uint32_t crc = opt.chunk_crc ? mcap::crc32(chunk_bytes) : 0;
+    std::span<const std::uint8_t> payload = chunk_bytes;
     if (opt.compression != Compression::kNone) {
-      auto c = compressor.compress(chunk, &compressed);
-      if (!c) return c;
+      auto c = compressor.compress(chunk_bytes, &compressed);
+      if (!c) {
+        std::lock_guard<std::mutex> lk(mu);
+        poisoned = c.error();
+        return c;
+      }
       payload = compressed;
     }
     const std::string_view comp = compression_name(opt.compression);
-    // Chunk record prefix and fixed fields, then the payload written without a copy.
-    const std::uint64_t chunk_start = pos();
+    const std::uint64_t chunk_start = written;
+    job_out.clear();
     {
-      mcap::ByteWriter w(&out);
+      mcap::ByteWriter w(&job_out);
       const std::uint64_t content = 8 + 8 + 8 + 4 + 4 + comp.size() + 8 + payload.size();
       w.u8(std::uint8_t(mcap::Opcode::kChunk));
       w.u64(content);
-      w.u64(chunk_has_messages ? chunk_start_ns : 0);
-      w.u64(chunk_has_messages ? chunk_end_ns : 0);
-      w.u64(chunk.size());
+      w.u64(job.has_messages ? job.start_ns : 0);
+      w.u64(job.has_messages ? job.end_ns : 0);
+      w.u64(chunk_bytes.size());
       w.u32(crc);
       w.str(comp);
       w.u64(payload.size());
     }
-    auto r = flush_out();
+    auto r = write_all(job_out);
     if (!r) return r;
-    r = write_all(payload);
+    std::optional<std::uint32_t> payload_crc;
+    if (opt.compression == Compression::kNone && opt.chunk_crc) payload_crc = crc;
+    r = write_all(payload, payload_crc);
     if (!r) return r;
-    const std::uint64_t chunk_length = pos() - chunk_start;
     mcap::ChunkIndex ci;
-    ci.message_start_time_ns = chunk_has_messages ? chunk_start_ns : 0;
-    ci.message_end_time_ns = chunk_has_messages ? chunk_end_ns : 0;
+    ci.message_start_time_ns = job.has_messages ? job.start_ns : 0;
+    ci.message_end_time_ns = job.has_messages ? job.end_ns : 0;
     ci.chunk_start_offset = chunk_start;
-    ci.chunk_length = chunk_length;
+    ci.chunk_length = written - chunk_start;
     ci.compression = std::string(comp);
     ci.compressed_size = payload.size();
-    ci.uncompressed_size = chunk.size();
-    const std::uint64_t mi_start = pos();
+    ci.uncompressed_size = chunk_bytes.size();
+    job_out.clear();
     if (opt.message_indexes) {
-      for (const auto& mi : chunk_index) {
-        ci.message_index_offsets.emplace_back(mi.channel_id, pos());
-        append(mi, &out);
+      for (const auto& mi : job.index) {
+        ci.message_index_offsets.emplace_back(mi.channel_id, written + job_out.size());
+        append(mi, &job_out);
       }
     }
-    ci.message_index_length = pos() - mi_start;
-    r = flush_out();
+    ci.message_index_length = job_out.size();
+    r = write_all(job_out);
     if (!r) return r;
+    std::lock_guard<std::mutex> lk(mu);
     if (opt.chunk_indexes) chunk_indexes.push_back(std::move(ci));
     st.chunk_count++;
     stats.chunks++;
-    stats.uncompressed_chunk_bytes += chunk.size();
+    stats.uncompressed_chunk_bytes += chunk_bytes.size();
     stats.compressed_chunk_bytes += payload.size();
-    chunk.clear();
+    return {};
+  }
+
+  void worker_loop() {
+    for (;;) {
+      std::unique_lock<std::mutex> lk(mu);
+      cv.wait(lk, [&] { return pending.has_value() || quit; });
+      if (!pending) return;
+      ChunkJob job = std::move(*pending);
+      pending.reset();
+      busy = true;
+      lk.unlock();
+      (void)process(job);  // errors poison the writer
+      job.records.clear();
+      lk.lock();
+      spare = std::move(job.records);
+      busy = false;
+      cv.notify_all();
+    }
+  }
+
+  // Waits until no chunk is in flight; returns the worker's error, if any.
+  BagResult<void> wait_idle() {
+    std::unique_lock<std::mutex> lk(mu);
+    cv.wait(lk, [&] { return !pending && !busy; });
+    if (poisoned) return unexpected(*poisoned);
+    return {};
+  }
+
+  void stop_worker() {
+    if (!worker.joinable()) return;
+    {
+      std::lock_guard<std::mutex> lk(mu);
+      quit = true;
+    }
+    cv.notify_all();
+    worker.join();
+  }
+
+  BagResult<void> finish_chunk() {
+    if (chunk.empty()) return {};
+    ChunkJob job;
+    job.records.swap(chunk);
+    job.start_ns = chunk_start_ns;
+    job.end_ns = chunk_end_ns;
+    job.has_messages = chunk_has_messages;
+    job.index = std::move(chunk_index);
     chunk_index.clear();
     chunk_index_at.clear();
     chunk_has_messages = false;
+    if (!worker.joinable()) {
+      auto r = process(job);
+      job.records.clear();
+      chunk.swap(job.records);  // keep the capacity
+      return r;
+    }
+    std::unique_lock<std::mutex> lk(mu);
+    cv.wait(lk, [&] { return !pending && !busy; });
+    if (poisoned) return unexpected(*poisoned);
+    chunk.swap(spare);
+    pending = std::move(job);
+    cv.notify_all();
     return {};
   }
 
@@ -238,6 +333,9 @@ BagResult<McapWriter> McapWriter::open(const std::string& path, const WriterOpti
   s.append(mcap::Header{options.profile, options.library}, &s.out);
   auto r = s.flush_out();
   if (!r) return unexpected(r.error());
+  if (options.background_thread && options.use_chunks) {
+    s.worker = std::thread([impl = w.impl_.get()] { impl->worker_loop(); });
+  }
   return w;
 }
 
@@ -356,8 +454,11 @@ BagResult<void> McapWriter::write_message(std::uint16_t channel_id, std::uint32_
   auto [cit, fresh] = s.count_at.try_emplace(channel_id, s.st.channel_message_counts.size());
   if (fresh) s.st.channel_message_counts.emplace_back(channel_id, 0);
   s.st.channel_message_counts[cit->second].second++;
-  s.stats.messages++;
-  s.stats.message_bytes += data.size();
+  {
+    std::lock_guard<std::mutex> lk(s.mu);
+    s.stats.messages++;
+    s.stats.message_bytes += data.size();
+  }
   return s.after_record();
 }
 
@@ -371,6 +472,7 @@ BagResult<void> McapWriter::write_attachment(const mcap::Attachment& a) {
   Impl& s = *impl_;
   // Keep file order = call order: the open chunk goes first.
   if (auto r = s.finish_chunk(); !r) return r;
+  if (auto r = s.wait_idle(); !r) return r;
   const std::uint64_t offset = s.pos();
   s.append(a, &s.out);
   const std::uint64_t length = s.pos() - offset;
@@ -388,6 +490,7 @@ BagResult<void> McapWriter::write_metadata(const mcap::Metadata& m) {
   Impl& s = *impl_;
   // Keep file order = call order: the open chunk goes first.
   if (auto r = s.finish_chunk(); !r) return r;
+  if (auto r = s.wait_idle(); !r) return r;
   const std::uint64_t offset = s.pos();
   s.append(m, &s.out);
   const std::uint64_t length = s.pos() - offset;
@@ -401,6 +504,8 @@ BagResult<void> McapWriter::flush() {
   if (!ok) return ok;
   auto r = impl_->finish_chunk();
   if (!r) return r;
+  r = impl_->wait_idle();
+  if (!r) return r;
   return impl_->flush_out();
 }
 
@@ -411,6 +516,9 @@ BagResult<void> McapWriter::close() {
   Impl& s = *impl_;
   auto r = s.finish_chunk();
   if (!r) return r;
+  r = s.wait_idle();
+  if (!r) return r;
+  s.stop_worker();
   r = s.flush_out();
   if (!r) return r;
   s.append(mcap::DataEnd{s.opt.data_section_crc ? s.data_crc : 0u}, &s.out);
@@ -483,7 +591,11 @@ BagResult<void> McapWriter::close() {
   return {};
 }
 
-WriterStats McapWriter::stats() const { return impl_ ? impl_->stats : WriterStats{}; }
+WriterStats McapWriter::stats() const {
+  if (!impl_) return {};
+  std::lock_guard<std::mutex> lk(impl_->mu);
+  return impl_->stats;
+}
 const std::string& McapWriter::path() const { return impl_->path; }
 
 }  // namespace argraph::bag

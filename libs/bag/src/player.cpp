@@ -1,5 +1,7 @@
 #include <argraph/bag/player.h>
 
+#include <pthread.h>
+#include <sched.h>
 #include <time.h>
 
 #include <algorithm>
@@ -31,6 +33,7 @@ bool PlayerOptions::IsValid(std::string* error) const {
     if (a.empty() || b.empty() || b[0] != '/') return bad("bad remap '" + a + ":=" + b + "'");
   }
   if (lockstep_timeout.count() <= 0) return bad("lockstep_timeout must be > 0");
+  if (realtime_priority < 0 || realtime_priority > 99) return bad("realtime_priority must be in [0, 99]");
   return true;
 }
 
@@ -357,6 +360,23 @@ BagResult<PlayReport> Player::run(const std::atomic<bool>* stop,
   std::int64_t last_progress = 0;
   std::optional<Failure<Error>> failed;
   auto stopped = [&] { return s.stop.load() || (stop && stop->load()); };
+  // Real-time scheduling for the replay, restored afterwards.
+  int old_policy = SCHED_OTHER;
+  sched_param old_param{};
+  pthread_getschedparam(pthread_self(), &old_policy, &old_param);
+  if (s.opt.realtime_priority > 0) {
+    sched_param sp{};
+    sp.sched_priority = s.opt.realtime_priority;
+    rep.realtime = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
+  }
+  struct Restore {
+    bool on;
+    int policy;
+    sched_param param;
+    ~Restore() {
+      if (on) pthread_setschedparam(pthread_self(), policy, &param);
+    }
+  } restore{rep.realtime, old_policy, old_param};
   const std::int64_t wall0 = steady_now_ns();
 
   do {

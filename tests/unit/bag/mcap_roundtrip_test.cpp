@@ -119,6 +119,36 @@ INSTANTIATE_TEST_SUITE_P(Codecs, RoundTrip,
                                                                                 : "zstd");
                          });
 
+TEST(McapCrc, MatchesTheStandardCheckValueAndCombines) {
+  const std::string s = "123456789";
+  const std::span<const std::uint8_t> b(reinterpret_cast<const std::uint8_t*>(s.data()), s.size());
+  EXPECT_EQ(mcap::crc32(b), 0xCBF43926u);
+  EXPECT_EQ(mcap::crc32(b.subspan(4), mcap::crc32(b.first(4))), 0xCBF43926u);
+  EXPECT_EQ(mcap::crc32_combine(mcap::crc32(b.first(4)), mcap::crc32(b.subspan(4)), 5), 0xCBF43926u);
+  std::vector<std::uint8_t> big(100003);
+  for (std::size_t i = 0; i < big.size(); ++i) big[i] = std::uint8_t(i * 131 + (i >> 7));
+  std::uint32_t bytewise = 0xffffffffu;
+  for (std::uint8_t x : big) {
+    bytewise ^= x;
+    for (int k = 0; k < 8; ++k) bytewise = (bytewise & 1) ? (bytewise >> 1) ^ 0xEDB88320u : bytewise >> 1;
+  }
+  EXPECT_EQ(mcap::crc32(big), ~bytewise);
+}
+
+TEST(McapWriter, BackgroundThreadWritesTheSameRecordsAsInline) {
+  TempDir dir;
+  for (auto c : {Compression::kNone, Compression::kLz4, Compression::kZstd}) {
+    WriterOptions a;
+    a.compression = c;
+    a.chunk_size_bytes = 1500;
+    WriterOptions b = a;
+    b.background_thread = true;
+    const auto pa = write_sample(dir, "inline.mcap", a, 200);
+    const auto pb = write_sample(dir, "thread.mcap", b, 200);
+    EXPECT_EQ(bagtest::read_bytes(pa), bagtest::read_bytes(pb));  // byte for byte
+  }
+}
+
 TEST(McapWriter, InvalidOptionsAreRefusedWithAReason) {
   WriterOptions opt;
   opt.chunk_size_bytes = 0;

@@ -187,6 +187,8 @@ std::uint8_t opcode_of(const Record& record);
 
 /// CRC-32 (ISO-HDLC, as zlib / the MCAP spec). Pass a previous result to continue.
 std::uint32_t crc32(std::span<const std::uint8_t> bytes, std::uint32_t previous = 0);
+/// The CRC-32 of A followed by B, from crc32(A), crc32(B) and B's length (O(log n)).
+std::uint32_t crc32_combine(std::uint32_t crc_a, std::uint32_t crc_b, std::uint64_t length_b);
 
 /// Appends the full serialised record (prefix + content) to *out. When pad is true, three
 /// extra bytes (0x01 0xff 0xff) are appended to the content of every record whose format

@@ -13,7 +13,8 @@
 //
 // Ownership: the writer owns its file descriptor; message bytes are copied (the caller's
 // buffer may be reused as soon as write_message returns).
-// Thread-safety: not thread-safe; use from one thread (or guard externally).
+// Thread-safety: not thread-safe; use from one thread (or guard externally), except stats(),
+// which any thread may call.
 // Failure: every call returns BagResult; after an I/O error the writer is poisoned and every
 // later call returns the same error (the file is left as readable as the last good chunk).
 
@@ -65,6 +66,10 @@ struct WriterOptions {
   bool chunk_crc = true;
   bool data_section_crc = true;
   bool summary_crc = true;
+  /// Compress, checksum and write each completed chunk on a worker thread while the next
+  /// one fills (one chunk in flight; the recorder's choice). A writer killed then may also
+  /// lose the chunk in flight, besides the open one.
+  bool background_thread = false;
   /// Append 3 extra bytes to every extensible record (conformance `pad`; tests only).
   bool pad_records = false;
   /// Header fields.

@@ -60,6 +60,9 @@ struct PlayerOptions {
   /// Before the first message, wait up to this long for every published topic to have at
   /// least one subscriber (0 = do not wait). Useful in lockstep tests and launch files.
   std::chrono::milliseconds wait_for_subscribers{0};
+  /// > 0: run the replay thread SCHED_FIFO at this priority (1..99) for steadier timing on a
+  /// loaded machine; if the system refuses, replay goes on normally (PlayReport::realtime).
+  int realtime_priority = 0;
   /// The graph to publish into.
   bus::Graph graph = bus::Graph::from_environment();
   bool IsValid(std::string* error) const;
@@ -81,6 +84,8 @@ struct PlayReport {
   double lateness_p50_us = 0, lateness_p99_us = 0, lateness_max_us = 0;
   /// Lockstep: mean and max time waiting for the graph per message, microseconds.
   double lockstep_wait_mean_us = 0, lockstep_wait_max_us = 0;
+  /// Whether the replay thread ran SCHED_FIFO.
+  bool realtime = false;
   /// Wall time of the replay itself (after the publishers were set up), seconds.
   double wall_s = 0;
 };

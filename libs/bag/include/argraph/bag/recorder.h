@@ -45,6 +45,7 @@ struct RecorderOptions {
   WriterOptions writer = [] {
     WriterOptions w;
     w.compression = Compression::kLz4;
+    w.background_thread = true;
     return w;
   }();
   /// How often `all` looks for new topics.
