@@ -10,6 +10,7 @@
 #include <epoxy/gl.h>
 #include <glm/glm.hpp>
 #include <glm/gtc/type_ptr.hpp>
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include <meshoptimizer.h>
@@ -101,7 +102,9 @@ struct OcclusionRenderer::Impl {
   gl::ShaderProgram depth_pass;  // depth map -> depth buffer
   GLint dp_ab = -1;
   GLuint empty_vao = 0;
-  gl::Texture2D depth_m_tex, composite_tex, key_tex, mask_tex;
+  gl::Texture2D depth_m_tex, depth_tex, composite_tex, key_tex, mask_tex;
+  bool cpu_depth = false;  // depth map converted on the CPU into depth_tex (see DepthUpload)
+  cv::Mat window_depth;    // this frame's depth map as window depth (cpu_depth)
   gl::Framebuffer fbo;
   std::unique_ptr<gl::MeshBuffer> depth_mesh;
   std::vector<GpuModel> models;
@@ -119,10 +122,11 @@ struct OcclusionRenderer::Impl {
 
   RenderResult<void> resize(int w, int h) {
     depth_m_tex = gl::Texture2D(GL_R32F, w, h);
+    depth_tex = gl::Texture2D(GL_DEPTH_COMPONENT32F, w, h);
     composite_tex = gl::Texture2D(GL_RGBA8, w, h);
     key_tex = gl::Texture2D(GL_RGBA8, w, h);
     mask_tex = gl::Texture2D(GL_R8, w, h);
-    auto fb = gl::Framebuffer::create({&composite_tex, &key_tex, &mask_tex});
+    auto fb = gl::Framebuffer::create({&composite_tex, &key_tex, &mask_tex}, &depth_tex);
     if (!fb) return unexpected(fb.error());
     fbo = std::move(*fb);
     return {};
@@ -176,6 +180,25 @@ struct OcclusionRenderer::Impl {
 
 namespace {
 
+// Metric depth (z, metres) -> window depth of `p`; unknown (NaN, inf, <= 0) -> 1 (far),
+// the formula of the depth pass. Rows split over OpenCV's threads.
+void to_window_depth(const cv::Mat& depth_m, const PinholeProjection& p, cv::Mat* out) {
+  out->create(depth_m.size(), CV_32FC1);
+  const float a = float(p.far_m / (p.far_m - p.near_m)), b = a * float(p.near_m);
+  cv::parallel_for_(cv::Range(0, depth_m.rows), [&](const cv::Range& rows) {
+    for (int v = rows.start; v < rows.end; ++v) {
+      const float* z = depth_m.ptr<float>(v);
+      float* d = out->ptr<float>(v);
+      for (int u = 0; u < depth_m.cols; ++u) {
+        const float zz = z[u];
+        float w = a - b / zz;
+        w = w < 0.0f ? 0.0f : (w > 1.0f ? 1.0f : w);
+        d[u] = (zz > 0.0f && zz <= 3.4e38f) ? w : 1.0f;  // false for NaN and inf
+      }
+    }
+  });
+}
+
 glm::mat4 to_glm(const scene::Pose& T) {
   glm::mat4 m(1.0f);
   const Eigen::Matrix4d& M = T.matrix();
@@ -209,6 +232,9 @@ RenderResult<OcclusionRenderer> OcclusionRenderer::create(const scene::CameraMod
   impl->depth_pass = std::move(*zp);
   impl->dp_ab = impl->depth_pass.uniform("u_depth_ab");
   glCreateVertexArrays(1, &impl->empty_vao);
+  impl->cpu_depth = options.depth_upload == RendererOptions::DepthUpload::kCpu ||
+                    (options.depth_upload == RendererOptions::DepthUpload::kAuto &&
+                     impl->context.info().software);
   auto dp = gl::ShaderProgram::create("depth-only", shaders::kObjectVertex, nullptr);
   if (!dp) return unexpected(dp.error());
   impl->shaded = std::move(*sh);
@@ -410,7 +436,9 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
     }
     image_bgra = src;
   }
-  if (need_depth) {
+  if (need_depth && I.cpu_depth) {
+    to_window_depth(frame.depth_m, I.projection, &I.window_depth);
+  } else if (need_depth) {
     const cv::Mat d = frame.depth_m.isContinuous() ? frame.depth_m : frame.depth_m.clone();
     I.depth_m_tex.upload(GL_RED, GL_FLOAT, d.data);
   }
@@ -443,7 +471,9 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
   for (size_t gi = 0; gi < groups.size(); ++gi) {
     const OcclusionMode g = groups[gi];
     glDepthMask(GL_TRUE);
-    if (uses_depth_map(g) && have_depth) {
+    if (uses_depth_map(g) && have_depth && I.cpu_depth) {
+      I.depth_tex.upload(GL_DEPTH_COMPONENT, GL_FLOAT, I.window_depth.data);
+    } else if (uses_depth_map(g) && have_depth) {
       // Every pixel is written: no clear needed.
       const float a = float(I.projection.far_m / (I.projection.far_m - I.projection.near_m));
       I.depth_pass.use();

@@ -125,6 +125,32 @@ TEST_F(AnalyticScene, ZBufferModeMatchesAnalyticVisibility) {
   expect_consistent_outputs(out);
 }
 
+TEST_F(AnalyticScene, BothDepthUploadPathsMatchAnalyticVisibility) {
+  for (const auto path : {RendererOptions::DepthUpload::kGpuPass, RendererOptions::DepthUpload::kCpu}) {
+    RendererOptions options;
+    options.depth_upload = path;
+    auto r = OcclusionRenderer::create(cam_, options);
+    ASSERT_TRUE(r) << r.error().message;
+    const auto cube = *r->add_model(make_box(cube_size_.x(), cube_size_.y(), cube_size_.z()));
+    cv::Mat unknown = depth_.clone();
+    unknown(cv::Rect(0, 0, 160, 60)).setTo(std::numeric_limits<float>::quiet_NaN());
+    for (const cv::Mat* depth : {&depth_, &unknown}) {
+      const VirtualObject o{cube, T_camera_cube_, ParentFrame::kCamera, {}, {}};
+      FrameInput in;
+      in.depth_m = *depth;
+      in.objects = std::span<const VirtualObject>(&o, 1);
+      FrameOutputs out;
+      ASSERT_TRUE(r->render(in, OutputSelection{false, false, true}, &out));
+      // Top half unknown: there the cube shows wherever it is.
+      cv::Mat want = expected_.clone();
+      if (depth == &unknown) unoccluded_(cv::Rect(0, 0, 160, 60)).copyTo(want(cv::Rect(0, 0, 160, 60)));
+      EXPECT_EQ(testing::mismatches_outside(out.mask, want, testing::boundary_band(want)), 0)
+          << "path " << int(path) << (depth == &unknown ? " with unknown depth" : "");
+    }
+  }
+  renderer_->make_current().value();
+}
+
 TEST_F(AnalyticScene, ModelModeMatchesAnalyticVisibility) {
   const FrameOutputs out = render(OcclusionMode::kModel, {}, phantoms(true));
   EXPECT_EQ(testing::mismatches_outside(out.mask, expected_, band_), 0);
