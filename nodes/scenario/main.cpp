@@ -39,6 +39,7 @@ argraph::OcclusionMode occlusion_of(const std::string& s) {
 int main(int argc, char** argv) {
   node::Params params;
   params.declare_string("scene", "", "scene file (format argraph.scene/1)");
+  params.declare_string("camera_frame", "camera_left", "frame of poses given in the camera frame");
   params.declare_string("trigger", "/stereo/depth", "each message here re-sends the drop requests");
   params.declare_int("max_steps", 20000, "step budget of each placement", {1, 1e7});
   params.declare_string("image_in", "/camera/left/image", "images to hold back (empty: no barrier)");
@@ -57,6 +58,7 @@ int main(int argc, char** argv) {
   auto request_pub = n.advertise<argraph::PlacementRequest>("/placement/request");
   if (!objects_pub || !request_pub) return n.log().error("cannot open the scene topics"), 1;
 
+  const std::string camera_frame = n.params().get_string("camera_frame");
   auto r = objects_pub->build_and_publish(n.now_ns(), [&](flatbuffers::FlatBufferBuilder& b) {
     std::vector<flatbuffers::Offset<argraph::SceneObject>> objs;
     for (const auto& o : scene->objects) {
@@ -65,7 +67,7 @@ int main(int argc, char** argv) {
       const std::vector<float> color(o.color_rgba.begin(), o.color_rgba.end());
       objs.push_back(argraph::CreateSceneObjectDirect(
           b, o.id.c_str(), o.real ? argraph::ObjectRole::REAL : argraph::ObjectRole::VIRTUAL,
-          o.model.c_str(), &box, &pose, o.parent == "world" ? "world" : "camera", &color,
+          o.model.c_str(), &box, &pose, o.parent == "world" ? "world" : camera_frame.c_str(), &color,
           occlusion_of(o.occlusion)));
     }
     return argraph::CreateSceneObjectsDirect(b, n.now_ns(), &objs);
