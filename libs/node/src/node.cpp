@@ -275,6 +275,10 @@ struct Node::Impl {
   void ack(const detail::SubscriptionCore& sub, const bus::Sample& sample);
   bool run_timers();
   bool drain(detail::SubscriptionCore& sub);
+  bool stopping() const {
+    return shutdown.load(std::memory_order_relaxed) ||
+           (options.handle_signals && shutdown_requested());
+  }
   void dispatch(detail::SubscriptionCore& sub, const bus::Sample& sample);
   void error(std::string message) {
     logger->error("{}", message);
@@ -492,7 +496,7 @@ NodeResult<bool> Node::spin_once(std::chrono::nanoseconds timeout) {
 
 bool Node::Impl::drain(detail::SubscriptionCore& sub) {
   bool worked = false;
-  for (int n = 0; n < 64; ++n) {
+  for (int n = 0; n < 64 && !stopping(); ++n) {
     auto s = sub.bus.take();
     if (!s) {
       error(fmt::format("take on {} failed: {}", sub.topic, s.error().message));
