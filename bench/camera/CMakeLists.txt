@@ -1,1 +1,1 @@
-argraph_executable(bench_camera SOURCES bench_camera.cpp LIBS argraph::camera argraph::core)
+argraph_executable(bench_camera SOURCES bench_camera.cpp LIBS argraph::camera argraph::bus argraph::core)
