@@ -6,3 +6,4 @@ argraph_library(stereo
   SOURCES src/rectifier.cpp src/disparity.cpp src/depth.cpp src/depth_mesh.cpp src/pipeline.cpp
   PUBLIC_LIBS argraph::core argraph::scene opencv_core
   PRIVATE_LIBS opencv_imgproc opencv_calib3d opencv_ximgproc meshoptimizer::meshoptimizer)
+include(${CMAKE_CURRENT_SOURCE_DIR}/self_calibration.cmake)

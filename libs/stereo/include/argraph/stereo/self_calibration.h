@@ -1,0 +1,146 @@
+#pragma once
+// Self-calibrating stereo: the relative pose of two cameras with known intrinsics from the
+// images alone (Weng, Huang, Ahuja 1989: motion and structure from two views).
+//
+// Steps: ORB keypoints + binary descriptors (OpenCV), FLANN LSH matching with Lowe's ratio
+// test and a left-right cross check, OpenGV's five-point solver (Stewenius) in RANSAC on
+// bearing vectors, Ceres refinement of R and the unit baseline direction on the inliers
+// (angular epipolar residual, robust Cauchy loss), then a pure-rotation test. The scale
+// (baseline length) is not observable from images: the caller gives it (a known baseline
+// or a marker's distance), and self_calibrate() returns a StereoModel that Rectifier /
+// StereoPipeline take as is.
+//
+// Frames: X_right = R_right_left * X_left + t_right_left (optical frames: x right, y down,
+// z forward). Pixels: (0, 0) is the centre of the top-left pixel.
+// Thread-safety: free functions without shared state; safe to call from several threads.
+// Ceres and OpenGV stay inside src/.
+#include <array>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include <argraph/core/expected.h>
+#include <argraph/scene/camera_model.h>
+
+namespace argraph::stereo {
+
+enum class SelfCalibError {
+  kInvalidOptions,  // an Options struct failed IsValid() (message names the field)
+  kInvalidInput,    // empty image, bad intrinsics, mismatched correspondence lists
+  kTooFewMatches,   // fewer matches / RANSAC inliers than the options ask for
+  kDegenerate,      // no baseline: a pure rotation (or no parallax) explains the matches
+  kSolverFailed,    // RANSAC found no model, or the refinement diverged
+};
+const char* to_string(SelfCalibError code);
+
+struct FeatureOptions {
+  // ORB keypoints per image: 4000 gives ~1000 good matches on a 640x480 indoor pair;
+  // more costs linearly in detection and matching for little accuracy.
+  int max_keypoints = 4000;
+  // Lowe's ratio between the best and second-best Hamming distance: 0.8 is his value for
+  // SIFT; binary descriptors spread less, and 0.8 still removes most false matches.
+  double ratio = 0.8;
+  // Keep a match only if it is also the best match from the right image (cross check):
+  // removes many-to-one matches on repeated texture (chessboards) at ~2x matching cost.
+  bool cross_check = true;
+  // LSH index: tables, key bits, multi-probe level. Measured on Motorcycle (4000 ORB):
+  // 6/12/1 gave 1478 matches in ~120 ms; probe level 2 adds ~15% matches at 3-4x the
+  // time, 12 tables ~10% at 2x. Fewer key bits = larger buckets = more recall, slower.
+  int lsh_tables = 6;
+  int lsh_key_bits = 12;
+  int lsh_probe_level = 1;
+  bool IsValid(std::string* error) const;
+};
+
+struct RelativePoseOptions {
+  // RANSAC inlier threshold, pixels of the (undistorted) image at the mean focal length.
+  // 1 px fits ORB keypoints at level 0; the threshold is converted to an angle.
+  double ransac_threshold_px = 1.0;
+  int ransac_max_iterations = 2000;
+  // Fewer RANSAC inliers than this is kTooFewMatches: the five-point solver needs 5, and a
+  // trustworthy pose needs many more.
+  int min_inliers = 30;
+  // Ceres refinement on the inliers (robust Cauchy loss of this scale, pixels).
+  bool refine = true;
+  double refine_loss_px = 1.0;
+  // Pure-rotation test: when a rotation alone explains at least this fraction of the
+  // essential-matrix inliers (within the RANSAC threshold), the pair has no usable
+  // baseline and the call fails with kDegenerate.
+  double max_rotation_only_fraction = 0.9;
+  bool IsValid(std::string* error) const;
+};
+
+struct SelfCalibrationOptions {
+  FeatureOptions features;
+  RelativePoseOptions pose;
+  bool IsValid(std::string* error) const;
+};
+
+/// Point correspondences (pixels, undistorted unless camera distortion is given).
+struct Correspondences {
+  std::vector<cv::Point2d> left_px;
+  std::vector<cv::Point2d> right_px;
+};
+
+struct MatchSummary {
+  int keypoints_left = 0;
+  int keypoints_right = 0;
+  int matches = 0;  // after ratio test and cross check
+  double detect_ms = 0;
+  double match_ms = 0;
+};
+
+/// Detects ORB features in both images (CV_8UC1 or CV_8UC3) and matches them with FLANN
+/// LSH. Pixels are raw image pixels. Fails with kInvalidInput (empty image) or
+/// kInvalidOptions. Few or no matches are not an error here (see estimate_relative_pose).
+Result<Correspondences, SelfCalibError> match_features(const cv::Mat& left, const cv::Mat& right,
+                                                       const FeatureOptions& options = {},
+                                                       MatchSummary* summary = nullptr);
+
+struct RelativePose {
+  std::array<double, 9> R_right_left{1, 0, 0, 0, 1, 0, 0, 0, 1};  // row-major
+  std::array<double, 3> t_right_left_unit{-1, 0, 0};               // unit length
+  std::vector<int> inliers;  // indices into the correspondences
+};
+
+struct RelativePoseSummary {
+  int correspondences = 0;
+  int ransac_inliers = 0;
+  int ransac_iterations = 0;
+  int rotation_only_inliers = 0;  // inliers a pure rotation also explains
+  double rms_before_px = -1;      // epipolar (angular, in px) RMS of inliers before refinement
+  double rms_after_px = -1;       // ... after refinement
+  bool refined = false;
+  std::string termination;        // how the run ended, in words
+};
+
+/// Relative pose from correspondences between two cameras with known intrinsics (each
+/// camera's K and D are used to undistort; D may be empty). Fails with kInvalidInput
+/// (lists differ, K not valid), kTooFewMatches (< 5 points or < min_inliers inliers),
+/// kDegenerate (pure rotation), kSolverFailed.
+Result<RelativePose, SelfCalibError> estimate_relative_pose(const Correspondences& matches,
+                                                            const scene::CameraModel& left,
+                                                            const scene::CameraModel& right,
+                                                            const RelativePoseOptions& options = {},
+                                                            RelativePoseSummary* summary = nullptr);
+
+struct SelfCalibrationSummary {
+  MatchSummary matching;  // summed over the pairs
+  RelativePoseSummary pose;
+};
+
+/// Self-calibrates a rig from one or more synchronised pairs (left[i], right[i]; all
+/// pairs' matches are pooled). `intrinsics` carries both cameras' K, D and sizes (its
+/// R_right_left / t are ignored); `baseline_m` (> 0) sets the scale. Returns the model with
+/// R_right_left and t_right_left_m = baseline_m * unit direction, ready for
+/// StereoPipeline::create(model). Errors as match_features / estimate_relative_pose, and
+/// kInvalidInput for no pairs, mismatched lists or baseline_m <= 0.
+Result<scene::StereoModel, SelfCalibError> self_calibrate(const std::vector<cv::Mat>& left,
+                                                          const std::vector<cv::Mat>& right,
+                                                          const scene::StereoModel& intrinsics,
+                                                          double baseline_m,
+                                                          const SelfCalibrationOptions& options = {},
+                                                          SelfCalibrationSummary* summary = nullptr);
+
+}  // namespace argraph::stereo

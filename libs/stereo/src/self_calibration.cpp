@@ -1,0 +1,365 @@
+// Self-calibrating stereo: ORB + FLANN LSH matching, OpenGV five-point RANSAC, Ceres
+// refinement, pure-rotation test. See self_calibration.h.
+#include <argraph/stereo/self_calibration.h>
+
+#include <algorithm>
+#include <chrono>
+#include <climits>
+#include <cstdint>
+#include <cmath>
+#include <memory>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+#include <ceres/sphere_manifold.h>
+#include <flann/flann.hpp>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/features2d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opengv/relative_pose/CentralRelativeAdapter.hpp>
+#include <opengv/relative_pose/methods.hpp>
+#include <opengv/sac/Ransac.hpp>
+#include <opengv/sac_problems/relative_pose/CentralRelativePoseSacProblem.hpp>
+
+namespace argraph::stereo {
+
+const char* to_string(SelfCalibError code) {
+  switch (code) {
+    case SelfCalibError::kInvalidOptions: return "invalid_options";
+    case SelfCalibError::kInvalidInput: return "invalid_input";
+    case SelfCalibError::kTooFewMatches: return "too_few_matches";
+    case SelfCalibError::kDegenerate: return "degenerate";
+    case SelfCalibError::kSolverFailed: return "solver_failed";
+  }
+  return "unknown";
+}
+
+namespace {
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+bool set_error(std::string* error, const char* what) {
+  if (error) *error = what;
+  return false;
+}
+
+cv::Mat to_gray(const cv::Mat& image) {
+  if (image.channels() == 1) return image;
+  cv::Mat g;
+  cv::cvtColor(image, g, image.channels() == 4 ? cv::COLOR_BGRA2GRAY : cv::COLOR_BGR2GRAY);
+  return g;
+}
+
+using HammingIndex = flann::Index<flann::Hamming<unsigned char>>;
+
+// For each query row, the best train row passing the ratio test, or -1.
+std::vector<int> ratio_matches(const HammingIndex& index, const cv::Mat& query, double ratio) {
+  std::vector<int> best(query.rows, -1);
+  if (query.rows == 0) return best;
+  flann::Matrix<unsigned char> q(const_cast<unsigned char*>(query.ptr<unsigned char>()), query.rows,
+                                 query.cols);
+  std::vector<std::vector<size_t>> idx;
+  std::vector<std::vector<unsigned int>> dist;
+  index.knnSearch(q, idx, dist, 2, flann::SearchParams(-1));
+  for (int i = 0; i < query.rows; ++i) {
+    // FLANN's LSH result set is not always sorted by distance: take the two best here.
+    std::size_t a = SIZE_MAX, b = SIZE_MAX;
+    unsigned int da = UINT_MAX, db = UINT_MAX;
+    for (std::size_t k = 0; k < idx[i].size(); ++k) {
+      if (dist[i][k] < da) {
+        b = a, db = da;
+        a = idx[i][k], da = dist[i][k];
+      } else if (dist[i][k] < db && idx[i][k] != a) {
+        b = idx[i][k], db = dist[i][k];
+      }
+    }
+    if (a == SIZE_MAX) continue;
+    // A lone neighbour (LSH found no second candidate) passes: nothing competes with it.
+    if (b != SIZE_MAX && double(da) >= ratio * double(db)) continue;
+    best[i] = int(a);
+  }
+  return best;
+}
+
+opengv::bearingVectors_t bearings(const std::vector<cv::Point2d>& px, const scene::CameraModel& cam) {
+  cv::Mat K(3, 3, CV_64F, const_cast<double*>(cam.K.data()));
+  cv::Mat D = cam.D.empty() ? cv::Mat() : cv::Mat(1, int(cam.D.size()), CV_64F, const_cast<double*>(cam.D.data()));
+  std::vector<cv::Point2d> n;
+  cv::undistortPoints(px, n, K, D);
+  opengv::bearingVectors_t b(n.size());
+  for (std::size_t i = 0; i < n.size(); ++i) b[i] = Eigen::Vector3d(n[i].x, n[i].y, 1.0).normalized();
+  return b;
+}
+
+// Angular distance of each bearing to the other's epipolar plane (both ways), radians.
+struct EpipolarResidual {
+  EpipolarResidual(const Eigen::Vector3d& l, const Eigen::Vector3d& r, double scale)
+      : l_(l), r_(r), scale_(scale) {}
+  template <class T>
+  bool operator()(const T* aa_right_left, const T* t_right_left, T* res) const {
+    T l[3] = {T(l_.x()), T(l_.y()), T(l_.z())};
+    T Rl[3];
+    ceres::AngleAxisRotatePoint(aa_right_left, l, Rl);
+    // Epipolar plane normal in the right frame: n = t x (R l); e = r . n.
+    const T* t = t_right_left;
+    T n[3] = {t[1] * Rl[2] - t[2] * Rl[1], t[2] * Rl[0] - t[0] * Rl[2], t[0] * Rl[1] - t[1] * Rl[0]};
+    T e = T(r_.x()) * n[0] + T(r_.y()) * n[1] + T(r_.z()) * n[2];
+    // Left-frame normal: R^T (r x t) ... = R^T n' with n' = r x t; its norm equals |r x t|.
+    T rt[3] = {T(r_.y()) * t[2] - T(r_.z()) * t[1], T(r_.z()) * t[0] - T(r_.x()) * t[2],
+               T(r_.x()) * t[1] - T(r_.y()) * t[0]};
+    const T eps(1e-12);
+    T nn = ceres::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2] + eps);
+    T nl = ceres::sqrt(rt[0] * rt[0] + rt[1] * rt[1] + rt[2] * rt[2] + eps);
+    res[0] = T(scale_) * e / nn;
+    res[1] = T(scale_) * e / nl;
+    return true;
+  }
+  Eigen::Vector3d l_, r_;
+  double scale_;
+};
+
+double epipolar_rms_px(const opengv::bearingVectors_t& bl, const opengv::bearingVectors_t& br,
+                       const std::vector<int>& idx, const Eigen::Matrix3d& R_rl,
+                       const Eigen::Vector3d& t_rl, double focal_px) {
+  if (idx.empty()) return -1;
+  double sum = 0;
+  for (int i : idx) {
+    Eigen::Vector3d n = t_rl.cross(R_rl * bl[i]);
+    double nn = n.norm();
+    double e = nn > 0 ? br[i].dot(n) / nn : 0;
+    sum += (focal_px * e) * (focal_px * e);
+  }
+  return std::sqrt(sum / double(idx.size()));
+}
+
+}  // namespace
+
+bool FeatureOptions::IsValid(std::string* error) const {
+  if (max_keypoints < 5) return set_error(error, "features.max_keypoints must be >= 5");
+  if (!(ratio > 0 && ratio <= 1)) return set_error(error, "features.ratio must be in (0, 1]");
+  if (lsh_tables < 1 || lsh_key_bits < 1 || lsh_key_bits > 32 || lsh_probe_level < 0)
+    return set_error(error, "features.lsh_*: tables >= 1, key bits 1..32, probe level >= 0");
+  return true;
+}
+
+bool RelativePoseOptions::IsValid(std::string* error) const {
+  if (!(ransac_threshold_px > 0)) return set_error(error, "pose.ransac_threshold_px must be > 0");
+  if (ransac_max_iterations < 1) return set_error(error, "pose.ransac_max_iterations must be >= 1");
+  if (min_inliers < 5) return set_error(error, "pose.min_inliers must be >= 5 (five-point solver)");
+  if (!(refine_loss_px > 0)) return set_error(error, "pose.refine_loss_px must be > 0");
+  if (!(max_rotation_only_fraction > 0 && max_rotation_only_fraction <= 1))
+    return set_error(error, "pose.max_rotation_only_fraction must be in (0, 1]");
+  return true;
+}
+
+bool SelfCalibrationOptions::IsValid(std::string* error) const {
+  return features.IsValid(error) && pose.IsValid(error);
+}
+
+Result<Correspondences, SelfCalibError> match_features(const cv::Mat& left, const cv::Mat& right,
+                                                       const FeatureOptions& options,
+                                                       MatchSummary* summary) {
+  std::string why;
+  if (!options.IsValid(&why)) return fail(SelfCalibError::kInvalidOptions, why);
+  if (left.empty() || right.empty())
+    return fail(SelfCalibError::kInvalidInput, std::string("match_features: the ") +
+                                                   (left.empty() ? "left" : "right") + " image is empty");
+  if (left.depth() != CV_8U || right.depth() != CV_8U)
+    return fail(SelfCalibError::kInvalidInput, "match_features: images must be 8-bit (CV_8UC1/3/4)");
+  MatchSummary s;
+  auto t0 = std::chrono::steady_clock::now();
+  auto orb = cv::ORB::create(options.max_keypoints);
+  std::vector<cv::KeyPoint> kl, kr;
+  cv::Mat dl, dr;
+  orb->detectAndCompute(to_gray(left), cv::noArray(), kl, dl);
+  orb->detectAndCompute(to_gray(right), cv::noArray(), kr, dr);
+  s.keypoints_left = int(kl.size());
+  s.keypoints_right = int(kr.size());
+  s.detect_ms = ms_since(t0);
+  Correspondences out;
+  if (kl.size() < 2 || kr.size() < 2) {
+    if (summary) *summary = s;
+    return out;
+  }
+  t0 = std::chrono::steady_clock::now();
+  flann::LshIndexParams params(options.lsh_tables, options.lsh_key_bits, options.lsh_probe_level);
+  HammingIndex index_right(flann::Matrix<unsigned char>(dr.ptr<unsigned char>(), dr.rows, dr.cols), params);
+  index_right.buildIndex();
+  std::vector<int> l2r = ratio_matches(index_right, dl, options.ratio);
+  std::vector<int> r2l;
+  if (options.cross_check) {
+    HammingIndex index_left(flann::Matrix<unsigned char>(dl.ptr<unsigned char>(), dl.rows, dl.cols), params);
+    index_left.buildIndex();
+    r2l = ratio_matches(index_left, dr, 1.0);
+  }
+  for (int i = 0; i < int(l2r.size()); ++i) {
+    const int j = l2r[i];
+    if (j < 0) continue;
+    if (options.cross_check && r2l[j] != i) continue;
+    out.left_px.emplace_back(kl[i].pt.x, kl[i].pt.y);
+    out.right_px.emplace_back(kr[j].pt.x, kr[j].pt.y);
+  }
+  s.matches = int(out.left_px.size());
+  s.match_ms = ms_since(t0);
+  if (summary) *summary = s;
+  return out;
+}
+
+Result<RelativePose, SelfCalibError> estimate_relative_pose(const Correspondences& matches,
+                                                            const scene::CameraModel& left,
+                                                            const scene::CameraModel& right,
+                                                            const RelativePoseOptions& options,
+                                                            RelativePoseSummary* summary) {
+  std::string why;
+  if (!options.IsValid(&why)) return fail(SelfCalibError::kInvalidOptions, why);
+  if (matches.left_px.size() != matches.right_px.size())
+    return fail(SelfCalibError::kInvalidInput, "estimate_relative_pose: " + std::to_string(matches.left_px.size()) +
+                                                   " left points but " + std::to_string(matches.right_px.size()) +
+                                                   " right points");
+  for (const auto* cam : {&left, &right})
+    if (!(cam->fx() > 0 && cam->fy() > 0 && std::isfinite(cam->cx()) && std::isfinite(cam->cy())))
+      return fail(SelfCalibError::kInvalidInput, "estimate_relative_pose: camera '" + cam->name +
+                                                     "' has no valid K (fx, fy > 0 expected)");
+  RelativePoseSummary s;
+  s.correspondences = int(matches.left_px.size());
+  auto done = [&](auto&& r) {
+    if (summary) *summary = s;
+    return std::forward<decltype(r)>(r);
+  };
+  if (s.correspondences < std::max(5, options.min_inliers)) {
+    s.termination = "too few correspondences";
+    return done(fail(SelfCalibError::kTooFewMatches,
+                     "estimate_relative_pose: " + std::to_string(s.correspondences) +
+                         " correspondences, at least " + std::to_string(options.min_inliers) + " needed"));
+  }
+  const double focal_px = 0.25 * (left.fx() + left.fy() + right.fx() + right.fy());
+  const double thr_rad = std::atan(options.ransac_threshold_px / focal_px);
+
+  opengv::bearingVectors_t bl = bearings(matches.left_px, left);
+  opengv::bearingVectors_t br = bearings(matches.right_px, right);
+  using Problem = opengv::sac_problems::relative_pose::CentralRelativePoseSacProblem;
+  opengv::relative_pose::CentralRelativeAdapter adapter(bl, br);
+  opengv::sac::Ransac<Problem> ransac;
+  ransac.sac_model_ = std::make_shared<Problem>(adapter, Problem::STEWENIUS, false);
+  ransac.threshold_ = 1.0 - std::cos(thr_rad);
+  ransac.max_iterations_ = options.ransac_max_iterations;
+  if (!ransac.computeModel()) {
+    s.termination = "RANSAC found no model";
+    return done(fail(SelfCalibError::kSolverFailed, "estimate_relative_pose: five-point RANSAC found no model"));
+  }
+  s.ransac_iterations = ransac.iterations_;
+  s.ransac_inliers = int(ransac.inliers_.size());
+  if (s.ransac_inliers < options.min_inliers) {
+    s.termination = "too few RANSAC inliers";
+    return done(fail(SelfCalibError::kTooFewMatches,
+                     "estimate_relative_pose: " + std::to_string(s.ransac_inliers) + " RANSAC inliers of " +
+                         std::to_string(s.correspondences) + ", at least " + std::to_string(options.min_inliers) +
+                         " needed"));
+  }
+  // OpenGV: X_left = R * X_right + t (viewpoint 2 in viewpoint 1).
+  const Eigen::Matrix3d R_lr = ransac.model_coefficients_.block<3, 3>(0, 0);
+  const Eigen::Vector3d t_lr = ransac.model_coefficients_.col(3);
+  Eigen::Matrix3d R_rl = R_lr.transpose();
+  Eigen::Vector3d t_rl = (-R_lr.transpose() * t_lr).normalized();
+
+  // Pure-rotation test on the inliers: rotation-only fit, then count who it explains.
+  {
+    opengv::rotation_t R_rot_lr = opengv::relative_pose::rotationOnly(adapter, ransac.inliers_);
+    int explained = 0;
+    for (int i : ransac.inliers_) {
+      double c = std::clamp(bl[i].dot(R_rot_lr * br[i]), -1.0, 1.0);
+      if (std::acos(c) < thr_rad) ++explained;
+    }
+    s.rotation_only_inliers = explained;
+    if (explained >= options.max_rotation_only_fraction * s.ransac_inliers) {
+      s.termination = "degenerate: a pure rotation explains the matches";
+      return done(fail(SelfCalibError::kDegenerate,
+                       "estimate_relative_pose: a rotation alone explains " + std::to_string(explained) + " of " +
+                           std::to_string(s.ransac_inliers) + " inliers: no baseline (pure rotation or no parallax)"));
+    }
+  }
+
+  s.rms_before_px = epipolar_rms_px(bl, br, ransac.inliers_, R_rl, t_rl, focal_px);
+  RelativePose pose;
+  if (options.refine) {
+    double aa[3];
+    Eigen::AngleAxisd a(R_rl);
+    Eigen::Vector3d v = a.axis() * a.angle();
+    aa[0] = v.x(), aa[1] = v.y(), aa[2] = v.z();
+    double t[3] = {t_rl.x(), t_rl.y(), t_rl.z()};
+    ceres::Problem problem;
+    for (int i : ransac.inliers_) {
+      auto* cost = new ceres::AutoDiffCostFunction<EpipolarResidual, 2, 3, 3>(
+          new EpipolarResidual(bl[i], br[i], focal_px));
+      problem.AddResidualBlock(cost, new ceres::CauchyLoss(options.refine_loss_px), aa, t);
+    }
+    problem.SetManifold(t, new ceres::SphereManifold<3>());
+    ceres::Solver::Options so;
+    so.linear_solver_type = ceres::DENSE_QR;
+    so.max_num_iterations = 50;
+    so.num_threads = 1;
+    ceres::Solver::Summary cs;
+    ceres::Solve(so, &problem, &cs);
+    if (!cs.IsSolutionUsable()) {
+      s.termination = "refinement failed: " + cs.message;
+      return done(fail(SelfCalibError::kSolverFailed, "estimate_relative_pose: Ceres refinement: " + cs.message));
+    }
+    Eigen::Vector3d w(aa[0], aa[1], aa[2]);
+    const double ang = w.norm();
+    R_rl = ang > 0 ? Eigen::AngleAxisd(ang, w / ang).toRotationMatrix() : Eigen::Matrix3d::Identity();
+    t_rl = Eigen::Vector3d(t[0], t[1], t[2]).normalized();
+    s.refined = true;
+  }
+  s.rms_after_px = epipolar_rms_px(bl, br, ransac.inliers_, R_rl, t_rl, focal_px);
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) pose.R_right_left[3 * r + c] = R_rl(r, c);
+    pose.t_right_left_unit[r] = t_rl(r);
+  }
+  pose.inliers = ransac.inliers_;
+  s.termination = s.refined ? "converged: RANSAC + Ceres refinement" : "converged: RANSAC (no refinement)";
+  return done(Result<RelativePose, SelfCalibError>(std::move(pose)));
+}
+
+Result<scene::StereoModel, SelfCalibError> self_calibrate(const std::vector<cv::Mat>& left,
+                                                          const std::vector<cv::Mat>& right,
+                                                          const scene::StereoModel& intrinsics,
+                                                          double baseline_m,
+                                                          const SelfCalibrationOptions& options,
+                                                          SelfCalibrationSummary* summary) {
+  std::string why;
+  if (!options.IsValid(&why)) return fail(SelfCalibError::kInvalidOptions, why);
+  if (left.empty() || left.size() != right.size())
+    return fail(SelfCalibError::kInvalidInput, "self_calibrate: " + std::to_string(left.size()) + " left and " +
+                                                   std::to_string(right.size()) +
+                                                   " right images; one or more pairs expected");
+  if (!(baseline_m > 0) || !std::isfinite(baseline_m))
+    return fail(SelfCalibError::kInvalidInput, "self_calibrate: baseline_m must be > 0 (metres)");
+  SelfCalibrationSummary s;
+  Correspondences all;
+  for (std::size_t i = 0; i < left.size(); ++i) {
+    MatchSummary ms;
+    auto m = match_features(left[i], right[i], options.features, &ms);
+    if (!m) return fail(m.error().code, "pair " + std::to_string(i) + ": " + m.error().message);
+    all.left_px.insert(all.left_px.end(), m->left_px.begin(), m->left_px.end());
+    all.right_px.insert(all.right_px.end(), m->right_px.begin(), m->right_px.end());
+    s.matching.keypoints_left += ms.keypoints_left;
+    s.matching.keypoints_right += ms.keypoints_right;
+    s.matching.matches += ms.matches;
+    s.matching.detect_ms += ms.detect_ms;
+    s.matching.match_ms += ms.match_ms;
+  }
+  auto pose = estimate_relative_pose(all, intrinsics.left, intrinsics.right, options.pose, &s.pose);
+  if (summary) *summary = s;
+  if (!pose) return fail(pose.error().code, pose.error().message);
+  scene::StereoModel model = intrinsics;
+  model.R_right_left = pose->R_right_left;
+  for (int k = 0; k < 3; ++k) model.t_right_left_m[k] = baseline_m * pose->t_right_left_unit[k];
+  model.rms_px = s.pose.rms_after_px;
+  return model;
+}
+
+}  // namespace argraph::stereo

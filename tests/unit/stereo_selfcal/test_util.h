@@ -1,0 +1,121 @@
+#pragma once
+// Helpers of the self-calibration tests: rotations, angles, the skimage Middlebury
+// Motorcycle ground truth (.npz), bad-2.0 scoring of a rectified depth map against it.
+#include <algorithm>
+#include <array>
+#include <cstdio>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+#include <limits>
+#include <string>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+#include <zlib.h>
+
+namespace argraph::stereo::testing {
+
+inline cv::Matx33d to_matx(const std::array<double, 9>& a) {
+  return cv::Matx33d(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8]);
+}
+inline cv::Vec3d to_vec(const std::array<double, 3>& a) { return cv::Vec3d(a[0], a[1], a[2]); }
+
+/// Angle of the rotation a * b^T, degrees.
+inline double rotation_diff_deg(const cv::Matx33d& a, const cv::Matx33d& b) {
+  cv::Matx33d d = a * b.t();
+  double c = std::clamp((cv::trace(d) - 1.0) / 2.0, -1.0, 1.0);
+  return std::acos(c) * 180.0 / CV_PI;
+}
+/// Angle between two directions, degrees.
+inline double direction_diff_deg(const cv::Vec3d& a, const cv::Vec3d& b) {
+  double c = std::clamp(a.dot(b) / (cv::norm(a) * cv::norm(b)), -1.0, 1.0);
+  return std::acos(c) * 180.0 / CV_PI;
+}
+inline cv::Matx33d rodrigues(const cv::Vec3d& w) {
+  cv::Matx33d R;
+  cv::Rodrigues(w, R);
+  return R;
+}
+
+inline std::uint32_t le32(const std::string& s, std::size_t at) {
+  std::uint32_t v = 0;
+  for (int k = 3; k >= 0; --k) v = (v << 8) | static_cast<unsigned char>(s[at + k]);
+  return v;
+}
+
+/// The first member of an .npz (stored or deflated) as a 2-D float32 array; empty on error.
+inline cv::Mat read_npz_f32(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::string zip((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  if (zip.size() < 30 || le32(zip, 0) != 0x04034b50u) return {};
+  const unsigned method = le32(zip, 8) & 0xffffu;
+  const std::size_t csize = le32(zip, 18), usize = le32(zip, 22);
+  const std::size_t start = 30 + (le32(zip, 26) & 0xffffu) + (le32(zip, 28) & 0xffffu);
+  if (start + csize > zip.size()) return {};
+  std::string npy;
+  if (method == 0) {
+    npy = zip.substr(start, csize);
+  } else if (method == 8) {
+    npy.assign(usize, '\0');
+    z_stream zs{};
+    if (inflateInit2(&zs, -MAX_WBITS) != Z_OK) return {};
+    zs.next_in = reinterpret_cast<Bytef*>(zip.data() + start);
+    zs.avail_in = static_cast<uInt>(csize);
+    zs.next_out = reinterpret_cast<Bytef*>(npy.data());
+    zs.avail_out = static_cast<uInt>(usize);
+    const int rc = inflate(&zs, Z_FINISH);
+    inflateEnd(&zs);
+    if (rc != Z_STREAM_END) return {};
+  } else {
+    return {};
+  }
+  if (npy.size() < 10 || npy.compare(0, 6, "\x93NUMPY") != 0) return {};
+  const std::size_t hlen = static_cast<unsigned char>(npy[8]) | (static_cast<unsigned char>(npy[9]) << 8);
+  const std::string header = npy.substr(10, hlen);
+  if (header.find("'<f4'") == std::string::npos || header.find("True") != std::string::npos) return {};
+  int rows = 0, cols = 0;
+  const auto lp = header.find('(');
+  if (lp == std::string::npos || std::sscanf(header.c_str() + lp, "(%d, %d)", &rows, &cols) != 2) return {};
+  if (npy.size() < 10 + hlen + std::size_t(rows) * cols * 4) return {};
+  cv::Mat out(rows, cols, CV_32FC1);
+  std::memcpy(out.data, npy.data() + 10 + hlen, std::size_t(rows) * cols * 4);
+  return out;
+}
+
+/// Fraction (percent) of ground-truth pixels where the estimate is unknown or off by more
+/// than 2 px. depth_rect_m is in a rectified left camera (focal f_rect, centre c_rect,
+/// rotation R_rect_orig from the original left camera); the GT disparity lives in the
+/// original left image: d = f_orig * B / Z - doffs. Pass R = I and the original camera for
+/// an unrectified run.
+inline double bad2_pct(const cv::Mat& depth_rect_m, const cv::Matx33d& R_rect_orig, double f_rect,
+                       cv::Point2d c_rect, const cv::Mat& gt_px, double f_orig, cv::Point2d c_orig,
+                       double baseline_m, double doffs_px, int* scored = nullptr) {
+  long n = 0, bad = 0;
+  const cv::Matx33d R = R_rect_orig.t();
+  for (int v = 0; v < depth_rect_m.rows; ++v)
+    for (int u = 0; u < depth_rect_m.cols; ++u) {
+      cv::Vec3d ray = R * cv::Vec3d((u - c_rect.x) / f_rect, (v - c_rect.y) / f_rect, 1.0);
+      if (ray[2] <= 0) continue;
+      const int uo = int(std::lround(f_orig * ray[0] / ray[2] + c_orig.x));
+      const int vo = int(std::lround(f_orig * ray[1] / ray[2] + c_orig.y));
+      if (uo < 0 || vo < 0 || uo >= gt_px.cols || vo >= gt_px.rows) continue;
+      const float g = gt_px.at<float>(vo, uo);
+      if (!std::isfinite(g)) continue;
+      ++n;
+      const float z = depth_rect_m.at<float>(v, u);
+      if (!std::isfinite(z) || z <= 0) {
+        ++bad;
+        continue;
+      }
+      const double z_orig = z * ray[2];  // X_orig = z * R^T K^-1 [u v 1]
+      const double d = f_orig * baseline_m / z_orig - doffs_px;
+      if (std::abs(d - g) > 2.0) ++bad;
+    }
+  if (scored) *scored = int(n);
+  return n ? 100.0 * double(bad) / double(n) : 100.0;
+}
+
+}  // namespace argraph::stereo::testing
