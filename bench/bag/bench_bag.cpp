@@ -7,6 +7,7 @@
 //   bag_replay_jitter  Player at 30 Hz: |actual - recorded| inter-arrival at a subscriber
 //   bag_lockstep       lockstep replay rate through player -> relay -> relay -> relay -> recorder
 //                      (real processes, nodes/relay) and whether 3 replays gave identical outputs
+// Record rows are the best of 3 interleaved runs of raw and MCAP writes (shared machine).
 // Usage: bench_bag [--dir DIR] [--frames N] [--quick]   (DIR default: /tmp)
 #include <fcntl.h>
 #include <pthread.h>
@@ -319,12 +320,18 @@ int main(int argc, char** argv) {
   (void)raw_write_mb_s(raw_path, pool, frames / 4);  // warm up the page cache and allocator
   for (bool thread : {false, true}) {
     for (auto c : {bag::Compression::kNone, bag::Compression::kLz4, bag::Compression::kZstd}) {
-      const double raw = raw_write_mb_s(raw_path, pool, frames);
-      const RecordResult r = mcap_write(path, pool, frames, c, thread);
+      // Best of 3, raw and MCAP interleaved: the machine is shared, so single runs are noisy.
+      double raw = 0;
+      RecordResult r;
+      for (int rep = 0; rep < 3; ++rep) {
+        raw = std::max(raw, raw_write_mb_s(raw_path, pool, frames));
+        const RecordResult x = mcap_write(path, pool, frames, c, thread);
+        if (x.mb_s > r.mb_s) r = x;
+      }
       const char* name = c == bag::Compression::kNone ? "none" : c == bag::Compression::kLz4 ? "lz4" : "zstd";
       std::printf("{\"bench\":\"bag_record\",\"compression\":\"%s\",\"writer_thread\":%s,"
                   "\"frame_bytes\":%zu,\"frames\":%d,\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,"
-                  "\"of_raw\":%.2f,\"ratio\":%.2f}\n",
+                  "\"of_raw\":%.2f,\"ratio\":%.2f,\"best_of\":3}\n",
                   name, thread ? "true" : "false", kFrameBytes, frames, r.mb_s, raw,
                   raw > 0 ? r.mb_s / raw : 0, r.ratio);
       std::fflush(stdout);

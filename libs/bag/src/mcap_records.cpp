@@ -1,5 +1,8 @@
 // MCAP record serialisation and parsing (see mcap.h and the public specification).
 #include <zlib.h>
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
 
 #include <cstring>
 #include <limits>
@@ -46,13 +49,10 @@ inline std::uint32_t load32(const std::uint8_t* p) {
   std::memcpy(&v, p, 4);
   return v;  // little-endian host
 }
-}  // namespace
 
-std::uint32_t crc32(std::span<const std::uint8_t> bytes, std::uint32_t previous) {
+// Raw (no pre/post inversion) table CRC over bytes, from state `crc`.
+std::uint32_t crc_raw_tables(const std::uint8_t* p, std::size_t n, std::uint32_t crc) {
   const auto& T = crc_tables().t;
-  std::uint32_t crc = ~previous;
-  const std::uint8_t* p = bytes.data();
-  std::size_t n = bytes.size();
   while (n >= 16) {
     const std::uint32_t a = crc ^ load32(p), b = load32(p + 4), c = load32(p + 8), d = load32(p + 12);
     crc = T[15][a & 0xff] ^ T[14][(a >> 8) & 0xff] ^ T[13][(a >> 16) & 0xff] ^ T[12][a >> 24] ^
@@ -63,7 +63,64 @@ std::uint32_t crc32(std::span<const std::uint8_t> bytes, std::uint32_t previous)
     n -= 16;
   }
   while (n-- > 0) crc = T[0][(crc ^ *p++) & 0xff] ^ (crc >> 8);
-  return ~crc;
+  return crc;
+}
+
+#if defined(__x86_64__)
+// Carry-less multiplication folding (Intel, "Fast CRC Computation for Generic Polynomials
+// Using PCLMULQDQ", reflected CRC-32): four 128-bit lanes are folded 64 bytes at a time,
+// then into one lane; the last 128-bit remainder and the tail go through the tables (a raw
+// CRC from state 0 over the remainder equals the CRC of everything folded into it).
+__attribute__((target("pclmul,sse2"))) inline __m128i load(const std::uint8_t* q) {
+  return _mm_loadu_si128(reinterpret_cast<const __m128i*>(q));
+}
+__attribute__((target("pclmul,sse2"))) inline __m128i fold(__m128i x, __m128i k) {
+  return _mm_xor_si128(_mm_clmulepi64_si128(x, k, 0x00), _mm_clmulepi64_si128(x, k, 0x11));
+}
+__attribute__((target("pclmul,sse2"))) std::uint32_t crc_raw_clmul(const std::uint8_t* p,
+                                                                   std::size_t n,
+                                                                   std::uint32_t crc) {
+  const __m128i k512 = _mm_set_epi64x(0x1c6e41596LL, 0x154442bd4LL);  // x^(512+-32) mod P
+  const __m128i k128 = _mm_set_epi64x(0x0ccaa009eLL, 0x1751997d0LL);  // x^(128+-32) mod P
+  __m128i x0 = _mm_xor_si128(load(p), _mm_cvtsi32_si128(int(crc)));
+  __m128i x1 = load(p + 16), x2 = load(p + 32), x3 = load(p + 48);
+  p += 64;
+  n -= 64;
+  while (n >= 64) {
+    x0 = _mm_xor_si128(fold(x0, k512), load(p));
+    x1 = _mm_xor_si128(fold(x1, k512), load(p + 16));
+    x2 = _mm_xor_si128(fold(x2, k512), load(p + 32));
+    x3 = _mm_xor_si128(fold(x3, k512), load(p + 48));
+    p += 64;
+    n -= 64;
+  }
+  __m128i x = _mm_xor_si128(fold(x0, k128), x1);
+  x = _mm_xor_si128(fold(x, k128), x2);
+  x = _mm_xor_si128(fold(x, k128), x3);
+  while (n >= 16) {
+    x = _mm_xor_si128(fold(x, k128), load(p));
+    p += 16;
+    n -= 16;
+  }
+  alignas(16) std::uint8_t rem[16];
+  _mm_store_si128(reinterpret_cast<__m128i*>(rem), x);
+  return crc_raw_tables(p, n, crc_raw_tables(rem, 16, 0));
+}
+bool have_clmul() {
+  static const bool yes = __builtin_cpu_supports("pclmul") && __builtin_cpu_supports("sse2");
+  return yes;
+}
+#endif
+
+}  // namespace
+
+std::uint32_t crc32(std::span<const std::uint8_t> bytes, std::uint32_t previous) {
+#if defined(__x86_64__)
+  if (bytes.size() >= 128 && have_clmul()) {
+    return ~crc_raw_clmul(bytes.data(), bytes.size(), ~previous);
+  }
+#endif
+  return ~crc_raw_tables(bytes.data(), bytes.size(), ~previous);
 }
 
 std::uint32_t crc32_combine(std::uint32_t crc_a, std::uint32_t crc_b, std::uint64_t length_b) {

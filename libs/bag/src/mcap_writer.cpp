@@ -9,6 +9,7 @@
 #include <cstring>
 #include <map>
 #include <condition_variable>
+#include <deque>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -149,13 +150,15 @@ struct McapWriter::Impl {
     bool has_messages = false;
     std::vector<mcap::MessageIndex> index;
   };
-  // Worker thread (background_thread): one job in flight, buffers recycled.
+  // Worker thread (background_thread): up to kMaxInFlight jobs queued (so that slow wake-ups
+  // on a loaded machine do not stall the pipeline), buffers recycled.
+  static constexpr std::size_t kMaxInFlight = 3;
   std::mutex mu;
   std::condition_variable cv;
-  std::optional<ChunkJob> pending;
+  std::deque<ChunkJob> pending;
   bool busy = false, quit = false;
   std::thread worker;
-  Bytes spare;
+  std::vector<Bytes> spares;
   Bytes job_out;
 
   // Compresses, checksums and writes one chunk and its message indexes. Runs on the worker
@@ -224,16 +227,16 @@ struct McapWriter::Impl {
   void worker_loop() {
     for (;;) {
       std::unique_lock<std::mutex> lk(mu);
-      cv.wait(lk, [&] { return pending.has_value() || quit; });
-      if (!pending) return;
-      ChunkJob job = std::move(*pending);
-      pending.reset();
+      cv.wait(lk, [&] { return !pending.empty() || quit; });
+      if (pending.empty()) return;
+      ChunkJob job = std::move(pending.front());
+      pending.pop_front();
       busy = true;
       lk.unlock();
       (void)process(job);  // errors poison the writer
       job.records.clear();
       lk.lock();
-      spare = std::move(job.records);
+      spares.push_back(std::move(job.records));
       busy = false;
       cv.notify_all();
     }
@@ -242,7 +245,7 @@ struct McapWriter::Impl {
   // Waits until no chunk is in flight; returns the worker's error, if any.
   BagResult<void> wait_idle() {
     std::unique_lock<std::mutex> lk(mu);
-    cv.wait(lk, [&] { return !pending && !busy; });
+    cv.wait(lk, [&] { return pending.empty() && !busy; });
     if (poisoned) return unexpected(*poisoned);
     return {};
   }
@@ -275,10 +278,13 @@ struct McapWriter::Impl {
       return r;
     }
     std::unique_lock<std::mutex> lk(mu);
-    cv.wait(lk, [&] { return !pending && !busy; });
+    cv.wait(lk, [&] { return pending.size() + (busy ? 1 : 0) < kMaxInFlight; });
     if (poisoned) return unexpected(*poisoned);
-    chunk.swap(spare);
-    pending = std::move(job);
+    if (!spares.empty()) {
+      chunk.swap(spares.back());
+      spares.pop_back();
+    }
+    pending.push_back(std::move(job));
     cv.notify_all();
     return {};
   }

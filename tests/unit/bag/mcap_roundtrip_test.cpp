@@ -133,6 +133,19 @@ TEST(McapCrc, MatchesTheStandardCheckValueAndCombines) {
     for (int k = 0; k < 8; ++k) bytewise = (bytewise & 1) ? (bytewise >> 1) ^ 0xEDB88320u : bytewise >> 1;
   }
   EXPECT_EQ(mcap::crc32(big), ~bytewise);
+  // Every length and alignment around the vectorised path's block sizes, and continuation.
+  for (std::size_t off = 0; off < 17; ++off) {
+    for (std::size_t len = 0; len < 400; len += (len < 200 ? 1 : 7)) {
+      std::uint32_t ref = 0xffffffffu;
+      for (std::size_t i = 0; i < len; ++i) {
+        ref ^= big[off + i];
+        for (int k = 0; k < 8; ++k) ref = (ref & 1) ? (ref >> 1) ^ 0xEDB88320u : ref >> 1;
+      }
+      const std::span<const std::uint8_t> part(big.data() + off, len);
+      ASSERT_EQ(mcap::crc32(part), ~ref) << "offset " << off << " length " << len;
+      ASSERT_EQ(mcap::crc32(part.subspan(len / 3), mcap::crc32(part.first(len / 3))), ~ref);
+    }
+  }
 }
 
 TEST(McapWriter, BackgroundThreadWritesTheSameRecordsAsInline) {

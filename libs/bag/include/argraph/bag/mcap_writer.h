@@ -67,8 +67,8 @@ struct WriterOptions {
   bool data_section_crc = true;
   bool summary_crc = true;
   /// Compress, checksum and write each completed chunk on a worker thread while the next
-  /// one fills (one chunk in flight; the recorder's choice). A writer killed then may also
-  /// lose the chunk in flight, besides the open one.
+  /// ones fill (up to 3 chunks in flight; the recorder's choice). A writer killed then may
+  /// also lose the chunks in flight, besides the open one.
   bool background_thread = false;
   /// Append 3 extra bytes to every extensible record (conformance `pad`; tests only).
   bool pad_records = false;
