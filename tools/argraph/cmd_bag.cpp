@@ -162,7 +162,7 @@ int play(const std::vector<std::string>& args_in, const std::string& prog) {
                    bar, frac * 100, p.position_s, p.total_s, p.messages, p.loops);
     } else {
       const std::int64_t now = steady_now_ns();
-      if (now - last_line < 1000000000LL) return;
+      if (!p.done && now - last_line < 1000000000LL) return;
       last_line = now;
       std::fprintf(stderr, "play: %.2f / %.2f s (%.0f%%), %" PRIu64 " messages\n", p.position_s,
                    p.total_s, frac * 100, p.messages);

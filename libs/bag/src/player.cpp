@@ -439,6 +439,7 @@ BagResult<PlayReport> Player::run(const std::atomic<bool>* stop,
       prog.loops = rep.loops;
     }
   } while (s.opt.loop && !stopped() && rep.messages > 0);
+  prog.done = true;
   if (progress) progress(prog);
   rep.lateness_p50_us = percentile(lateness, 0.5);
   rep.lateness_p99_us = percentile(lateness, 0.99);

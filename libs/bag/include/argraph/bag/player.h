@@ -74,6 +74,7 @@ struct PlayProgress {
   double total_s = 0;     // length of the played range
   std::uint64_t messages = 0;
   std::uint64_t loops = 0;
+  bool done = false;  // the last report of run()
 };
 
 struct PlayReport {
