@@ -1,6 +1,9 @@
 // bag_player: `argraph bag play` as a node, so that launch files can start it (and stop the
 // graph when it is done: required: true). Parameters mirror the command's flags.
+#include <set>
 #include <thread>
+
+#include <argraph/msgs/NodeStatus_generated.h>
 
 #include <argraph/bag/player.h>
 #include <argraph/node/start.h>
@@ -18,6 +21,8 @@ int main(int argc, char** argv) {
   params.declare_bool("lockstep", false, "send each message when the graph is idle again");
   params.declare_double("lockstep_timeout_s", 30, "longest wait for the graph per message", {0.01, 3600});
   params.declare_double("wait_for_subscribers_s", 10, "wait this long for subscribers first", {0, 3600});
+  params.declare_string_list("wait_for_nodes", {}, "before playing, wait until each of these nodes "
+                             "(full names) reports on /argraph/status, i.e. is set up and spinning");
   params.declare_double("start_s", 0, "skip this many seconds of the file", {0, 1e9});
   params.declare_double("duration_s", -1, "play at most this many seconds (<0: all)");
   auto started = node::start_node(argc, argv, "bag_player", std::move(params),
@@ -38,6 +43,24 @@ int main(int argc, char** argv) {
   o.start_s = p.get_double("start_s");
   o.duration_s = p.get_double("duration_s");
   o.graph = n.graph();
+  // Nodes report on /argraph/status only once their executor spins, so every subscription
+  // they make during set-up exists by then: a lockstep replay counts all of them.
+  std::set<std::string> waiting(p.get_string_list("wait_for_nodes").begin(),
+                                p.get_string_list("wait_for_nodes").end());
+  auto status = n.subscribe<argraph::NodeStatus>(
+      node::kStatusTopic, [&](const argraph::NodeStatus& st, const bus::Sample&) {
+        if (st.node()) waiting.erase(st.node()->str());
+      });
+  if (!status) return n.log().error("{}", status.error().message), 1;
+  const auto deadline = std::chrono::steady_clock::now() + o.wait_for_subscribers;
+  while (!waiting.empty() && n.ok() && std::chrono::steady_clock::now() < deadline) {
+    (void)n.spin_once(std::chrono::milliseconds(50));
+  }
+  if (!waiting.empty()) {
+    std::string names;
+    for (const auto& w : waiting) names += " " + w;
+    return n.log().error("nodes never reported on /argraph/status:{}", names), 1;
+  }
   auto player = bag::Player::create(o);
   if (!player) return n.log().error("{}", player.error().message), 1;
   std::atomic<bool> stop{false}, done{false};

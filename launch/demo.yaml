@@ -1,0 +1,61 @@
+# The default pipeline (make demo): a recorded stereo session replayed in lockstep through
+# stereo depth, automatic placement and occlusion rendering; every output picture is written
+# to a folder and every topic recorded into OUT/session.mcap.
+#
+#   bag_player --/camera/{left,right}/image + calibration--> stereo_depth --/stereo/depth-->
+#   scenario (scene objects, drop requests) --/placement/request--> placement_solver
+#   --/tf, /placement/result--> scenario (frame barrier) --/scenario/image--> occlusion_renderer
+#   --/render/composite, /render/key--> image_writer
+#
+# Swap a node by editing its exec: line or with stereo_exec:=... (same topics).
+graph: $(env ARGRAPH_GRAPH demo)
+args:
+  session: {doc: "recorded MCAP session to replay"}
+  scene: {doc: "scene file (argraph.scene/1) with the virtual objects to drop"}
+  out: {doc: "folder for the output pictures"}
+  mode: {default: zbuffer, doc: "occlusion mode: none, model, zbuffer, mesh, mixed"}
+  stereo_exec: {default: stereo_depth, doc: "executable of the depth node"}
+  num_disparities: {default: 128, doc: "disparities searched by stereo_depth"}
+nodes:
+  - name: session_recorder
+    exec: bag_recorder
+    env: {ARGRAPH_LOCKSTEP: "1"}
+    params:
+      output: $(arg out)/session.mcap
+      compression: lz4
+  - name: depth
+    env: {ARGRAPH_LOCKSTEP: "1"}
+    exec: $(arg stereo_exec)
+    params:
+      num_disparities: $(arg num_disparities)
+  - name: scenario
+    env: {ARGRAPH_LOCKSTEP: "1"}
+    exec: scenario
+    params:
+      scene: $(arg scene)
+  - name: placement
+    env: {ARGRAPH_LOCKSTEP: "1"}
+    exec: placement_solver
+  - name: renderer
+    env: {ARGRAPH_LOCKSTEP: "1"}
+    exec: occlusion_renderer
+    params:
+      mode: $(arg mode)
+      publish_mask: true
+    remaps:
+      /camera/left/image: /scenario/image
+  - name: writer
+    env: {ARGRAPH_LOCKSTEP: "1"}
+    exec: image_writer
+    params:
+      topics: [/render/composite, /render/key, /render/mask, /stereo/depth]
+      out_dir: $(arg out)
+  - name: player
+    exec: bag_player
+    required: true
+    params:
+      file: $(arg session)
+      lockstep: true
+      wait_for_subscribers_s: 30
+      wait_for_nodes: [/session_recorder, /depth, /scenario, /placement, /renderer, /writer]
+      lockstep_timeout_s: 120

@@ -1,0 +1,7 @@
+# The ArUco markers of the synthetic room (libs/camera synthetic.h): on the table top
+# (z = 0.7605 m), marker frame x east, y north, z up = the world's axes.
+dictionary: DICT_6X6_250
+objects:
+  - {name: m0, type: marker, id: 0, size_m: 0.18, T_world_object: "-0.3,0.85,0.7605,0,0,0,1"}
+  - {name: m1, type: marker, id: 1, size_m: 0.18, T_world_object: "0.3,0.85,0.7605,0,0,0,1"}
+  - {name: m2, type: marker, id: 2, size_m: 0.18, T_world_object: "0.3,1.17,0.7605,0,0,0,1"}
