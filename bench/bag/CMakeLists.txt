@@ -1,4 +1,7 @@
 # bench_bag: MCAP recording throughput (none/lz4/zstd vs raw disk writes), replay jitter at
 # 30 Hz and lockstep replay through a 3-relay graph. JSON lines; not a ctest test.
+if(NOT TARGET argraph::bus)
+  return()
+endif()
 argraph_executable(bench_bag SOURCES bench_bag.cpp LIBS argraph::bag argraph::msgs Threads::Threads)
 target_compile_definitions(bench_bag PRIVATE ARGRAPH_BIN_DIR="${CMAKE_BINARY_DIR}/bin")

@@ -1,3 +1,7 @@
+# Needs the bus (recorder/player cores): skipped in builds without libs/bus.
+if(NOT TARGET argraph::bus)
+  return()
+endif()
 argraph_test(bag_process_test
   SOURCES bag_process_test.cpp
   LIBS argraph::bag argraph::msgs
