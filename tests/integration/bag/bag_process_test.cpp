@@ -429,3 +429,44 @@ TEST(Lockstep, ThreeProcessGraphGivesIdenticalOutputsOnEveryReplay) {
   EXPECT_EQ(outputs[0], outputs[1]);
   EXPECT_EQ(outputs[0], outputs[2]);
 }
+
+// With --clock the player also waits for the /clock acks of sim-time nodes (they ack /clock
+// after the timers it made due have run).
+TEST(Lockstep, ClockIsPublishedAndAckedBySimTimeNodes) {
+  if (::access(bin("relay").c_str(), X_OK) != 0) GTEST_SKIP() << "nodes/relay not built";
+  TempDir dir;
+  const auto file = dir.file("in.mcap");
+  write_clock_file(file, "/in", 20, 1'000'000);
+  const auto g = test_graph("lsclock");
+  Child r1({bin("relay"), "--name", "relay1", "--remap", "in:=/in", "--remap", "out:=/out"},
+           {"ARGRAPH_LOCKSTEP=1", "ARGRAPH_USE_SIM_TIME=1", "ARGRAPH_GRAPH=" + g.name});
+  ASSERT_GT(r1.pid, 0);
+  bag::RecorderOptions ro;
+  ro.output_path = dir.file("out.mcap");
+  ro.topics = {"/out"};
+  ro.graph = g;
+  ro.lockstep = true;
+  auto rec = bag::Recorder::create(ro);
+  ASSERT_TRUE(rec);
+  std::atomic<bool> stop{false};
+  std::thread rt([&] { (void)rec->run(&stop); });
+  ASSERT_TRUE(wait_until([&] {
+    return subscribers(g, "/in") >= 1 && subscribers(g, "/clock") >= 1 && subscribers(g, "/out") >= 1;
+  }, 20000ms));
+  bag::PlayerOptions po;
+  po.path = file;
+  po.graph = g;
+  po.lockstep = true;
+  po.clock = true;
+  auto player = bag::Player::create(po);
+  ASSERT_TRUE(player);
+  auto rep = player->run();
+  stop = true;
+  rt.join();
+  ASSERT_TRUE(rep) << rep.error().message;
+  EXPECT_EQ(rep->messages, 20u);
+  EXPECT_EQ(rec->stats().messages, 20u);
+  r1.signal(SIGTERM);
+  r1.wait_exit();
+  (void)bus::clean_dead_segments(g);
+}
