@@ -18,6 +18,7 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
 #include <opengv/relative_pose/CentralRelativeAdapter.hpp>
 #include <opengv/relative_pose/methods.hpp>
 #include <opengv/sac/Ransac.hpp>
@@ -122,6 +123,21 @@ struct EpipolarResidual {
   double scale_;
 };
 
+// Prior on the right camera centre in the left frame, C = -R^T t (unit), in sigmas.
+struct BaselinePrior {
+  BaselinePrior(const Eigen::Vector3d& d, double sigma) : d_(d.normalized()), inv_sigma_(1.0 / sigma) {}
+  template <class T>
+  bool operator()(const T* aa_right_left, const T* t_right_left, T* res) const {
+    T minus_aa[3] = {-aa_right_left[0], -aa_right_left[1], -aa_right_left[2]};
+    T c[3];
+    ceres::AngleAxisRotatePoint(minus_aa, t_right_left, c);  // R^T t
+    for (int k = 0; k < 3; ++k) res[k] = T(inv_sigma_) * (-c[k] - T(d_[k]));
+    return true;
+  }
+  Eigen::Vector3d d_;
+  double inv_sigma_;
+};
+
 double epipolar_rms_px(const opengv::bearingVectors_t& bl, const opengv::bearingVectors_t& br,
                        const std::vector<int>& idx, const Eigen::Matrix3d& R_rl,
                        const Eigen::Vector3d& t_rl, double focal_px) {
@@ -143,6 +159,8 @@ bool FeatureOptions::IsValid(std::string* error) const {
   if (!(ratio > 0 && ratio <= 1)) return set_error(error, "features.ratio must be in (0, 1]");
   if (lsh_tables < 1 || lsh_key_bits < 1 || lsh_key_bits > 32 || lsh_probe_level < 0)
     return set_error(error, "features.lsh_*: tables >= 1, key bits 1..32, probe level >= 0");
+  if (subpixel_window_px < 3 || !(subpixel_max_shift_px > 0))
+    return set_error(error, "features.subpixel_window_px must be >= 3 and subpixel_max_shift_px > 0");
   return true;
 }
 
@@ -153,6 +171,9 @@ bool RelativePoseOptions::IsValid(std::string* error) const {
   if (!(refine_loss_px > 0)) return set_error(error, "pose.refine_loss_px must be > 0");
   if (!(max_rotation_only_fraction > 0 && max_rotation_only_fraction <= 1))
     return set_error(error, "pose.max_rotation_only_fraction must be in (0, 1]");
+  const auto& d = baseline_prior_left;
+  if (!(baseline_prior_sigma_rad >= 0) || !(d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > 0))
+    return set_error(error, "pose.baseline_prior_sigma_rad must be >= 0 and baseline_prior_left non-zero");
   return true;
 }
 
@@ -175,8 +196,9 @@ Result<Correspondences, SelfCalibError> match_features(const cv::Mat& left, cons
   auto orb = cv::ORB::create(options.max_keypoints);
   std::vector<cv::KeyPoint> kl, kr;
   cv::Mat dl, dr;
-  orb->detectAndCompute(to_gray(left), cv::noArray(), kl, dl);
-  orb->detectAndCompute(to_gray(right), cv::noArray(), kr, dr);
+  const cv::Mat gl = to_gray(left), gr = to_gray(right);
+  orb->detectAndCompute(gl, cv::noArray(), kl, dl);
+  orb->detectAndCompute(gr, cv::noArray(), kr, dr);
   s.keypoints_left = int(kl.size());
   s.keypoints_right = int(kr.size());
   s.detect_ms = ms_since(t0);
@@ -186,6 +208,7 @@ Result<Correspondences, SelfCalibError> match_features(const cv::Mat& left, cons
     return out;
   }
   t0 = std::chrono::steady_clock::now();
+  flann::seed_random(options.seed);
   flann::LshIndexParams params(options.lsh_tables, options.lsh_key_bits, options.lsh_probe_level);
   HammingIndex index_right(flann::Matrix<unsigned char>(dr.ptr<unsigned char>(), dr.rows, dr.cols), params);
   index_right.buildIndex();
@@ -202,6 +225,26 @@ Result<Correspondences, SelfCalibError> match_features(const cv::Mat& left, cons
     if (options.cross_check && r2l[j] != i) continue;
     out.left_px.emplace_back(kl[i].pt.x, kl[i].pt.y);
     out.right_px.emplace_back(kr[j].pt.x, kr[j].pt.y);
+  }
+  if (options.subpixel_refine && !out.left_px.empty()) {
+    std::vector<cv::Point2f> pl(out.left_px.begin(), out.left_px.end());
+    std::vector<cv::Point2f> pr(out.right_px.begin(), out.right_px.end());
+    std::vector<cv::Point2f> init = pr;
+    std::vector<unsigned char> ok;
+    std::vector<float> err;
+    const int w = options.subpixel_window_px;
+    cv::calcOpticalFlowPyrLK(gl, gr, pl, pr, ok, err, cv::Size(w, w), 1,
+                             cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01),
+                             cv::OPTFLOW_USE_INITIAL_FLOW);
+    Correspondences kept;
+    const double max2 = options.subpixel_max_shift_px * options.subpixel_max_shift_px;
+    for (std::size_t i = 0; i < pl.size(); ++i) {
+      const cv::Point2f d = pr[i] - init[i];
+      if (!ok[i] || double(d.dot(d)) > max2) continue;
+      kept.left_px.push_back(out.left_px[i]);
+      kept.right_px.emplace_back(pr[i].x, pr[i].y);
+    }
+    out = std::move(kept);
   }
   s.matches = int(out.left_px.size());
   s.match_ms = ms_since(t0);
@@ -296,6 +339,12 @@ Result<RelativePose, SelfCalibError> estimate_relative_pose(const Correspondence
       auto* cost = new ceres::AutoDiffCostFunction<EpipolarResidual, 2, 3, 3>(
           new EpipolarResidual(bl[i], br[i], focal_px));
       problem.AddResidualBlock(cost, new ceres::CauchyLoss(options.refine_loss_px), aa, t);
+    }
+    if (options.baseline_prior_sigma_rad > 0) {
+      const auto& d = options.baseline_prior_left;
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<BaselinePrior, 3, 3, 3>(new BaselinePrior(
+                                   Eigen::Vector3d(d[0], d[1], d[2]), options.baseline_prior_sigma_rad)),
+                               nullptr, aa, t);
     }
     problem.SetManifold(t, new ceres::SphereManifold<3>());
     ceres::Solver::Options so;

@@ -50,6 +50,18 @@ struct FeatureOptions {
   int lsh_tables = 6;
   int lsh_key_bits = 12;
   int lsh_probe_level = 1;
+  // Refine each match to sub-pixel accuracy with pyramidal Lucas-Kanade (the right point
+  // is searched around its ORB position for the left point's patch). ORB keypoints from
+  // coarse pyramid levels are off by ~1 px, and the yaw / forward-baseline coupling turns
+  // that into a constant disparity offset after rectification; LK cut the Motorcycle
+  // rotation error about 3x. Matches that LK loses or moves by more than
+  // subpixel_max_shift_px are dropped.
+  bool subpixel_refine = true;
+  int subpixel_window_px = 15;
+  double subpixel_max_shift_px = 2.0;
+  // Seed of FLANN's LSH hash tables. FLANN draws them from std::rand, a process-wide
+  // generator: match_features reseeds it (flann::seed_random) so that runs repeat.
+  unsigned int seed = 1;
   bool IsValid(std::string* error) const;
 };
 
@@ -68,6 +80,14 @@ struct RelativePoseOptions {
   // essential-matrix inliers (within the RANSAC threshold), the pair has no usable
   // baseline and the call fails with kDegenerate.
   double max_rotation_only_fraction = 0.9;
+  // Optional prior on where the right camera's optical centre lies, as a direction in the
+  // left camera frame (e.g. {1, 0, 0} for cameras on a horizontal bar), with a standard
+  // deviation in radians; 0 = no prior (the default). Why: with a narrow field of view the
+  // yaw and the forward component of the baseline are nearly interchangeable (bas-relief
+  // ambiguity); on Motorcycle a 1.6 mrad yaw error (1.6 px of disparity bias) is left
+  // without it. Use it only when the rig's mounting tells the direction.
+  std::array<double, 3> baseline_prior_left{1, 0, 0};
+  double baseline_prior_sigma_rad = 0.0;
   bool IsValid(std::string* error) const;
 };
 
