@@ -89,9 +89,10 @@ struct RecordResult {
 };
 
 RecordResult mcap_write(const std::string& path, const std::vector<std::vector<std::uint8_t>>& frames,
-                        int n, bag::Compression c, bool thread) {
+                        int n, bag::Compression c, bool thread, int level = 0) {
   bag::WriterOptions o;
   o.compression = c;
+  o.compression_level = level;
   o.background_thread = thread;
   const std::int64_t t0 = steady_now_ns();
   auto w = bag::McapWriter::open(path, o);
@@ -336,6 +337,21 @@ int main(int argc, char** argv) {
                   raw > 0 ? r.mb_s / raw : 0, r.ratio);
       std::fflush(stdout);
     }
+  }
+  {
+    // lz4 fast acceleration (level -8): trades ratio for speed on noisy camera frames.
+    double raw = 0;
+    RecordResult r;
+    for (int rep = 0; rep < 3; ++rep) {
+      raw = std::max(raw, raw_write_mb_s(raw_path, pool, frames));
+      const RecordResult x = mcap_write(path, pool, frames, bag::Compression::kLz4, false, -8);
+      if (x.mb_s > r.mb_s) r = x;
+    }
+    std::printf("{\"bench\":\"bag_record\",\"compression\":\"lz4\",\"lz4_level\":-8,"
+                "\"writer_thread\":false,\"frame_bytes\":%zu,\"frames\":%d,\"mb_per_s\":%.1f,"
+                "\"raw_mb_per_s\":%.1f,\"of_raw\":%.2f,\"ratio\":%.2f,\"best_of\":3}\n",
+                kFrameBytes, frames, r.mb_s, raw, raw > 0 ? r.mb_s / raw : 0, r.ratio);
+    std::fflush(stdout);
   }
   {
     const double raw = raw_write_mb_s(raw_path, pool, frames);
