@@ -254,6 +254,8 @@ TEST(BagCli, SigkilledRecorderLeavesAFileThatRecoverRewritesWithASummary) {
   ASSERT_TRUE(in);
   EXPECT_TRUE(in->has_summary);
   EXPECT_EQ(in->message_count, n);
+  p = bus::Publisher();  // close ours, then remove what the killed recorder left
+  (void)bus::clean_dead_segments(g);
 }
 
 TEST(Player, RepublishesWithRecordedTimingRemapsAndClock) {
