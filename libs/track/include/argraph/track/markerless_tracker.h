@@ -1,0 +1,104 @@
+#pragma once
+// MarkerlessTracker: camera pose from natural features when no marker is in view.
+//
+// A keyframe is an image with a depth map and its pose (from markers, or the ground truth
+// in tests): its ORB keypoints with a valid depth become 3D points in the world frame. A new
+// image is matched to the keyframe whose pose is nearest the last tracked pose (FLANN LSH,
+// ratio test), and the pose comes from the 2D-3D matches with OpenGV's P3P (Kneip) in
+// RANSAC, refined on the inliers (OpenGV's nonlinear Levenberg-Marquardt).
+//
+// Frames: world as the keyframe poses give it; camera optical (x right, y down, z forward);
+// T_world_camera maps camera points into the world; depth in metres along the optical axis
+// (CV_32FC1, NaN or <= 0 = unknown). Images CV_8UC1/3 at the camera's size.
+// Thread-safety: one object per thread (track() updates the last pose); distinct objects
+// are independent. OpenGV stays inside src/.
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include <argraph/core/expected.h>
+#include <argraph/scene/camera_model.h>
+#include <argraph/scene/pose.h>
+
+namespace argraph::track {
+
+enum class TrackError {
+  kInvalidOptions,  // Options failed IsValid() (message names the field)
+  kInvalidInput,    // empty / wrongly sized image or depth, bad camera model
+  kNoKeyframe,      // track() before any add_keyframe()
+  kTooFewMatches,   // too few 2D-3D matches or RANSAC inliers: tracking lost
+};
+
+/// Which estimator produced a pose (published with it).
+enum class PoseSource { kMarker, kFeatures };
+
+struct TrackerOptions {
+  // ORB keypoints per image; 1500 keeps matching at 640x480 well under 33 ms on one core.
+  int max_keypoints = 1500;
+  // Lowe's ratio test on Hamming distances (see stereo::FeatureOptions).
+  double ratio = 0.8;
+  // RANSAC reprojection threshold, pixels (converted to an angle at the mean focal length).
+  double ransac_threshold_px = 2.0;
+  int ransac_max_iterations = 500;
+  // Fewer inliers than this is kTooFewMatches (tracking lost).
+  int min_inliers = 20;
+  // Refine each matched pixel with Lucas-Kanade from the keyframe pixel its 3D point came
+  // from (ORB keypoints from coarse pyramid levels are ~1 px off, which cost ~2 cm of
+  // position at 2 m on the plane test); matches moved more than subpixel_max_shift_px
+  // are dropped.
+  bool subpixel_refine = true;
+  int subpixel_window_px = 15;
+  double subpixel_max_shift_px = 3.0;
+  // FLANN LSH: tables, key bits, multi-probe level (as stereo::FeatureOptions).
+  int lsh_tables = 6;
+  int lsh_key_bits = 12;
+  int lsh_probe_level = 1;
+  bool IsValid(std::string* error) const;
+};
+
+struct TrackResult {
+  scene::Pose T_world_camera = scene::Pose::Identity();
+  PoseSource source = PoseSource::kFeatures;
+  // Quality in [0, 1]: inlier fraction of the matches times min(1, inliers / 100).
+  double quality = 0;
+  int keyframe = -1;  // index of the keyframe matched
+  int matches = 0;
+  int inliers = 0;
+  double rms_px = -1;  // reprojection RMS of the inliers after refinement
+};
+
+class MarkerlessTracker {
+ public:
+  /// Fails with kInvalidOptions or kInvalidInput (camera without size or focal length).
+  static Result<MarkerlessTracker, TrackError> create(const scene::CameraModel& camera,
+                                                      const TrackerOptions& options = {});
+  MarkerlessTracker(MarkerlessTracker&&) noexcept;
+  MarkerlessTracker& operator=(MarkerlessTracker&&) noexcept;
+  ~MarkerlessTracker();
+
+  /// Adds a keyframe; returns how many 3D points it holds. Also resets the last pose to
+  /// T_world_camera (so a marker pose handed in as a keyframe continues without a jump).
+  /// Fails with kInvalidInput (sizes, types) or kTooFewMatches (fewer than min_inliers
+  /// keypoints with depth).
+  Result<int, TrackError> add_keyframe(const cv::Mat& image, const cv::Mat& depth_m,
+                                       const scene::Pose& T_world_camera);
+
+  /// Pose of a new image. kNoKeyframe, kInvalidInput or kTooFewMatches (the last pose is
+  /// then kept, and the caller should fall back to markers).
+  Result<TrackResult, TrackError> track(const cv::Mat& image);
+
+  /// A pose from elsewhere (markers): becomes the last pose, which selects the keyframe
+  /// of the next track(); keeps the sequence continuous when switching sources.
+  void set_pose(const scene::Pose& T_world_camera);
+
+  int keyframes() const;
+
+ private:
+  struct Impl;
+  explicit MarkerlessTracker(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace argraph::track
