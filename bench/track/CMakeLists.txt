@@ -1,8 +1,8 @@
 # bench_track: relative-pose accuracy against pixel noise and outlier ratio (argraph's
 # five-point RANSAC + Ceres vs OpenCV findEssentialMat + recoverPose, same correspondences,
-# same run), and feature matching throughput (ORB + FLANN LSH) on real 640x480 pairs.
+# same run), tracking frames/s at 640x480 (MarkerlessTracker), and feature matching throughput (ORB + FLANN LSH) on real 640x480 pairs.
 # JSON lines on stdout.
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
 argraph_executable(bench_track
   SOURCES bench_track.cpp
-  LIBS argraph::stereo opencv_imgcodecs opencv_calib3d opencv_imgproc)
+  LIBS argraph::stereo argraph::track opencv_imgcodecs opencv_calib3d opencv_imgproc)

@@ -12,7 +12,10 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include <opencv2/imgproc.hpp>
+
 #include <argraph/stereo/self_calibration.h>
+#include <argraph/track/markerless_tracker.h>
 
 namespace {
 
@@ -145,6 +148,69 @@ void bench_matching(int trials) {
     }
 }
 
+// Tracking frames/s at 640x480: a textured plane (skimage Motorcycle) 2 m away as the
+// keyframe, 60 views from known poses made by plane-induced homographies.
+void bench_tracking(int trials) {
+  cv::Mat img = cv::imread("/usr/lib/python3/dist-packages/skimage/data/motorcycle_left.png", cv::IMREAD_GRAYSCALE);
+  if (img.empty()) {
+    std::fprintf(stderr, "bench_track: skimage motorcycle missing, tracking skipped\n");
+    return;
+  }
+  cv::Mat key;
+  cv::resize(img, key, cv::Size(640, 480), 0, 0, cv::INTER_AREA);
+  const cv::Matx33d K(500, 0, 320, 0, 500, 240, 0, 0, 1);
+  auto pose = [](int i) {
+    argraph::scene::Pose T = argraph::scene::Pose::Identity();
+    T.linear() = Eigen::AngleAxisd(0.2 * i * CV_PI / 180, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    T.translation() = Eigen::Vector3d(0.006 * i, 0.002 * i, 0.003 * i);
+    return T;
+  };
+  const int frames = 60;
+  std::vector<cv::Mat> views;
+  for (int i = 1; i <= frames; ++i) {
+    const argraph::scene::Pose T = pose(i).inverse();
+    cv::Matx33d R, H;
+    cv::Vec3d t(T.translation().x(), T.translation().y(), T.translation().z());
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) R(r, c) = T.linear()(r, c);
+    H = K * (R + cv::Matx33d(0, 0, t[0], 0, 0, t[1], 0, 0, t[2]) * (1.0 / 2.0)) * K.inv();
+    cv::Mat v;
+    cv::warpPerspective(key, v, cv::Mat(H), key.size());
+    views.push_back(v);
+  }
+  for (int kp : {1000, 1500})
+    for (bool subpix : {false, true}) {
+      argraph::track::TrackerOptions o;
+      o.max_keypoints = kp;
+      o.subpixel_refine = subpix;
+      auto tracker = argraph::track::MarkerlessTracker::create(argraph::scene::CameraModel::pinhole(640, 480, 500, 500, 320, 240), o);
+      if (!tracker) continue;
+      if (!tracker->add_keyframe(key, cv::Mat(480, 640, CV_32FC1, cv::Scalar(2.0)), pose(0))) continue;
+      std::vector<double> ms;
+      double sum_sq = 0;
+      int lost = 0, n = 0;
+      for (int rep = 0; rep < std::max(1, trials / 10); ++rep)
+        for (int i = 0; i < frames; ++i) {
+          const double t0 = now_ms();
+          auto r = tracker->track(views[i]);
+          ms.push_back(now_ms() - t0);
+          if (!r) {
+            ++lost;
+            continue;
+          }
+          const double e = (r->T_world_camera.translation() - pose(i + 1).translation()).norm();
+          sum_sq += e * e;
+          ++n;
+        }
+      const double med = median(ms);
+      std::printf("{\"bench\":\"tracking\",\"impl\":\"argraph_orb_lsh_p3p\",\"image\":\"640x480\",\"max_keypoints\":%d,"
+                  "\"subpixel\":%s,\"frames\":%zu,\"lost\":%d,\"ms_median\":%.2f,\"fps\":%.1f,"
+                  "\"position_rms_mm\":%.2f}\n",
+                  kp, subpix ? "true" : "false", ms.size(), lost, med, med > 0 ? 1000.0 / med : 0.0,
+                  n ? 1e3 * std::sqrt(sum_sq / n) : -1.0);
+    }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -154,5 +220,6 @@ int main(int argc, char** argv) {
   cv::setNumThreads(1);  // one core, as the issue asks; both impls alike
   bench_relative_pose(trials);
   bench_matching(std::max(1, trials / 4));
+  bench_tracking(trials);
   return 0;
 }
