@@ -1,0 +1,324 @@
+// bench_pipeline: frames/s and end-to-end latency of the stereo pipeline at 640x480, free-running
+// (stereo_pipeline.yaml: synthetic:room camera -> stereo_depth -> scenario -> placement_solver
+// -> scenario barrier -> occlusion_renderer), and the share of the bus and of scheduling in the
+// time of a frame. Prints JSON lines (DESIGN.md "Benchmarks"); not a test.
+//
+// How it measures (one `argraph launch` per camera rate, after a warm-up):
+// - fps: /render/composite messages per second; camera_fps: /camera/left/image per second.
+// - e2e latency: time a composite is taken by this process minus the publish time of the left
+//   image with the same capture stamp (wall clock, CLOCK_REALTIME, both ends).
+// - bus: for every topic a frame crosses, publish-to-take latency (bus::Sample::publish_ns vs
+//   the wall time this process's subscriber takes it; an idle extra subscriber, so it is the
+//   bus and its wake-up, not a busy node's queue), times the messages per frame on the topic.
+// - processing: each node's mean_callback_ms x callbacks/s from /argraph/status, per frame
+//   (the camera's rendering of the synthetic views is not a callback: it is in camera_fps).
+// - scheduling: e2e latency minus the bus and processing on the frame's path: waiting in
+//   queues behind earlier frames, wake-ups, and CPU contention between the nodes.
+//
+//   bench_pipeline [--seconds S] [--warmup S] [--rates 5,15,30] [--num-disparities N]
+//                  [--downscale 1|2] [--mode zbuffer] [--log-dir DIR]
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <map>
+#include <numeric>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <argraph/core/time.h>
+#include <argraph/msgs/NodeStatus_generated.h>
+#include <argraph/node/node.h>
+
+namespace {
+
+using namespace argraph;
+using namespace std::chrono_literals;
+
+struct Args {
+  double seconds = 15;
+  double warmup_s = 4;
+  std::vector<double> rates = {5, 30};
+  int num_disparities = 64;
+  int downscale = 1;
+  std::string mode = "zbuffer";
+  std::string log_dir = "/tmp";
+};
+
+std::optional<Args> parse(int argc, char** argv) {
+  Args a;
+  for (int i = 1; i < argc; ++i) {
+    const std::string k = argv[i];
+    const char* v = i + 1 < argc ? argv[i + 1] : nullptr;
+    auto need = [&]() {
+      if (!v) std::fprintf(stderr, "bench_pipeline: %s needs a value\n", k.c_str());
+      ++i;
+      return v != nullptr;
+    };
+    if (k == "--seconds" && need()) {
+      a.seconds = std::atof(v);
+    } else if (k == "--warmup" && need()) {
+      a.warmup_s = std::atof(v);
+    } else if (k == "--rates" && need()) {
+      a.rates.clear();
+      std::stringstream ss(v);
+      for (std::string r; std::getline(ss, r, ',');) a.rates.push_back(std::atof(r.c_str()));
+    } else if (k == "--num-disparities" && need()) {
+      a.num_disparities = std::atoi(v);
+    } else if (k == "--downscale" && need()) {
+      a.downscale = std::atoi(v);
+    } else if (k == "--mode" && need()) {
+      a.mode = v;
+    } else if (k == "--log-dir" && need()) {
+      a.log_dir = v;
+    } else {
+      std::fprintf(stderr,
+                   "usage: bench_pipeline [--seconds S] [--warmup S] [--rates R1,R2] "
+                   "[--num-disparities N] [--downscale 1|2] [--mode M] [--log-dir DIR]\n");
+      return std::nullopt;
+    }
+  }
+  if (a.seconds <= 0 || a.rates.empty()) return std::nullopt;
+  return a;
+}
+
+double percentile(std::vector<double> v, double q) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  const double pos = q * double(v.size() - 1);
+  const std::size_t lo = std::size_t(pos);
+  const std::size_t hi = std::min(lo + 1, v.size() - 1);
+  return v[lo] + (v[hi] - v[lo]) * (pos - double(lo));
+}
+double mean(const std::vector<double>& v) {
+  return v.empty() ? NAN : std::accumulate(v.begin(), v.end(), 0.0) / double(v.size());
+}
+/// JSON number (null for NaN).
+std::string num(double x, int digits = 3) {
+  if (!std::isfinite(x)) return "null";
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*f", digits, x);
+  return b;
+}
+
+/// `argraph launch FILE args...` with its output into `log`; SIGTERM stops the graph.
+struct Launcher {
+  pid_t pid = -1;
+  Launcher(const std::vector<std::string>& args, const std::string& log) {
+    pid = fork();
+    if (pid == 0) {
+      const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      if (fd >= 0) {
+        dup2(fd, 1);
+        dup2(fd, 2);
+      }
+      std::vector<char*> argv;
+      std::vector<std::string> all = {std::string(ARGRAPH_BIN_DIR) + "/argraph", "launch"};
+      all.insert(all.end(), args.begin(), args.end());
+      for (auto& s : all) argv.push_back(s.data());
+      argv.push_back(nullptr);
+      execv(argv[0], argv.data());
+      _exit(127);
+    }
+  }
+  bool running() { return pid > 0 && waitpid(pid, nullptr, WNOHANG) == 0; }
+  int stop() {
+    if (pid <= 0) return -1;
+    kill(pid, SIGTERM);
+    int st = 0;
+    waitpid(pid, &st, 0);
+    pid = -1;
+    return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+  }
+  ~Launcher() {
+    if (pid > 0) stop();
+  }
+};
+
+// Topics a frame crosses, in order. Messages per frame come from the counts.
+const std::vector<std::string> kPathTopics = {
+    "/camera/left/image", "/camera/right/image", "/stereo/depth", "/placement/request",
+    "/placement/result",  "/tf",                 "/scenario/image", "/render/composite"};
+
+struct TopicStats {
+  std::vector<double> bus_us;  // publish-to-take, in the window
+  std::uint64_t in_window = 0;
+};
+
+struct NodeStats {
+  std::vector<double> busy_ms_per_s;  // mean_callback_ms x callbacks/s, per status in window
+  std::vector<double> mean_callback_ms;
+  std::uint64_t input_drops = 0;      // latest lifetime count over its subscriptions
+};
+
+int run_rate(const Args& a, double rate, int index) {
+  const std::string graph = "bench_pipeline" + std::to_string(getpid()) + "_" + std::to_string(index);
+  setenv("ARGRAPH_GRAPH", graph.c_str(), 1);
+  node::NodeOptions no;
+  no.name = "bench_pipeline";
+  no.graph = graph;
+  no.status_period = 0ms;
+  no.handle_signals = false;
+  auto created = node::Node::create(no);
+  if (!created) {
+    std::fprintf(stderr, "bench_pipeline: %s\n", created.error().message.c_str());
+    return 1;
+  }
+  node::Node& n = **created;
+
+  std::int64_t window_start = 0, window_end = 0;  // wall ns; 0 until the first composite
+  auto in_window = [&](std::int64_t t) { return window_start && t >= window_start && t < window_end; };
+  std::map<std::string, TopicStats> topics;
+  std::map<std::int64_t, std::int64_t> left_publish_ns;  // capture stamp -> publish time
+  std::vector<double> e2e_ms;
+  std::uint64_t composites_total = 0;
+  const std::int64_t warmup_ns = std::int64_t(a.warmup_s * 1e9);
+  const std::int64_t window_ns = std::int64_t(a.seconds * 1e9);
+
+  std::vector<node::Subscription> subs;
+  node::SubscribeOptions raw;
+  raw.verify = false;  // timing only: no reads of the payload
+  for (const auto& t : kPathTopics) {
+    auto sub = n.subscribe_raw(
+        t, bus::TypeId{},
+        [&, t](const bus::Sample& s) {
+          const std::int64_t now = wall_now_ns();
+          if (t == "/camera/left/image") {
+            left_publish_ns[s.stamp_ns()] = s.publish_ns();
+            while (left_publish_ns.size() > 256) left_publish_ns.erase(left_publish_ns.begin());
+          }
+          if (t == "/render/composite") {
+            if (!composites_total++) {
+              window_start = now + warmup_ns;
+              window_end = window_start + window_ns;
+            }
+            auto it = left_publish_ns.find(s.stamp_ns());
+            if (in_window(now) && it != left_publish_ns.end()) e2e_ms.push_back(double(now - it->second) / 1e6);
+          }
+          if (in_window(now)) {
+            auto& st = topics[t];
+            st.bus_us.push_back(double(now - s.publish_ns()) / 1e3);
+            ++st.in_window;
+          }
+        },
+        raw);
+    if (!sub) {
+      std::fprintf(stderr, "bench_pipeline: %s\n", sub.error().message.c_str());
+      return 1;
+    }
+    subs.push_back(*sub);
+  }
+  std::map<std::string, NodeStats> nodes;
+  auto status = n.subscribe<argraph::NodeStatus>(
+      "/argraph/status", [&](const argraph::NodeStatus& st, const bus::Sample&) {
+        if (!st.node()) return;
+        auto& ns = nodes[st.node()->str()];
+        double callbacks_hz = 0;
+        std::uint64_t drops = 0;
+        if (st.topics()) {
+          for (const auto* tp : *st.topics()) {
+            if (tp->direction() != argraph::TopicDirection::SUBSCRIBE) continue;
+            callbacks_hz += tp->rate_hz();
+            drops += tp->drops();
+          }
+        }
+        ns.input_drops = drops;
+        if (in_window(wall_now_ns())) {
+          ns.busy_ms_per_s.push_back(st.mean_callback_ms() * callbacks_hz);
+          ns.mean_callback_ms.push_back(st.mean_callback_ms());
+        }
+      });
+  if (!status) {
+    std::fprintf(stderr, "bench_pipeline: %s\n", status.error().message.c_str());
+    return 1;
+  }
+
+  const std::string log = a.log_dir + "/bench_pipeline_" + std::to_string(int(rate)) + "hz.log";
+  Launcher l({std::string(ARGRAPH_SOURCE_DIR) + "/bench/pipeline/stereo_pipeline.yaml",
+              "rate:=" + num(rate, 2), "num_disparities:=" + std::to_string(a.num_disparities),
+              "downscale:=" + std::to_string(a.downscale), "mode:=" + a.mode},
+             log);
+  const std::int64_t give_up = steady_now_ns() + std::int64_t((120 + a.warmup_s + a.seconds) * 1e9);
+  while (steady_now_ns() < give_up && l.running()) {
+    (void)n.spin_once(20ms);
+    if (window_end && wall_now_ns() > window_end) break;
+  }
+  const bool measured = window_end && wall_now_ns() > window_end;
+  const int code = l.stop();
+  subs.clear();
+  (void)bus::clean_dead_segments(bus::Graph{graph});
+  if (!measured) {
+    std::fprintf(stderr, "bench_pipeline: no measurement at %.1f Hz (launcher exit %d); see %s\n", rate,
+                 code, log.c_str());
+    return 1;
+  }
+
+  const double composites = double(topics["/render/composite"].in_window);
+  const double fps = composites / a.seconds;
+  const double camera_fps = double(topics["/camera/left/image"].in_window) / a.seconds;
+  // Bus time of a frame: every message it causes on its path, at that topic's mean latency.
+  double bus_ms_per_frame = 0;
+  for (const auto& t : kPathTopics) {
+    const auto& st = topics[t];
+    if (composites <= 0 || st.bus_us.empty()) continue;
+    const double per_frame = double(st.in_window) / composites;
+    bus_ms_per_frame += mean(st.bus_us) / 1e3 * per_frame;
+    std::printf("{\"bench\":\"pipeline_topic\",\"impl\":\"argraph\",\"camera_hz\":%s,\"topic\":\"%s\","
+                "\"messages\":%llu,\"per_frame\":%s,\"bus_mean_us\":%s,\"bus_p50_us\":%s,\"bus_p99_us\":%s}\n",
+                num(rate, 1).c_str(), t.c_str(), (unsigned long long)st.in_window, num(per_frame, 2).c_str(),
+                num(mean(st.bus_us), 1).c_str(), num(percentile(st.bus_us, 0.5), 1).c_str(),
+                num(percentile(st.bus_us, 0.99), 1).c_str());
+  }
+  double processing_ms_per_frame = 0;
+  std::uint64_t depth_drops = 0;
+  for (const auto& [name, ns] : nodes) {
+    if (name == n.fully_qualified_name()) continue;
+    const double ms_per_frame = fps > 0 ? mean(ns.busy_ms_per_s) / fps : NAN;
+    if (std::isfinite(ms_per_frame)) processing_ms_per_frame += ms_per_frame;
+    if (name == "/depth") depth_drops = ns.input_drops;
+    std::printf("{\"bench\":\"pipeline_node\",\"impl\":\"argraph\",\"camera_hz\":%s,\"node\":\"%s\","
+                "\"mean_callback_ms\":%s,\"busy_ms_per_s\":%s,\"ms_per_frame\":%s,\"input_drops\":%llu}\n",
+                num(rate, 1).c_str(), name.c_str(), num(mean(ns.mean_callback_ms), 2).c_str(),
+                num(mean(ns.busy_ms_per_s), 1).c_str(), num(ms_per_frame, 2).c_str(),
+                (unsigned long long)ns.input_drops);
+  }
+  const double e2e_p50 = percentile(e2e_ms, 0.5);
+  const double period_ms = fps > 0 ? 1000.0 / fps : NAN;
+  const double scheduling_ms = e2e_p50 - processing_ms_per_frame - bus_ms_per_frame;
+  std::printf(
+      "{\"bench\":\"pipeline\",\"impl\":\"argraph\",\"width\":640,\"height\":480,\"camera_hz\":%s,"
+      "\"num_disparities\":%d,\"downscale\":%d,\"mode\":\"%s\",\"seconds\":%s,\"frames\":%llu,"
+      "\"fps\":%s,\"camera_fps\":%s,\"depth_input_drops\":%llu,\"e2e_p50_ms\":%s,\"e2e_p99_ms\":%s,"
+      "\"frame_period_ms\":%s,\"processing_ms_per_frame\":%s,\"bus_ms_per_frame\":%s,"
+      "\"scheduling_ms_per_frame\":%s,\"bus_share_of_latency\":%s,\"bus_share_of_period\":%s,"
+      "\"goal_fps\":15,\"goal_bus_share\":0.02,\"fps_goal_met\":%s,\"bus_goal_met\":%s,"
+      "\"launcher_exit\":%d,\"cpus\":%ld}\n",
+      num(rate, 1).c_str(), a.num_disparities, a.downscale, a.mode.c_str(), num(a.seconds, 1).c_str(),
+      (unsigned long long)composites, num(fps, 2).c_str(), num(camera_fps, 2).c_str(),
+      (unsigned long long)depth_drops, num(e2e_p50, 1).c_str(), num(percentile(e2e_ms, 0.99), 1).c_str(),
+      num(period_ms, 1).c_str(), num(processing_ms_per_frame, 1).c_str(), num(bus_ms_per_frame, 3).c_str(),
+      num(scheduling_ms, 1).c_str(), num(bus_ms_per_frame / e2e_p50, 5).c_str(),
+      num(bus_ms_per_frame / period_ms, 5).c_str(), fps >= 15 ? "true" : "false",
+      bus_ms_per_frame < 0.02 * period_ms ? "true" : "false", code, sysconf(_SC_NPROCESSORS_ONLN));
+  std::fflush(stdout);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  auto args = parse(argc, argv);
+  if (!args) return 2;
+  int rc = 0;
+  for (std::size_t i = 0; i < args->rates.size(); ++i) rc |= run_rate(*args, args->rates[i], int(i));
+  return rc;
+}

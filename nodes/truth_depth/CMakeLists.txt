@@ -1,0 +1,3 @@
+if(TARGET argraph::node)
+  argraph_executable(truth_depth SOURCES main.cpp LIBS argraph::node)
+endif()

@@ -1,0 +1,74 @@
+// launch/live.yaml as a user runs it: Aravis's fake GigE Vision camera -> camera_grabber ->
+// tracker -> occlusion_renderer (with scenario's virtual cubes), started by `argraph launch`;
+// composites reach a subscriber, SIGTERM stops the graph with exit code 0 and no segment of
+// the graph is left on /dev/shm.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdint>
+
+#include <argraph/convert/convert.h>
+
+#include "../launch/launcher_process.h"
+#include "pipeline_testing.h"
+
+namespace argraph {
+namespace {
+
+using namespace std::chrono_literals;
+using namespace pipeline_testing;
+using launch::testing::LauncherProcess;
+
+struct Counted {
+  int composites = 0;
+  int keys_with_objects = 0;
+  bool sizes_ok = true;
+};
+
+TEST(LivePipeline, FakeGigECameraFramesComeOutCompositedAndSigtermStopsCleanly) {
+  const std::string graph = unique_graph("live");
+  const std::string serial = "PL" + std::to_string(getpid() % 100000);
+  auto camera = start_fake_camera(serial);
+  ASSERT_GT(camera->pid, 0);
+  GraphEnv env(graph);
+  Counted got;
+  {
+    auto n = make_node(graph, "live_probe");
+    ASSERT_TRUE(n);
+    auto composite = n->subscribe<foxglove::RawImage>(
+        "/render/composite", [&](const foxglove::RawImage& m, const bus::Sample&) {
+          got.sizes_ok = got.sizes_ok && m.width() == 512 && m.height() == 512 &&
+                         m.encoding()->str() == "bgr8" && m.data()->size() == 512u * 512 * 3;
+          ++got.composites;
+        });
+    auto key = n->subscribe<foxglove::RawImage>(
+        "/render/key", [&](const foxglove::RawImage& m, const bus::Sample&) {
+          const auto* d = m.data();
+          if (d && std::any_of(d->begin(), d->end(), [](std::uint8_t v) { return v > 0; }))
+            ++got.keys_with_objects;
+        });
+    ASSERT_TRUE(composite && key);
+
+    LauncherProcess l({source_path("launch/live.yaml"), "source:=aravis:Aravis-Fake-" + serial,
+                       "scene:=" + source_path("launch/live/floating_cubes.yaml")});
+    const auto deadline = std::chrono::steady_clock::now() + 120s;
+    while (got.composites < 20 && std::chrono::steady_clock::now() < deadline) {
+      (void)n->spin_once(50ms);
+      l.wait_for("$^", 0.02);  // keep reading the launcher's output (its pipe must not fill)
+    }
+    EXPECT_GE(got.composites, 20) << l.output();
+    EXPECT_TRUE(got.sizes_ok);
+    EXPECT_GE(got.keys_with_objects, 1) << "the scene's cubes were never drawn";
+    EXPECT_TRUE(l.matching("exited with code [1-9]").empty()) << l.output();
+
+    kill(l.pid(), SIGTERM);
+    const auto code = l.wait_exit(60);
+    ASSERT_TRUE(code.has_value()) << l.output();
+    EXPECT_EQ(*code, 0) << l.output();
+  }  // the probe node closes its segments here
+  (void)bus::clean_dead_segments(bus::Graph{graph});
+  EXPECT_TRUE(leftover_segments(graph).empty()) << join(segments_of(graph));
+}
+
+}  // namespace
+}  // namespace argraph

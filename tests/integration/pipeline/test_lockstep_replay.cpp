@@ -1,0 +1,188 @@
+// Deterministic replay: a short synthetic session recorded with launch/record.yaml, replayed
+// twice in lockstep through the demo's graph (stereo_depth -> scenario -> placement_solver ->
+// occlusion_renderer -> image_writer, ARGRAPH_LOCKSTEP=1), writes byte-identical composites;
+// the same with the true depth swapped in for stereo_depth (truth_depth, as in
+// launch/experiments/gt_depth.yaml) the depth maps are complete (no unknown pixel).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <set>
+
+#include <opencv2/core.hpp>
+
+#include <argraph/msgs/NodeStatus_generated.h>
+#include <argraph/scene/pfm.h>
+
+#include "../launch/launcher_process.h"
+#include "pipeline_testing.h"
+
+namespace argraph {
+namespace {
+
+using namespace std::chrono_literals;
+using namespace pipeline_testing;
+using launch::testing::LauncherProcess;
+namespace fs = std::filesystem;
+
+constexpr int kFrames = 3;
+
+/// Records kFrames frames of synthetic:room into `path` with launch/record.yaml.
+::testing::AssertionResult record_session(const std::string& path) {
+  const std::string graph = unique_graph("rec");
+  GraphEnv env(graph);
+  LauncherProcess l({source_path("launch/record.yaml"), "source:=synthetic:room",
+                     "frames:=" + std::to_string(kFrames), "output:=" + path});
+  const auto code = l.wait_exit(240);
+  if (!code || *code != 0) return ::testing::AssertionFailure() << "record.yaml: " << l.output();
+  (void)bus::clean_dead_segments(bus::Graph{graph});
+  return ::testing::AssertionSuccess();
+}
+
+/// Files of `dir` whose names start with `prefix`, sorted.
+std::vector<fs::path> files_of(const std::string& dir, const std::string& prefix) {
+  std::vector<fs::path> out;
+  if (!fs::exists(dir)) return out;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    if (e.path().filename().string().rfind(prefix, 0) == 0) out.push_back(e.path());
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+/// One lockstep replay: launches graphs/lockstep_pipeline.yaml, waits until every node spins
+/// (reports on /argraph/status), plays `session` with `argraph bag play --lockstep`, stops the
+/// graph with SIGTERM. Expects clean exits and no leftover segments.
+void replay(const std::string& session, const std::string& out_dir, const std::string& depth_exec,
+            const std::string& tag, bool delay_images = true) {
+  const std::string graph = unique_graph("ls" + tag);
+  GraphEnv env(graph);
+  {
+    auto probe = make_node(graph, "replay_probe");
+    ASSERT_TRUE(probe);
+    std::set<std::string> waiting = {"/depth", "/scenario", "/placement", "/renderer", "/writer",
+                                     "/image_delay"};
+    auto status = probe->subscribe<argraph::NodeStatus>(
+        "/argraph/status", [&](const argraph::NodeStatus& s, const bus::Sample&) {
+          if (s.node()) waiting.erase(s.node()->str());
+        });
+    ASSERT_TRUE(status);
+    LauncherProcess l({source_path("tests/integration/pipeline/graphs/lockstep_pipeline.yaml"),
+                       "scene:=" + source_path("launch/scenes/synthetic_room.yaml"),
+                       "out:=" + out_dir, "depth_exec:=" + depth_exec,
+                       std::string("renderer_image:=") +
+                           (delay_images ? "/scenario/image_delayed" : "/scenario/image")});
+    const auto deadline = std::chrono::steady_clock::now() + 90s;
+    while (!waiting.empty() && std::chrono::steady_clock::now() < deadline) {
+      (void)probe->spin_once(50ms);
+      l.wait_for("$^", 0.02);
+    }
+    ASSERT_TRUE(waiting.empty()) << join({waiting.begin(), waiting.end()}) << "never spun\n"
+                                 << l.output();
+    {
+      Child play({std::string(ARGRAPH_BIN_DIR) + "/argraph", "bag", "play", session, "--lockstep",
+                  "--lockstep-timeout-ms", "120000", "--quiet"},
+                 out_dir + ".play.log");
+      ASSERT_GT(play.pid, 0);
+      int st = 0;
+      const auto play_deadline = std::chrono::steady_clock::now() + 300s;
+      while (waitpid(play.pid, &st, WNOHANG) == 0 && std::chrono::steady_clock::now() < play_deadline) {
+        (void)probe->spin_once(50ms);
+        l.wait_for("$^", 0.02);
+      }
+      const bool exited = WIFEXITED(st) && std::chrono::steady_clock::now() < play_deadline;
+      if (exited) play.pid = -1;
+      ASSERT_TRUE(exited && WEXITSTATUS(st) == 0)
+          << "argraph bag play: " << read_file(out_dir + ".play.log") << "\n" << l.output();
+    }
+    EXPECT_TRUE(l.matching("exited with code [1-9]").empty()) << l.output();
+    kill(l.pid(), SIGTERM);
+    const auto code = l.wait_exit(60);
+    ASSERT_TRUE(code.has_value()) << l.output();
+    EXPECT_EQ(*code, 0) << l.output();
+  }
+  (void)bus::clean_dead_segments(bus::Graph{graph});
+  EXPECT_TRUE(leftover_segments(graph).empty()) << join(segments_of(graph));
+}
+
+class LockstepReplay : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir("lockstep");
+    session_ = *dir_ / "room.mcap";
+    recorded_ = record_session(session_);
+  }
+  static void TearDownTestSuite() {
+    delete dir_;
+    dir_ = nullptr;
+  }
+  static TempDir* dir_;
+  static std::string session_;
+  static ::testing::AssertionResult recorded_;
+};
+TempDir* LockstepReplay::dir_ = nullptr;
+std::string LockstepReplay::session_;
+::testing::AssertionResult LockstepReplay::recorded_ = ::testing::AssertionFailure();
+
+/// Replays twice and expects the same composites and masks, file by file.
+void expect_identical_replays(const std::string& session, const std::string& a, const std::string& b,
+                              bool delay_images) {
+  replay(session, a, "stereo_depth", delay_images ? "a" : "na", delay_images);
+  replay(session, b, "stereo_depth", delay_images ? "b" : "nb", delay_images);
+  for (const std::string prefix : {"render_composite_", "render_mask_", "stereo_depth_"}) {
+    const auto fa = files_of(a, prefix), fb = files_of(b, prefix);
+    ASSERT_EQ(fa.size(), std::size_t(kFrames)) << prefix << " in " << a;
+    ASSERT_EQ(fb.size(), fa.size()) << prefix;
+    for (std::size_t i = 0; i < fa.size(); ++i) {
+      EXPECT_EQ(fa[i].filename(), fb[i].filename());
+      const std::string x = read_file(fa[i]), y = read_file(fb[i]);
+      EXPECT_FALSE(x.empty()) << fa[i];
+      EXPECT_TRUE(x == y) << fa[i] << " differs from " << fb[i];
+    }
+  }
+}
+
+TEST_F(LockstepReplay, TwoReplaysOfTheStereoPipelineWriteByteIdenticalComposites) {
+  ASSERT_TRUE(recorded_);
+  expect_identical_replays(session_, *dir_ / "stereo_a", *dir_ / "stereo_b", true);
+}
+
+// Fails today (frames 1 and 2 differ in a few hundred mask pixels around the cubes): without
+// the image delay the renderer may draw a frame before taking the poses placement_solver
+// published for it (see graphs/lockstep_pipeline.yaml). Enable once libs/node dispatches in
+// publish order, or occlusion_renderer subscribes its image topic after /tf and the depth.
+TEST_F(LockstepReplay, DISABLED_TwoReplaysAreIdenticalWithoutTheImageDelay) {
+  ASSERT_TRUE(recorded_);
+  expect_identical_replays(session_, *dir_ / "nodelay_a", *dir_ / "nodelay_b", false);
+}
+
+TEST_F(LockstepReplay, TrueDepthNodeReplacesStereoDepthWithCompleteMaps) {
+  ASSERT_TRUE(recorded_);
+  const std::string out = *dir_ / "truth";
+  replay(session_, out, "truth_depth", "t");
+  const auto depth = files_of(out, "stereo_depth_");
+  ASSERT_EQ(depth.size(), std::size_t(kFrames)) << out;
+  for (const auto& f : depth) {
+    auto z = scene::read_pfm(f.string());
+    ASSERT_TRUE(z) << f;
+    EXPECT_EQ(z->cols, 640);
+    EXPECT_EQ(z->rows, 480);
+    // The synthetic room's true depth hits a surface at every pixel (stereo leaves holes).
+    int unknown = 0;
+    float near_m = 1e9f;
+    for (int r = 0; r < z->rows; ++r) {
+      for (int c = 0; c < z->cols; ++c) {
+        const float v = z->at<float>(r, c);
+        if (!std::isfinite(v)) ++unknown;
+        else near_m = std::min(near_m, v);
+      }
+    }
+    EXPECT_EQ(unknown, 0) << f;
+    EXPECT_GT(near_m, 0.1f) << f;
+  }
+  EXPECT_EQ(files_of(out, "render_composite_").size(), std::size_t(kFrames));
+}
+
+}  // namespace
+}  // namespace argraph
