@@ -4,7 +4,8 @@
 // time of a frame. Prints JSON lines (DESIGN.md "Benchmarks"); not a test.
 //
 // How it measures (one `argraph launch` per camera rate, after a warm-up):
-// - fps: /render/composite messages per second; camera_fps: /camera/left/image per second.
+// - fps: /render/composite messages per second (first to last in the window); camera_fps:
+//   /camera/left/image per second.
 // - e2e latency: time a composite is taken by this process minus the publish time of the left
 //   image with the same capture stamp (wall clock, CLOCK_REALTIME, both ends).
 // - bus: for every topic a frame crosses, publish-to-take latency (bus::Sample::publish_ns vs
@@ -180,6 +181,7 @@ int run_rate(const Args& a, double rate, int index) {
   std::map<std::string, TopicStats> topics;
   std::map<std::int64_t, std::int64_t> left_publish_ns;  // capture stamp -> publish time
   std::vector<double> e2e_ms;
+  std::int64_t first_composite_ns = 0, last_composite_ns = 0;  // in the window
   std::uint64_t composites_total = 0;
   const std::int64_t warmup_ns = std::int64_t(a.warmup_s * 1e9);
   const std::int64_t window_ns = std::int64_t(a.seconds * 1e9);
@@ -200,6 +202,10 @@ int run_rate(const Args& a, double rate, int index) {
             if (!composites_total++) {
               window_start = now + warmup_ns;
               window_end = window_start + window_ns;
+            }
+            if (in_window(now)) {
+              if (!first_composite_ns) first_composite_ns = now;
+              last_composite_ns = now;
             }
             auto it = left_publish_ns.find(s.stamp_ns());
             if (in_window(now) && it != left_publish_ns.end()) e2e_ms.push_back(double(now - it->second) / 1e6);
@@ -263,15 +269,18 @@ int run_rate(const Args& a, double rate, int index) {
   }
 
   const double composites = double(topics["/render/composite"].in_window);
-  const double fps = composites / a.seconds;
+  // Rate between the first and last composite of the window (not the window's edges).
+  const double span_s = double(last_composite_ns - first_composite_ns) / 1e9;
+  const double fps = composites > 1 && span_s > 0 ? (composites - 1) / span_s : composites / a.seconds;
   const double camera_fps = double(topics["/camera/left/image"].in_window) / a.seconds;
   // Bus time of a frame: every message it causes on its path, at that topic's mean latency.
-  double bus_ms_per_frame = 0;
+  double bus_ms_per_frame = 0, bus_p50_ms_per_frame = 0;
   for (const auto& t : kPathTopics) {
     const auto& st = topics[t];
     if (composites <= 0 || st.bus_us.empty()) continue;
     const double per_frame = double(st.in_window) / composites;
     bus_ms_per_frame += mean(st.bus_us) / 1e3 * per_frame;
+    bus_p50_ms_per_frame += percentile(st.bus_us, 0.5) / 1e3 * per_frame;
     std::printf("{\"bench\":\"pipeline_topic\",\"impl\":\"argraph\",\"camera_hz\":%s,\"topic\":\"%s\","
                 "\"messages\":%llu,\"per_frame\":%s,\"bus_mean_us\":%s,\"bus_p50_us\":%s,\"bus_p99_us\":%s}\n",
                 num(rate, 1).c_str(), t.c_str(), (unsigned long long)st.in_window, num(per_frame, 2).c_str(),
@@ -291,23 +300,27 @@ int run_rate(const Args& a, double rate, int index) {
                 num(mean(ns.busy_ms_per_s), 1).c_str(), num(ms_per_frame, 2).c_str(),
                 (unsigned long long)ns.input_drops);
   }
-  const double e2e_p50 = percentile(e2e_ms, 0.5);
+  const double e2e_mean = mean(e2e_ms);
   const double period_ms = fps > 0 ? 1000.0 / fps : NAN;
-  const double scheduling_ms = e2e_p50 - processing_ms_per_frame - bus_ms_per_frame;
+  // Means throughout, so that processing + bus + scheduling = the mean latency.
+  const double scheduling_ms = e2e_mean - processing_ms_per_frame - bus_ms_per_frame;
   std::printf(
       "{\"bench\":\"pipeline\",\"impl\":\"argraph\",\"width\":640,\"height\":480,\"camera_hz\":%s,"
       "\"num_disparities\":%d,\"downscale\":%d,\"mode\":\"%s\",\"seconds\":%s,\"frames\":%llu,"
-      "\"fps\":%s,\"camera_fps\":%s,\"depth_input_drops\":%llu,\"e2e_p50_ms\":%s,\"e2e_p99_ms\":%s,"
-      "\"frame_period_ms\":%s,\"processing_ms_per_frame\":%s,\"bus_ms_per_frame\":%s,"
-      "\"scheduling_ms_per_frame\":%s,\"bus_share_of_latency\":%s,\"bus_share_of_period\":%s,"
+      "\"fps\":%s,\"camera_fps\":%s,\"depth_input_drops\":%llu,\"e2e_mean_ms\":%s,\"e2e_p50_ms\":%s,"
+      "\"e2e_p99_ms\":%s,\"frame_period_ms\":%s,\"processing_ms_per_frame\":%s,\"bus_ms_per_frame\":%s,"
+      "\"bus_p50_ms_per_frame\":%s,\"scheduling_ms_per_frame\":%s,\"bus_share_of_latency\":%s,"
+      "\"bus_share_of_period\":%s,\"bus_p50_share_of_period\":%s,"
       "\"goal_fps\":15,\"goal_bus_share\":0.02,\"fps_goal_met\":%s,\"bus_goal_met\":%s,"
       "\"launcher_exit\":%d,\"cpus\":%ld}\n",
       num(rate, 1).c_str(), a.num_disparities, a.downscale, a.mode.c_str(), num(a.seconds, 1).c_str(),
       (unsigned long long)composites, num(fps, 2).c_str(), num(camera_fps, 2).c_str(),
-      (unsigned long long)depth_drops, num(e2e_p50, 1).c_str(), num(percentile(e2e_ms, 0.99), 1).c_str(),
-      num(period_ms, 1).c_str(), num(processing_ms_per_frame, 1).c_str(), num(bus_ms_per_frame, 3).c_str(),
-      num(scheduling_ms, 1).c_str(), num(bus_ms_per_frame / e2e_p50, 5).c_str(),
-      num(bus_ms_per_frame / period_ms, 5).c_str(), fps >= 15 ? "true" : "false",
+      (unsigned long long)depth_drops, num(e2e_mean, 1).c_str(), num(percentile(e2e_ms, 0.5), 1).c_str(),
+      num(percentile(e2e_ms, 0.99), 1).c_str(), num(period_ms, 1).c_str(),
+      num(processing_ms_per_frame, 1).c_str(), num(bus_ms_per_frame, 3).c_str(),
+      num(bus_p50_ms_per_frame, 3).c_str(), num(scheduling_ms, 1).c_str(),
+      num(bus_ms_per_frame / e2e_mean, 5).c_str(), num(bus_ms_per_frame / period_ms, 5).c_str(),
+      num(bus_p50_ms_per_frame / period_ms, 5).c_str(), fps >= 15 ? "true" : "false",
       bus_ms_per_frame < 0.02 * period_ms ? "true" : "false", code, sysconf(_SC_NPROCESSORS_ONLN));
   std::fflush(stdout);
   return 0;
