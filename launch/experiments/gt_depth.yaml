@@ -57,5 +57,6 @@ nodes:
     params:
       file: $(arg session)
       lockstep: true
-      wait_for_subscribers_s: 20
+      wait_for_subscribers_s: 30
+      wait_for_nodes: [/session_recorder, /depth, /scenario, /placement, /renderer, /writer]
       lockstep_timeout_s: 120

@@ -2,7 +2,8 @@
 // twice in lockstep through the demo's graph (stereo_depth -> scenario -> placement_solver ->
 // occlusion_renderer -> image_writer, ARGRAPH_LOCKSTEP=1), writes byte-identical composites;
 // the same with the true depth swapped in for stereo_depth (truth_depth, as in
-// launch/experiments/gt_depth.yaml) the depth maps are complete (no unknown pixel).
+// launch/experiments/gt_depth.yaml) the depth maps are complete (no unknown pixel), and
+// gt_depth.yaml itself runs the demo's graph on them.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -182,6 +183,26 @@ TEST_F(LockstepReplay, TrueDepthNodeReplacesStereoDepthWithCompleteMaps) {
     EXPECT_GT(near_m, 0.1f) << f;
   }
   EXPECT_EQ(files_of(out, "render_composite_").size(), std::size_t(kFrames));
+}
+
+TEST_F(LockstepReplay, GtDepthLaunchFileDropsTheCubesOnTheTrueDepth) {
+  ASSERT_TRUE(recorded_);
+  const std::string out = *dir_ / "gt_depth";
+  fs::create_directories(out);  // bag_recorder writes out/session.mcap into an existing folder
+  const std::string graph = unique_graph("gt");
+  {
+    GraphEnv env(graph);
+    LauncherProcess l({source_path("launch/experiments/gt_depth.yaml"), "session:=" + session_,
+                       "scene:=" + source_path("launch/scenes/synthetic_room.yaml"), "out:=" + out});
+    const auto code = l.wait_exit(300);
+    ASSERT_TRUE(code.has_value()) << l.output();
+    EXPECT_EQ(*code, 0) << l.output();
+  }
+  EXPECT_EQ(files_of(out, "render_composite_").size(), std::size_t(kFrames)) << out;
+  EXPECT_EQ(files_of(out, "stereo_depth_").size(), std::size_t(kFrames)) << out;
+  EXPECT_TRUE(fs::exists(out + "/session.mcap"));
+  (void)bus::clean_dead_segments(bus::Graph{graph});
+  EXPECT_TRUE(leftover_segments(graph).empty()) << join(segments_of(graph));
 }
 
 }  // namespace
