@@ -40,12 +40,24 @@ class FakeGvCamera {
   pid_t pid_ = -1;
 };
 
+// Opens the camera, retrying while the freshly started fake camera is not answering yet
+// (its GVCP port can take a moment on a loaded machine).
+CameraResult<std::unique_ptr<Source>> open_when_ready(const std::string& spec,
+                                                      const SourceOptions& o) {
+  auto src = open_source(spec, o);
+  for (int i = 0; i < 20 && !src; ++i) {
+    std::this_thread::sleep_for(500ms);
+    src = open_source(spec, o);
+  }
+  return src;
+}
+
 TEST(FakeGvCamera, HundredFramesThroughGigEVisionWithRisingTimestamps) {
   FakeGvCamera cam("GV01");
   ASSERT_TRUE(cam.running()) << "arv-fake-gv-camera-0.8 (aravis-tools) did not start";
   SourceOptions o;
   o.frame_rate_hz = 50;
-  auto src = open_source("aravis:Aravis-Fake-GV01", o);
+  auto src = open_when_ready("aravis:Aravis-Fake-GV01", o);
   ASSERT_TRUE(src) << src.error().message;
   std::int64_t last_stamp = 0;
   std::uint64_t last_device = 0;
@@ -77,7 +89,7 @@ TEST(FakeGvCamera, LossIsReportedAndStreamingResumesWithANewCamera) {
   SourceOptions o;
   o.frame_rate_hz = 50;
   o.max_backoff = 500ms;
-  auto src = open_source("aravis:Aravis-Fake-GV02", o);
+  auto src = open_when_ready("aravis:Aravis-Fake-GV02", o);
   ASSERT_TRUE(src) << src.error().message;
   int before = 0;
   for (int i = 0; i < 100 && before < 10; ++i) {
