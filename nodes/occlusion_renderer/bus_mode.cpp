@@ -71,11 +71,14 @@ class OcclusionRendererNode {
                                                         &OcclusionRendererNode::on_calibration)) {
       return false;
     }
-    return subscribe<foxglove::RawImage>("/camera/left/image", {}, &OcclusionRendererNode::on_image) &&
-           subscribe<foxglove::FrameTransforms>("/tf", {}, &OcclusionRendererNode::on_tf) &&
+    // The image comes last: the executor serves ready subscriptions in the order they were
+    // made, so poses, depth, mesh and scene that arrived with a frame are applied before the
+    // frame is drawn (lockstep replays then draw every frame with its own inputs).
+    return subscribe<foxglove::FrameTransforms>("/tf", {}, &OcclusionRendererNode::on_tf) &&
            subscribe<foxglove::RawImage>("/stereo/depth", {}, &OcclusionRendererNode::on_depth) &&
            subscribe<argraph::DepthMesh>("/stereo/mesh", {}, &OcclusionRendererNode::on_mesh) &&
-           subscribe<argraph::SceneObjects>("/scene/objects", latched, &OcclusionRendererNode::on_scene);
+           subscribe<argraph::SceneObjects>("/scene/objects", latched, &OcclusionRendererNode::on_scene) &&
+           subscribe<foxglove::RawImage>("/camera/left/image", {}, &OcclusionRendererNode::on_image);
   }
 
  private:

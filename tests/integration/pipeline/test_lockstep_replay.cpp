@@ -149,11 +149,9 @@ TEST_F(LockstepReplay, TwoReplaysOfTheStereoPipelineWriteByteIdenticalComposites
   expect_identical_replays(session_, *dir_ / "stereo_a", *dir_ / "stereo_b", true);
 }
 
-// Fails today (frames 1 and 2 differ in a few hundred mask pixels around the cubes): without
-// the image delay the renderer may draw a frame before taking the poses placement_solver
-// published for it (see graphs/lockstep_pipeline.yaml). Enable once libs/node dispatches in
-// publish order, or occlusion_renderer subscribes its image topic after /tf and the depth.
-TEST_F(LockstepReplay, DISABLED_TwoReplaysAreIdenticalWithoutTheImageDelay) {
+// Without any image delay: occlusion_renderer subscribes its image topic after /tf and the
+// depth, so the executor applies a frame's poses before it draws the frame.
+TEST_F(LockstepReplay, TwoReplaysAreIdenticalWithoutTheImageDelay) {
   ASSERT_TRUE(recorded_);
   expect_identical_replays(session_, *dir_ / "nodelay_a", *dir_ / "nodelay_b", false);
 }
