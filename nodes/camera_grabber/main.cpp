@@ -38,6 +38,10 @@ node::Params declare() {
   p.declare_string("trigger", "off", "off, software, or a trigger line name (Line1)");
   p.declare_int("buffers", 8, "driver buffers in the pool", {2, 256});
   p.declare_bool("loop", false, "files/video: start again at the end");
+  p.declare_double("loss_timeout_s", 5, "a free-running live camera silent this long is "
+                   "treated as lost and reconnected", {0.1, 3600});
+  p.declare_double("max_backoff_s", 2, "longest wait between reconnection attempts",
+                   {0.01, 3600});
   p.declare_double("wait_for_subscribers_s", 0, "wait this long for a first subscriber of each "
                    "new topic (recorders discovering topics)", {0, 3600});
   p.declare_int("frames", 0, "stop after this many frames (0: run until stopped)", {0, 1e12});
@@ -79,6 +83,8 @@ int main(int argc, char** argv) {
   o.trigger = p.get_string("trigger");
   o.buffers = int(p.get_int("buffers"));
   o.loop = p.get_bool("loop");
+  o.loss_timeout = std::chrono::milliseconds(std::int64_t(1000 * p.get_double("loss_timeout_s")));
+  o.max_backoff = std::chrono::milliseconds(std::int64_t(1000 * p.get_double("max_backoff_s")));
   auto source = camera::open_source(p.get_string("source"), o);
   if (!source) {
     n.log().error("{}", source.error().message);
@@ -98,6 +104,8 @@ int main(int argc, char** argv) {
     if (!out.publish_calibration(v, *model)) return 1;
   }
   std::uint64_t published = 0, failed = 0;
+  std::string last_warning;
+  std::uint64_t repeats = 0;
   std::int64_t first = 0, last = 0;
   const std::int64_t t0 = steady_now_ns();
   while (n.ok() && (max_frames == 0 || std::int64_t(published) < max_frames)) {
@@ -109,7 +117,23 @@ int main(int argc, char** argv) {
     });
     if (!got && got.error().code == camera::CameraError::kEndOfStream) break;
     if (!got && got.error().code != camera::CameraError::kTimeout) {
-      n.log().warn("{}", got.error().message);
+      // While a camera is away the same message comes every attempt: say it once, then
+      // how often it repeated when something else happens.
+      if (got.error().message != last_warning) {
+        if (repeats) n.log().warn("(previous message repeated {} times)", repeats);
+        n.log().warn("{}", got.error().message);
+        last_warning = got.error().message;
+        repeats = 0;
+      } else {
+        ++repeats;
+      }
+    } else if (got) {
+      if (!last_warning.empty()) {
+        n.log().info("frames flow again (last problem: {}{})", last_warning,
+                     repeats ? " (repeated " + std::to_string(repeats) + " times)" : "");
+      }
+      last_warning.clear();
+      repeats = 0;
     }
     (void)n.spin_once(std::chrono::nanoseconds(0));
   }

@@ -101,9 +101,11 @@ class AravisSource final : public Source {
     if (!buffer) {
       // A free-running camera that sends nothing for long is as good as lost (the heartbeat
       // may take a while to notice a vanished GigE device).
-      if (options_.trigger == "off" && steady_now_ns() - last_frame_ns_ > 5'000'000'000LL) {
+      const std::int64_t quiet_ns = steady_now_ns() - last_frame_ns_;
+      if (options_.trigger == "off" && quiet_ns > options_.loss_timeout.count() * 1'000'000) {
         lost_ = true;
-        return fail(CameraError::kLost, "aravis: no frame from '" + id_ + "' for 5 s");
+        return fail(CameraError::kLost, "aravis: no frame from '" + id_ + "' for " +
+                                            std::to_string(quiet_ns / 1'000'000) + " ms");
       }
       return fail(CameraError::kTimeout, "aravis: no frame from '" + id_ + "' within " +
                                              std::to_string(timeout.count()) + " ms");

@@ -18,6 +18,7 @@ bool SourceOptions::IsValid(std::string* error) const {
   if (buffers < 2 || buffers > 256) return bad("buffers must be in 2..256");
   if (trigger.empty()) return bad("trigger must be 'off', 'software' or a line name");
   if (max_backoff.count() <= 0) return bad("max_backoff must be positive");
+  if (loss_timeout.count() <= 0) return bad("loss_timeout must be positive");
   return true;
 }
 

@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <filesystem>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
@@ -158,6 +159,67 @@ TEST(CameraGrabber, KeepsRunningWhenTheCameraDiesAndResumesWithANewOne) {
   EXPECT_GE(frames, before + 10) << "publishing did not resume";
   EXPECT_TRUE(g.alive());
   g.stop(SIGTERM);
+}
+
+// Resident memory in kB and open descriptors of a process, from /proc.
+std::pair<long, int> rss_kb_and_fds(pid_t pid) {
+  std::ifstream status("/proc/" + std::to_string(pid) + "/status");
+  long rss = -1;
+  for (std::string line; std::getline(status, line);) {
+    if (line.rfind("VmRSS:", 0) == 0) rss = std::stol(line.substr(6));
+  }
+  int fds = 0;
+  const std::string dir = "/proc/" + std::to_string(pid) + "/fd";
+  for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator(dir)) ++fds;
+  return {rss, fds};
+}
+
+// Ten losses and reconnections: the grabber's memory and descriptors stay where they were
+// after the first ones (a leaked stream, buffer pool or socket per reconnection shows here:
+// one pool of 8 buffers of 512x512 RGB alone is 6 MiB).
+TEST(CameraGrabber, ReconnectionsLeakNeitherMemoryNorDescriptors) {
+  const std::string graph = "camgrab3" + std::to_string(getpid());
+  auto n = make_node(graph);
+  ASSERT_TRUE(n);
+  int frames = 0;
+  auto sub = n->subscribe<foxglove::RawImage>(
+      "/camera/left/image", [&](const foxglove::RawImage&, const bus::Sample&) { ++frames; });
+  ASSERT_TRUE(sub);
+  auto start_camera = [&] {
+    return std::make_unique<Process>(
+        std::vector<std::string>{"arv-fake-gv-camera-0.8", "-i", "127.0.0.1", "-s", "GV05"},
+        graph);
+  };
+  auto cam = start_camera();
+  std::this_thread::sleep_for(1s);
+  Process g({grabber(), "--param", "source=aravis:Aravis-Fake-GV05", "--param",
+             "frame_rate_hz=30", "--param", "loss_timeout_s=1", "--param", "max_backoff_s=0.2"},
+            graph);
+  auto spin_until = [&](int want, std::chrono::seconds limit) {
+    const auto deadline = std::chrono::steady_clock::now() + limit;
+    while (frames < want && std::chrono::steady_clock::now() < deadline) (void)n->spin_once(50ms);
+    return frames >= want;
+  };
+  std::pair<long, int> after_warmup{0, 0};
+  constexpr int kCycles = 12, kWarmup = 2;
+  for (int cycle = 0; cycle < kCycles; ++cycle) {
+    ASSERT_TRUE(spin_until(frames + 10, 60s)) << "no frames in cycle " << cycle;
+    if (cycle == kWarmup) after_warmup = rss_kb_and_fds(g.pid);
+    cam->stop(SIGKILL);
+    std::this_thread::sleep_for(1500ms);  // past the 1 s loss timeout: the grabber reconnects
+    ASSERT_TRUE(g.alive()) << "camera_grabber died in cycle " << cycle;
+    (void)n->spin_once(10ms);
+    cam = start_camera();
+  }
+  ASSERT_TRUE(spin_until(frames + 10, 60s));
+  const auto end = rss_kb_and_fds(g.pid);
+  g.stop(SIGTERM);
+  ASSERT_GT(after_warmup.first, 0);
+  std::printf("grabber RSS %ld kB -> %ld kB, fds %d -> %d over %d reconnections\n",
+              after_warmup.first, end.first, after_warmup.second, end.second,
+              kCycles - kWarmup);
+  EXPECT_LE(end.first - after_warmup.first, 2048) << "RSS grew over the reconnections";
+  EXPECT_LE(end.second, after_warmup.second) << "descriptors leaked over the reconnections";
 }
 
 TEST(CameraGrabber, MissingLibcameraCameraExitsNonZeroWithAPlainMessage) {

@@ -85,6 +85,9 @@ struct SourceOptions {
   bool loop = false;
   /// Longest wait between reconnection attempts of a lost device.
   std::chrono::milliseconds max_backoff{2000};
+  /// A free-running live camera that delivers nothing for this long counts as lost (the GigE
+  /// heartbeat may take longer to notice a vanished device).
+  std::chrono::milliseconds loss_timeout{5000};
   bool IsValid(std::string* error) const;
 };
 
