@@ -263,6 +263,7 @@ struct Node::Impl {
   std::uint64_t callbacks = 0;       // this period
   std::string last_error;
   std::unique_ptr<bus::WaitSet> waitset;
+  std::vector<std::pair<std::string, TopicQos>> qos;  // resolved topic, override
 
   ~Impl() {
     if (status_pub) publish_status(argraph::NodeState::STOPPING);
@@ -315,6 +316,27 @@ NodeResult<std::unique_ptr<Node>> Node::create(NodeOptions options, Params param
   impl->logger->set_pattern("[%H:%M:%S.%e] [%^%l%$] [%n] %v");
   impl->logger->set_level(parse_level(level).value_or(spdlog::level::info));
   impl->params = std::move(params);
+  std::vector<TopicQos> qos = options.qos;
+  if (qos.empty()) {
+    if (const char* env = std::getenv(kQosEnvironment); env && *env) {
+      auto parsed = parse_qos(env);
+      if (!parsed) return fail(parsed.error().code, parsed.error().message);
+      qos = std::move(*parsed);
+    }
+  }
+  for (auto& q : qos) {
+    auto topic = resolve_topic(q.topic, impl->options.ns, impl->options.name, impl->options.remaps);
+    if (!topic)
+      return fail(Error::kInvalidArgument,
+                  fmt::format("QoS of topic '{}': {}", q.topic, topic.error().message));
+    for (const auto& [t, other] : impl->qos)
+      if (t == *topic)
+        return fail(Error::kInvalidArgument,
+                    fmt::format("QoS of topics '{}' and '{}': both resolve to {}", other.topic,
+                                q.topic, *topic));
+    impl->logger->debug("QoS of {}: {}", *topic, describe(q));
+    impl->qos.emplace_back(*topic, std::move(q));
+  }
   impl->waitset = std::make_unique<bus::WaitSet>();
   if (options.handle_signals) install_shutdown_handlers();
 
@@ -381,7 +403,29 @@ NodeResult<RawPublisher> Node::advertise_raw(std::string_view topic, const bus::
                                              const bus::PublisherOptions& options) {
   auto resolved = resolve(topic);
   if (!resolved) return fail(resolved.error().code, resolved.error().message);
-  auto p = open_publisher(impl_->graph, *resolved, type, topic_options, options);
+  const TopicQos* qos = nullptr;
+  for (const auto& [t, q] : impl_->qos)
+    if (t == *resolved) qos = &q;
+  NodeResult<bus::Publisher> p = fail(Error::kBus, "");
+  if (!qos) {
+    p = open_publisher(impl_->graph, *resolved, type, topic_options, options);
+  } else {
+    // The launch file's QoS wins over the code's options, and is never silently dropped
+    // for the options of an existing segment.
+    bus::TopicOptions to = topic_options;
+    bus::PublisherOptions po = options;
+    apply_qos(*qos, &to, &po);
+    const std::string what =
+        fmt::format("cannot publish on {} with QoS {} ({})", *resolved, describe(*qos),
+                    qos->topic == *resolved ? std::string(kQosEnvironment)
+                                            : fmt::format("{} '{}'", kQosEnvironment, qos->topic));
+    std::string why;
+    if (!to.IsValid(&why)) return fail(Error::kInvalidArgument, fmt::format("{}: {}", what, why));
+    auto b = bus::Publisher::create(impl_->graph, *resolved, type, to, po);
+    if (!b) return bus_fail(b, what);
+    p = std::move(*b);
+    impl_->logger->debug("publishing on {} with QoS {}", *resolved, describe(*qos));
+  }
   if (!p) return fail(p.error().code, p.error().message);
   auto core = std::make_shared<detail::PublisherCore>();
   core->bus = std::move(*p);

@@ -9,6 +9,7 @@
 
 #include <chrono>
 #include <fstream>
+#include <optional>
 #include <sstream>
 #include <thread>
 
@@ -387,6 +388,178 @@ TEST_F(NodeProcesses, ParamsSchemaAndBadParamsOfANodeExecutable) {
   EXPECT_EQ(run({kBin + "/relay", "--param", "no_such=1"}), 2);
   EXPECT_EQ(run({kBin + "/relay", "--help"}, &out), 0);
   EXPECT_NE(out.find("drop_every (int, default 0)"), std::string::npos) << out;
+}
+
+}  // namespace
+}  // namespace argraph::node
+
+namespace argraph::node {
+namespace {
+
+// ---- QoS from launch files (ARGRAPH_QOS) -----------------------------------------------
+
+class NodeQos : public NodeProcesses {
+ protected:
+  std::optional<bus::TopicInfo> topic_info(const std::string& topic) {
+    auto topics = bus::list_topics(bus::Graph{graph_});
+    if (!topics) return std::nullopt;
+    for (const auto& t : *topics)
+      if (t.topic == topic) return t;
+    return std::nullopt;
+  }
+  void TearDown() override {
+    unsetenv("ARGRAPH_QOS");
+    NodeProcesses::TearDown();
+  }
+};
+
+TEST_F(NodeQos, LaunchFileQosSetsHistorySlotsAndSlotSizeOfTheTopicANodeCreates) {
+  const std::string file = "/tmp/" + graph_ + "_qos.yaml";
+  {
+    std::ofstream f(file);
+    f << "nodes:\n"
+         "  - name: relay\n"
+         "    exec: relay\n"
+         "    remaps: {in: /in, out: /copy}\n"
+         "    qos:\n"
+         "      /copy: {history: 3, slots: 8, slot_bytes: 4096}\n";
+  }
+  Child launcher = spawn({kBin + "/argraph", "launch", file});
+  ASSERT_TRUE(wait_topic("/in", 1)) << launcher.err();
+  bus::Graph g{graph_};
+  auto in = bus::Publisher::create(g, "/in", type_id<argraph::Clock>());
+  ASSERT_TRUE(in);
+  // 20 messages, more than the 8 slots: the ring wraps, the 3 latched ones stay.
+  for (std::uint64_t i = 1; i <= 20; ++i) {
+    ASSERT_TRUE(in->publish_copy(clock_bytes(i), std::int64_t(i)));
+    std::this_thread::sleep_for(2ms);  // the relay's input keeps 16: no drops on /in
+  }
+  auto end = std::chrono::steady_clock::now() + 20s;
+  std::optional<bus::TopicInfo> copy;
+  while (std::chrono::steady_clock::now() < end) {
+    copy = topic_info("/copy");
+    if (copy && copy->last_sequence >= 20) break;
+    std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_TRUE(copy && copy->last_sequence == 20) << launcher.err();
+  EXPECT_EQ(copy->history_depth, 3u);
+  EXPECT_EQ(copy->slots, 8u);
+  EXPECT_EQ(copy->slot_bytes, 4096u);
+
+  // A late joiner asking for the history gets the 3 latched messages, oldest first.
+  bus::SubscriberOptions so;
+  so.history = 3;
+  auto late = bus::Subscriber::create(g, "/copy", type_id<argraph::Clock>(), so);
+  ASSERT_TRUE(late);
+  std::vector<std::uint64_t> got;
+  while (true) {
+    auto s = late->take();
+    ASSERT_TRUE(s);
+    if (!*s) break;
+    got.push_back(flatbuffers::GetRoot<argraph::Clock>((*s)->data().data())->stamp_ns());
+  }
+  EXPECT_EQ(got, (std::vector<std::uint64_t>{18, 19, 20}));
+
+  std::string list;
+  ASSERT_EQ(run({kBin + "/argraph", "topic", "list", "--json", "--window", "0.2"}, &list), 0);
+  EXPECT_NE(list.find("\"topic\":\"/copy\""), std::string::npos) << list;
+  kill(launcher.pid, SIGTERM);
+  EXPECT_EQ(wait_exit(launcher.pid), 0) << launcher.err();
+  unlink(file.c_str());
+}
+
+TEST_F(NodeQos, WithoutQosTheSameNodeKeepsItsOwnOptions) {
+  Child relay = start_relay({"--param", "slot_bytes=8192"});
+  auto in = bus::Publisher::create(bus::Graph{graph_}, "/in", type_id<argraph::Clock>());
+  ASSERT_TRUE(in);
+  ASSERT_TRUE(in->publish_copy(clock_bytes(1), 1));
+  auto end = std::chrono::steady_clock::now() + 20s;
+  std::optional<bus::TopicInfo> out;
+  while (std::chrono::steady_clock::now() < end && !(out && out->last_sequence >= 1)) {
+    out = topic_info("/out");
+    std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_TRUE(out && out->last_sequence == 1) << relay.err();
+  EXPECT_EQ(out->slot_bytes, 8192u);
+  EXPECT_EQ(out->slots, bus::TopicOptions{}.slots);
+  EXPECT_EQ(out->history_depth, 0u);
+}
+
+TEST_F(NodeQos, MalformedQosStopsTheNodeAtStartWithExitCode2AndSaysWhatWasExpected) {
+  struct Case {
+    const char* value;
+    const char* says;
+  };
+  for (Case c : {Case{"/out:history=three", "history: expected an integer"},
+                 Case{"/out:depth=3", "unknown key 'depth'"},
+                 Case{"/out:reliability=sometimes", "expected reliable or best_effort"},
+                 Case{"/out", "no ':' after the topic"},
+                 Case{"/out:slots=3,history=2", "must be at least history (2) + 2"},
+                 Case{"/a b:slots=4", "QoS of topic '/a b'"}}) {
+    setenv("ARGRAPH_QOS", c.value, 1);
+    Child relay = spawn({kBin + "/relay", "--remap", "in:=/in", "--remap", "out:=/out"});
+    EXPECT_EQ(wait_exit(relay.pid), 2) << c.value;
+    EXPECT_NE(relay.err().find(c.says), std::string::npos) << c.value << ": " << relay.err();
+  }
+}
+
+TEST_F(NodeQos, BestEffortQosPublisherDoesNotWaitForAStalledReliableSubscriber) {
+  // Without the override the relay's publisher would wait 5 s (the bus default) for the
+  // stalled reliable reader before each message that finds no free slot.
+  setenv("ARGRAPH_QOS", "/out:reliability=best_effort,slots=4", 1);
+  setenv("ARGRAPH_LOCKSTEP", "1", 1);  // acks tell when the relay handled each input
+  bus::Graph g{graph_};
+  auto acks = bus::Subscriber::create(g, "/argraph/lockstep", type_id<argraph::LockstepAck>());
+  ASSERT_TRUE(acks);
+  Child relay = start_relay();
+  auto in = bus::Publisher::create(g, "/in", type_id<argraph::Clock>());
+  ASSERT_TRUE(in);
+  // Message 0 makes the relay create /out (with 4 slots); then a reliable reader joins and
+  // never reads.
+  ASSERT_TRUE(in->publish_copy(clock_bytes(0), 0));
+  ASSERT_TRUE(*acks->wait(20s));
+  while (true) {
+    auto a = acks->take();
+    ASSERT_TRUE(a);
+    if (!*a) break;
+  }
+  auto info = topic_info("/out");
+  ASSERT_TRUE(info);
+  EXPECT_EQ(info->slots, 4u);
+  bus::SubscriberOptions reliable;
+  reliable.reliability = bus::Reliability::kReliable;
+  auto stalled = bus::Subscriber::create(g, "/out", type_id<argraph::Clock>(), reliable);
+  ASSERT_TRUE(stalled);
+  const auto t0 = std::chrono::steady_clock::now();
+  for (std::uint64_t i = 1; i <= 12; ++i)
+    ASSERT_TRUE(in->publish_copy(clock_bytes(i), std::int64_t(i)));
+  int handled = 0;
+  while (handled < 12 && std::chrono::steady_clock::now() - t0 < 60s) {
+    (void)acks->wait(100ms);
+    while (true) {
+      auto a = acks->take();
+      ASSERT_TRUE(a);
+      if (!*a) break;
+      ++handled;
+    }
+  }
+  const auto elapsed = std::chrono::steady_clock::now() - t0;
+  ASSERT_EQ(handled, 12) << relay.err();
+  // Waiting would take >= 5 s for each of the >= 8 messages that find every slot unread.
+  EXPECT_LT(elapsed, 15s) << relay.err();
+  std::vector<std::uint64_t> got;
+  while (true) {
+    auto s = stalled->take();
+    ASSERT_TRUE(s);
+    if (!*s) break;
+    got.push_back(flatbuffers::GetRoot<argraph::Clock>((*s)->data().data())->stamp_ns());
+  }
+  ASSERT_FALSE(got.empty());
+  EXPECT_LT(got.size(), 12u) << "messages without a free slot are not published";
+  for (std::size_t i = 0; i < got.size(); ++i) EXPECT_EQ(got[i], i + 1);
+  EXPECT_NE(relay.err().find("slots"), std::string::npos) << relay.err();
+  kill(relay.pid, SIGTERM);
+  EXPECT_EQ(wait_exit(relay.pid), 0);
 }
 
 }  // namespace

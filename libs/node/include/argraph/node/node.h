@@ -56,6 +56,7 @@
 #include <argraph/node/message.h>
 #include <argraph/node/names.h>
 #include <argraph/node/params.h>
+#include <argraph/node/qos.h>
 
 namespace spdlog {
 class logger;
@@ -85,6 +86,9 @@ struct NodeOptions {
   /// Replay clock from /clock; by default from the use_sim_time parameter or
   /// ARGRAPH_USE_SIM_TIME=1.
   bool use_sim_time = false;
+  /// QoS overrides of topics this node publishes (qos.h); empty: parsed from ARGRAPH_QOS
+  /// (set by `argraph launch` from the launch file's `qos:`).
+  std::vector<TopicQos> qos;
   bool IsValid(std::string* error) const;
 };
 
@@ -214,8 +218,11 @@ class Node {
   /// The topic a name refers to after namespace resolution and remapping.
   NodeResult<std::string> resolve(std::string_view topic) const;
 
-  /// Opens a typed publisher. If the topic's segment already exists with other slot
-  /// options, the existing ones are used (a message too large for them fails on publish).
+  /// Opens a typed publisher. A QoS override of the resolved topic (NodeOptions::qos,
+  /// ARGRAPH_QOS) replaces the fields it sets in `topic_options` / `options` (qos.h). If the
+  /// topic's segment already exists with other slot options, the existing ones are used (a
+  /// message too large for them fails on publish), except with a QoS override, which then
+  /// fails with kBus naming what was asked and what the segment has.
   template <class T>
   NodeResult<Publisher<T>> advertise(std::string_view topic,
                                      const bus::TopicOptions& topic_options = {},

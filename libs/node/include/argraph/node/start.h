@@ -6,6 +6,7 @@
 //   --help           prints help_text() to stdout            -> exit_code 0, no node
 //   --params-schema  prints Params::schema_json() to stdout  -> exit_code 0, no node
 //   bad arguments    prints the error to stderr              -> exit_code 2, no node
+//   bad ARGRAPH_QOS  prints the error to stderr              -> exit_code 2, no node
 //   bus failure      prints the error to stderr              -> exit_code 1, no node
 // otherwise builds the Node (graph from ARGRAPH_GRAPH, lockstep from ARGRAPH_LOCKSTEP=1,
 // sim time from the parameter or ARGRAPH_USE_SIM_TIME=1, log level from the parameter or
