@@ -3,6 +3,10 @@
 # same run), tracking frames/s at 640x480 (MarkerlessTracker), and feature matching throughput (ORB + FLANN LSH) on real 640x480 pairs.
 # JSON lines on stdout.
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
-argraph_executable(bench_track
-  SOURCES bench_track.cpp
-  LIBS argraph::stereo argraph::track opencv_imgcodecs opencv_calib3d opencv_imgproc)
+if(TARGET argraph::stereo)
+  argraph_executable(bench_track
+    SOURCES bench_track.cpp
+    LIBS argraph::stereo argraph::track opencv_imgcodecs opencv_calib3d opencv_imgproc)
+else()
+  message(STATUS "bench/track skipped: needs the stereo component")
+endif()

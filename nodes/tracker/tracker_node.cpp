@@ -165,6 +165,11 @@ struct State {
           w = o.markers_x * (o.marker_m + o.separation_m) - o.separation_m;
           h = o.markers_y * (o.marker_m + o.separation_m) - o.separation_m;
           centre.translation() = Eigen::Vector3d(w / 2, h / 2, 0);
+        } else if (o.kind == calib::MarkerObjectKind::kChessboard) {
+          w = (o.cols + 1) * o.square_m;
+          h = (o.rows + 1) * o.square_m;
+          centre.translation() =
+              Eigen::Vector3d((o.cols - 1) * o.square_m / 2, (o.rows - 1) * o.square_m / 2, 0);
         } else if (o.kind == calib::MarkerObjectKind::kCharuco) {
           w = o.squares_x * o.square_m;
           h = o.squares_y * o.square_m;

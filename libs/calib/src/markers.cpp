@@ -1,15 +1,17 @@
 #include <argraph/calib/markers.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <map>
 #include <set>
 #include <sstream>
 
+#include <yaml-cpp/yaml.h>
 #include <opencv2/aruco.hpp>
 #include <opencv2/aruco/charuco.hpp>
+#include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
-#include <yaml-cpp/yaml.h>
 
 #include "cv_util.h"
 
@@ -36,6 +38,17 @@ bool MarkerScene::IsValid(std::string* error) const {
     if (!o.T_world_object.matrix().allFinite()) return bad(name + ": pose is not finite");
     if (o.p_object_tip_m && !o.moving) return bad(name + ": tip_m needs moving: true");
     switch (o.kind) {
+      case MarkerObjectKind::kChessboard:
+        if (o.cols < 2 || o.rows < 2)
+          return bad(name + ": a chessboard needs cols, rows >= 2 inner corners");
+        if ((o.cols + o.rows) % 2 == 0)
+          return bad(name + ": a " + std::to_string(o.cols) + "x" + std::to_string(o.rows) +
+                     " chessboard looks the same after a half turn (cols + rows even), so its pose "
+                     "is ambiguous; "
+                     "use one with cols + rows odd, e.g. 9x6");
+        if (!(o.square_m > 0)) return bad(name + ": square_m must be > 0");
+        if (o.moving) return bad(name + ": chessboards can only be static (moving: false)");
+        break;
       case MarkerObjectKind::kMarker:
         if (!(o.size_m > 0)) return bad(name + ": size_m must be > 0");
         if (!claim(o.id, name)) return false;
@@ -71,7 +84,9 @@ CalibResult<MarkerScene> parse_marker_scene(const std::string& text) {
       MarkerObject o;
       o.name = n["name"] ? n["name"].as<std::string>() : "object" + std::to_string(i);
       const std::string where = "marker scene object " + std::to_string(i) + " ('" + o.name + "')";
-      if (!n["type"]) return fail(Error::kParse, where + ": missing 'type' (marker, grid_board, charuco)");
+      if (!n["type"])
+        return fail(Error::kParse,
+                    where + ": missing 'type' (marker, grid_board, charuco, chessboard)");
       const std::string type = n["type"].as<std::string>();
       auto need = [&](const char* key) -> CalibResult<YAML::Node> {
         if (!n[key]) return fail(Error::kParse, where + ": missing '" + key + "'");
@@ -100,8 +115,14 @@ CalibResult<MarkerScene> parse_marker_scene(const std::string& text) {
         ARGRAPH_FIELD(o.squares_y, "squares_y", int);
         ARGRAPH_FIELD(o.square_m, "square_m", double);
         ARGRAPH_FIELD(o.marker_m, "marker_m", double);
+      } else if (type == "chessboard") {
+        o.kind = MarkerObjectKind::kChessboard;
+        ARGRAPH_FIELD(o.cols, "cols", int);
+        ARGRAPH_FIELD(o.rows, "rows", int);
+        ARGRAPH_FIELD(o.square_m, "square_m", double);
       } else {
-        return fail(Error::kParse, where + ": unknown type '" + type + "' (marker, grid_board, charuco)");
+        return fail(Error::kParse, where + ": unknown type '" + type +
+                                       "' (marker, grid_board, charuco, chessboard)");
       }
 #undef ARGRAPH_FIELD
       if (n["moving"]) o.moving = n["moving"].as<bool>();
@@ -142,6 +163,10 @@ bool MarkerTrackerOptions::IsValid(std::string* error) const {
     if (error) *error = "threshold windows: need 3 <= min <= max and step >= 1";
     return false;
   }
+  if (chessboard_subpix_half_window_px < 0) {
+    if (error) *error = "chessboard_subpix_half_window_px must be >= 0";
+    return false;
+  }
   if (min_charuco_corners != 0 && min_charuco_corners < 4) {
     if (error) *error = "min_charuco_corners must be 0 or >= 4";
     return false;
@@ -164,6 +189,12 @@ struct MarkerTracker::Impl {
     std::set<int> marker_ids;
   };
   std::vector<Charuco> charucos;
+  struct Chessboard {
+    std::string name;
+    int cols = 0, rows = 0;
+    std::vector<Eigen::Vector3d> corners_world;  // by corner id (row * cols + col)
+  };
+  std::vector<Chessboard> chessboards;
   std::optional<scene::Pose> prior;
   // Moving objects: marker corners in the object frame, by id -> (object index, corners).
   std::map<int, std::pair<size_t, std::array<Eigen::Vector3d, 4>>> moving_markers;
@@ -237,7 +268,16 @@ CalibResult<MarkerTracker> MarkerTracker::create(const MarkerScene& scene, const
         continue;
       }
       const scene::Pose& T = o.T_world_object;
-      if (o.kind == MarkerObjectKind::kMarker) {
+      if (o.kind == MarkerObjectKind::kChessboard) {
+        Impl::Chessboard cb;
+        cb.name = o.name;
+        cb.cols = o.cols;
+        cb.rows = o.rows;
+        for (int r = 0; r < o.rows; ++r)
+          for (int c = 0; c < o.cols; ++c)
+            cb.corners_world.push_back(T * Eigen::Vector3d(c * o.square_m, r * o.square_m, 0));
+        impl->chessboards.push_back(std::move(cb));
+      } else if (o.kind == MarkerObjectKind::kMarker) {
         const double h = 0.5 * o.size_m;
         impl->marker_world[o.id] = {T * Eigen::Vector3d(-h, h, 0), T * Eigen::Vector3d(h, h, 0),
                                     T * Eigen::Vector3d(h, -h, 0), T * Eigen::Vector3d(-h, -h, 0)};
@@ -264,11 +304,49 @@ CalibResult<MarkerTracker> MarkerTracker::create(const MarkerScene& scene, const
 
 namespace {
 
-struct Raw {
-  std::vector<std::vector<cv::Point2f>> corners;
-  std::vector<int> ids;
-  cv::Mat gray;
-};
+// Finds a cols x rows chessboard and numbers its corners in the board frame of markers.h:
+// row-major with x then y turning clockwise in the image (the board seen from its front) and
+// the black square between corners 0, 1, cols, cols + 1. Empty when the board is not found.
+std::vector<cv::Point2f> find_chessboard(const cv::Mat& gray, int cols, int rows,
+                                         int max_half_window_px, bool fast_check) {
+  std::vector<cv::Point2f> pts;
+  int flags = cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE;
+  if (fast_check) flags |= cv::CALIB_CB_FAST_CHECK;
+  if (!cv::findChessboardCorners(gray, cv::Size(cols, rows), pts, flags) ||
+      pts.size() != static_cast<size_t>(cols * rows))
+    return {};
+  auto at = [&](int r, int c) -> cv::Point2f& { return pts[static_cast<size_t>(r * cols + c)]; };
+  // Sub-pixel refinement with a window below half the smallest corner spacing.
+  double spacing = 1e18;
+  for (int r = 0; r < rows; ++r)
+    for (int c = 0; c < cols; ++c) {
+      if (c + 1 < cols) spacing = std::min(spacing, cv::norm(at(r, c + 1) - at(r, c)));
+      if (r + 1 < rows) spacing = std::min(spacing, cv::norm(at(r + 1, c) - at(r, c)));
+    }
+  const int w = std::min(max_half_window_px, static_cast<int>(0.5 * spacing) - 1);
+  if (w >= 2)
+    cv::cornerSubPix(gray, pts, cv::Size(w, w), cv::Size(-1, -1),
+                     cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 30, 0.001));
+  // Handedness: the x (along a row) and y (down the columns) directions must turn clockwise
+  // in the image (y down), as a board seen from its front does; else mirror each row.
+  const cv::Point2f ex = at(0, cols - 1) - at(0, 0), ey = at(rows - 1, 0) - at(0, 0);
+  if (ex.x * ey.y - ex.y * ey.x < 0)
+    for (int r = 0; r < rows; ++r)
+      std::reverse(pts.begin() + r * cols, pts.begin() + (r + 1) * cols);
+  // Half turn: squares (i, j) of the inner grid with i + j even must be the dark ones.
+  double score = 0;
+  for (int j = 0; j + 1 < rows; ++j)
+    for (int i = 0; i + 1 < cols; ++i) {
+      const cv::Point2f centre =
+          0.25f * (at(j, i) + at(j, i + 1) + at(j + 1, i) + at(j + 1, i + 1));
+      cv::Mat patch;
+      cv::getRectSubPix(gray, cv::Size(3, 3), centre, patch, CV_32F);
+      const double v = cv::mean(patch)[0];
+      score += (i + j) % 2 == 0 ? v : -v;
+    }
+  if (score > 0) std::reverse(pts.begin(), pts.end());
+  return pts;
+}
 
 }  // namespace
 
@@ -307,12 +385,26 @@ CalibResult<CameraPoseEstimate> MarkerTracker::estimate(const cv::Mat& image) {
   std::vector<Eigen::Vector2d> px;
   std::set<int> used_by_charuco;
   try {
+    cv::Mat gray;
+    if (image.channels() == 3)
+      cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
+    else
+      gray = image;
+    for (const auto& cb : impl_->chessboards) {
+      const auto pts =
+          find_chessboard(gray, cb.cols, cb.rows, impl_->options.chessboard_subpix_half_window_px,
+                          impl_->options.chessboard_fast_check);
+      if (pts.empty()) continue;
+      ChessboardDetection d;
+      d.name = cb.name;
+      for (size_t i = 0; i < pts.size(); ++i) {
+        d.corners_px.emplace_back(pts[i].x, pts[i].y);
+        world.push_back(cb.corners_world[i]);
+        px.push_back(d.corners_px.back());
+      }
+      est.chessboards.push_back(std::move(d));
+    }
     if (impl_->options.min_charuco_corners > 0 && !impl_->charucos.empty()) {
-      cv::Mat gray;
-      if (image.channels() == 3)
-        cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
-      else
-        gray = image;
       for (const auto& ch : impl_->charucos) {
         std::vector<std::vector<cv::Point2f>> mc;
         std::vector<int> mid;
@@ -336,7 +428,8 @@ CalibResult<CameraPoseEstimate> MarkerTracker::estimate(const cv::Mat& image) {
       }
     }
   } catch (const cv::Exception& e) {
-    return fail(Error::kSolverFailed, std::string("ChArUco interpolation: OpenCV: ") + e.what());
+    return fail(Error::kSolverFailed,
+                std::string("chessboard / ChArUco corners: OpenCV: ") + e.what());
   }
   for (const auto& m : est.markers) {
     if (used_by_charuco.count(m.id)) continue;
@@ -349,7 +442,8 @@ CalibResult<CameraPoseEstimate> MarkerTracker::estimate(const cv::Mat& image) {
   }
   if (world.empty()) {
     impl_->prior.reset();
-    return fail(Error::kBoardNotFound, "no marker of the scene detected (" + std::to_string(est.markers.size()) +
+    return fail(Error::kBoardNotFound, "no marker or chessboard of the scene detected (" +
+                                           std::to_string(est.markers.size()) +
                                            " unknown markers seen)");
   }
   est.num_points = static_cast<int>(world.size());

@@ -75,6 +75,19 @@ CalibResult<cv::Mat> render_marker_scene(const MarkerScene& scene, const scene::
         quads.push_back({o.id, {cv::Point2d(-h, h), cv::Point2d(h, h), cv::Point2d(h, -h), cv::Point2d(-h, -h)}});
         xmin = ymin = -1.5 * h;
         xmax = ymax = 1.5 * h;
+      } else if (o.kind == MarkerObjectKind::kChessboard) {
+        // (cols + 1) x (rows + 1) squares around the inner corners; square (i, j) spans
+        // [i s, (i + 1) s] x [j s, (j + 1) s] and is black when i + j is even (markers.h).
+        const double L = o.square_m;
+        for (int j = -1; j < o.rows; ++j)
+          for (int i = -1; i < o.cols; ++i)
+            if ((i + j + 2) % 2 == 0)
+              black.push_back({cv::Point2d(i * L, j * L), cv::Point2d((i + 1) * L, j * L),
+                               cv::Point2d((i + 1) * L, (j + 1) * L),
+                               cv::Point2d(i * L, (j + 1) * L)});
+        xmin = ymin = -1.75 * L;
+        xmax = (o.cols + 0.75) * L;
+        ymax = (o.rows + 0.75) * L;
       } else if (o.kind == MarkerObjectKind::kGridBoard) {
         auto b = cv::aruco::GridBoard::create(o.markers_x, o.markers_y, static_cast<float>(o.marker_m),
                                               static_cast<float>(o.separation_m), dict, o.first_id);

@@ -7,6 +7,7 @@ argraph_test(test_calib
     test_registration.cpp
     test_markers.cpp
     test_pointer.cpp
+    test_chessboard_target.cpp
   LIBS argraph::calib argraph::scene
   LABELS unit)
 if(TARGET tracker AND TARGET calibrator AND TARGET argraph::node)

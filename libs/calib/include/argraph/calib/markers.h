@@ -7,7 +7,12 @@
 // z out of the marker; corners clockwise from top-left (-s/2, s/2), (s/2, s/2), (s/2, -s/2),
 // (-s/2, -s/2). Grid and ChArUco boards use cv::aruco 4.6's board frames: origin at the
 // top-left corner of the first marker (grid) or of the board (ChArUco), x right, y down,
-// z into the board (a camera in front of it looks along +z).
+// z into the board (a camera in front of it looks along +z). A chessboard target uses the
+// calibration board frame (board.h): origin at the first inner corner, x along its `cols`
+// inner corners, y along its `rows`, z into the board; corner id = row * cols + col; the
+// square between corners 0, 1, cols, cols + 1 is black (OpenCV's pattern.png with its
+// top-left square black). cols + rows must be odd (e.g. 9x6): a board with cols + rows even
+// looks the same after a half turn, so its corners could not be numbered consistently.
 //
 // Scene file (YAML):
 //   dictionary: DICT_6X6_250
@@ -17,9 +22,12 @@
 //        separation_m: 0.01, first_id: 0, T_world_object: "0,0,0,0,0,0,1"}
 //     - {name: ch, type: charuco, squares_x: 5, squares_y: 7, square_m: 0.04, marker_m: 0.02,
 //        T_world_object: "0,0,0,0,0,0,1"}
+//     - {name: cb, type: chessboard, cols: 9, rows: 6, square_m: 0.025,
+//        T_world_object: "0,0,0,0,0,0,1"}
 //     - {name: pointer, type: marker, id: 7, size_m: 0.03, moving: true, tip_m: [0, -0.1, 0]}
 // T_world_object defaults to identity. Marker ids must be unique across the scene. Objects
 // with `moving: true` are tracked, not used for the camera pose; `tip_m` is a pointer's tip.
+// Chessboards are static only (they carry no id, so at most one per size and none moving).
 //
 // Thread-safety: MarkerTracker is not thread-safe (it keeps the previous pose); one per
 // camera thread. It owns its dictionary and boards.
@@ -40,7 +48,7 @@
 
 namespace argraph::calib {
 
-enum class MarkerObjectKind { kMarker, kGridBoard, kCharuco };
+enum class MarkerObjectKind { kMarker, kGridBoard, kCharuco, kChessboard };
 
 struct MarkerObject {
   std::string name;
@@ -52,7 +60,8 @@ struct MarkerObject {
   double separation_m = 0;  // kGridBoard
   int first_id = 0;         // kGridBoard
   int squares_x = 0, squares_y = 0;  // kCharuco
-  double square_m = 0;      // kCharuco
+  double square_m = 0;               // kCharuco, kChessboard: square side
+  int cols = 0, rows = 0;            // kChessboard: inner corners along x and along y
   /// Where the object is in the world (static objects), or its initial guess (moving).
   scene::Pose T_world_object = scene::Pose::Identity();
   /// A moving object (the pointer, a tracked real object): left out of the camera pose and
@@ -94,10 +103,24 @@ struct MarkerTrackerOptions {
   /// Use ChArUco chessboard corners (more accurate) instead of marker corners for ChArUco
   /// boards when at least this many are interpolated; 0 disables.
   int min_charuco_corners = 4;
+  /// Chessboards: sub-pixel refinement half window (cornerSubPix), pixels; clamped per image
+  /// to just under half the smallest corner spacing seen, so neighbouring corners never
+  /// fall in one window. 0 disables refinement.
+  int chessboard_subpix_half_window_px = 11;
+  /// Chessboards: try findChessboardCorners' fast check first (cheap rejection of images
+  /// without the board; costs nothing when the board is there).
+  bool chessboard_fast_check = true;
   /// Start from the previous frame's pose (refine only, no RANSAC) when it is available and
   /// its refined RMS stays below this, pixels; <= 0 disables.
   double prior_max_rms_px = 1.5;
   bool IsValid(std::string* error) const;
+};
+
+/// A chessboard target seen in an image: its inner corners by id (row * cols + col), in the
+/// scene's numbering (the detector's order turned so that the black square is at corner 0).
+struct ChessboardDetection {
+  std::string name;
+  std::vector<Eigen::Vector2d> corners_px;
 };
 
 /// A moving object seen in an image.
@@ -113,6 +136,7 @@ struct TrackedObject {
 struct CameraPoseEstimate {
   scene::Pose T_camera_world = scene::Pose::Identity();
   std::vector<MarkerDetection> markers;  // every detected marker, known to the scene or not
+  std::vector<ChessboardDetection> chessboards;  // chessboard targets found (all corners)
   int num_points = 0;                    // correspondences used
   double rms_px = -1;
   /// Quality in [0, 1]: inlier fraction x exp(-rms_px / 2) (1 = every corner fits exactly).
@@ -135,8 +159,9 @@ class MarkerTracker {
 
   /// Detects markers only (8-bit gray or BGR image).
   CalibResult<std::vector<MarkerDetection>> detect(const cv::Mat& image);
-  /// Detects markers and estimates T_camera_world. kBoardNotFound when no scene marker is
-  /// seen (the previous pose is then forgotten); registration errors otherwise.
+  /// Detects markers and chessboards and estimates T_camera_world from all their corners.
+  /// kBoardNotFound when no scene marker or chessboard is seen (the previous pose is then
+  /// forgotten); registration errors otherwise.
   CalibResult<CameraPoseEstimate> estimate(const cv::Mat& image);
   /// Forgets the previous pose (next estimate uses RANSAC).
   void reset();

@@ -1,8 +1,8 @@
 #pragma once
 // Synthetic views of marker scenes with ground truth, for tests and benchmarks: every object
-// of a MarkerScene is drawn as a planar texture (cv::aruco markers, ChArUco squares) and
-// warped into a pinhole camera at a known T_camera_world, supersampled for anti-aliasing,
-// with optional Gaussian image noise. Distortion is not rendered (use a pinhole camera).
+// of a MarkerScene is drawn as a planar texture (cv::aruco markers, ChArUco and chessboard
+// squares) and warped into a pinhole camera at a known T_camera_world, supersampled for
+// anti-aliasing, with optional Gaussian image noise. Distortion is not rendered (use a pinhole camera).
 //
 // Thread-safety: free functions; deterministic for a given seed.
 
