@@ -3,5 +3,7 @@
 if(NOT TARGET argraph::bus)
   return()
 endif()
-argraph_executable(bench_bag SOURCES bench_bag.cpp LIBS argraph::bag argraph::msgs Threads::Threads)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc videoio)
+argraph_executable(bench_bag SOURCES bench_bag.cpp LIBS argraph::bag argraph::msgs Threads::Threads
+                   ${OpenCV_LIBS})
 target_compile_definitions(bench_bag PRIVATE ARGRAPH_BIN_DIR="${CMAKE_BINARY_DIR}/bin")

@@ -8,7 +8,11 @@
 //   bag_lockstep       lockstep replay rate through player -> relay -> relay -> relay -> recorder
 //                      (real processes, nodes/relay) and whether 3 replays gave identical outputs
 // Record rows are the best of 3 interleaved runs of raw and MCAP writes (shared machine).
-// Usage: bench_bag [--dir DIR] [--frames N] [--quick]   (DIR default: /tmp)
+// Frames: 16 consecutive frames of opencv-doc's vtest.avi (a real street camera video),
+// resized to 640 x 480 RGB8 ("frames_from":"vtest.avi"); without opencv-doc, synthetic
+// gradient frames with sensor noise ("frames_from":"synthetic", said in every row).
+// Usage: bench_bag [--dir DIR] [--frames N] [--quick] [--only record,bus,jitter,lockstep]
+//        [--writer-threads N]   (DIR default: /tmp)
 #include <fcntl.h>
 #include <pthread.h>
 #include <sched.h>
@@ -29,6 +33,8 @@
 #include <vector>
 
 #include <flatbuffers/flatbuffers.h>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
 
 #include <argraph/bag/mcap_reader.h>
 #include <argraph/bag/mcap_writer.h>
@@ -64,6 +70,23 @@ std::vector<std::uint8_t> make_frame(int i) {
   return f;
 }
 
+// Frames of a real camera video, or an empty pool when it cannot be read.
+std::vector<std::vector<std::uint8_t>> video_frames(const std::string& path, int n) {
+  std::vector<std::vector<std::uint8_t>> out;
+  cv::VideoCapture cap(path);
+  if (!cap.isOpened()) return out;
+  cv::Mat bgr, sized, rgb;
+  while (int(out.size()) < n && cap.read(bgr)) {
+    cv::resize(bgr, sized, cv::Size(640, 480), 0, 0, cv::INTER_AREA);
+    cv::cvtColor(sized, rgb, cv::COLOR_BGR2RGB);
+    if (!rgb.isContinuous() || rgb.total() * rgb.elemSize() != kFrameBytes) return {};
+    out.emplace_back(rgb.data, rgb.data + kFrameBytes);
+  }
+  return out;
+}
+
+const char* g_frames_from = "synthetic";
+
 double raw_write_mb_s(const std::string& path, const std::vector<std::vector<std::uint8_t>>& frames,
                       int n) {
   const std::int64_t t0 = steady_now_ns();
@@ -88,12 +111,16 @@ struct RecordResult {
   double mb_s = 0, ratio = 0;
 };
 
-RecordResult mcap_write(const std::string& path, const std::vector<std::vector<std::uint8_t>>& frames,
-                        int n, bag::Compression c, bool thread, int level = 0) {
+int g_writer_threads = 0;  // WriterOptions::writer_threads (0: the writer's default)
+
+RecordResult mcap_write(const std::string& path,
+                        const std::vector<std::vector<std::uint8_t>>& frames, int n,
+                        bag::Compression c, bool thread, int level = 0) {
   bag::WriterOptions o;
   o.compression = c;
   o.compression_level = level;
   o.background_thread = thread;
+  o.writer_threads = g_writer_threads;
   const std::int64_t t0 = steady_now_ns();
   auto w = bag::McapWriter::open(path, o);
   if (!w) return {};
@@ -107,11 +134,14 @@ RecordResult mcap_write(const std::string& path, const std::vector<std::vector<s
   const auto st = w->stats();
   fs::remove(path);
   return {double(n) * double(kFrameBytes) / 1e6 / s,
-          st.compressed_chunk_bytes ? double(st.uncompressed_chunk_bytes) / double(st.compressed_chunk_bytes) : 0};
+          st.compressed_chunk_bytes
+              ? double(st.uncompressed_chunk_bytes) / double(st.compressed_chunk_bytes)
+              : 0};
 }
 
-double record_over_bus(const std::string& path, const std::vector<std::vector<std::uint8_t>>& frames,
-                       int n, std::uint64_t* dropped) {
+double record_over_bus(const std::string& path,
+                       const std::vector<std::vector<std::uint8_t>>& frames, int n,
+                       std::uint64_t* dropped) {
   const bus::Graph g{"benchbag_" + std::to_string(::getpid())};
   bus::TopicOptions to;
   to.slot_bytes = 1 << 20;
@@ -126,13 +156,16 @@ double record_over_bus(const std::string& path, const std::vector<std::vector<st
   if (!rec) return 0;
   std::atomic<bool> stop{false};
   std::thread t([&] { (void)rec->run(&stop); });
-  while (pub->reliable_subscriber_count() < 1) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  while (pub->reliable_subscriber_count() < 1)
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
   const std::int64_t t0 = steady_now_ns();
   for (int i = 0; i < n; ++i) {
     const auto& f = frames[std::size_t(i) % frames.size()];
-    (void)pub->publish_copy(std::span<const std::byte>(reinterpret_cast<const std::byte*>(f.data()), f.size()), i);
+    (void)pub->publish_copy(
+        std::span<const std::byte>(reinterpret_cast<const std::byte*>(f.data()), f.size()), i);
   }
-  while (rec->stats().messages < std::uint64_t(n)) std::this_thread::sleep_for(std::chrono::microseconds(200));
+  while (rec->stats().messages < std::uint64_t(n))
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
   stop = true;
   t.join();
   const double s = double(steady_now_ns() - t0) * 1e-9;
@@ -147,11 +180,13 @@ std::vector<std::uint8_t> clock_bytes(std::uint64_t stamp) {
   return std::vector<std::uint8_t>(fbb.GetBufferPointer(), fbb.GetBufferPointer() + fbb.GetSize());
 }
 
-void write_clock_file(const std::string& path, const std::string& topic, int n, std::uint64_t period_ns) {
+void write_clock_file(const std::string& path, const std::string& topic, int n,
+                      std::uint64_t period_ns) {
   auto w = bag::McapWriter::open(path);
   const auto& ti = msgs::type_info<argraph::Clock>();
   auto sid = w->add_schema(ti.name, "flatbuffer", ti.bfbs);
-  auto c = w->add_channel(topic, "flatbuffer", *sid, {{"type", std::string(ti.name)}, {"slot_bytes", "4096"}});
+  auto c = w->add_channel(topic, "flatbuffer", *sid,
+                          {{"type", std::string(ti.name)}, {"slot_bytes", "4096"}});
   for (int i = 0; i < n; ++i) {
     const std::uint64_t t = 1'000'000'000'000ull + std::uint64_t(i) * period_ns;
     (void)w->write_message(*c, std::uint32_t(i), t, t, clock_bytes(t));
@@ -201,11 +236,12 @@ void replay_jitter(const std::string& dir, int n, int rt_priority) {
   for (std::size_t i = 1; i < at.size(); ++i) {
     err_us.push_back(std::fabs(double(at[i] - at[i - 1]) - 33'333'333.0) * 1e-3);
   }
-  std::printf("{\"bench\":\"bag_replay_jitter\",\"rate_hz\":30,\"realtime\":%s,\"messages\":%zu,"
-              "\"p50_us\":%.1f,\"p99_us\":%.1f,\"max_us\":%.1f,\"publish_lateness_p99_us\":%.1f}\n",
-              rep && rep->realtime ? "true" : "false", at.size(), pct(err_us, 0.5), pct(err_us, 0.99),
-              err_us.empty() ? 0.0 : *std::max_element(err_us.begin(), err_us.end()),
-              rep ? rep->lateness_p99_us : -1.0);
+  std::printf(
+      "{\"bench\":\"bag_replay_jitter\",\"rate_hz\":30,\"realtime\":%s,\"messages\":%zu,"
+      "\"p50_us\":%.1f,\"p99_us\":%.1f,\"max_us\":%.1f,\"publish_lateness_p99_us\":%.1f}\n",
+      rep && rep->realtime ? "true" : "false", at.size(), pct(err_us, 0.5), pct(err_us, 0.99),
+      err_us.empty() ? 0.0 : *std::max_element(err_us.begin(), err_us.end()),
+      rep ? rep->lateness_p99_us : -1.0);
   std::fflush(stdout);
   fs::remove(path);
 }
@@ -266,7 +302,9 @@ void lockstep(const std::string& dir, int n) {
     std::atomic<bool> stop{false};
     std::thread t([&] { (void)rec->run(&stop); });
     for (int i = 0; i < 4000; ++i) {
-      if (subscribers(g, "/in") && subscribers(g, "/a") && subscribers(g, "/b") && subscribers(g, "/c")) break;
+      if (subscribers(g, "/in") && subscribers(g, "/a") && subscribers(g, "/b") &&
+          subscribers(g, "/c"))
+        break;
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
     bag::PlayerOptions po;
@@ -276,8 +314,10 @@ void lockstep(const std::string& dir, int n) {
     auto player = bag::Player::create(po);
     if (player) {
       auto rep = player->run();
-      if (rep) rates.push_back(double(rep->messages) / rep->wall_s);
-      else std::fprintf(stderr, "bench_bag: lockstep: %s\n", rep.error().message.c_str());
+      if (rep)
+        rates.push_back(double(rep->messages) / rep->wall_s);
+      else
+        std::fprintf(stderr, "bench_bag: lockstep: %s\n", rep.error().message.c_str());
     }
     stop = true;
     t.join();
@@ -293,10 +333,11 @@ void lockstep(const std::string& dir, int n) {
     (void)bus::clean_dead_segments(g);
   }
   const bool identical = outs.size() == 3 && outs[0] == outs[1] && outs[0] == outs[2];
-  std::printf("{\"bench\":\"bag_lockstep\",\"graph\":\"player->relay->relay->relay->recorder\","
-              "\"messages\":%d,\"outputs\":%zu,\"msgs_per_s\":%.1f,\"identical_3_replays\":%s}\n",
-              n, outs.empty() ? 0 : outs[0].size(), rates.empty() ? 0.0 : pct(rates, 0.5),
-              identical ? "true" : "false");
+  std::printf(
+      "{\"bench\":\"bag_lockstep\",\"graph\":\"player->relay->relay->relay->recorder\","
+      "\"messages\":%d,\"outputs\":%zu,\"msgs_per_s\":%.1f,\"identical_3_replays\":%s}\n",
+      n, outs.empty() ? 0 : outs[0].size(), rates.empty() ? 0.0 : pct(rates, 0.5),
+      identical ? "true" : "false");
   std::fflush(stdout);
   fs::remove(in);
 }
@@ -307,19 +348,42 @@ int main(int argc, char** argv) {
   std::string dir = "/tmp";
   int frames = 300;
   bool quick = false;
+  std::string only = "record,bus,jitter,lockstep";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--dir" && i + 1 < argc) dir = argv[++i];
-    else if (a == "--frames" && i + 1 < argc) frames = std::atoi(argv[++i]);
-    else if (a == "--quick") quick = true;
+    if (a == "--dir" && i + 1 < argc)
+      dir = argv[++i];
+    else if (a == "--frames" && i + 1 < argc)
+      frames = std::atoi(argv[++i]);
+    else if (a == "--quick")
+      quick = true;
+    else if (a == "--only" && i + 1 < argc)
+      only = argv[++i];
+    else if (a == "--writer-threads" && i + 1 < argc)
+      g_writer_threads = std::atoi(argv[++i]);
+    else {
+      std::fprintf(stderr, "bench_bag: unknown argument '%s' (see the header of bench_bag.cpp)\n",
+                   a.c_str());
+      return 2;
+    }
   }
+  auto want = [&](const char* part) {
+    return ("," + only + ",").find(std::string(",") + part + ",") != std::string::npos;
+  };
   if (quick) frames = std::min(frames, 60);
-  std::vector<std::vector<std::uint8_t>> pool;
-  for (int i = 0; i < 8; ++i) pool.push_back(make_frame(i));
+  std::vector<std::vector<std::uint8_t>> pool =
+      video_frames("/usr/share/doc/opencv-doc/examples/data/vtest.avi", 16);
+  if (pool.size() == 16) {
+    g_frames_from = "vtest.avi";
+  } else {
+    pool.clear();
+    for (int i = 0; i < 8; ++i) pool.push_back(make_frame(i));
+  }
   const std::string path = dir + "/bench_bag.mcap";
   const std::string raw_path = dir + "/bench_bag.raw";
   (void)raw_write_mb_s(raw_path, pool, frames / 4);  // warm up the page cache and allocator
   for (bool thread : {false, true}) {
+    if (!want("record")) break;
     for (auto c : {bag::Compression::kNone, bag::Compression::kLz4, bag::Compression::kZstd}) {
       // Best of 3, raw and MCAP interleaved: the machine is shared, so single runs are noisy.
       double raw = 0;
@@ -329,16 +393,21 @@ int main(int argc, char** argv) {
         const RecordResult x = mcap_write(path, pool, frames, c, thread);
         if (x.mb_s > r.mb_s) r = x;
       }
-      const char* name = c == bag::Compression::kNone ? "none" : c == bag::Compression::kLz4 ? "lz4" : "zstd";
-      std::printf("{\"bench\":\"bag_record\",\"compression\":\"%s\",\"writer_thread\":%s,"
-                  "\"frame_bytes\":%zu,\"frames\":%d,\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,"
-                  "\"of_raw\":%.2f,\"ratio\":%.2f,\"best_of\":3}\n",
-                  name, thread ? "true" : "false", kFrameBytes, frames, r.mb_s, raw,
-                  raw > 0 ? r.mb_s / raw : 0, r.ratio);
+      const char* name = c == bag::Compression::kNone  ? "none"
+                         : c == bag::Compression::kLz4 ? "lz4"
+                                                       : "zstd";
+      std::printf(
+          "{\"bench\":\"bag_record\",\"compression\":\"%s\",\"writer_thread\":%s,"
+          "\"writer_threads\":%d,\"frames_from\":\"%s\","
+          "\"frame_bytes\":%zu,\"frames\":%d,\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,"
+          "\"of_raw\":%.2f,\"ratio\":%.2f,\"best_of\":3}\n",
+          name, thread ? "true" : "false",
+          thread ? bag::effective_writer_threads(g_writer_threads) : 0, g_frames_from, kFrameBytes,
+          frames, r.mb_s, raw, raw > 0 ? r.mb_s / raw : 0, r.ratio);
       std::fflush(stdout);
     }
   }
-  {
+  if (want("record")) {
     // lz4 fast acceleration (level -8): trades ratio for speed on noisy camera frames.
     double raw = 0;
     RecordResult r;
@@ -347,25 +416,30 @@ int main(int argc, char** argv) {
       const RecordResult x = mcap_write(path, pool, frames, bag::Compression::kLz4, false, -8);
       if (x.mb_s > r.mb_s) r = x;
     }
-    std::printf("{\"bench\":\"bag_record\",\"compression\":\"lz4\",\"lz4_level\":-8,"
-                "\"writer_thread\":false,\"frame_bytes\":%zu,\"frames\":%d,\"mb_per_s\":%.1f,"
-                "\"raw_mb_per_s\":%.1f,\"of_raw\":%.2f,\"ratio\":%.2f,\"best_of\":3}\n",
-                kFrameBytes, frames, r.mb_s, raw, raw > 0 ? r.mb_s / raw : 0, r.ratio);
+    std::printf(
+        "{\"bench\":\"bag_record\",\"compression\":\"lz4\",\"lz4_level\":-8,"
+        "\"writer_thread\":false,\"frames_from\":\"%s\",\"frame_bytes\":%zu,\"frames\":%d,\"mb_per_"
+        "s\":%.1f,"
+        "\"raw_mb_per_s\":%.1f,\"of_raw\":%.2f,\"ratio\":%.2f,\"best_of\":3}\n",
+        g_frames_from, kFrameBytes, frames, r.mb_s, raw, raw > 0 ? r.mb_s / raw : 0, r.ratio);
     std::fflush(stdout);
   }
-  {
+  if (want("bus")) {
     const double raw = raw_write_mb_s(raw_path, pool, frames);
     std::uint64_t dropped = 0;
     const double mb = record_over_bus(path, pool, frames, &dropped);
-    std::printf("{\"bench\":\"bag_record_bus\",\"compression\":\"lz4\",\"frame_bytes\":%zu,"
-                "\"frames\":%d,\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,\"of_raw\":%.2f,"
-                "\"dropped\":%llu}\n",
-                kFrameBytes, frames, mb, raw, raw > 0 ? mb / raw : 0,
-                static_cast<unsigned long long>(dropped));
+    std::printf(
+        "{\"bench\":\"bag_record_bus\",\"compression\":\"lz4\",\"frames_from\":\"%s\","
+        "\"frame_bytes\":%zu,\"frames\":%d,\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,\"of_raw\":%.2f,"
+        "\"dropped\":%llu}\n",
+        g_frames_from, kFrameBytes, frames, mb, raw, raw > 0 ? mb / raw : 0,
+        static_cast<unsigned long long>(dropped));
     std::fflush(stdout);
   }
-  replay_jitter(dir, quick ? 60 : 150, 0);
-  replay_jitter(dir, quick ? 60 : 150, 20);
-  lockstep(dir, quick ? 100 : 300);
+  if (want("jitter")) {
+    replay_jitter(dir, quick ? 60 : 150, 0);
+    replay_jitter(dir, quick ? 60 : 150, 20);
+  }
+  if (want("lockstep")) lockstep(dir, quick ? 100 : 300);
   return 0;
 }

@@ -28,20 +28,35 @@ Compressor& Compressor::operator=(Compressor&&) noexcept = default;
 
 BagResult<void> Compressor::compress(std::span<const std::uint8_t> in,
                                      std::vector<std::uint8_t>* out) {
+  if (impl_->kind == Compression::kNone) {
+    out->assign(in.begin(), in.end());
+    return {};
+  }
+  auto n = compress_into(in, out);
+  if (!n) return unexpected(n.error());
+  out->resize(*n);
+  return {};
+}
+
+BagResult<std::size_t> Compressor::compress_into(std::span<const std::uint8_t> in,
+                                                 std::vector<std::uint8_t>* out) {
+  auto reserve = [&](std::size_t bound) {
+    if (out->size() < bound) out->resize(bound);
+  };
   switch (impl_->kind) {
     case Compression::kNone:
-      out->assign(in.begin(), in.end());
-      return {};
+      reserve(in.size());
+      if (!in.empty()) std::memcpy(out->data(), in.data(), in.size());
+      return in.size();
     case Compression::kZstd: {
       if (!impl_->zstd) impl_->zstd = ZSTD_createCCtx();
       if (!impl_->zstd) return fail(Error::kIo, "ZSTD_createCCtx failed");
-      out->resize(ZSTD_compressBound(in.size()));
+      reserve(ZSTD_compressBound(in.size()));
       const int level = impl_->level == 0 ? 1 : impl_->level;
-      const std::size_t n = ZSTD_compressCCtx(impl_->zstd, out->data(), out->size(), in.data(),
-                                              in.size(), level);
+      const std::size_t n =
+          ZSTD_compressCCtx(impl_->zstd, out->data(), out->size(), in.data(), in.size(), level);
       if (ZSTD_isError(n)) return fail(Error::kIo, std::string("zstd: ") + ZSTD_getErrorName(n));
-      out->resize(n);
-      return {};
+      return n;
     }
     case Compression::kLz4: {
       if (!impl_->lz4) {
@@ -49,13 +64,16 @@ BagResult<void> Compressor::compress(std::span<const std::uint8_t> in,
           return fail(Error::kIo, "LZ4F_createCompressionContext failed");
         }
       }
+      // One frame of independent 4 MiB blocks without block or content checksums (the chunk
+      // has its own CRC), content size stored; level <= 0 is lz4's fast mode (acceleration
+      // -level, 0 meaning 1).
       LZ4F_preferences_t prefs;
       std::memset(&prefs, 0, sizeof prefs);
       prefs.frameInfo.blockSizeID = LZ4F_max4MB;
       prefs.frameInfo.blockMode = LZ4F_blockIndependent;
       prefs.frameInfo.contentSize = in.size();
-      prefs.compressionLevel = impl_->level;  // <= 0: fast mode (acceleration -level)
-      out->resize(LZ4F_compressBound(in.size(), &prefs) + LZ4F_HEADER_SIZE_MAX + 16);
+      prefs.compressionLevel = impl_->level;
+      reserve(LZ4F_compressBound(in.size(), &prefs) + LZ4F_HEADER_SIZE_MAX + 16);
       std::size_t n = LZ4F_compressBegin(impl_->lz4, out->data(), out->size(), &prefs);
       if (LZ4F_isError(n)) return fail(Error::kIo, std::string("lz4: ") + LZ4F_getErrorName(n));
       const std::size_t body = LZ4F_compressUpdate(impl_->lz4, out->data() + n, out->size() - n,
@@ -64,11 +82,11 @@ BagResult<void> Compressor::compress(std::span<const std::uint8_t> in,
         return fail(Error::kIo, std::string("lz4: ") + LZ4F_getErrorName(body));
       }
       n += body;
-      const std::size_t end = LZ4F_compressEnd(impl_->lz4, out->data() + n, out->size() - n, nullptr);
+      const std::size_t end =
+          LZ4F_compressEnd(impl_->lz4, out->data() + n, out->size() - n, nullptr);
       if (LZ4F_isError(end)) return fail(Error::kIo, std::string("lz4: ") + LZ4F_getErrorName(end));
       n += end;
-      out->resize(n);
-      return {};
+      return n;
     }
   }
   return fail(Error::kUnsupported, "unknown compression");

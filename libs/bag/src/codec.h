@@ -20,6 +20,10 @@ class Compressor {
   Compressor& operator=(Compressor&&) noexcept;
   /// Compresses `in` into *out (resized to the compressed size).
   BagResult<void> compress(std::span<const std::uint8_t> in, std::vector<std::uint8_t>* out);
+  /// Compresses `in` into the first bytes of *out, which only grows (to the codec's bound),
+  /// so a recycled buffer is not zero-filled again; returns the compressed size.
+  BagResult<std::size_t> compress_into(std::span<const std::uint8_t> in,
+                                       std::vector<std::uint8_t>* out);
   struct Impl;
 
  private:

@@ -6,10 +6,10 @@
 
 #include <algorithm>
 #include <cerrno>
-#include <cstring>
-#include <map>
 #include <condition_variable>
+#include <cstring>
 #include <deque>
+#include <map>
 #include <mutex>
 #include <optional>
 #include <thread>
@@ -41,6 +41,12 @@ BagResult<Compression> parse_compression(std::string_view name) {
               "unknown compression '" + std::string(name) + "' (expected zstd, lz4 or none)");
 }
 
+int effective_writer_threads(int writer_threads) {
+  if (writer_threads > 0) return writer_threads;
+  const unsigned hw = std::thread::hardware_concurrency();
+  return int(std::clamp(hw == 0 ? 1u : hw, 1u, 4u));
+}
+
 bool WriterOptions::IsValid(std::string* error) const {
   auto bad = [&](const char* why) {
     if (error) *error = why;
@@ -48,6 +54,7 @@ bool WriterOptions::IsValid(std::string* error) const {
   };
   if (chunk_size_bytes < 1) return bad("chunk_size_bytes must be >= 1");
   if (chunk_size_bytes > (1ull << 32)) return bad("chunk_size_bytes must be <= 4 GiB");
+  if (writer_threads < 0 || writer_threads > 64) return bad("writer_threads must be in [0, 64]");
   if (compression == Compression::kZstd && (compression_level < -7 || compression_level > 22)) {
     return bad("zstd compression_level must be in [-7, 22]");
   }
@@ -82,7 +89,6 @@ struct McapWriter::Impl {
   std::vector<mcap::MessageIndex> chunk_index;  // per channel, first-message order
   std::map<std::uint16_t, std::size_t> chunk_index_at;
   codec::Compressor compressor{Compression::kNone, 0};
-  Bytes compressed;
 
   // Summary material.
   std::vector<mcap::ChunkIndex> chunk_indexes;
@@ -120,9 +126,9 @@ struct McapWriter::Impl {
       if (w < 0) {
         if (errno == EINTR) continue;
         std::lock_guard<std::mutex> lk(mu);
-        poisoned = Failure<Error>{Error::kIo, path + ": write failed at byte " +
-                                                  std::to_string(written) + ": " +
-                                                  std::strerror(errno)};
+        poisoned =
+            Failure<Error>{Error::kIo, path + ": write failed at byte " + std::to_string(written) +
+                                           ": " + std::strerror(errno)};
         return unexpected(*poisoned);
       }
       p += w;
@@ -149,52 +155,67 @@ struct McapWriter::Impl {
     std::uint64_t start_ns = 0, end_ns = 0;
     bool has_messages = false;
     std::vector<mcap::MessageIndex> index;
+    std::uint64_t seq = 0;  // order of the chunk in the file
+    Bytes compressed;       // grows only (no zero-filling per chunk); first `compressed_size`
+    std::size_t compressed_size = 0;
+    std::uint32_t crc = 0;
+    Bytes head;  // Chunk record header, then the Message Indexes
   };
-  // Worker thread (background_thread): up to kMaxInFlight jobs queued (so that slow wake-ups
-  // on a loaded machine do not stall the pipeline), buffers recycled.
-  static constexpr std::size_t kMaxInFlight = 3;
+  // Worker threads (background_thread): `threads` workers each take the oldest queued chunk,
+  // compress and checksum it in parallel with the others, then write it when every earlier
+  // chunk is written (file order = chunk order). At most threads + 2 chunks are in flight
+  // (queued, compressing or waiting to be written), so that slow wake-ups on a loaded machine
+  // do not stall the producer; jobs and their buffers are recycled.
   std::mutex mu;
   std::condition_variable cv;
-  std::deque<ChunkJob> pending;
-  bool busy = false, quit = false;
-  std::thread worker;
-  std::vector<Bytes> spares;
-  Bytes job_out;
+  std::deque<std::unique_ptr<ChunkJob>> pending;  // to compress, oldest first
+  std::size_t in_flight = 0;                      // submitted and not yet written
+  std::size_t max_in_flight = 3;
+  std::uint64_t next_seq = 0;    // given to the next submitted chunk
+  std::uint64_t next_write = 0;  // the chunk whose turn it is to be written
+  bool quit = false;
+  std::vector<std::thread> workers;
+  std::vector<std::unique_ptr<ChunkJob>> spare_jobs;
+  std::unique_ptr<ChunkJob> inline_job;
 
-  // Compresses, checksums and writes one chunk and its message indexes. Runs on the worker
-  // thread (background_thread) or inline; the main thread touches no file state meanwhile.
-  BagResult<void> process(ChunkJob& job) {
+  // Compresses and checksums a chunk (any thread; touches only the job and `codec`).
+  BagResult<void> compress(ChunkJob& job, codec::Compressor& codec) {
+    job.crc = opt.chunk_crc ? mcap::crc32(job.records) : 0;
+    if (opt.compression == Compression::kNone) return {};
+    auto n = codec.compress_into(job.records, &job.compressed);
+    if (!n) return unexpected(n.error());
+    job.compressed_size = *n;
+    return {};
+  }
+
+  // Writes a compressed chunk and its message indexes. Called for one chunk at a time, in
+  // chunk order (inline, or by the worker whose turn it is); the main thread touches no file
+  // state meanwhile.
+  BagResult<void> write_chunk(ChunkJob& job) {
     const Bytes& chunk_bytes = job.records;
-    const std::uint32_t crc = opt.chunk_crc ? mcap::crc32(chunk_bytes) : 0;
     std::span<const std::uint8_t> payload = chunk_bytes;
     if (opt.compression != Compression::kNone) {
-      auto c = compressor.compress(chunk_bytes, &compressed);
-      if (!c) {
-        std::lock_guard<std::mutex> lk(mu);
-        poisoned = c.error();
-        return c;
-      }
-      payload = compressed;
+      payload = std::span<const std::uint8_t>(job.compressed.data(), job.compressed_size);
     }
     const std::string_view comp = compression_name(opt.compression);
     const std::uint64_t chunk_start = written;
-    job_out.clear();
+    job.head.clear();
     {
-      mcap::ByteWriter w(&job_out);
+      mcap::ByteWriter w(&job.head);
       const std::uint64_t content = 8 + 8 + 8 + 4 + 4 + comp.size() + 8 + payload.size();
       w.u8(std::uint8_t(mcap::Opcode::kChunk));
       w.u64(content);
       w.u64(job.has_messages ? job.start_ns : 0);
       w.u64(job.has_messages ? job.end_ns : 0);
       w.u64(chunk_bytes.size());
-      w.u32(crc);
+      w.u32(job.crc);
       w.str(comp);
       w.u64(payload.size());
     }
-    auto r = write_all(job_out);
+    auto r = write_all(job.head);
     if (!r) return r;
     std::optional<std::uint32_t> payload_crc;
-    if (opt.compression == Compression::kNone && opt.chunk_crc) payload_crc = crc;
+    if (opt.compression == Compression::kNone && opt.chunk_crc) payload_crc = job.crc;
     r = write_all(payload, payload_crc);
     if (!r) return r;
     mcap::ChunkIndex ci;
@@ -205,15 +226,15 @@ struct McapWriter::Impl {
     ci.compression = std::string(comp);
     ci.compressed_size = payload.size();
     ci.uncompressed_size = chunk_bytes.size();
-    job_out.clear();
+    job.head.clear();
     if (opt.message_indexes) {
       for (const auto& mi : job.index) {
-        ci.message_index_offsets.emplace_back(mi.channel_id, written + job_out.size());
-        append(mi, &job_out);
+        ci.message_index_offsets.emplace_back(mi.channel_id, written + job.head.size());
+        append(mi, &job.head);
       }
     }
-    ci.message_index_length = job_out.size();
-    r = write_all(job_out);
+    ci.message_index_length = job.head.size();
+    r = write_all(job.head);
     if (!r) return r;
     std::lock_guard<std::mutex> lk(mu);
     if (opt.chunk_indexes) chunk_indexes.push_back(std::move(ci));
@@ -225,65 +246,92 @@ struct McapWriter::Impl {
   }
 
   void worker_loop() {
+    codec::Compressor codec(opt.compression, opt.compression_level);
     for (;;) {
       std::unique_lock<std::mutex> lk(mu);
       cv.wait(lk, [&] { return !pending.empty() || quit; });
       if (pending.empty()) return;
-      ChunkJob job = std::move(pending.front());
+      std::unique_ptr<ChunkJob> job = std::move(pending.front());
       pending.pop_front();
-      busy = true;
+      const bool skip = poisoned.has_value();
       lk.unlock();
-      (void)process(job);  // errors poison the writer
-      job.records.clear();
+      BagResult<void> c;
+      if (!skip) c = compress(*job, codec);
       lk.lock();
-      spares.push_back(std::move(job.records));
-      busy = false;
+      if (!c && !poisoned) poisoned = c.error();
+      cv.wait(lk, [&] { return next_write == job->seq; });
+      const bool write = !poisoned.has_value();
+      lk.unlock();
+      if (write) (void)write_chunk(*job);  // errors poison the writer
+      lk.lock();
+      ++next_write;
+      --in_flight;
+      job->records.clear();
+      spare_jobs.push_back(std::move(job));
       cv.notify_all();
     }
   }
 
-  // Waits until no chunk is in flight; returns the worker's error, if any.
+  // Waits until no chunk is in flight; returns the workers' error, if any.
   BagResult<void> wait_idle() {
     std::unique_lock<std::mutex> lk(mu);
-    cv.wait(lk, [&] { return pending.empty() && !busy; });
+    cv.wait(lk, [&] { return in_flight == 0; });
     if (poisoned) return unexpected(*poisoned);
     return {};
   }
 
   void stop_worker() {
-    if (!worker.joinable()) return;
+    if (workers.empty()) return;
     {
       std::lock_guard<std::mutex> lk(mu);
       quit = true;
     }
     cv.notify_all();
-    worker.join();
+    for (auto& t : workers) t.join();
+    workers.clear();
   }
 
   BagResult<void> finish_chunk() {
     if (chunk.empty()) return {};
-    ChunkJob job;
-    job.records.swap(chunk);
-    job.start_ns = chunk_start_ns;
-    job.end_ns = chunk_end_ns;
-    job.has_messages = chunk_has_messages;
-    job.index = std::move(chunk_index);
+    std::unique_ptr<ChunkJob> job;
+    std::unique_lock<std::mutex> lk(mu, std::defer_lock);
+    if (workers.empty()) {
+      if (!inline_job) inline_job = std::make_unique<ChunkJob>();
+      job = std::move(inline_job);
+    } else {
+      lk.lock();
+      cv.wait(lk, [&] { return in_flight < max_in_flight || poisoned; });
+      if (poisoned) return unexpected(*poisoned);
+      if (!spare_jobs.empty()) {
+        job = std::move(spare_jobs.back());
+        spare_jobs.pop_back();
+      } else {
+        job = std::make_unique<ChunkJob>();
+      }
+    }
+    job->records.swap(chunk);  // the job's recycled buffer becomes the next open chunk
+    chunk.clear();
+    if (chunk.capacity() < opt.chunk_size_bytes) chunk.reserve(opt.chunk_size_bytes + (1u << 20));
+    job->start_ns = chunk_start_ns;
+    job->end_ns = chunk_end_ns;
+    job->has_messages = chunk_has_messages;
+    job->index.swap(chunk_index);
     chunk_index.clear();
     chunk_index_at.clear();
     chunk_has_messages = false;
-    if (!worker.joinable()) {
-      auto r = process(job);
-      job.records.clear();
-      chunk.swap(job.records);  // keep the capacity
+    if (workers.empty()) {
+      auto r = compress(*job, compressor);
+      if (!r) {
+        std::lock_guard<std::mutex> g(mu);
+        poisoned = r.error();
+      } else {
+        r = write_chunk(*job);
+      }
+      inline_job = std::move(job);
       return r;
     }
-    std::unique_lock<std::mutex> lk(mu);
-    cv.wait(lk, [&] { return pending.size() + (busy ? 1 : 0) < kMaxInFlight; });
-    if (poisoned) return unexpected(*poisoned);
-    if (!spares.empty()) {
-      chunk.swap(spares.back());
-      spares.pop_back();
-    }
+    job->seq = next_seq++;
+    ++in_flight;
     pending.push_back(std::move(job));
     cv.notify_all();
     return {};
@@ -339,8 +387,12 @@ BagResult<McapWriter> McapWriter::open(const std::string& path, const WriterOpti
   s.append(mcap::Header{options.profile, options.library}, &s.out);
   auto r = s.flush_out();
   if (!r) return unexpected(r.error());
+  s.chunk.reserve(std::min<std::uint64_t>(options.chunk_size_bytes, 64u << 20) + (1u << 20));
   if (options.background_thread && options.use_chunks) {
-    s.worker = std::thread([impl = w.impl_.get()] { impl->worker_loop(); });
+    const int n = effective_writer_threads(options.writer_threads);
+    s.max_in_flight = std::size_t(n) + 2;
+    for (int i = 0; i < n; ++i)
+      s.workers.emplace_back([impl = w.impl_.get()] { impl->worker_loop(); });
   }
   return w;
 }
@@ -500,7 +552,8 @@ BagResult<void> McapWriter::write_metadata(const mcap::Metadata& m) {
   const std::uint64_t offset = s.pos();
   s.append(m, &s.out);
   const std::uint64_t length = s.pos() - offset;
-  if (s.opt.metadata_indexes) s.metadata_indexes.push_back(mcap::MetadataIndex{offset, length, m.name});
+  if (s.opt.metadata_indexes)
+    s.metadata_indexes.push_back(mcap::MetadataIndex{offset, length, m.name});
   s.st.metadata_count++;
   return s.flush_out();
 }

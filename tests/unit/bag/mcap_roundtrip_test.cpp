@@ -148,17 +148,22 @@ TEST(McapCrc, MatchesTheStandardCheckValueAndCombines) {
   }
 }
 
-TEST(McapWriter, BackgroundThreadWritesTheSameRecordsAsInline) {
+TEST(McapWriter, BackgroundThreadsWriteTheSameBytesAsInline) {
   TempDir dir;
   for (auto c : {Compression::kNone, Compression::kLz4, Compression::kZstd}) {
     WriterOptions a;
     a.compression = c;
     a.chunk_size_bytes = 1500;
-    WriterOptions b = a;
-    b.background_thread = true;
     const auto pa = write_sample(dir, "inline.mcap", a, 200);
-    const auto pb = write_sample(dir, "thread.mcap", b, 200);
-    EXPECT_EQ(bagtest::read_bytes(pa), bagtest::read_bytes(pb));  // byte for byte
+    const auto inline_bytes = bagtest::read_bytes(pa);
+    for (int threads : {1, 3, 8}) {  // chunks compressed in parallel, written in order
+      WriterOptions b = a;
+      b.background_thread = true;
+      b.writer_threads = threads;
+      const auto pb = write_sample(dir, "thread.mcap", b, 200);
+      EXPECT_EQ(inline_bytes, bagtest::read_bytes(pb))
+          << compression_name(c) << " with " << threads << " threads";  // byte for byte
+    }
   }
 }
 
@@ -168,6 +173,10 @@ TEST(McapWriter, InvalidOptionsAreRefusedWithAReason) {
   std::string why;
   EXPECT_FALSE(opt.IsValid(&why));
   EXPECT_NE(why.find("chunk_size_bytes"), std::string::npos);
+  WriterOptions threads;
+  threads.writer_threads = -1;
+  EXPECT_FALSE(threads.IsValid(&why));
+  EXPECT_NE(why.find("writer_threads must be in [0, 64]"), std::string::npos);
   TempDir dir;
   auto w = McapWriter::open(dir.file("x.mcap"), opt);
   ASSERT_FALSE(w);

@@ -35,6 +35,10 @@ std::string_view compression_name(Compression c);
 /// Parses "none" / "" / "lz4" / "zstd" (what the CLI accepts).
 BagResult<Compression> parse_compression(std::string_view name);
 
+/// The number of writer worker threads WriterOptions::writer_threads asks for (0: one per
+/// CPU, 1 to 4).
+int effective_writer_threads(int writer_threads);
+
 struct WriterOptions {
   /// Chunk compression; lz4 is the fastest (the recorder's choice for camera frames), zstd
   /// compresses better.
@@ -66,10 +70,14 @@ struct WriterOptions {
   bool chunk_crc = true;
   bool data_section_crc = true;
   bool summary_crc = true;
-  /// Compress, checksum and write each completed chunk on a worker thread while the next
-  /// ones fill (up to 3 chunks in flight; the recorder's choice). A writer killed then may
-  /// also lose the chunks in flight, besides the open one.
+  /// Compress, checksum and write each completed chunk on worker threads while the next
+  /// ones fill (the recorder's choice). Chunks are compressed in parallel and written in
+  /// order, so the file is byte for byte the one written inline. Up to writer_threads + 2
+  /// chunks are in flight; a writer killed then may also lose those, besides the open one.
   bool background_thread = false;
+  /// Worker threads with background_thread; 0: one per CPU, at most 4
+  /// (effective_writer_threads()). In [0, 64].
+  int writer_threads = 0;
   /// Append 3 extra bytes to every extensible record (conformance `pad`; tests only).
   bool pad_records = false;
   /// Header fields.
