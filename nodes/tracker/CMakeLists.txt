@@ -1,9 +1,10 @@
 # The tracker is a bus node: it needs the node runtime (skipped in builds limited to
-# components without node/bus/convert).
-if(TARGET argraph::node AND TARGET argraph::convert)
+# components without node/bus/convert/bag).
+# MCAP recordings of an external tracker are read with libs/bag (bag_mcap).
+if(TARGET argraph::node AND TARGET argraph::convert AND TARGET argraph::bag_mcap)
   argraph_executable(tracker
-    SOURCES main.cpp tracker_node.cpp
-    LIBS argraph::calib argraph::scene argraph::node argraph::convert argraph::msgs)
+    SOURCES main.cpp tracker_node.cpp external_poses.cpp
+    LIBS argraph::calib argraph::scene argraph::node argraph::convert argraph::msgs argraph::bag_mcap)
 else()
-  message(STATUS "nodes/tracker skipped: needs the node and convert components")
+  message(STATUS "nodes/tracker skipped: needs the node, convert and bag components")
 endif()

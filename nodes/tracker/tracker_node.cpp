@@ -7,21 +7,27 @@
 #include <spdlog/spdlog.h>
 
 #include <argraph/calib/point_files.h>
+
 #include <argraph/convert/convert.h>
 #include <argraph/msgs/FrameTransforms_generated.h>
 #include <argraph/msgs/MarkerDetections_generated.h>
 #include <argraph/msgs/RawImage_generated.h>
 #include <argraph/msgs/SceneObjects_generated.h>
 #include <argraph/scene/camera_model.h>
+#include "external_poses.h"
 
 namespace argraph::tracker {
 
 void declare_params(node::Params& p) {
   p.declare_string("markers", "", "marker scene file (YAML: dictionary, objects with poses in world); empty: no "
                    "image tracking");
-  p.declare_string("external_poses", "",
-                   "CSV of an external 6-DOF tracker (stamp_ns,child_frame,x,y,z,qx,qy,qz,qw; T_world_child), "
-                   "replayed on /tf at its recorded timing");
+  p.declare_string(
+      "external_poses", "",
+      "recording of an external 6-DOF tracker, replayed on /tf at its recorded timing: a CSV "
+      "(stamp_ns,child_frame,x,y,z,qx,qy,qz,qw; T_world_child) or an MCAP file of "
+      "foxglove.FrameTransforms / FrameTransform messages (parent and child frames as recorded)");
+  p.declare_string("external_topic", "",
+                   "MCAP external_poses: the topic to replay; empty: every transform channel");
   p.declare_string("calibration", "", "camera file; empty: take the latched calibration topic");
   p.declare_string("image", "/camera/left/image", "input images (foxglove.RawImage, 8-bit)");
   p.declare_string("calibration_topic", "/camera/left/calibration", "camera calibration topic");
@@ -70,8 +76,9 @@ struct State {
           n->use_sim_time() ? e.stamp_ns : replay_start_ns + (e.stamp_ns - external.front().stamp_ns);
       if (due > now) break;
       auto t = tf_pub.build_and_publish(due, [&](flatbuffers::FlatBufferBuilder& b) {
-        std::vector<flatbuffers::Offset<foxglove::FrameTransform>> tfs = {
-            convert::build_transform(b, e.T_world_child, world_frame, e.child_frame, due)};
+        std::vector<flatbuffers::Offset<foxglove::FrameTransform>> tfs = {convert::build_transform(
+            b, e.T_world_child, e.parent_frame.empty() ? world_frame : e.parent_frame,
+            e.child_frame, due)};
         return foxglove::CreateFrameTransformsDirect(b, &tfs);
       });
       if (!t) n->report_error("/tf: " + t.error().message);
@@ -210,9 +217,11 @@ bool start(node::Node& n) {
   st->markers_pub = std::move(*markers_pub);
   st->tf_pub = std::move(*tf_pub);
   if (!external_file.empty()) {
-    auto ext = calib::read_pose_stream(external_file);
+    auto ext = read_external_poses(external_file, p.get_string("external_topic"));
     if (!ext) return n.log().error("external_poses: {}", ext.error().message), false;
-    st->external = std::move(*ext);
+    for (const auto& w : ext->warnings) n.log().warn("external_poses {}: {}", external_file, w);
+    n.log().info("external_poses {}: {} readings to replay", external_file, ext->poses.size());
+    st->external = std::move(ext->poses);
     if (!st->external.empty()) st->replay_timer = n.create_timer(std::chrono::milliseconds(1), [st] { st->replay_due(); });
   }
   // The state lives as long as the node's callbacks.

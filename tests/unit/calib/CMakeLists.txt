@@ -13,10 +13,16 @@ argraph_test(test_calib
 if(TARGET tracker AND TARGET calibrator AND TARGET argraph::node)
   argraph_test(test_tracker_node
     SOURCES test_tracker_bus.cpp test_calibrator_bus.cpp
-    LIBS argraph::calib argraph::scene argraph::node argraph::convert
+    LIBS argraph::calib argraph::scene argraph::node argraph::convert argraph::msgs argraph::bag_mcap
     LABELS unit
     RUN_SERIAL)
   add_dependencies(test_tracker_node tracker calibrator)
+  # The tracker node's external-recording reader, in process.
+  argraph_test(test_external_poses
+    SOURCES test_external_poses.cpp ${CMAKE_SOURCE_DIR}/nodes/tracker/external_poses.cpp
+    LIBS argraph::calib argraph::convert argraph::msgs argraph::bag_mcap
+    LABELS unit)
+  target_include_directories(test_external_poses PRIVATE ${CMAKE_SOURCE_DIR}/nodes/tracker)
 endif()
 if(TARGET calibrator)
   argraph_test(test_calibrator_cli

@@ -14,10 +14,12 @@
 #include <string>
 #include <vector>
 
+#include <argraph/bag/mcap_writer.h>
 #include <argraph/calib/synthetic.h>
 #include <argraph/convert/convert.h>
 #include <argraph/msgs/FrameTransforms_generated.h>
 #include <argraph/msgs/MarkerDetections_generated.h>
+#include <argraph/msgs/types.h>
 #include <argraph/node/node.h>
 
 #include "synthetic_points.h"
@@ -173,6 +175,69 @@ TEST(TrackerNode, ReplaysAnExternalTrackerRecordingOnTf) {
     EXPECT_EQ(stamps[i] - stamps[i - 1], 50000000);
   }
   EXPECT_NEAR(xs.back(), 0.09, 1e-9);
+}
+
+TEST(TrackerNode, ReplaysAnMcapRecordingOfAnExternalTrackerOnTf) {
+  // An external tracker's poses recorded as MCAP (foxglove.FrameTransforms, written with our
+  // bag writer): the tracker republishes them on /tf with their frames and 40 ms spacing.
+  const std::string graph = "calibmcap" + std::to_string(getpid());
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("argraph_external_" + std::to_string(getpid()) + ".mcap");
+  {
+    auto w = bag::McapWriter::open(path.string());
+    ASSERT_TRUE(w) << w.error().message;
+    const auto& ti = msgs::type_info<foxglove::FrameTransforms>();
+    auto sid = w->add_schema(ti.name, "flatbuffer", ti.bfbs);
+    ASSERT_TRUE(sid);
+    auto cid = w->add_channel("/magnetic/tf", "flatbuffer", *sid, {});
+    ASSERT_TRUE(cid);
+    for (int i = 0; i < 12; ++i) {
+      const std::int64_t stamp = 5000000000LL + i * 40000000LL;
+      scene::Pose T = scene::Pose::Identity();
+      T.translation() = Eigen::Vector3d(0.02 * i, -0.1, 0.6);
+      flatbuffers::FlatBufferBuilder b;
+      std::vector<flatbuffers::Offset<foxglove::FrameTransform>> tfs = {
+          convert::build_transform(b, T, "transmitter", "stylus", stamp)};
+      b.Finish(foxglove::CreateFrameTransformsDirect(b, &tfs));
+      ASSERT_TRUE(w->write_message(*cid, i, stamp, stamp, {b.GetBufferPointer(), b.GetSize()}));
+    }
+    ASSERT_TRUE(w->close());
+  }
+  node::NodeOptions no;
+  no.name = "tracker_mcap_test";
+  no.graph = graph;
+  no.status_period = 0ms;
+  no.handle_signals = false;
+  no.log_level = "off";
+  auto made = node::Node::create(no);
+  ASSERT_TRUE(made) << made.error().message;
+  node::Node& n = **made;
+  std::vector<double> xs;
+  std::vector<std::int64_t> stamps;
+  std::string parent;
+  auto tf_sub = n.subscribe<foxglove::FrameTransforms>(
+      "/tf", [&](const foxglove::FrameTransforms& m, const bus::Sample& s) {
+        if (!m.transforms() || m.transforms()->size() != 1) return;
+        if (m.transforms()->Get(0)->child_frame_id()->str() != "stylus") return;
+        parent = m.transforms()->Get(0)->parent_frame_id()->str();
+        auto p = convert::pose(*m.transforms()->Get(0));
+        if (p) xs.push_back(p->translation().x());
+        stamps.push_back(s.stamp_ns());
+      });
+  ASSERT_TRUE(tf_sub);
+  Child tracker(graph, {"--param", "external_poses=" + path.string(), "--param",
+                        "external_topic=/magnetic/tf"});
+  ASSERT_GT(tracker.pid, 0);
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  while (std::chrono::steady_clock::now() < deadline && xs.size() < 12) (void)n.spin_once(20ms);
+  std::filesystem::remove(path);
+  ASSERT_GE(xs.size(), 3u);
+  EXPECT_EQ(parent, "transmitter");
+  for (size_t i = 1; i < xs.size(); ++i) {
+    EXPECT_NEAR(xs[i] - xs[i - 1], 0.02, 1e-9);
+    EXPECT_EQ(stamps[i] - stamps[i - 1], 40000000);
+  }
+  EXPECT_NEAR(xs.back(), 0.22, 1e-9);
 }
 
 }  // namespace

@@ -26,6 +26,8 @@ CalibResult<std::vector<scene::Pose>> read_poses(const std::string& path);
 struct StampedPose {
   std::int64_t stamp_ns = 0;
   std::string child_frame;
+  /// Frame the pose is given in; empty = the world frame (CSV recordings).
+  std::string parent_frame;
   scene::Pose T_world_child = scene::Pose::Identity();
 };
 
