@@ -51,10 +51,19 @@ class OcclusionRendererNode {
     options_.near_m = p.get_double("near_m");
     options_.far_m = p.get_double("far_m");
     options_.cull_back_faces = p.get_bool("cull_back_faces");
-    options_.intrinsics = p.get_string("intrinsics") == "P" ? render::Intrinsics::kP : render::Intrinsics::kK;
+    intrinsics_ = p.get_string("intrinsics");
   }
 
   bool start() {
+    if (intrinsics_ == "distorted") {
+      options_.intrinsics = render::Intrinsics::kDistorted;
+    } else if (intrinsics_ == "K") {
+      options_.intrinsics = render::Intrinsics::kK;
+    } else if (intrinsics_ == "P") {
+      options_.intrinsics = render::Intrinsics::kP;
+    } else {
+      return n_.log().error("parameter intrinsics: '{}', expected distorted, K or P", intrinsics_), false;
+    }
     auto mode = render::parse_occlusion_mode(n_.params().get_string("mode"));
     if (!mode) return n_.log().error("parameter mode: {}", mode.error().message), false;
     options_.mode = *mode;
@@ -276,7 +285,7 @@ class OcclusionRendererNode {
   node::Node& n_;
   render::RendererOptions options_;
   std::optional<render::OcclusionRenderer> renderer_;
-  std::string camera_frame_, model_dir_;
+  std::string camera_frame_, model_dir_, intrinsics_;
   bool publish_key_ = true, publish_mask_ = false;
   int width_ = 0, height_ = 0;
   std::map<std::string, std::pair<std::string, scene::Pose>> tf_;  // child -> parent, T
@@ -297,7 +306,10 @@ int run_bus(int argc, char** argv) {
   node::Params p;
   p.declare_string("mode", "zbuffer", "occlusion mode: none|model|zbuffer|mesh|mixed")
       .declare_string("calibration", "", "camera file; empty: use /camera/left/calibration")
-      .declare_string("intrinsics", "K", "K (undistorted images) or P (rectified images)")
+      .declare_string("intrinsics", "distorted",
+                      "distorted (images in the calibration's own geometry: its distortion is "
+                      "applied to the virtual layer), K (undistorted images; distortion ignored) "
+                      "or P (rectified images)")
       .declare_string("camera_frame", "", "optical frame of the camera; empty: the calibration's")
       .declare_string("model_dir", "", "directory for relative model_uri of /scene/objects")
       .declare_double("near_m", 0.05, "near clip, metres", {1e-4, 1e3})

@@ -3,8 +3,10 @@
 //   in:  /camera/left/image        foxglove.RawImage (bgr8, rgb8, mono8, bgra8, rgba8): each
 //                                  image renders one frame, stamped with its capture stamp
 //        /camera/left/calibration  foxglove.CameraCalibration (latched), unless the
-//                                  `calibration` parameter names a camera file; images must
-//                                  be undistorted/rectified (parameter `intrinsics`: K or P)
+//                                  `calibration` parameter names a camera file; images are in
+//                                  the calibration's own geometry, its lens distortion applied
+//                                  to the virtual layer (parameter `intrinsics`: distorted,
+//                                  the default; K for undistorted, P for rectified images)
 //        /tf                       foxglove.FrameTransforms: T_parent_child per frame; the
 //                                  camera pose (child = camera frame) and object poses
 //                                  (child = object id) override the scene's poses

@@ -145,6 +145,9 @@ Result<void, OfflineError> run_offline(const OfflineOptions& o) {
   ro.mode = *mode;
   ro.near_m = o.near_m;
   ro.far_m = o.far_m;
+  // The image is taken in the calibration's own geometry: a calibration with distortion gets
+  // the virtual layer warped to match (undistorted/rectified images come with D = 0).
+  ro.intrinsics = render::Intrinsics::kDistorted;
   auto renderer = render::OcclusionRenderer::create(*cam, ro);
   if (!renderer) return fail(OfflineError::kRender, renderer.error().message);
   std::fprintf(stderr, "occlusion_renderer: %s\n", renderer->context_info().summary().c_str());
@@ -221,7 +224,7 @@ bool wants_offline(int argc, const char* const* argv) {
 int run_offline_cli(int argc, char** argv) {
   OfflineOptions o;
   CLI::App app{"occlusion_renderer: draws virtual objects over an image, hidden by real surfaces"};
-  app.add_option("--image", o.image_path, "camera image (undistorted or rectified)")->required();
+  app.add_option("--image", o.image_path, "camera image, in the geometry of --calibration (its distortion is applied to the virtual objects)")->required();
   app.add_option("--depth", o.depth_path, "depth map PFM, metres along z (inf/NaN unknown)");
   app.add_option("--disparity", o.disparity_path, "disparity PFM, pixels (inf/NaN unknown)");
   app.add_option("--middlebury-calib", o.middlebury_calib_path, "Middlebury calib.txt (f, baseline, doffs)");

@@ -18,6 +18,7 @@
 #include "gl/framebuffer.h"
 #include "gl/mesh_buffer.h"
 #include "gl/shader_program.h"
+#include "distortion_warp.h"
 #include "gl/texture2d.h"
 #include "shaders.h"
 
@@ -95,17 +96,28 @@ bool uses_phantoms(OcclusionMode m) {
 struct OcclusionRenderer::Impl {
   EglContext context;
   RendererOptions options;
-  PinholeProjection projection;
-  glm::mat4 clip_from_camera{1.0f};
+  PinholeProjection projection;  // the camera's (K or P), camera image size
+  // Where the scene is drawn: `projection` itself, or with kDistorted and a distorted
+  // camera the ideal canvas of `warp`, whose virtual layer is then warped into the camera's
+  // geometry (out_fbo).
+  PinholeProjection canvas;
+  std::optional<DistortionWarp> warp;
+  glm::mat4 clip_from_camera{1.0f};  // of `canvas`
   gl::ShaderProgram shaded;
   gl::ShaderProgram depth_only;
   gl::ShaderProgram depth_pass;  // depth map -> depth buffer
+  gl::ShaderProgram warp_pass;   // canvas key/mask -> camera geometry (distortion)
   GLint dp_ab = -1;
   GLuint empty_vao = 0;
   gl::Texture2D depth_m_tex, depth_tex, composite_tex, key_tex, mask_tex;
   bool cpu_depth = false;  // depth map converted on the CPU into depth_tex (see DepthUpload)
   cv::Mat window_depth;    // this frame's depth map as window depth (cpu_depth)
-  gl::Framebuffer fbo;
+  gl::Framebuffer fbo;  // canvas size
+  // Distortion only: the outputs in the camera's geometry, and per camera pixel its canvas
+  // position (RG32F).
+  gl::Texture2D out_composite_tex, out_key_tex, out_mask_tex, warp_map_tex;
+  gl::Framebuffer out_fbo;
+  cv::Mat depth_canvas;  // this frame's depth map moved onto the canvas (distortion)
   std::unique_ptr<gl::MeshBuffer> depth_mesh;
   std::vector<GpuModel> models;
   cv::Mat bgra;      // staging for image conversion and readback
@@ -132,6 +144,25 @@ struct OcclusionRenderer::Impl {
     return {};
   }
 
+  // Distortion: output textures of the camera's size and the warp map; the canvas key and
+  // mask are sampled bilinearly by the warp pass.
+  RenderResult<void> make_warp_targets() {
+    const int w = projection.width_px, h = projection.height_px;
+    out_composite_tex = gl::Texture2D(GL_RGBA8, w, h);
+    out_key_tex = gl::Texture2D(GL_RGBA8, w, h);
+    out_mask_tex = gl::Texture2D(GL_R8, w, h);
+    warp_map_tex = gl::Texture2D(GL_RG32F, w, h);
+    warp_map_tex.upload(GL_RG, GL_FLOAT, warp->canvas_from_image.data);
+    for (GLuint t : {key_tex.id(), mask_tex.id()}) {
+      glTextureParameteri(t, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+      glTextureParameteri(t, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    }
+    auto fb = gl::Framebuffer::create({&out_composite_tex, &out_key_tex, &out_mask_tex});
+    if (!fb) return unexpected(fb.error());
+    out_fbo = std::move(*fb);
+    return {};
+  }
+
   FrameStats* stats = nullptr;  // of the frame being drawn
 
   // The coarsest level whose error projects below lod_max_error_px at the part's nearest point.
@@ -140,7 +171,7 @@ struct OcclusionRenderer::Impl {
     if (max_px <= 0 || part.lods.size() == 1) return part.lods[0];
     const float z = (T_camera_object * glm::vec4(part.centre, 1.0f)).z - part.radius;
     if (z <= float(projection.near_m)) return part.lods[0];
-    const double px_per_m = std::max(projection.fx, projection.fy) / z;
+    const double px_per_m = std::max(canvas.fx, canvas.fy) / z;
     size_t best = 0;
     for (size_t i = 1; i < part.lods.size(); ++i)
       if (part.lods[i].error_m * px_per_m <= max_px) best = i;
@@ -229,6 +260,10 @@ RenderResult<OcclusionRenderer> OcclusionRenderer::create(const scene::CameraMod
   auto zp = gl::ShaderProgram::create("depth pass", shaders::kDepthPassVertex,
                                       shaders::kDepthPassFragment);
   if (!zp) return unexpected(zp.error());
+  auto wp = gl::ShaderProgram::create("distortion warp", shaders::kDepthPassVertex,
+                                      shaders::kWarpFragment);
+  if (!wp) return unexpected(wp.error());
+  impl->warp_pass = std::move(*wp);
   impl->depth_pass = std::move(*zp);
   impl->dp_ab = impl->depth_pass.uniform("u_depth_ab");
   glCreateVertexArrays(1, &impl->empty_vao);
@@ -273,11 +308,24 @@ RenderResult<void> OcclusionRenderer::set_camera(const scene::CameraModel& camer
   auto proj = projection_from_camera(camera, impl_->options.near_m, impl_->options.far_m,
                                      impl_->options.intrinsics);
   if (!proj) return unexpected(proj.error());
-  const bool resize = proj->width_px != impl_->projection.width_px ||
-                      proj->height_px != impl_->projection.height_px;
+  std::optional<DistortionWarp> warp;
+  if (impl_->options.intrinsics == Intrinsics::kDistorted && !camera.undistorted()) {
+    auto w = DistortionWarp::create(camera, *proj);
+    if (!w) return unexpected(w.error());
+    warp = std::move(*w);
+  }
+  const PinholeProjection canvas = warp ? warp->canvas : *proj;
+  const bool resize = canvas.width_px != impl_->canvas.width_px ||
+                      canvas.height_px != impl_->canvas.height_px;
   impl_->projection = *proj;
-  impl_->clip_from_camera = glm::make_mat4(proj->clip_from_camera().data());
-  if (resize) return impl_->resize(proj->width_px, proj->height_px);
+  impl_->canvas = canvas;
+  impl_->warp = std::move(warp);
+  impl_->clip_from_camera = glm::make_mat4(canvas.clip_from_camera().data());
+  if (resize) {
+    auto ok = impl_->resize(canvas.width_px, canvas.height_px);
+    if (!ok) return ok;
+  }
+  if (impl_->warp) return impl_->make_warp_targets();
   return {};
 }
 
@@ -359,7 +407,8 @@ RenderResult<ModelId> OcclusionRenderer::add_model(const Model& model) {
 RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const OutputSelection& select,
                                              FrameOutputs* out) {
   Impl& I = *impl_;
-  const int W = I.projection.width_px, H = I.projection.height_px;
+  const int W = I.projection.width_px, H = I.projection.height_px;  // camera image
+  const int CW = I.canvas.width_px, CH = I.canvas.height_px;        // where the scene is drawn
   auto size_str = [](int w, int h) { return std::to_string(w) + "x" + std::to_string(h); };
   // --- validate -------------------------------------------------------------------------
   if (!frame.image.empty()) {
@@ -436,10 +485,16 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
     }
     image_bgra = src;
   }
+  const cv::Mat* depth_m = &frame.depth_m;
+  if (need_depth && I.warp) {  // the depth map lives in the camera's geometry: onto the canvas
+    cv::remap(frame.depth_m, I.depth_canvas, I.warp->image_from_canvas_x, I.warp->image_from_canvas_y,
+              cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(std::nan("")));
+    depth_m = &I.depth_canvas;
+  }
   if (need_depth && I.cpu_depth) {
-    to_window_depth(frame.depth_m, I.projection, &I.window_depth);
+    to_window_depth(*depth_m, I.canvas, &I.window_depth);
   } else if (need_depth) {
-    const cv::Mat d = frame.depth_m.isContinuous() ? frame.depth_m : frame.depth_m.clone();
+    const cv::Mat d = depth_m->isContinuous() ? *depth_m : depth_m->clone();
     I.depth_m_tex.upload(GL_RED, GL_FLOAT, d.data);
   }
   if (need_mesh) {
@@ -451,18 +506,19 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
   out->stats = FrameStats{};
   out->stats.passes = int(groups.size());
   I.stats = &out->stats;
+  const unsigned selected = (select.composite ? 1u : 0u) | (select.key ? 2u : 0u) | (select.mask ? 4u : 0u);
   I.fbo.bind();
-  I.fbo.set_draw_buffers((select.composite ? 1u : 0u) | (select.key ? 2u : 0u) | (select.mask ? 4u : 0u));
-  glViewport(0, 0, W, H);
+  // With distortion the canvas holds only the virtual layer (key and mask, always).
+  I.fbo.set_draw_buffers(I.warp ? 6u : selected);
+  glViewport(0, 0, CW, CH);
   glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
   glDepthMask(GL_TRUE);
   glDisable(GL_SCISSOR_TEST);
   const float black[4] = {0, 0, 0, 1}, zero[4] = {0, 0, 0, 0};
-  if (image_bgra != nullptr && select.composite) {
-    I.composite_tex.upload(GL_RGBA, GL_UNSIGNED_BYTE, image_bgra->data);
-  } else {
-    glClearBufferfv(GL_COLOR, 0, black);
-  }
+  gl::Texture2D& image_tex = I.warp ? I.out_composite_tex : I.composite_tex;
+  const bool image_uploaded = image_bgra != nullptr && select.composite;
+  if (image_uploaded) image_tex.upload(GL_RGBA, GL_UNSIGNED_BYTE, image_bgra->data);
+  if (!image_uploaded && !I.warp) glClearBufferfv(GL_COLOR, 0, black);
   glClearBufferfv(GL_COLOR, 1, black);  // no-ops for outputs not selected (GL_NONE)
   glClearBufferfv(GL_COLOR, 2, zero);
   if (I.options.cull_back_faces) glEnable(GL_CULL_FACE);
@@ -529,17 +585,34 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
 
   glDisable(GL_CULL_FACE);
   I.stats = nullptr;
+  // --- distortion: the virtual layer into the camera's geometry -----------------------------
+  if (I.warp) {
+    I.out_fbo.bind();
+    I.out_fbo.set_draw_buffers(selected);
+    glViewport(0, 0, W, H);
+    if (!image_uploaded) glClearBufferfv(GL_COLOR, 0, black);
+    glClearBufferfv(GL_COLOR, 1, black);
+    glClearBufferfv(GL_COLOR, 2, zero);
+    glDisable(GL_DEPTH_TEST);
+    I.warp_pass.use();
+    I.warp_map_tex.bind(2);
+    I.key_tex.bind(3);
+    I.mask_tex.bind(4);
+    glBindVertexArray(I.empty_vao);
+    glDrawArrays(GL_TRIANGLES, 0, 3);
+  }
   // --- read back -------------------------------------------------------------------------
+  const gl::Framebuffer& result = I.warp ? I.out_fbo : I.fbo;
   auto read_bgr = [&](int attachment, cv::Mat* dst) {
     I.bgra.create(H, W, CV_8UC4);
-    I.fbo.read(attachment, GL_RGBA, GL_UNSIGNED_BYTE, I.bgra.data);
+    result.read(attachment, GL_RGBA, GL_UNSIGNED_BYTE, I.bgra.data);
     cv::cvtColor(I.bgra, *dst, cv::COLOR_BGRA2BGR);
   };
   if (select.composite) read_bgr(0, &out->composite);
   if (select.key) read_bgr(1, &out->key);
   if (select.mask) {
     out->mask.create(H, W, CV_8UC1);
-    I.fbo.read(2, GL_RED, GL_UNSIGNED_BYTE, out->mask.data);
+    result.read(2, GL_RED, GL_UNSIGNED_BYTE, out->mask.data);
   }
   const GLenum err = glGetError();
   if (err != GL_NO_ERROR) return fail(RenderError::kGl, "GL error " + std::to_string(err) + " in render()");

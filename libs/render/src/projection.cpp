@@ -45,13 +45,20 @@ RenderResult<PinholeProjection> projection_from_camera(const scene::CameraModel&
   p.height_px = camera.height_px;
   p.near_m = near_m;
   p.far_m = far_m;
-  if (intrinsics == Intrinsics::kK) {
-    if (!camera.undistorted()) {
+  if (intrinsics == Intrinsics::kK || intrinsics == Intrinsics::kDistorted) {
+    if (intrinsics == Intrinsics::kDistorted && !camera.undistorted() &&
+        camera.distortion_model != "plumb_bob" && camera.distortion_model != "rational_polynomial") {
+      return fail(RenderError::kInvalidArgument,
+                  "camera '" + camera.name + "': distortion model '" + camera.distortion_model +
+                      "' is not supported (expected plumb_bob or rational_polynomial)");
+    }
+    if (intrinsics == Intrinsics::kK && !camera.undistorted()) {
       return fail(RenderError::kInvalidArgument,
                   "camera '" + camera.name +
                       "' has lens distortion: the renderer draws an ideal pinhole; undistort the "
-                      "images (and pass a distortion-free camera) or use Intrinsics::kP for "
-                      "rectified images");
+                      "images (and pass a distortion-free camera), use Intrinsics::kDistorted "
+                      "for images in the camera's own geometry or Intrinsics::kP for rectified "
+                      "images");
     }
     p.fx = camera.fx();
     p.fy = camera.fy();

@@ -23,6 +23,28 @@ void main() {
 }
 )";
 
+// Distortion: each camera pixel takes the canvas key and mask at its canvas position
+// (u_map), bilinearly; it shows the virtual layer where the interpolated mask is >= 0.5 (the
+// edge lands where it lies between canvas pixels), in the mask-weighted mean colour.
+inline constexpr const char* kWarpFragment = R"(#version 450 core
+layout(binding = 2) uniform sampler2D u_map;
+layout(binding = 3) uniform sampler2D u_key;
+layout(binding = 4) uniform sampler2D u_mask;
+layout(location = 0) out vec4 o_composite;
+layout(location = 1) out vec4 o_key;
+layout(location = 2) out float o_mask;
+void main() {
+  vec2 src = texelFetch(u_map, ivec2(gl_FragCoord.xy), 0).xy;
+  vec2 tc = (src + 0.5) / vec2(textureSize(u_key, 0));
+  float a = texture(u_mask, tc).r;
+  if (a < 0.5) discard;
+  vec3 c = texture(u_key, tc).rgb / a;
+  o_composite = vec4(c, 1.0);
+  o_key = vec4(c, 1.0);
+  o_mask = 1.0;
+}
+)";
+
 // Objects: one vertex stage for shaded and depth-only draws (invariant: equal depths).
 // Lambert per vertex (Gouraud): one interpolated intensity instead of a position and a
 // normal, which is what llvmpipe pays for per triangle; two-sided (normals turned toward the

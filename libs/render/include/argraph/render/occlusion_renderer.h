@@ -2,7 +2,7 @@
 // The occlusion renderer: draws virtual objects over a camera image so that real surfaces
 // hide them (Breen et al. 1996), headless through EGL (see egl_context.h).
 //
-// Per frame the renderer takes the (undistorted or rectified) camera image, optionally a
+// Per frame the renderer takes the camera image, optionally a
 // metric depth map and/or a depth mesh aligned with it, the registered real objects
 // (phantoms) and the virtual objects with their poses, and produces
 //   composite: the image with the visible parts of the virtual objects (CV_8UC3 BGR),
@@ -24,7 +24,12 @@
 // centre of the top-left pixel; objects and phantoms are posed in the camera frame
 // (T_camera_object) or in the world frame (T_world_object, with FrameInput::T_camera_world).
 // Alignment: virtual geometry projects exactly as cv::projectPoints with the camera's K
-// (no distortion) or P (rectified); see projection.h.
+// (no distortion) or P (rectified); see projection.h. With Intrinsics::kDistorted and a
+// camera with distortion, image, depth map and outputs are in the camera's own, distorted
+// geometry: the scene is drawn with K on a larger ideal canvas and the virtual layer warped
+// into the camera's pixels (within 0.5 px of cv::projectPoints with the distortion; its
+// edges are resampled bilinearly). The depth mesh, phantoms and objects stay in the camera
+// frame as always.
 //
 // Thread-safety: not thread-safe. The renderer owns its EGL context, which is current on
 // the thread that called create(); call every method from that thread (or call
@@ -63,7 +68,8 @@ struct RendererOptions {
   // float depth buffer keeps ~1e-5 m resolution at 2 m with these values.
   double near_m = 0.05;
   double far_m = 100.0;
-  // K for undistorted images (the usual case), P for rectified stereo images.
+  // K for undistorted images, P for rectified stereo images, kDistorted for images in the
+  // camera's own geometry (the camera's distortion applied; same as K without distortion).
   Intrinsics intrinsics = Intrinsics::kK;
   // Lambert shading: colour * (ambient + diffuse * max(0, n . -light)). Ambient keeps faces
   // turned away from the light readable.

@@ -12,8 +12,9 @@
 //   w_clip = z
 // and window depth d = far / (far - near) * (1 - near / z): 0 at near, 1 at far.
 //
-// Lens distortion is not applied: images must be undistorted/rectified (see
-// RendererOptions::intrinsics). Thread-safe (pure functions).
+// The projection itself is an ideal pinhole; lens distortion is handled by the renderer
+// (Intrinsics::kDistorted: the virtual layer is warped into the camera's distorted image
+// geometry), or images must be undistorted/rectified. Thread-safe (pure functions).
 
 #include <array>
 
@@ -39,10 +40,15 @@ struct PinholeProjection {
 enum class Intrinsics {
   kK,  // K (the camera must have no distortion: undistort images first)
   kP,  // P (rectified images, e.g. the left image of a rectified stereo pair)
+  kDistorted,  // K plus the camera's distortion (plumb_bob or rational_polynomial): images
+               // in the camera's own, distorted geometry; the renderer draws with K on an
+               // ideal canvas and warps the virtual layer with the distortion (see
+               // occlusion_renderer.h). The projection returned here is that of K.
 };
 
 /// The projection of `camera` with near/far; fails (kInvalidArgument) when the camera is
-/// invalid, when kK is asked of a camera with distortion, or when near/far are not
+/// invalid, when kK is asked of a camera with distortion, when kDistorted is asked of a
+/// distortion model other than plumb_bob / rational_polynomial, or when near/far are not
 /// 0 < near < far.
 RenderResult<PinholeProjection> projection_from_camera(const scene::CameraModel& camera,
                                                        double near_m, double far_m,
