@@ -5,15 +5,16 @@
 #include <algorithm>
 #include <chrono>
 #include <climits>
-#include <cstdint>
 #include <cmath>
+#include <cstdint>
 #include <memory>
+#include <numbers>
 
-#include <Eigen/Core>
-#include <Eigen/Geometry>
 #include <ceres/ceres.h>
 #include <ceres/rotation.h>
 #include <ceres/sphere_manifold.h>
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <flann/flann.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/features2d.hpp>
@@ -24,15 +25,22 @@
 #include <opengv/sac/Ransac.hpp>
 #include <opengv/sac_problems/relative_pose/CentralRelativePoseSacProblem.hpp>
 
+#include <argraph/stereo/rectifier.h>
+
 namespace argraph::stereo {
 
 const char* to_string(SelfCalibError code) {
   switch (code) {
-    case SelfCalibError::kInvalidOptions: return "invalid_options";
-    case SelfCalibError::kInvalidInput: return "invalid_input";
-    case SelfCalibError::kTooFewMatches: return "too_few_matches";
-    case SelfCalibError::kDegenerate: return "degenerate";
-    case SelfCalibError::kSolverFailed: return "solver_failed";
+    case SelfCalibError::kInvalidOptions:
+      return "invalid_options";
+    case SelfCalibError::kInvalidInput:
+      return "invalid_input";
+    case SelfCalibError::kTooFewMatches:
+      return "too_few_matches";
+    case SelfCalibError::kDegenerate:
+      return "degenerate";
+    case SelfCalibError::kSolverFailed:
+      return "solver_failed";
   }
   return "unknown";
 }
@@ -86,13 +94,17 @@ std::vector<int> ratio_matches(const HammingIndex& index, const cv::Mat& query, 
   return best;
 }
 
-opengv::bearingVectors_t bearings(const std::vector<cv::Point2d>& px, const scene::CameraModel& cam) {
+opengv::bearingVectors_t bearings(const std::vector<cv::Point2d>& px,
+                                  const scene::CameraModel& cam) {
   cv::Mat K(3, 3, CV_64F, const_cast<double*>(cam.K.data()));
-  cv::Mat D = cam.D.empty() ? cv::Mat() : cv::Mat(1, int(cam.D.size()), CV_64F, const_cast<double*>(cam.D.data()));
+  cv::Mat D = cam.D.empty()
+                  ? cv::Mat()
+                  : cv::Mat(1, int(cam.D.size()), CV_64F, const_cast<double*>(cam.D.data()));
   std::vector<cv::Point2d> n;
   cv::undistortPoints(px, n, K, D);
   opengv::bearingVectors_t b(n.size());
-  for (std::size_t i = 0; i < n.size(); ++i) b[i] = Eigen::Vector3d(n[i].x, n[i].y, 1.0).normalized();
+  for (std::size_t i = 0; i < n.size(); ++i)
+    b[i] = Eigen::Vector3d(n[i].x, n[i].y, 1.0).normalized();
   return b;
 }
 
@@ -107,7 +119,8 @@ struct EpipolarResidual {
     ceres::AngleAxisRotatePoint(aa_right_left, l, Rl);
     // Epipolar plane normal in the right frame: n = t x (R l); e = r . n.
     const T* t = t_right_left;
-    T n[3] = {t[1] * Rl[2] - t[2] * Rl[1], t[2] * Rl[0] - t[0] * Rl[2], t[0] * Rl[1] - t[1] * Rl[0]};
+    T n[3] = {t[1] * Rl[2] - t[2] * Rl[1], t[2] * Rl[0] - t[0] * Rl[2],
+              t[0] * Rl[1] - t[1] * Rl[0]};
     T e = T(r_.x()) * n[0] + T(r_.y()) * n[1] + T(r_.z()) * n[2];
     // Left-frame normal: R^T (r x t) ... = R^T n' with n' = r x t; its norm equals |r x t|.
     T rt[3] = {T(r_.y()) * t[2] - T(r_.z()) * t[1], T(r_.z()) * t[0] - T(r_.x()) * t[2],
@@ -125,7 +138,8 @@ struct EpipolarResidual {
 
 // Prior on the right camera centre in the left frame, C = -R^T t (unit), in sigmas.
 struct BaselinePrior {
-  BaselinePrior(const Eigen::Vector3d& d, double sigma) : d_(d.normalized()), inv_sigma_(1.0 / sigma) {}
+  BaselinePrior(const Eigen::Vector3d& d, double sigma)
+      : d_(d.normalized()), inv_sigma_(1.0 / sigma) {}
   template <class T>
   bool operator()(const T* aa_right_left, const T* t_right_left, T* res) const {
     T minus_aa[3] = {-aa_right_left[0], -aa_right_left[1], -aa_right_left[2]};
@@ -152,6 +166,138 @@ double epipolar_rms_px(const opengv::bearingVectors_t& bl, const opengv::bearing
   return std::sqrt(sum / double(idx.size()));
 }
 
+// Bilinear sample of a CV_32FC1 image; false outside [0, w-1] x [0, h-1].
+inline bool sample(const cv::Mat& img, double x, double y, float* v) {
+  if (!(x >= 0 && y >= 0 && x <= img.cols - 1 && y <= img.rows - 1)) return false;
+  const int x0 = std::min(int(x), img.cols - 2), y0 = std::min(int(y), img.rows - 2);
+  const float ax = float(x - x0), ay = float(y - y0);
+  const float* r0 = img.ptr<float>(y0) + x0;
+  const float* r1 = img.ptr<float>(y0 + 1) + x0;
+  *v = (1 - ay) * ((1 - ax) * r0[0] + ax * r0[1]) + ay * ((1 - ax) * r1[0] + ax * r1[1]);
+  return true;
+}
+
+cv::Mat gray_f32(const cv::Mat& image) {
+  cv::Mat g;
+  to_gray(image).convertTo(g, CV_32F);
+  return g;
+}
+
+// Pixel of `cam` (with its distortion) that sees the direction `ray` (camera frame).
+cv::Point2d project_ray(const scene::CameraModel& cam, const Eigen::Vector3d& ray) {
+  if (cam.D.empty())
+    return {cam.fx() * ray.x() / ray.z() + cam.cx(), cam.fy() * ray.y() / ray.z() + cam.cy()};
+  std::vector<cv::Point3d> p{{ray.x(), ray.y(), ray.z()}};
+  std::vector<cv::Point2d> out;
+  cv::Mat K(3, 3, CV_64F, const_cast<double*>(cam.K.data()));
+  cv::projectPoints(p, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K, cam.D, out);
+  return out[0];
+}
+
+// One correspondence (raw pixels) per textured block of the rectified left image; see
+// DenseRefineOptions.
+Result<Correspondences, SelfCalibError> dense_correspondences(const std::vector<cv::Mat>& left,
+                                                              const std::vector<cv::Mat>& right,
+                                                              const scene::StereoModel& model,
+                                                              const DenseRefineOptions& o) {
+  auto cams = left_reference_rectification(model);
+  if (!cams) return fail(cams.error().code, "dense refinement: " + cams.error().message);
+  auto rect = Rectifier::create_from_cameras((*cams)[0], (*cams)[1]);
+  if (!rect)
+    return fail(SelfCalibError::kSolverFailed, "dense refinement: " + rect.error().message);
+  auto matcher = StereoMatcher::create(o.matcher);
+  if (!matcher)
+    return fail(SelfCalibError::kInvalidOptions, "dense refinement: " + matcher.error().message);
+  const auto& c1 = (*cams)[0];
+  const auto& c2 = (*cams)[1];
+  Eigen::Matrix3d R1t, R2t;
+  for (int k = 0; k < 9; ++k) R1t(k % 3, k / 3) = c1.R[k], R2t(k % 3, k / 3) = c2.R[k];
+  const double fx = c1.P[0], fy = c1.P[5], cx1 = c1.P[2], cy = c1.P[6], cx2 = c2.P[2];
+  const int r = o.block_px / 2, n_px = o.block_px * o.block_px;
+  Correspondences out;
+  std::vector<double> rms;
+  for (std::size_t i = 0; i < left.size(); ++i) {
+    cv::Mat lr, rr;
+    auto ok = rect->rectify(left[i], right[i], &lr, &rr);
+    if (!ok)
+      return fail(SelfCalibError::kInvalidInput,
+                  "dense refinement, pair " + std::to_string(i) + ": " + ok.error().message);
+    auto disp = matcher->compute(lr, rr);
+    if (!disp)
+      return fail(SelfCalibError::kSolverFailed,
+                  "dense refinement, pair " + std::to_string(i) + ": " + disp.error().message);
+    if (disp->summary.all_unknown) continue;
+    const cv::Mat L = gray_f32(lr), R = gray_f32(rr);
+    cv::Mat gx, gy;
+    cv::Sobel(L, gx, CV_32F, 1, 0, 3, 1.0 / 8);
+    cv::Sobel(L, gy, CV_32F, 0, 1, 3, 1.0 / 8);
+    const cv::Mat& d = disp->disparity_px;
+    const cv::Mat& raw = disp->raw_disparity_px;
+    std::vector<float> e(n_px);
+    for (int yc = r + 1; yc < L.rows - r - 1; yc += o.step_px)
+      for (int xc = r + 1; xc < L.cols - r - 1; xc += o.step_px) {
+        if (!std::isfinite(raw.at<float>(yc, xc))) continue;
+        // Structure tensor of the left block (the template).
+        double hxx = 0, hxy = 0, hyy = 0;
+        bool finite = true;
+        for (int y = yc - r; y <= yc + r && finite; ++y)
+          for (int x = xc - r; x <= xc + r; ++x) {
+            if (!std::isfinite(d.at<float>(y, x))) {
+              finite = false;
+              break;
+            }
+            const double a = gx.at<float>(y, x), b = gy.at<float>(y, x);
+            hxx += a * a, hxy += a * b, hyy += b * b;
+          }
+        if (!finite) continue;
+        const double tr = 0.5 * (hxx + hyy), det = hxx * hyy - hxy * hxy;
+        const double min_eig = tr - std::sqrt(std::max(0.0, tr * tr - det));
+        if (min_eig / n_px < o.min_texture) continue;
+        double u = 0, v = 0, sse = 0;
+        bool inside = true;
+        for (int it = 0; it < o.lk_iterations && inside; ++it) {
+          double bx = 0, by = 0;
+          sse = 0;
+          int k = 0;
+          for (int y = yc - r; y <= yc + r && inside; ++y)
+            for (int x = xc - r; x <= xc + r; ++x, ++k) {
+              float w;
+              if (!sample(R, x - d.at<float>(y, x) + u, y + v, &w)) {
+                inside = false;
+                break;
+              }
+              const double err = double(w) - L.at<float>(y, x);
+              bx += gx.at<float>(y, x) * err, by += gy.at<float>(y, x) * err;
+              sse += err * err;
+            }
+          // [hxx hxy; hxy hyy] [du dv] = -[bx by]
+          u -= (hyy * bx - hxy * by) / det;
+          v -= (hxx * by - hxy * bx) / det;
+        }
+        if (!inside || !(std::hypot(u, v) <= o.max_correction_px)) continue;
+        const double xr = xc - d.at<float>(yc, xc) + u, yr = yc + v;
+        const Eigen::Vector3d ray_l = R1t * Eigen::Vector3d((xc - cx1) / fx, (yc - cy) / fy, 1.0);
+        const Eigen::Vector3d ray_r = R2t * Eigen::Vector3d((xr - cx2) / fx, (yr - cy) / fy, 1.0);
+        if (ray_l.z() <= 0 || ray_r.z() <= 0) continue;
+        out.left_px.push_back(project_ray(model.left, ray_l));
+        out.right_px.push_back(project_ray(model.right, ray_r));
+        rms.push_back(std::sqrt(sse / n_px));
+      }
+  }
+  // Drop blocks whose photometric residual is far above the typical one (occlusions,
+  // black borders, specularities).
+  if (!rms.empty()) {
+    std::vector<double> sorted = rms;
+    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+    const double limit = 3.0 * sorted[sorted.size() / 2];
+    Correspondences kept;
+    for (std::size_t k = 0; k < rms.size(); ++k)
+      if (rms[k] <= limit)
+        kept.left_px.push_back(out.left_px[k]), kept.right_px.push_back(out.right_px[k]);
+    out = std::move(kept);
+  }
+  return out;
+}
 }  // namespace
 
 bool FeatureOptions::IsValid(std::string* error) const {
@@ -160,7 +306,8 @@ bool FeatureOptions::IsValid(std::string* error) const {
   if (lsh_tables < 1 || lsh_key_bits < 1 || lsh_key_bits > 32 || lsh_probe_level < 0)
     return set_error(error, "features.lsh_*: tables >= 1, key bits 1..32, probe level >= 0");
   if (subpixel_window_px < 3 || !(subpixel_max_shift_px > 0))
-    return set_error(error, "features.subpixel_window_px must be >= 3 and subpixel_max_shift_px > 0");
+    return set_error(error,
+                     "features.subpixel_window_px must be >= 3 and subpixel_max_shift_px > 0");
   return true;
 }
 
@@ -173,12 +320,29 @@ bool RelativePoseOptions::IsValid(std::string* error) const {
     return set_error(error, "pose.max_rotation_only_fraction must be in (0, 1]");
   const auto& d = baseline_prior_left;
   if (!(baseline_prior_sigma_rad >= 0) || !(d[0] * d[0] + d[1] * d[1] + d[2] * d[2] > 0))
-    return set_error(error, "pose.baseline_prior_sigma_rad must be >= 0 and baseline_prior_left non-zero");
+    return set_error(error,
+                     "pose.baseline_prior_sigma_rad must be >= 0 and baseline_prior_left non-zero");
+  return true;
+}
+
+bool DenseRefineOptions::IsValid(std::string* error) const {
+  if (iterations < 0) return set_error(error, "dense.iterations must be >= 0");
+  if (block_px < 3 || block_px % 2 == 0)
+    return set_error(error, "dense.block_px must be odd and >= 3");
+  if (step_px < 1) return set_error(error, "dense.step_px must be >= 1");
+  if (lk_iterations < 1) return set_error(error, "dense.lk_iterations must be >= 1");
+  if (!(min_texture >= 0)) return set_error(error, "dense.min_texture must be >= 0");
+  if (!(max_correction_px > 0)) return set_error(error, "dense.max_correction_px must be > 0");
+  std::string why;
+  if (!matcher.IsValid(&why)) {
+    if (error) *error = "dense.matcher: " + why;
+    return false;
+  }
   return true;
 }
 
 bool SelfCalibrationOptions::IsValid(std::string* error) const {
-  return features.IsValid(error) && pose.IsValid(error);
+  return features.IsValid(error) && pose.IsValid(error) && dense.IsValid(error);
 }
 
 Result<Correspondences, SelfCalibError> match_features(const cv::Mat& left, const cv::Mat& right,
@@ -188,9 +352,11 @@ Result<Correspondences, SelfCalibError> match_features(const cv::Mat& left, cons
   if (!options.IsValid(&why)) return fail(SelfCalibError::kInvalidOptions, why);
   if (left.empty() || right.empty())
     return fail(SelfCalibError::kInvalidInput, std::string("match_features: the ") +
-                                                   (left.empty() ? "left" : "right") + " image is empty");
+                                                   (left.empty() ? "left" : "right") +
+                                                   " image is empty");
   if (left.depth() != CV_8U || right.depth() != CV_8U)
-    return fail(SelfCalibError::kInvalidInput, "match_features: images must be 8-bit (CV_8UC1/3/4)");
+    return fail(SelfCalibError::kInvalidInput,
+                "match_features: images must be 8-bit (CV_8UC1/3/4)");
   MatchSummary s;
   auto t0 = std::chrono::steady_clock::now();
   auto orb = cv::ORB::create(options.max_keypoints);
@@ -210,12 +376,14 @@ Result<Correspondences, SelfCalibError> match_features(const cv::Mat& left, cons
   t0 = std::chrono::steady_clock::now();
   flann::seed_random(options.seed);
   flann::LshIndexParams params(options.lsh_tables, options.lsh_key_bits, options.lsh_probe_level);
-  HammingIndex index_right(flann::Matrix<unsigned char>(dr.ptr<unsigned char>(), dr.rows, dr.cols), params);
+  HammingIndex index_right(flann::Matrix<unsigned char>(dr.ptr<unsigned char>(), dr.rows, dr.cols),
+                           params);
   index_right.buildIndex();
   std::vector<int> l2r = ratio_matches(index_right, dl, options.ratio);
   std::vector<int> r2l;
   if (options.cross_check) {
-    HammingIndex index_left(flann::Matrix<unsigned char>(dl.ptr<unsigned char>(), dl.rows, dl.cols), params);
+    HammingIndex index_left(flann::Matrix<unsigned char>(dl.ptr<unsigned char>(), dl.rows, dl.cols),
+                            params);
     index_left.buildIndex();
     r2l = ratio_matches(index_left, dr, 1.0);
   }
@@ -233,9 +401,10 @@ Result<Correspondences, SelfCalibError> match_features(const cv::Mat& left, cons
     std::vector<unsigned char> ok;
     std::vector<float> err;
     const int w = options.subpixel_window_px;
-    cv::calcOpticalFlowPyrLK(gl, gr, pl, pr, ok, err, cv::Size(w, w), 1,
-                             cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01),
-                             cv::OPTFLOW_USE_INITIAL_FLOW);
+    cv::calcOpticalFlowPyrLK(
+        gl, gr, pl, pr, ok, err, cv::Size(w, w), 1,
+        cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01),
+        cv::OPTFLOW_USE_INITIAL_FLOW);
     Correspondences kept;
     const double max2 = options.subpixel_max_shift_px * options.subpixel_max_shift_px;
     for (std::size_t i = 0; i < pl.size(); ++i) {
@@ -260,9 +429,10 @@ Result<RelativePose, SelfCalibError> estimate_relative_pose(const Correspondence
   std::string why;
   if (!options.IsValid(&why)) return fail(SelfCalibError::kInvalidOptions, why);
   if (matches.left_px.size() != matches.right_px.size())
-    return fail(SelfCalibError::kInvalidInput, "estimate_relative_pose: " + std::to_string(matches.left_px.size()) +
-                                                   " left points but " + std::to_string(matches.right_px.size()) +
-                                                   " right points");
+    return fail(SelfCalibError::kInvalidInput,
+                "estimate_relative_pose: " + std::to_string(matches.left_px.size()) +
+                    " left points but " + std::to_string(matches.right_px.size()) +
+                    " right points");
   for (const auto* cam : {&left, &right})
     if (!(cam->fx() > 0 && cam->fy() > 0 && std::isfinite(cam->cx()) && std::isfinite(cam->cy())))
       return fail(SelfCalibError::kInvalidInput, "estimate_relative_pose: camera '" + cam->name +
@@ -277,7 +447,8 @@ Result<RelativePose, SelfCalibError> estimate_relative_pose(const Correspondence
     s.termination = "too few correspondences";
     return done(fail(SelfCalibError::kTooFewMatches,
                      "estimate_relative_pose: " + std::to_string(s.correspondences) +
-                         " correspondences, at least " + std::to_string(options.min_inliers) + " needed"));
+                         " correspondences, at least " + std::to_string(options.min_inliers) +
+                         " needed"));
   }
   const double focal_px = 0.25 * (left.fx() + left.fy() + right.fx() + right.fy());
   const double thr_rad = std::atan(options.ransac_threshold_px / focal_px);
@@ -292,16 +463,17 @@ Result<RelativePose, SelfCalibError> estimate_relative_pose(const Correspondence
   ransac.max_iterations_ = options.ransac_max_iterations;
   if (!ransac.computeModel()) {
     s.termination = "RANSAC found no model";
-    return done(fail(SelfCalibError::kSolverFailed, "estimate_relative_pose: five-point RANSAC found no model"));
+    return done(fail(SelfCalibError::kSolverFailed,
+                     "estimate_relative_pose: five-point RANSAC found no model"));
   }
   s.ransac_iterations = ransac.iterations_;
   s.ransac_inliers = int(ransac.inliers_.size());
   if (s.ransac_inliers < options.min_inliers) {
     s.termination = "too few RANSAC inliers";
     return done(fail(SelfCalibError::kTooFewMatches,
-                     "estimate_relative_pose: " + std::to_string(s.ransac_inliers) + " RANSAC inliers of " +
-                         std::to_string(s.correspondences) + ", at least " + std::to_string(options.min_inliers) +
-                         " needed"));
+                     "estimate_relative_pose: " + std::to_string(s.ransac_inliers) +
+                         " RANSAC inliers of " + std::to_string(s.correspondences) + ", at least " +
+                         std::to_string(options.min_inliers) + " needed"));
   }
   // OpenGV: X_left = R * X_right + t (viewpoint 2 in viewpoint 1).
   const Eigen::Matrix3d R_lr = ransac.model_coefficients_.block<3, 3>(0, 0);
@@ -321,8 +493,9 @@ Result<RelativePose, SelfCalibError> estimate_relative_pose(const Correspondence
     if (explained >= options.max_rotation_only_fraction * s.ransac_inliers) {
       s.termination = "degenerate: a pure rotation explains the matches";
       return done(fail(SelfCalibError::kDegenerate,
-                       "estimate_relative_pose: a rotation alone explains " + std::to_string(explained) + " of " +
-                           std::to_string(s.ransac_inliers) + " inliers: no baseline (pure rotation or no parallax)"));
+                       "estimate_relative_pose: a rotation alone explains " +
+                           std::to_string(explained) + " of " + std::to_string(s.ransac_inliers) +
+                           " inliers: no baseline (pure rotation or no parallax)"));
     }
   }
 
@@ -342,9 +515,10 @@ Result<RelativePose, SelfCalibError> estimate_relative_pose(const Correspondence
     }
     if (options.baseline_prior_sigma_rad > 0) {
       const auto& d = options.baseline_prior_left;
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<BaselinePrior, 3, 3, 3>(new BaselinePrior(
-                                   Eigen::Vector3d(d[0], d[1], d[2]), options.baseline_prior_sigma_rad)),
-                               nullptr, aa, t);
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<BaselinePrior, 3, 3, 3>(new BaselinePrior(
+              Eigen::Vector3d(d[0], d[1], d[2]), options.baseline_prior_sigma_rad)),
+          nullptr, aa, t);
     }
     problem.SetManifold(t, new ceres::SphereManifold<3>());
     ceres::Solver::Options so;
@@ -355,11 +529,13 @@ Result<RelativePose, SelfCalibError> estimate_relative_pose(const Correspondence
     ceres::Solve(so, &problem, &cs);
     if (!cs.IsSolutionUsable()) {
       s.termination = "refinement failed: " + cs.message;
-      return done(fail(SelfCalibError::kSolverFailed, "estimate_relative_pose: Ceres refinement: " + cs.message));
+      return done(fail(SelfCalibError::kSolverFailed,
+                       "estimate_relative_pose: Ceres refinement: " + cs.message));
     }
     Eigen::Vector3d w(aa[0], aa[1], aa[2]);
     const double ang = w.norm();
-    R_rl = ang > 0 ? Eigen::AngleAxisd(ang, w / ang).toRotationMatrix() : Eigen::Matrix3d::Identity();
+    R_rl =
+        ang > 0 ? Eigen::AngleAxisd(ang, w / ang).toRotationMatrix() : Eigen::Matrix3d::Identity();
     t_rl = Eigen::Vector3d(t[0], t[1], t[2]).normalized();
     s.refined = true;
   }
@@ -369,7 +545,8 @@ Result<RelativePose, SelfCalibError> estimate_relative_pose(const Correspondence
     pose.t_right_left_unit[r] = t_rl(r);
   }
   pose.inliers = ransac.inliers_;
-  s.termination = s.refined ? "converged: RANSAC + Ceres refinement" : "converged: RANSAC (no refinement)";
+  s.termination =
+      s.refined ? "converged: RANSAC + Ceres refinement" : "converged: RANSAC (no refinement)";
   return done(Result<RelativePose, SelfCalibError>(std::move(pose)));
 }
 
@@ -382,8 +559,8 @@ Result<scene::StereoModel, SelfCalibError> self_calibrate(const std::vector<cv::
   std::string why;
   if (!options.IsValid(&why)) return fail(SelfCalibError::kInvalidOptions, why);
   if (left.empty() || left.size() != right.size())
-    return fail(SelfCalibError::kInvalidInput, "self_calibrate: " + std::to_string(left.size()) + " left and " +
-                                                   std::to_string(right.size()) +
+    return fail(SelfCalibError::kInvalidInput, "self_calibrate: " + std::to_string(left.size()) +
+                                                   " left and " + std::to_string(right.size()) +
                                                    " right images; one or more pairs expected");
   if (!(baseline_m > 0) || !std::isfinite(baseline_m))
     return fail(SelfCalibError::kInvalidInput, "self_calibrate: baseline_m must be > 0 (metres)");
@@ -402,13 +579,70 @@ Result<scene::StereoModel, SelfCalibError> self_calibrate(const std::vector<cv::
     s.matching.match_ms += ms.match_ms;
   }
   auto pose = estimate_relative_pose(all, intrinsics.left, intrinsics.right, options.pose, &s.pose);
+  s.sparse_pose = s.pose;
   if (summary) *summary = s;
   if (!pose) return fail(pose.error().code, pose.error().message);
   scene::StereoModel model = intrinsics;
-  model.R_right_left = pose->R_right_left;
-  for (int k = 0; k < 3; ++k) model.t_right_left_m[k] = baseline_m * pose->t_right_left_unit[k];
-  model.rms_px = s.pose.rms_after_px;
+  auto set_pose = [&](const RelativePose& p) {
+    model.R_right_left = p.R_right_left;
+    for (int k = 0; k < 3; ++k) model.t_right_left_m[k] = baseline_m * p.t_right_left_unit[k];
+    model.rms_px = s.pose.rms_after_px;
+  };
+  set_pose(*pose);
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int it = 0; it < options.dense.iterations; ++it) {
+    auto dense = dense_correspondences(left, right, model, options.dense);
+    if (!dense) return fail(dense.error().code, dense.error().message);
+    s.dense_correspondences = int(dense->left_px.size());
+    auto p =
+        estimate_relative_pose(*dense, intrinsics.left, intrinsics.right, options.pose, &s.pose);
+    s.dense_ms = ms_since(t0);
+    if (summary) *summary = s;
+    if (!p)
+      return fail(p.error().code,
+                  "dense refinement round " + std::to_string(it + 1) + ": " + p.error().message);
+    set_pose(*p);
+  }
+  if (summary) *summary = s;
   return model;
+}
+
+Result<std::array<scene::CameraModel, 2>, SelfCalibError> left_reference_rectification(
+    const scene::StereoModel& model) {
+  const auto& L = model.left;
+  const auto& Rc = model.right;
+  for (const auto* cam : {&L, &Rc})
+    if (!(cam->fx() > 0 && cam->fy() > 0))
+      return fail(SelfCalibError::kInvalidInput, "left_reference_rectification: camera '" +
+                                                     cam->name + "' has no focal length in K");
+  Eigen::Matrix3d R_rl;
+  for (int k = 0; k < 9; ++k) R_rl(k / 3, k % 3) = model.R_right_left[k];
+  const Eigen::Vector3d t(model.t_right_left_m[0], model.t_right_left_m[1],
+                          model.t_right_left_m[2]);
+  const double baseline = t.norm();
+  if (!(baseline > 0) || !std::isfinite(baseline) || !R_rl.allFinite())
+    return fail(SelfCalibError::kInvalidInput,
+                "left_reference_rectification: the model needs a finite R and a non-zero baseline");
+  // Right centre in the left frame and the smallest rotation that takes it onto +x.
+  const Eigen::Vector3d c = (-R_rl.transpose() * t) / baseline;
+  const Eigen::Vector3d x = Eigen::Vector3d::UnitX();
+  if (c.dot(x) < std::cos(std::numbers::pi / 4))
+    return fail(
+        SelfCalibError::kInvalidInput,
+        "left_reference_rectification: the right camera centre is not right of the left one "
+        "(more than 45 deg off the left x axis); swap left and right or use Rectifier");
+  const Eigen::Matrix3d R1 = Eigen::Quaterniond::FromTwoVectors(c, x).toRotationMatrix();
+  const Eigen::Matrix3d R2 = R1 * R_rl.transpose();
+  std::array<scene::CameraModel, 2> out{L, Rc};
+  const double fx = L.fx(), fy = L.fy(), cx = L.cx(), cy = L.cy();
+  for (int side = 0; side < 2; ++side) {
+    scene::CameraModel& cam = out[side];
+    const Eigen::Matrix3d& Rr = side == 0 ? R1 : R2;
+    for (int k = 0; k < 9; ++k) cam.R[k] = Rr(k / 3, k % 3);
+    const double pcx = side == 0 ? cx : Rc.cx();
+    cam.P = {fx, 0, pcx, side == 0 ? 0.0 : -fx * baseline, 0, fy, cy, 0, 0, 0, 1, 0};
+  }
+  return out;
 }
 
 }  // namespace argraph::stereo

@@ -34,8 +34,8 @@ std::string doc_image(const char* side, int i) {
 
 // Synthetic correspondences: random points 2..6 m in front of the left camera, seen by a
 // right camera at X_right = R * X_left + t, with Gaussian pixel noise.
-Correspondences synthetic(const cv::Matx33d& R, const cv::Vec3d& t, const scene::CameraModel& cam, int n,
-                          double noise_px, unsigned seed) {
+Correspondences synthetic(const cv::Matx33d& R, const cv::Vec3d& t, const scene::CameraModel& cam,
+                          int n, double noise_px, unsigned seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> ux(-1.5, 1.5), uz(2.0, 6.0);
   std::normal_distribution<double> nz(0.0, noise_px);
@@ -106,6 +106,17 @@ TEST(SelfCalibration, BadInputsAndOptionsAreNamed) {
   auto bad = self_calibrate({img}, {img}, m, 0.1, o);
   ASSERT_FALSE(bad);
   EXPECT_EQ(bad.error().code, SelfCalibError::kInvalidOptions);
+  SelfCalibrationOptions od;
+  od.dense.block_px = 10;
+  EXPECT_FALSE(od.IsValid(&why));
+  EXPECT_NE(why.find("dense.block_px"), std::string::npos) << why;
+  od = {};
+  od.dense.matcher.num_disparities = 20;  // SGBM needs a multiple of 16
+  EXPECT_FALSE(od.IsValid(&why));
+  EXPECT_NE(why.find("dense.matcher"), std::string::npos) << why;
+  auto bad_dense = self_calibrate({img}, {img}, m, 0.1, od);
+  ASSERT_FALSE(bad_dense);
+  EXPECT_EQ(bad_dense.error().code, SelfCalibError::kInvalidOptions);
   Correspondences uneven;
   uneven.left_px.resize(3);
   auto un = estimate_relative_pose(uneven, m.left, m.right);
@@ -118,7 +129,8 @@ TEST(SelfCalibration, ChessboardPairsAgreeWithTheBoardCalibration) {
   std::vector<std::string> lp, rp;
   for (int i = 1; i <= 14; ++i) {
     // Debian's opencv-doc ships 13 of the 14 pairs (no left10/right10).
-    if (!cv::haveImageReader(doc_image("left", i)) || !cv::haveImageReader(doc_image("right", i))) continue;
+    if (!cv::haveImageReader(doc_image("left", i)) || !cv::haveImageReader(doc_image("right", i)))
+      continue;
     lp.push_back(doc_image("left", i));
     rp.push_back(doc_image("right", i));
   }
@@ -136,20 +148,97 @@ TEST(SelfCalibration, ChessboardPairsAgreeWithTheBoardCalibration) {
   auto m = self_calibrate(left, right, ref->model, baseline, {}, &s);
   ASSERT_TRUE(m) << m.error().message;
   const double rot = rotation_diff_deg(to_matx(m->R_right_left), to_matx(ref->model.R_right_left));
-  const double dir = direction_diff_deg(to_vec(m->t_right_left_m), to_vec(ref->model.t_right_left_m));
-  std::printf("chessboard: %d matches, %d inliers, rms %.3f -> %.3f px, rotation %.3f deg, "
-              "baseline direction %.3f deg\n",
-              s.matching.matches, s.pose.ransac_inliers, s.pose.rms_before_px, s.pose.rms_after_px, rot, dir);
+  const double dir =
+      direction_diff_deg(to_vec(m->t_right_left_m), to_vec(ref->model.t_right_left_m));
+  std::printf(
+      "chessboard: %d matches, %d inliers, rms %.3f -> %.3f px, rotation %.3f deg, "
+      "baseline direction %.3f deg\n",
+      s.matching.matches, s.pose.ransac_inliers, s.pose.rms_before_px, s.pose.rms_after_px, rot,
+      dir);
   EXPECT_LT(rot, 1.0);
   EXPECT_LT(dir, 2.0);
   EXPECT_NEAR(m->baseline_m(), baseline, 1e-9);
 }
 
-TEST(SelfCalibration, PerturbedMiddleburyRectificationIsRecoveredForTheDisparityPipeline) {
+// Median |y_left - y_right| (pixels) of the matches after rectifying with `cams`.
+double median_vertical_disparity(const Correspondences& c, const scene::StereoModel& model,
+                                 const std::array<scene::CameraModel, 2>& cams) {
+  std::vector<cv::Point2d> ul, ur;
+  for (int side = 0; side < 2; ++side) {
+    const scene::CameraModel& raw = side == 0 ? model.left : model.right;
+    const scene::CameraModel& rc = cams[side];
+    cv::Mat K(3, 3, CV_64F, const_cast<double*>(raw.K.data()));
+    cv::Mat R(3, 3, CV_64F, const_cast<double*>(rc.R.data()));
+    cv::Mat P(3, 4, CV_64F, const_cast<double*>(rc.P.data()));
+    cv::undistortPoints(side == 0 ? c.left_px : c.right_px, side == 0 ? ul : ur, K, raw.D, R, P);
+  }
+  std::vector<double> dy;
+  for (std::size_t i = 0; i < ul.size(); ++i) dy.push_back(std::abs(ul[i].y - ur[i].y));
+  if (dy.empty()) return 1e9;
+  std::nth_element(dy.begin(), dy.begin() + dy.size() / 2, dy.end());
+  return dy[dy.size() / 2];
+}
+
+TEST(SelfCalibration, LeftReferenceRectificationKeepsTheLeftCamera) {
+  scene::StereoModel m;
+  m.left = scene::CameraModel::pinhole(640, 480, 500, 505, 320, 240);
+  m.right = scene::CameraModel::pinhole(640, 480, 510, 510, 330, 236);
+  const cv::Matx33d R = rodrigues({0.01, -0.02, 0.015});
+  const cv::Vec3d t = R * cv::Vec3d(-0.12, 0, 0);  // right centre on the left x axis
+  for (int i = 0; i < 9; ++i) m.R_right_left[i] = R.val[i];
+  for (int i = 0; i < 3; ++i) m.t_right_left_m[i] = t[i];
+  auto cams = left_reference_rectification(m);
+  ASSERT_TRUE(cams) << cams.error().message;
+  EXPECT_LT(rotation_diff_deg(to_matx((*cams)[0].R), cv::Matx33d::eye()), 1e-9);
+  const auto& P1 = (*cams)[0].P;
+  const auto& P2 = (*cams)[1].P;
+  EXPECT_DOUBLE_EQ(P1[0], 500);
+  EXPECT_DOUBLE_EQ(P1[2], 320);
+  EXPECT_DOUBLE_EQ(P1[6], 240);
+  EXPECT_DOUBLE_EQ(P2[2], 330);  // the right keeps its principal column (doffs)
+  EXPECT_NEAR(P2[3], -500 * 0.12, 1e-9);
+  // A point seen by both rectified cameras lands on the same row. (Each camera's R turns
+  // its own frame into its rectified one; Tx of P is for points in the rectified left frame.)
+  const cv::Vec3d X(0.3, -0.2, 2.5);
+  auto project = [](const scene::CameraModel& c, const cv::Vec3d& Xc) {
+    const cv::Vec3d r = to_matx(c.R) * Xc;
+    return cv::Point2d(c.P[0] * r[0] / r[2] + c.P[2], c.P[5] * r[1] / r[2] + c.P[6]);
+  };
+  const cv::Point2d pl = project((*cams)[0], X);
+  const cv::Point2d pr = project((*cams)[1], R * X + t);
+  EXPECT_NEAR(pl.y, pr.y, 1e-9);
+  EXPECT_NEAR(pl.x - pr.x, 500 * 0.12 / 2.5 - 10, 1e-9);  // f B / Z - doffs
+
+  // Off-axis baseline: the left camera turns by the least rotation that puts it on x.
+  const cv::Vec3d t_off = R * cv::Vec3d(-0.12, 0.004, -0.006);
+  for (int i = 0; i < 3; ++i) m.t_right_left_m[i] = t_off[i];
+  cams = left_reference_rectification(m);
+  ASSERT_TRUE(cams) << cams.error().message;
+  const cv::Vec3d c = to_matx((*cams)[0].R) * (-(R.t() * t_off));
+  EXPECT_NEAR(c[1], 0, 1e-12);
+  EXPECT_NEAR(c[2], 0, 1e-12);
+  EXPECT_GT(c[0], 0);
+  EXPECT_NEAR(rotation_diff_deg(to_matx((*cams)[0].R), cv::Matx33d::eye()),
+              direction_diff_deg(-(R.t() * t_off), cv::Vec3d(1, 0, 0)), 1e-6);
+
+  // Swapped cameras and no baseline are named.
+  for (int i = 0; i < 3; ++i) m.t_right_left_m[i] = -t[i];
+  auto swapped = left_reference_rectification(m);
+  ASSERT_FALSE(swapped);
+  EXPECT_EQ(swapped.error().code, SelfCalibError::kInvalidInput);
+  EXPECT_NE(swapped.error().message.find("swap"), std::string::npos) << swapped.error().message;
+  m.t_right_left_m = {0, 0, 0};
+  auto none = left_reference_rectification(m);
+  ASSERT_FALSE(none);
+  EXPECT_NE(none.error().message.find("baseline"), std::string::npos) << none.error().message;
+}
+
+TEST(SelfCalibration, PerturbedMiddleburyDisparityIsWithinTenPercentOfTheCalibratedOne) {
   cv::Mat left = cv::imread(std::string(kSk) + "motorcycle_left.png", cv::IMREAD_COLOR);
   cv::Mat right = cv::imread(std::string(kSk) + "motorcycle_right.png", cv::IMREAD_COLOR);
   cv::Mat gt = testing::read_npz_f32(std::string(kSk) + "motorcycle_disp.npz");
-  if (left.empty() || right.empty() || gt.empty()) GTEST_SKIP() << "skimage Motorcycle data not installed";
+  if (left.empty() || right.empty() || gt.empty())
+    GTEST_SKIP() << "skimage Motorcycle data not installed";
   ASSERT_EQ(gt.size(), left.size());
   gt.setTo(std::numeric_limits<float>::quiet_NaN(), gt == std::numeric_limits<float>::infinity());
   // skimage's copy of Middlebury 2014 Motorcycle: calib.txt at 1/4 size.
@@ -159,56 +248,89 @@ TEST(SelfCalibration, PerturbedMiddleburyRectificationIsRecoveredForTheDisparity
   intr.right = scene::CameraModel::pinhole(left.cols, left.rows, f, f, cx + doffs, cy);
   intr.left.name = "left", intr.right.name = "right";
 
-  // Perturb the right camera by a known rotation: the right image warped by K R K^-1.
-  const cv::Matx33d R_p = rodrigues({0.006, -0.010, 0.008});  // ~0.8 deg
+  // Perturb the right camera by a known rotation (~0.8 deg, 10 mrad of it yaw, i.e. a
+  // 10 px disparity offset): the right image warped by K R K^-1.
+  const cv::Matx33d R_p = rodrigues({0.006, -0.010, 0.008});
   const cv::Matx33d K1(f, 0, cx + doffs, 0, f, cy, 0, 0, 1);
   cv::Mat right_p;
   cv::warpPerspective(right, right_p, cv::Mat(K1 * R_p * K1.inv()), right.size(), cv::INTER_LINEAR,
                       cv::BORDER_CONSTANT);
 
-  SelfCalibrationSummary s;
-  // The rig's cameras sit on a horizontal bar: the right centre lies on the left x axis
-  // (known from the mounting, not from the perturbation), held to 0.2 deg.
+  // No prior on the baseline direction: the images alone (and the known baseline length).
   SelfCalibrationOptions so;
-  so.pose.baseline_prior_left = {1, 0, 0};
-  so.pose.baseline_prior_sigma_rad = 0.2 * CV_PI / 180;
+  so.dense.iterations = 2;
+  so.dense.block_px = 21;
+  so.dense.step_px = 4;
+  so.dense.min_texture = 3;
+  so.dense.matcher.num_disparities = 128;
+  SelfCalibrationSummary s;
   auto m = self_calibrate({left}, {right_p}, intr, B, so, &s);
+  ASSERT_TRUE(m) << m.error().message;
+  cv::Vec3d w;
+  cv::Rodrigues(cv::Mat(to_matx(m->R_right_left) * R_p.t()), w);
   const double rot = rotation_diff_deg(to_matx(m->R_right_left), R_p);
   const double dir = direction_diff_deg(to_vec(m->t_right_left_m), R_p * cv::Vec3d(-B, 0, 0));
-  EXPECT_LT(rot, 0.25);
-  EXPECT_LT(dir, 0.5);
+  // The yaw error is what shifts every disparity (f * yaw: ~1 px per mrad here).
+  EXPECT_LT(std::abs(w[1]), 1.5e-3) << "yaw error " << w[1] * 1e3 << " mrad";
+  EXPECT_LT(rot, 0.1);
+  EXPECT_LT(dir, 0.6);
+
+  auto cams = left_reference_rectification(*m);
+  ASSERT_TRUE(cams) << cams.error().message;
+  auto feats = match_features(left, right_p);
+  ASSERT_TRUE(feats) << feats.error().message;
+  const double dy = median_vertical_disparity(*feats, *m, *cams);
+  EXPECT_LT(dy, 0.3);
 
   PipelineOptions po;
   po.matcher.num_disparities = 128;
-  auto ref_pipe = StereoPipeline::create(StereoGeometry{left.cols, left.rows, f, cx, cy, B, doffs}, po);
+  auto ref_pipe =
+      StereoPipeline::create(StereoGeometry{left.cols, left.rows, f, cx, cy, B, doffs}, po);
   ASSERT_TRUE(ref_pipe) << ref_pipe.error().message;
   auto ref = ref_pipe->process(left, right);
   ASSERT_TRUE(ref) << ref.error().message;
-  const double bad_ref = testing::bad2_pct(ref->depth_m, cv::Matx33d::eye(), f, {cx, cy}, gt, f, {cx, cy}, B, doffs);
+  const double bad_ref =
+      testing::bad2_pct(ref->depth_m, cv::Matx33d::eye(), f, {cx, cy}, gt, f, {cx, cy}, B, doffs);
 
-  auto self_pipe = StereoPipeline::create(*m, po);
-  ASSERT_TRUE(self_pipe) << self_pipe.error().message;
-  auto out = self_pipe->process(left, right_p);
-  ASSERT_TRUE(out) << out.error().message;
-  const auto& cam = self_pipe->camera();
+  // The self-calibrated pair: left image as it is, the correction applied to the right one
+  // (bicubic: the right image is resampled twice, by the perturbation and by this).
+  PipelineOptions self_po = po;
+  self_po.rectifier.cubic = true;
+  auto score = [&](const std::array<scene::CameraModel, 2>& c, int* scored) {
+    auto pipe = StereoPipeline::create(c[0], c[1], self_po);
+    EXPECT_TRUE(pipe) << pipe.error().message;
+    if (!pipe) return 100.0;
+    auto out = pipe->process(left, right_p);
+    EXPECT_TRUE(out) << out.error().message;
+    if (!out) return 100.0;
+    const auto& cam = pipe->camera();
+    return testing::bad2_pct(out->depth_m, to_matx(cam.R), cam.P[0], {cam.P[2], cam.P[6]}, gt, f,
+                             {cx, cy}, B, doffs, scored);
+  };
   int scored = 0;
-  const double bad_self = testing::bad2_pct(out->depth_m, to_matx(cam.R), cam.P[0], {cam.P[2], cam.P[6]}, gt, f,
-                                            {cx, cy}, B, doffs, &scored);
-  // The perturbed pair rectified as if it were not perturbed: what self-calibration fixes.
+  const double bad_self = score(*cams, &scored);
+  // For the record: the perturbation itself known (the best this resampling allows), the
+  // perturbed pair left uncorrected, and the sparse (feature-only) pose.
+  scene::StereoModel truth = intr;
+  const cv::Vec3d t_true = R_p * cv::Vec3d(-B, 0, 0);
+  for (int i = 0; i < 9; ++i) truth.R_right_left[i] = R_p.val[i];
+  for (int i = 0; i < 3; ++i) truth.t_right_left_m[i] = t_true[i];
+  const double bad_truth = score(*left_reference_rectification(truth), nullptr);
   auto plain = ref_pipe->process(left, right_p);
   ASSERT_TRUE(plain) << plain.error().message;
   const double bad_plain =
       testing::bad2_pct(plain->depth_m, cv::Matx33d::eye(), f, {cx, cy}, gt, f, {cx, cy}, B, doffs);
-  std::printf("motorcycle: %d matches, %d inliers, rotation err %.4f deg, direction err %.4f deg, "
-              "bad-2.0 calibrated %.2f %%, self-calibrated %.2f %% (%d px scored), uncorrected %.2f %%\n",
-              s.matching.matches, s.pose.ransac_inliers, rot, dir, bad_ref, bad_self, scored, bad_plain);
+  std::printf(
+      "motorcycle: %d sparse matches (%d inliers), %d dense blocks (%d inliers); error vs the "
+      "perturbation: rotation %.4f deg (yaw %.3f mrad), baseline direction %.4f deg; median "
+      "|dy| %.3f px; bad-2.0 calibrated %.2f %%, self-calibrated %.2f %% (%d px scored), "
+      "perturbation known %.2f %%, uncorrected %.2f %%\n",
+      s.matching.matches, s.sparse_pose.ransac_inliers, s.dense_correspondences,
+      s.pose.ransac_inliers, rot, w[1] * 1e3, dir, dy, bad_ref, bad_self, scored, bad_truth,
+      bad_plain);
   EXPECT_GT(scored, int(left.total() / 2));
-  // Not yet the issue's goal (within 10% of bad_ref): the yaw left over (1-3 mrad) shifts
-  // every disparity by 1-3 px, and from one narrow-angle pair yaw is told apart from depth
-  // only by the x^2 term; the figures are printed, not asserted. Pinned here: the
-  // self-calibrated model rectifies and the disparity pipeline gives dense depth.
-  const double finite = double(cv::countNonZero(out->depth_m == out->depth_m)) / double(out->depth_m.total());
-  EXPECT_GT(finite, 0.8);
+  EXPECT_GT(bad_plain, 50.0);          // the perturbation matters
+  EXPECT_LE(bad_self, 1.1 * bad_ref);  // issue #10: within 10 % of the calibrated pipeline
 }
 
 }  // namespace

@@ -3,18 +3,18 @@
 // Motorcycle ground truth (.npz), bad-2.0 scoring of a rectified depth map against it.
 #include <algorithm>
 #include <array>
-#include <cstdio>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <iterator>
 #include <limits>
 #include <string>
 
+#include <zlib.h>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
-#include <zlib.h>
 
 namespace argraph::stereo::testing {
 
@@ -73,12 +73,15 @@ inline cv::Mat read_npz_f32(const std::string& path) {
     return {};
   }
   if (npy.size() < 10 || npy.compare(0, 6, "\x93NUMPY") != 0) return {};
-  const std::size_t hlen = static_cast<unsigned char>(npy[8]) | (static_cast<unsigned char>(npy[9]) << 8);
+  const std::size_t hlen =
+      static_cast<unsigned char>(npy[8]) | (static_cast<unsigned char>(npy[9]) << 8);
   const std::string header = npy.substr(10, hlen);
-  if (header.find("'<f4'") == std::string::npos || header.find("True") != std::string::npos) return {};
+  if (header.find("'<f4'") == std::string::npos || header.find("True") != std::string::npos)
+    return {};
   int rows = 0, cols = 0;
   const auto lp = header.find('(');
-  if (lp == std::string::npos || std::sscanf(header.c_str() + lp, "(%d, %d)", &rows, &cols) != 2) return {};
+  if (lp == std::string::npos || std::sscanf(header.c_str() + lp, "(%d, %d)", &rows, &cols) != 2)
+    return {};
   if (npy.size() < 10 + hlen + std::size_t(rows) * cols * 4) return {};
   cv::Mat out(rows, cols, CV_32FC1);
   std::memcpy(out.data, npy.data() + 10 + hlen, std::size_t(rows) * cols * 4);

@@ -22,6 +22,7 @@
 
 #include <argraph/core/expected.h>
 #include <argraph/scene/camera_model.h>
+#include <argraph/stereo/disparity.h>
 
 namespace argraph::stereo {
 
@@ -55,7 +56,9 @@ struct FeatureOptions {
   // coarse pyramid levels are off by ~1 px, and the yaw / forward-baseline coupling turns
   // that into a constant disparity offset after rectification; LK cut the Motorcycle
   // rotation error about 3x. Matches that LK loses or moves by more than
-  // subpixel_max_shift_px are dropped.
+  // subpixel_max_shift_px are dropped. Caveat: LK's unwarped square patch is sheared on
+  // slanted surfaces; on the (perfectly rectified) Motorcycle pair it leaves a 2-3 mrad yaw
+  // bias (2-3 px of disparity), which the dense stage (DenseRefineOptions) removes.
   bool subpixel_refine = true;
   int subpixel_window_px = 15;
   double subpixel_max_shift_px = 2.0;
@@ -91,9 +94,35 @@ struct RelativePoseOptions {
   bool IsValid(std::string* error) const;
 };
 
+// Dense refinement after the feature-based pose: the pair is rectified with the current
+// estimate (left_reference_rectification), SGBM gives a disparity map, and blocks on a
+// grid of the rectified left image are aligned in the right image by Lucas-Kanade with
+// each pixel pre-shifted by its disparity (so slanted surfaces do not shear the block) and
+// a free 2-D correction; every block gives one correspondence, mapped back to the raw
+// images, and the pose is estimated again from these (RANSAC + refinement as above).
+// Why: the yaw of the right camera (its convergence) is seen only through the vertical
+// parallax x*y/f, ~0.03 px per mrad on a 640-px-wide pair, and shifts every disparity by
+// f * yaw (1 px per mrad at f = 1000): a few hundred sparse ORB matches leave 1-5 mrad,
+// and LK on unwarped ORB patches was biased by ~3 mrad on Motorcycle.
+struct DenseRefineOptions {
+  int iterations = 0;  // rectify / match / re-estimate rounds; 0 = off
+  // Disparity for the pre-shift: its range must hold the scene (num_disparities, and
+  // min_disparity_px for a pair whose right principal point is shifted, as Middlebury's).
+  MatcherOptions matcher;
+  int block_px = 11;      // odd block side
+  int step_px = 6;        // grid step between block centres
+  int lk_iterations = 6;  // Gauss-Newton steps per block
+  // Minimum smaller eigenvalue of the block's mean structure tensor (grey levels^2 per
+  // pixel): blocks without 2-D texture cannot tell a vertical shift.
+  double min_texture = 100.0;
+  double max_correction_px = 1.5;  // blocks whose 2-D correction grows beyond this are dropped
+  bool IsValid(std::string* error) const;
+};
+
 struct SelfCalibrationOptions {
   FeatureOptions features;
   RelativePoseOptions pose;
+  DenseRefineOptions dense;
   bool IsValid(std::string* error) const;
 };
 
@@ -120,7 +149,7 @@ Result<Correspondences, SelfCalibError> match_features(const cv::Mat& left, cons
 
 struct RelativePose {
   std::array<double, 9> R_right_left{1, 0, 0, 0, 1, 0, 0, 0, 1};  // row-major
-  std::array<double, 3> t_right_left_unit{-1, 0, 0};               // unit length
+  std::array<double, 3> t_right_left_unit{-1, 0, 0};              // unit length
   std::vector<int> inliers;  // indices into the correspondences
 };
 
@@ -132,7 +161,7 @@ struct RelativePoseSummary {
   double rms_before_px = -1;      // epipolar (angular, in px) RMS of inliers before refinement
   double rms_after_px = -1;       // ... after refinement
   bool refined = false;
-  std::string termination;        // how the run ended, in words
+  std::string termination;  // how the run ended, in words
 };
 
 /// Relative pose from correspondences between two cameras with known intrinsics (each
@@ -146,8 +175,11 @@ Result<RelativePose, SelfCalibError> estimate_relative_pose(const Correspondence
                                                             RelativePoseSummary* summary = nullptr);
 
 struct SelfCalibrationSummary {
-  MatchSummary matching;  // summed over the pairs
-  RelativePoseSummary pose;
+  MatchSummary matching;            // summed over the pairs
+  RelativePoseSummary pose;         // the final estimate (dense when dense.iterations > 0)
+  RelativePoseSummary sparse_pose;  // the feature-based estimate
+  int dense_correspondences = 0;    // blocks kept in the last dense round
+  double dense_ms = 0;
 };
 
 /// Self-calibrates a rig from one or more synchronised pairs (left[i], right[i]; all
@@ -156,11 +188,22 @@ struct SelfCalibrationSummary {
 /// R_right_left and t_right_left_m = baseline_m * unit direction, ready for
 /// StereoPipeline::create(model). Errors as match_features / estimate_relative_pose, and
 /// kInvalidInput for no pairs, mismatched lists or baseline_m <= 0.
-Result<scene::StereoModel, SelfCalibError> self_calibrate(const std::vector<cv::Mat>& left,
-                                                          const std::vector<cv::Mat>& right,
-                                                          const scene::StereoModel& intrinsics,
-                                                          double baseline_m,
-                                                          const SelfCalibrationOptions& options = {},
-                                                          SelfCalibrationSummary* summary = nullptr);
+Result<scene::StereoModel, SelfCalibError> self_calibrate(
+    const std::vector<cv::Mat>& left, const std::vector<cv::Mat>& right,
+    const scene::StereoModel& intrinsics, double baseline_m,
+    const SelfCalibrationOptions& options = {}, SelfCalibrationSummary* summary = nullptr);
+
+/// Rectifying cameras for `model` that leave the left camera as it is (R = I, P = [K | 0])
+/// when the right camera's centre lies on the left camera's x axis, and otherwise turn it
+/// by the smallest rotation that puts it there. The right camera gets the left's focal
+/// lengths and principal row, its own principal column (so a Middlebury pair keeps its
+/// doffs) and Tx = -fx * baseline. Why: cv::stereoRectify splits the rotation between both
+/// cameras and rescales them, so the rectified left image is resampled and no longer the
+/// frame a left-image ground truth (or a marker pose) lives in; here the correction goes
+/// to the right image only. Use with StereoPipeline::create(left, right). Fails with
+/// kInvalidInput when a K has no focal length, the baseline is zero, or the right centre
+/// is not right of the left one (more than 45 deg off the left x axis).
+Result<std::array<scene::CameraModel, 2>, SelfCalibError> left_reference_rectification(
+    const scene::StereoModel& model);
 
 }  // namespace argraph::stereo
