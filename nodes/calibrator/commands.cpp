@@ -86,6 +86,21 @@ void print_views(const calib::IntrinsicsSummary& s) {
                 v.rejected ? "  REJECTED: " : "", v.rejected ? v.reason.c_str() : "");
 }
 
+std::string pairs_json(const calib::StereoSummary& s) {
+  std::string o = "[";
+  for (size_t i = 0; i < s.pairs.size(); ++i) {
+    const auto& p = s.pairs[i];
+    std::ostringstream e;
+    e << (i ? "," : "") << "{\"left\":" << q(p.left_source) << ",\"right\":" << q(p.right_source)
+      << ",\"points\":" << p.num_points << ",\"rms_px\":" << num(p.rms_px)
+      << ",\"rejected\":" << (p.rejected ? "true" : "false");
+    if (p.rejected) e << ",\"reason\":" << q(p.reason);
+    e << "}";
+    o += e.str();
+  }
+  return o + "]";
+}
+
 std::string failures_json(const std::vector<std::string>& f) {
   std::string o = "[";
   for (size_t i = 0; i < f.size(); ++i) {
@@ -171,18 +186,27 @@ int run_stereo(const StereoArgs& a) {
   const auto& m = r->model;
   if (a.json) {
     std::cout << "{\"command\":\"stereo\",\"ok\":" << (saved ? "true" : "false")
-              << ",\"written\":" << (saved ? q(a.out) : "null") << ",\"pairs_used\":" << s.pairs_used
-              << ",\"rms_px\":" << num(s.rms_px) << ",\"mean_vertical_disparity_px\":"
-              << num(s.mean_vertical_disparity_px) << ",\"max_vertical_disparity_px\":"
-              << num(s.max_vertical_disparity_px) << ",\"baseline_m\":" << num(m.baseline_m())
+              << ",\"written\":" << (saved ? q(a.out) : "null")
+              << ",\"pairs_used\":" << s.pairs_used << ",\"pairs_rejected\":" << s.pairs_rejected
+              << ",\"pairs\":" << pairs_json(s) << ",\"rms_px\":" << num(s.rms_px)
+              << ",\"mean_vertical_disparity_px\":" << num(s.mean_vertical_disparity_px)
+              << ",\"max_vertical_disparity_px\":" << num(s.max_vertical_disparity_px)
+              << ",\"baseline_m\":" << num(m.baseline_m())
               << ",\"R_right_left\":" << arr(m.R_right_left.begin(), m.R_right_left.end())
               << ",\"t_right_left_m\":" << arr(m.t_right_left_m.begin(), m.t_right_left_m.end())
-              << ",\"left_rms_px\":" << num(s.left.rms_px) << ",\"right_rms_px\":" << num(s.right.rms_px)
+              << ",\"left_rms_px\":" << num(s.left.rms_px)
+              << ",\"right_rms_px\":" << num(s.right.rms_px)
               << ",\"meets_quality\":" << (s.meets_quality ? "true" : "false")
-              << ",\"pairs_skipped\":" << failures_json(failures) << ",\"termination\":" << q(s.termination) << "}\n";
+              << ",\"pairs_skipped\":" << failures_json(failures)
+              << ",\"termination\":" << q(s.termination) << "}\n";
   } else {
     std::printf("stereo: %s\n", s.termination.c_str());
     std::printf("  t_right_left_m %.5f %.5f %.5f\n", m.t_right_left_m[0], m.t_right_left_m[1], m.t_right_left_m[2]);
+    std::printf("pairs:\n");
+    for (const auto& p : s.pairs)
+      std::printf("  %s + %s  %3d corners  RMS %.3f px%s%s\n", p.left_source.c_str(),
+                  p.right_source.c_str(), p.num_points, p.rms_px, p.rejected ? "  REJECTED: " : "",
+                  p.rejected ? p.reason.c_str() : "");
     std::printf("left camera:\n");
     print_views(s.left);
     std::printf("right camera:\n");

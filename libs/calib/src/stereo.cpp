@@ -1,5 +1,6 @@
 #include <argraph/calib/stereo.h>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <sstream>
@@ -61,10 +62,23 @@ CalibResult<StereoResult> calibrate_stereo(const std::vector<BoardObservation>& 
   if (!R) return fail(R.error().code, "right camera: " + R.error().message);
 
   // Pairs: corners seen in both views, by id; skip pairs with a rejected view.
-  std::vector<std::vector<cv::Point3f>> obj;
-  std::vector<std::vector<cv::Point2f>> pl, pr;
+  StereoResult result;
+  auto& reports = result.summary.pairs;
+  reports.resize(left.size());
+  std::vector<std::vector<cv::Point3f>> all_obj;
+  std::vector<std::vector<cv::Point2f>> all_l, all_r;
+  std::vector<size_t> input_of;  // all_* index -> input pair
   for (size_t i = 0; i < left.size(); ++i) {
-    if (L->summary.views[i].rejected || R->summary.views[i].rejected) continue;
+    auto& rep = reports[i];
+    rep.left_source = left[i].source;
+    rep.right_source = right[i].source;
+    if (L->summary.views[i].rejected || R->summary.views[i].rejected) {
+      rep.rejected = true;
+      rep.reason = L->summary.views[i].rejected
+                       ? "left view rejected: " + L->summary.views[i].reason
+                       : "right view rejected: " + R->summary.views[i].reason;
+      continue;
+    }
     std::map<int, size_t> right_by_id;
     for (size_t k = 0; k < right[i].ids.size(); ++k) right_by_id[right[i].ids[k]] = k;
     std::vector<cv::Point3f> o;
@@ -78,27 +92,84 @@ CalibResult<StereoResult> calibrate_stereo(const std::vector<BoardObservation>& 
       b.emplace_back(static_cast<float>(right[i].pixels_px[it->second].x()),
                      static_cast<float>(right[i].pixels_px[it->second].y()));
     }
-    if (o.size() < 4) continue;
-    obj.push_back(std::move(o));
-    pl.push_back(std::move(a));
-    pr.push_back(std::move(b));
+    rep.num_points = static_cast<int>(o.size());
+    if (o.size() < 4) {
+      rep.rejected = true;
+      rep.reason = "fewer than 4 corners seen in both views";
+      continue;
+    }
+    all_obj.push_back(std::move(o));
+    all_l.push_back(std::move(a));
+    all_r.push_back(std::move(b));
+    input_of.push_back(i);
   }
-  if (static_cast<int>(obj.size()) < options.intrinsics.min_views)
-    return fail(Error::kTooFewViews, "only " + std::to_string(obj.size()) +
-                                         " usable stereo pairs (both views valid, >= 4 common corners), need " +
-                                         std::to_string(options.intrinsics.min_views));
 
-  StereoResult result;
   const cv::Size size = left.front().image_size;
+  std::vector<std::vector<cv::Point3f>> obj;
+  std::vector<std::vector<cv::Point2f>> pl, pr;
   try {
     cv::Mat K1 = detail::camera_matrix(L->camera), D1 = detail::dist_coeffs(L->camera);
     cv::Mat K2 = detail::camera_matrix(R->camera), D2 = detail::dist_coeffs(R->camera);
     cv::Mat Rm, T, E, F;
     int flags = options.fix_intrinsics ? cv::CALIB_FIX_INTRINSIC : cv::CALIB_USE_INTRINSIC_GUESS;
     if (options.intrinsics.rational_model) flags |= cv::CALIB_RATIONAL_MODEL;
-    const double rms = cv::stereoCalibrate(obj, pl, pr, K1, D1, K2, D2, size, Rm, T, E, F, flags,
-                                           cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-6));
-    if (!std::isfinite(rms)) return fail(Error::kSolverFailed, "stereoCalibrate returned a non-finite RMS");
+    const cv::Mat K1_0 = K1.clone(), D1_0 = D1.clone(), K2_0 = K2.clone(), D2_0 = D2.clone();
+    std::vector<size_t> used(all_obj.size());
+    for (size_t j = 0; j < used.size(); ++j) used[j] = j;
+    double rms = -1;
+    const auto& io = options.intrinsics;
+    for (int round = 0;; ++round) {
+      if (static_cast<int>(used.size()) < io.min_views)
+        return fail(Error::kTooFewViews,
+                    "only " + std::to_string(used.size()) +
+                        " usable stereo pairs (both views valid, >= 4 common corners, not "
+                        "outliers), need " +
+                        std::to_string(io.min_views));
+      obj.clear(), pl.clear(), pr.clear();
+      for (size_t j : used) {
+        obj.push_back(all_obj[j]);
+        pl.push_back(all_l[j]);
+        pr.push_back(all_r[j]);
+      }
+      // Each round starts from the per-camera intrinsics (a refining fit changes them).
+      K1 = K1_0.clone(), D1 = D1_0.clone(), K2 = K2_0.clone(), D2 = D2_0.clone();
+      cv::Mat per_view;  // N x 2: RMS of each pair in the left and the right image
+      rms = cv::stereoCalibrate(
+          obj, pl, pr, K1, D1, K2, D2, size, Rm, T, E, F, per_view, flags,
+          cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-6));
+      if (!std::isfinite(rms))
+        return fail(Error::kSolverFailed, "stereoCalibrate returned a non-finite RMS");
+      std::vector<double> pair_rms(used.size());
+      for (size_t j = 0; j < used.size(); ++j) {
+        const double el = per_view.at<double>(static_cast<int>(j), 0),
+                     er = per_view.at<double>(static_cast<int>(j), 1);
+        pair_rms[j] = std::sqrt(0.5 * (el * el + er * er));
+        reports[input_of[used[j]]].rms_px = pair_rms[j];
+      }
+      if (round >= io.max_rejection_rounds) break;
+      std::vector<double> sorted = pair_rms;
+      std::nth_element(sorted.begin(),
+                       sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2),
+                       sorted.end());
+      const double med = sorted[sorted.size() / 2];
+      const double limit = std::max(io.outlier_factor * med, io.outlier_floor_px);
+      std::vector<size_t> keep;
+      for (size_t j = 0; j < used.size(); ++j) {
+        if (pair_rms[j] > limit) {
+          auto& rep = reports[input_of[used[j]]];
+          rep.rejected = true;
+          std::ostringstream os;
+          os << "pair RMS " << pair_rms[j] << " px > " << limit << " px (max of "
+             << io.outlier_factor << " x median " << med << " px and floor " << io.outlier_floor_px
+             << " px): the two views do not show the board at one rig pose";
+          rep.reason = os.str();
+        } else {
+          keep.push_back(used[j]);
+        }
+      }
+      if (keep.size() == used.size()) break;
+      used = std::move(keep);
+    }
     cv::Mat R1, R2, P1, P2;
     cv::stereoRectify(K1, D1, K2, D2, size, Rm, T, R1, R2, P1, P2, result.Q, cv::CALIB_ZERO_DISPARITY,
                       options.rectify_alpha, size);
@@ -138,6 +209,8 @@ CalibResult<StereoResult> calibrate_stereo(const std::vector<BoardObservation>& 
 
     auto& s = result.summary;
     s.pairs_used = static_cast<int>(obj.size());
+    s.pairs_rejected = static_cast<int>(std::count_if(
+        s.pairs.begin(), s.pairs.end(), [](const StereoPairReport& p) { return p.rejected; }));
     s.rms_px = rms;
     s.mean_vertical_disparity_px = n ? sum / static_cast<double>(n) : -1;
     s.max_vertical_disparity_px = worst;
@@ -147,10 +220,11 @@ CalibResult<StereoResult> calibrate_stereo(const std::vector<BoardObservation>& 
                       s.mean_vertical_disparity_px <= options.max_vertical_disparity_px &&
                       L->summary.meets_quality && R->summary.meets_quality;
     std::ostringstream os;
-    os << "stereo fit on " << s.pairs_used << " pairs: RMS " << rms << " px (max " << options.max_rms_px
-       << "), mean vertical disparity " << s.mean_vertical_disparity_px << " px (max "
-       << options.max_vertical_disparity_px << "), baseline " << m.baseline_m() << " m; "
-       << (s.meets_quality ? "meets" : "misses") << " quality";
+    os << "stereo fit on " << s.pairs_used << " pairs (" << s.pairs_rejected << " rejected): RMS "
+       << rms << " px (max " << options.max_rms_px << "), mean vertical disparity "
+       << s.mean_vertical_disparity_px << " px (max " << options.max_vertical_disparity_px
+       << "), baseline " << m.baseline_m() << " m; " << (s.meets_quality ? "meets" : "misses")
+       << " quality";
     s.termination = os.str();
   } catch (const cv::Exception& e) {
     return fail(Error::kSolverFailed, std::string("stereo calibration failed: ") + e.what());

@@ -100,6 +100,34 @@ TEST(CalibratorCli, MissedQualityThresholdWritesNothingAndExitsOne) {
   EXPECT_FALSE(fs::exists(out));
 }
 
+TEST(CalibratorCli, StereoReportsTheMismatchedPairItRejects) {
+  // Links to the opencv-doc pairs, with right05 swapped for right09 under its name.
+  if (!testing::have_doc_images()) GTEST_SKIP() << "opencv-doc images not installed";
+  const auto dir = temp("pairs");
+  fs::create_directories(dir);
+  for (int i : {1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13, 14}) {
+    char l[32], r[32], src[32];
+    std::snprintf(l, sizeof l, "left%02d.jpg", i);
+    std::snprintf(r, sizeof r, "right%02d.jpg", i);
+    std::snprintf(src, sizeof src, "right%02d.jpg", i == 5 ? 9 : i);
+    fs::create_symlink(fs::path(testing::kOpencvDocData) / l, dir / l);
+    fs::create_symlink(fs::path(testing::kOpencvDocData) / src, dir / r);
+  }
+  const auto out = dir / "stereo.yaml";
+  auto r = calibrator("stereo --left '" + (dir / "left*.jpg").string() + "' --right '" +
+                      (dir / "right*.jpg").string() + "' --board chessboard:9x6:0.025 --out " +
+                      out.string() + " --json");
+  EXPECT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("\"ok\":true"), std::string::npos) << r.out;
+  const auto at = r.out.find("right05.jpg\"");
+  ASSERT_NE(at, std::string::npos) << r.out;
+  const std::string entry = r.out.substr(at, r.out.find('}', at) - at);
+  EXPECT_NE(entry.find("\"rejected\":true"), std::string::npos) << entry;
+  EXPECT_NE(entry.find("pair RMS"), std::string::npos) << entry;
+  EXPECT_TRUE(fs::exists(out));
+  fs::remove_all(dir);
+}
+
 TEST(CalibratorCli, BadInputExitsTwo) {
   EXPECT_EQ(calibrator("intrinsics --images '/nonexistent/*.png' --board chessboard:9x6:0.025 --out /tmp/x.yaml").code, 2);
   EXPECT_EQ(calibrator("intrinsics --images '/tmp/*.png' --board squares:9 --out /tmp/x.yaml").code, 2);

@@ -117,5 +117,60 @@ TEST(Stereo, SavedStereoReadsBackThroughScene) {
   std::filesystem::remove(path);
 }
 
+TEST(Stereo, MismatchedPairIsRejectedAndReported) {
+  // Left image 4 paired with the right image of pair 8: both views show the board well (each
+  // camera's own calibration keeps them), but not at one rig pose.
+  if (!have_doc_images()) GTEST_SKIP() << "opencv-doc images not installed";
+  const auto& [left, right] = doc_pairs();
+  ASSERT_GE(left.size(), 10u);
+  auto good = calibrate_stereo(left, right);
+  ASSERT_TRUE(good) << good.error().message;
+  // On the clean pairs only views that their camera's calibration rejects are left out
+  // (left02 has a view RMS of 1.2 px), no pair as such.
+  for (const auto& p : good->summary.pairs) {
+    if (p.rejected) {
+      EXPECT_NE(p.reason.find("view rejected"), std::string::npos) << p.reason;
+    }
+  }
+  ASSERT_EQ(good->summary.pairs[4].rejected, false);
+  auto bad_right = right;
+  bad_right[4] = right[8];
+  auto r = calibrate_stereo(left, bad_right);
+  ASSERT_TRUE(r) << r.error().message;
+  std::printf("%s\n", r->summary.termination.c_str());
+  ASSERT_EQ(r->summary.pairs.size(), left.size());
+  for (size_t i = 0; i < left.size(); ++i) {
+    const auto& p = r->summary.pairs[i];
+    std::printf("  pair %zu %s + %s: RMS %.3f px%s%s\n", i, p.left_source.c_str(),
+                p.right_source.c_str(), p.rms_px, p.rejected ? " REJECTED: " : "",
+                p.reason.c_str());
+    EXPECT_EQ(p.rejected, i == 4 || good->summary.pairs[i].rejected) << i << ": " << p.reason;
+  }
+  const auto& p4 = r->summary.pairs[4];
+  EXPECT_EQ(p4.right_source, right[8].source);
+  EXPECT_NE(p4.reason.find("pair RMS"), std::string::npos) << p4.reason;
+  EXPECT_GT(p4.rms_px, 3 * r->summary.rms_px);
+  EXPECT_EQ(r->summary.pairs_rejected, good->summary.pairs_rejected + 1);
+  EXPECT_EQ(r->summary.pairs_used, good->summary.pairs_used - 1);
+  EXPECT_TRUE(r->summary.meets_quality);
+  EXPECT_LT(r->summary.rms_px, 1.0);
+  // The rig found without the bad pair is the rig of the clean data.
+  EXPECT_NEAR(r->model.baseline_m(), good->model.baseline_m(), 0.01 * good->model.baseline_m());
+}
+
+TEST(Stereo, OutlierRejectionCanBeTurnedOff) {
+  if (!have_doc_images()) GTEST_SKIP() << "opencv-doc images not installed";
+  const auto& [left, right] = doc_pairs();
+  auto bad_right = right;
+  bad_right[4] = right[8];
+  StereoOptions o;
+  o.intrinsics.max_rejection_rounds = 0;
+  auto r = calibrate_stereo(left, bad_right, o);
+  ASSERT_TRUE(r) << r.error().message;
+  EXPECT_EQ(r->summary.pairs_rejected, 0);
+  EXPECT_GT(r->summary.rms_px, 1.0);  // the wrong pair spoils the fit
+  EXPECT_FALSE(r->summary.meets_quality);
+}
+
 }  // namespace
 }  // namespace argraph::calib

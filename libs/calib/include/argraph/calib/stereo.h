@@ -19,7 +19,10 @@
 namespace argraph::calib {
 
 struct StereoOptions {
-  /// Options of each camera's own calibration (run first).
+  /// Options of each camera's own calibration (run first). Its outlier_factor,
+  /// outlier_floor_px and max_rejection_rounds also reject outlier pairs in the stereo fit:
+  /// a pair whose RMS exceeds max(outlier_factor x the median pair RMS, outlier_floor_px),
+  /// e.g. a left image paired with the wrong right image, is dropped and the fit repeated.
   IntrinsicsOptions intrinsics;
   /// Keep the per-camera intrinsics fixed in the stereo fit (CALIB_FIX_INTRINSIC); false
   /// refines them jointly starting from the per-camera results.
@@ -33,8 +36,19 @@ struct StereoOptions {
   bool IsValid(std::string* error) const;
 };
 
+/// How one input pair fared.
+struct StereoPairReport {
+  std::string left_source, right_source;
+  int num_points = 0;     // corners seen in both views
+  double rms_px = -1;     // sqrt((left RMS^2 + right RMS^2) / 2) in the last fit it took part in
+  bool rejected = false;  // left out of the final fit
+  std::string reason;     // why (an outlier RMS, a view rejected by its camera's calibration)
+};
+
 struct StereoSummary {
+  std::vector<StereoPairReport> pairs;  // one per input pair, in input order
   int pairs_used = 0;
+  int pairs_rejected = 0;
   double rms_px = -1;                      // cv::stereoCalibrate RMS
   double mean_vertical_disparity_px = -1;  // mean |y_left - y_right| of rectified corners
   double max_vertical_disparity_px = -1;
@@ -56,7 +70,8 @@ struct StereoResult {
 };
 
 /// left[i] and right[i] are the same board seen at once. Corners are matched by id (for
-/// ChArUco only ids seen in both are used). Errors: kInvalidInput (mismatched counts or
+/// ChArUco only ids seen in both are used). Outlier pairs are rejected (see StereoOptions)
+/// and listed in summary.pairs with the reason. Errors: kInvalidInput (mismatched counts or
 /// image sizes, bad options, NaN), kTooFewViews, kSolverFailed. A result that misses the
 /// thresholds is returned with summary.meets_quality = false.
 CalibResult<StereoResult> calibrate_stereo(const std::vector<BoardObservation>& left,
