@@ -52,6 +52,7 @@ class OcclusionRendererNode {
     options_.far_m = p.get_double("far_m");
     options_.cull_back_faces = p.get_bool("cull_back_faces");
     intrinsics_ = p.get_string("intrinsics");
+    max_input_age_ns_ = std::int64_t(p.get_double("max_input_age_ms") * 1e6);
   }
 
   bool start() {
@@ -126,7 +127,9 @@ class OcclusionRendererNode {
     set_camera(c);
   }
 
-  void on_tf(const foxglove::FrameTransforms& m, const bus::Sample&) {
+  // /tf: per child frame its transforms by stamp (the transform's own timestamp, else the
+  // message's); an image uses, per child, the latest one at or before its stamp.
+  void on_tf(const foxglove::FrameTransforms& m, const bus::Sample& sample) {
     if (!m.transforms()) return;
     for (const auto* t : *m.transforms()) {
       auto pose = convert::pose(*t);
@@ -134,21 +137,47 @@ class OcclusionRendererNode {
         n_.report_error("/tf: malformed transform skipped");
         continue;
       }
-      tf_[t->child_frame_id()->str()] = {t->parent_frame_id() ? t->parent_frame_id()->str() : "", *pose};
+      const std::int64_t own = t->timestamp() ? convert::from_time(t->timestamp()) : 0;
+      auto& history = tf_[t->child_frame_id()->str()];
+      history[own != 0 ? own : sample.stamp_ns()] = {t->parent_frame_id() ? t->parent_frame_id()->str() : "", *pose};
+      while (history.size() > kTfHistory) history.erase(history.begin());
     }
   }
 
-  void on_depth(const foxglove::RawImage& m, const bus::Sample&) {
+  void on_depth(const foxglove::RawImage& m, const bus::Sample& sample) {
     auto view = convert::image_view(m);
     if (!view || view->type() != CV_32FC1) return n_.report_error("/stereo/depth: expected 32FC1");
-    view->copyTo(depth_m_);
+    view->copyTo(depth_by_stamp_[sample.stamp_ns()]);
+    while (depth_by_stamp_.size() > kInputHistory) depth_by_stamp_.erase(depth_by_stamp_.begin());
   }
 
-  void on_mesh(const argraph::DepthMesh& m, const bus::Sample&) {
-    mesh_vertices_.clear();
-    mesh_indices_.clear();
-    if (m.vertices()) mesh_vertices_.assign(m.vertices()->begin(), m.vertices()->end());
-    if (m.indices()) mesh_indices_.assign(m.indices()->begin(), m.indices()->end());
+  void on_mesh(const argraph::DepthMesh& m, const bus::Sample& sample) {
+    DepthMesh& mesh = mesh_by_stamp_[sample.stamp_ns()];
+    mesh.vertices.clear();
+    mesh.indices.clear();
+    if (m.vertices()) mesh.vertices.assign(m.vertices()->begin(), m.vertices()->end());
+    if (m.indices()) mesh.indices.assign(m.indices()->begin(), m.indices()->end());
+    while (mesh_by_stamp_.size() > kInputHistory) mesh_by_stamp_.erase(mesh_by_stamp_.begin());
+  }
+
+  // The entry of `stamp_ns`, else the latest older one no more than `max_age_ns` older
+  // (any age when max_age_ns < 0); end() when there is none.
+  template <class Map>
+  static typename Map::const_iterator at_or_before(const Map& m, std::int64_t stamp_ns,
+                                                   std::int64_t max_age_ns) {
+    auto it = m.upper_bound(stamp_ns);
+    if (it == m.begin()) return m.end();
+    --it;
+    if (max_age_ns >= 0 && stamp_ns - it->first > max_age_ns) return m.end();
+    return it;
+  }
+
+  // The transform of `child` for an image of `stamp_ns` (parent frame, T_parent_child).
+  const std::pair<std::string, scene::Pose>* tf_at(const std::string& child, std::int64_t stamp_ns) const {
+    auto h = tf_.find(child);
+    if (h == tf_.end()) return nullptr;
+    auto it = at_or_before(h->second, stamp_ns, -1);
+    return it == h->second.end() ? nullptr : &it->second;
   }
 
   void on_scene(const argraph::SceneObjects& m, const bus::Sample&) {
@@ -200,18 +229,18 @@ class OcclusionRendererNode {
 
   // T_camera_object through /tf: the object's own transform if any, then its parent up to
   // the camera frame (parent = camera, or parent = frame of the camera's /tf parent).
-  std::optional<scene::Pose> camera_pose(const SceneEntry& e) {
+  std::optional<scene::Pose> camera_pose(const SceneEntry& e, std::int64_t stamp_ns) {
     std::string parent = e.parent_frame;
     scene::Pose T = e.T_parent_object;
-    if (auto it = tf_.find(e.id); !e.id.empty() && it != tf_.end()) {
-      parent = it->second.first;
-      T = it->second.second;
+    if (const auto* own = e.id.empty() ? nullptr : tf_at(e.id, stamp_ns)) {
+      parent = own->first;
+      T = own->second;
     }
     if (parent.empty() || parent == camera_frame_) return T;
-    if (auto cam = tf_.find(camera_frame_); cam != tf_.end()) {
-      if (cam->second.first == parent) return cam->second.second.inverse() * T;  // T_camera_parent * T
-      if (auto up = tf_.find(parent); up != tf_.end() && up->second.first == cam->second.first)
-        return cam->second.second.inverse() * up->second.second * T;
+    if (const auto* cam = tf_at(camera_frame_, stamp_ns)) {
+      if (cam->first == parent) return cam->second.inverse() * T;  // T_camera_parent * T
+      if (const auto* up = tf_at(parent, stamp_ns); up && up->first == cam->first)
+        return cam->second.inverse() * up->second * T;
     }
     if (!unresolved_.count(e.id + "@" + parent)) {
       unresolved_.insert({e.id + "@" + parent, true});
@@ -238,7 +267,7 @@ class OcclusionRendererNode {
     std::vector<render::PhantomObject> phantoms;
     for (const auto& e : scene_) {
       auto id = model(e.model_key);
-      auto T = id ? camera_pose(e) : std::nullopt;
+      auto T = id ? camera_pose(e, sample.stamp_ns()) : std::nullopt;
       if (!T) continue;
       if (e.real) {
         phantoms.push_back({*id, *T, render::ParentFrame::kCamera});
@@ -248,13 +277,17 @@ class OcclusionRendererNode {
     }
     render::FrameInput in;
     in.image = image;
-    if (depth_m_.cols == width_ && depth_m_.rows == height_) {
-      in.depth_m = depth_m_;
-    } else if (!depth_m_.empty() && !warned_depth_size_) {
-      warned_depth_size_ = true;
-      n_.report_error("/stereo/depth: size differs from the camera (ignored)");
+    // Depth and mesh of this image's stamp (or the latest older one within max_input_age_ms).
+    if (auto d = at_or_before(depth_by_stamp_, sample.stamp_ns(), max_input_age_ns_); d != depth_by_stamp_.end()) {
+      if (d->second.cols == width_ && d->second.rows == height_) {
+        in.depth_m = d->second;
+      } else if (!warned_depth_size_) {
+        warned_depth_size_ = true;
+        n_.report_error("/stereo/depth: size differs from the camera (ignored)");
+      }
     }
-    in.depth_mesh = {mesh_vertices_, mesh_indices_};
+    if (auto mesh = at_or_before(mesh_by_stamp_, sample.stamp_ns(), max_input_age_ns_); mesh != mesh_by_stamp_.end())
+      in.depth_mesh = {mesh->second.vertices, mesh->second.indices};
     in.objects = objects;
     in.phantoms = phantoms;
     const render::OutputSelection sel{true, publish_key_, publish_mask_};
@@ -288,13 +321,20 @@ class OcclusionRendererNode {
   std::string camera_frame_, model_dir_, intrinsics_;
   bool publish_key_ = true, publish_mask_ = false;
   int width_ = 0, height_ = 0;
-  std::map<std::string, std::pair<std::string, scene::Pose>> tf_;  // child -> parent, T
+  struct DepthMesh {
+    std::vector<float> vertices;
+    std::vector<std::uint32_t> indices;
+  };
+  static constexpr std::size_t kInputHistory = 8;  // depth maps / meshes kept by stamp
+  static constexpr std::size_t kTfHistory = 64;    // transforms kept per child frame
+  std::int64_t max_input_age_ns_ = 0;
+  // child -> stamp -> (parent, T_parent_child)
+  std::map<std::string, std::map<std::int64_t, std::pair<std::string, scene::Pose>>> tf_;
   std::vector<SceneEntry> scene_;
   std::map<std::string, render::ModelId> models_;
   std::map<std::string, bool> failed_models_, unresolved_;
-  cv::Mat depth_m_;
-  std::vector<float> mesh_vertices_;
-  std::vector<std::uint32_t> mesh_indices_;
+  std::map<std::int64_t, cv::Mat> depth_by_stamp_;
+  std::map<std::int64_t, DepthMesh> mesh_by_stamp_;
   render::FrameOutputs out_;
   bool warned_no_camera_ = false, warned_depth_size_ = false;
   node::Publisher<foxglove::RawImage> composite_pub_, key_pub_, mask_pub_;
@@ -312,6 +352,10 @@ int run_bus(int argc, char** argv) {
                       "or P (rectified images)")
       .declare_string("camera_frame", "", "optical frame of the camera; empty: the calibration's")
       .declare_string("model_dir", "", "directory for relative model_uri of /scene/objects")
+      .declare_double("max_input_age_ms", 200.0,
+                      "an image without a depth map / mesh of its own stamp uses the latest older "
+                      "one at most this much older (capture stamps), else none",
+                      {0.0, 1e7})
       .declare_double("near_m", 0.05, "near clip, metres", {1e-4, 1e3})
       .declare_double("far_m", 100.0, "far clip, metres", {1e-3, 1e6})
       .declare_bool("cull_back_faces", true, "skip back faces (off for open models)")

@@ -9,9 +9,16 @@
 //                                  the default; K for undistorted, P for rectified images)
 //        /tf                       foxglove.FrameTransforms: T_parent_child per frame; the
 //                                  camera pose (child = camera frame) and object poses
-//                                  (child = object id) override the scene's poses
-//        /stereo/depth             foxglove.RawImage 32FC1, metres, NaN unknown (latest used)
-//        /stereo/mesh              argraph.DepthMesh, camera frame (latest used)
+//                                  (child = object id) override the scene's poses; an image
+//                                  uses per child the latest transform at or before its
+//                                  capture stamp (the transform's timestamp, else the
+//                                  message's), the last 64 per child kept
+//        /stereo/depth             foxglove.RawImage 32FC1, metres, NaN unknown
+//        /stereo/mesh              argraph.DepthMesh, camera frame
+//                                  depth and mesh are kept by capture stamp (the last 8): an
+//                                  image uses the one of its own stamp, else the latest older
+//                                  one at most `max_input_age_ms` older, else none, whatever
+//                                  order they arrive in
 //        /scene/objects            argraph.SceneObjects (latched): VIRTUAL objects are drawn,
 //                                  REAL ones are phantoms; box_size or model_uri (relative to
 //                                  the `model_dir` parameter), colour and occlusion override

@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -173,6 +174,113 @@ TEST(OcclusionRendererBus, RendersSceneObjectsHiddenByTheDepthMapAndFollowsTf) {
   EXPECT_EQ(mask.at<uchar>(60, 135), 0);
   EXPECT_EQ(mask.at<uchar>(60, 41), 0);   // mirror of the hidden part
   EXPECT_EQ(mask.at<uchar>(60, 24), 255);  // mirror of the visible part
+  EXPECT_TRUE(child.alive());
+  EXPECT_EQ(child.stop(), 0);
+}
+
+// Depth maps and /tf published out of order: each image is drawn with the depth map and the
+// poses of its own capture stamp, not with whatever arrived last; without one of its own it
+// takes the latest older one within max_input_age_ms, and no depth map beyond that age.
+TEST(OcclusionRendererBus, MatchesDepthAndTfToTheImageStampWhateverTheirArrivalOrder) {
+  const std::string graph = "render_stamp_" + std::to_string(::getpid());
+  node::NodeOptions o;
+  o.name = "render_stamp_test";
+  o.graph = graph;
+  o.status_period = 0ms;
+  o.handle_signals = false;
+  auto made = node::Node::create(o);
+  ASSERT_TRUE(made) << made.error().message;
+  node::Node& n = **made;
+
+  scene::CameraModel cam = scene::CameraModel::pinhole(160, 120, 150, 150, 79.5, 59.5);
+  cam.frame_id = "camera_left";
+  const cv::Mat near_wall(120, 160, CV_32FC1, cv::Scalar(1.0));  // hides the cube (z 1.3..1.7)
+  const cv::Mat far_wall(120, 160, CV_32FC1, cv::Scalar(3.0));   // behind it
+  const cv::Mat image(120, 160, CV_8UC3, cv::Scalar(40, 90, 140));
+  bus::TopicOptions latched;
+  latched.history_depth = 1;
+  latched.slot_bytes = 64 << 10;
+  bus::TopicOptions big;
+  big.slot_bytes = 160 * 120 * 4 + (64 << 10);
+  auto cal = n.advertise<foxglove::CameraCalibration>("/camera/left/calibration", latched);
+  auto objects = n.advertise<argraph::SceneObjects>("/scene/objects", latched);
+  auto img = n.advertise<foxglove::RawImage>("/camera/left/image", big);
+  auto dep = n.advertise<foxglove::RawImage>("/stereo/depth", big);
+  auto tf = n.advertise<foxglove::FrameTransforms>("/tf");
+  ASSERT_TRUE(cal && objects && img && dep && tf);
+  ASSERT_TRUE(cal->build_and_publish(1, [&](auto& b) { return convert::build_calibration(b, cam, 1); }));
+  ASSERT_TRUE(objects->build_and_publish(1, [&](auto& b) {
+    std::vector<flatbuffers::Offset<argraph::SceneObject>> v{
+        scene_object(b, "cube", argraph::ObjectRole::VIRTUAL, {0.4, 0.4, 0.4}, {0.3, 0, 1.5}, {1, 0, 0, 1})};
+    return argraph::CreateSceneObjectsDirect(b, 1, &v);
+  }));
+  std::map<std::int64_t, cv::Mat> masks;
+  auto sub_mask = n.subscribe<foxglove::RawImage>("/render/mask", [&](const foxglove::RawImage& m, const bus::Sample& s) {
+    auto v = convert::image_view(m);
+    ASSERT_TRUE(v);
+    v->copyTo(masks[s.stamp_ns()]);
+  });
+  ASSERT_TRUE(sub_mask);
+  NodeProcess child({std::string(ARGRAPH_BIN_DIR) + "/occlusion_renderer", "--param", "mode=zbuffer",
+                     "--param", "publish_mask=true", "--param", "max_input_age_ms=10"},
+                    graph);
+  ASSERT_GT(child.pid(), 0);
+  auto publish_image = [&](std::int64_t stamp) {
+    return bool(img->build_and_publish(stamp, [&](auto& b) { return convert::build_image(b, image, "bgr8", "camera_left", stamp); }));
+  };
+  // Renders the image of `stamp` and returns its mask (empty after `wait`).
+  auto render = [&](std::int64_t stamp, std::chrono::milliseconds wait = 20s) {
+    EXPECT_TRUE(publish_image(stamp));
+    const auto deadline = std::chrono::steady_clock::now() + wait;
+    while (!masks.count(stamp) && std::chrono::steady_clock::now() < deadline) (void)n.spin_once(20ms);
+    return masks.count(stamp) ? masks[stamp] : cv::Mat();
+  };
+  const std::int64_t s1 = 1'000'000'000, s2 = s1 + 40'000'000;
+  // Warm-up until the node has the calibration and the scene (the cube at x = 0.3, visible).
+  std::int64_t warm = s1 - 900'000'000;
+  for (const auto deadline = std::chrono::steady_clock::now() + 30s; std::chrono::steady_clock::now() < deadline; ++warm) {
+    const cv::Mat m = render(warm, 200ms);
+    if (!m.empty() && m.at<uchar>(60, 135) == 255) break;
+  }
+  ASSERT_LT(warm, s1 - 800'000'000) << "the node never drew the scene";
+
+  auto publish_tf = [&](std::int64_t stamp, double x) {
+    return bool(tf->build_and_publish(stamp, [&](auto& b) {
+      scene::Pose T = scene::Pose::Identity();
+      T.translation() = Eigen::Vector3d(x, 0, 1.5);
+      std::vector<flatbuffers::Offset<foxglove::FrameTransform>> v{
+          convert::build_transform(b, T, "camera_left", "cube", stamp)};
+      return foxglove::CreateFrameTransformsDirect(b, &v);
+    }));
+  };
+  auto publish_depth = [&](std::int64_t stamp, const cv::Mat& d) {
+    return bool(dep->build_and_publish(stamp, [&](auto& b) { return convert::build_image(b, d, "32FC1", "camera_left", stamp); }));
+  };
+  // The later frame's inputs first: s2 hides the cube behind a near wall and moves it left.
+  ASSERT_TRUE(publish_depth(s2, near_wall));
+  ASSERT_TRUE(publish_tf(s2, -0.3));
+  ASSERT_TRUE(publish_depth(s1, far_wall));
+  ASSERT_TRUE(publish_tf(s1, 0.3));
+  for (int i = 0; i < 10; ++i) (void)n.spin_once(20ms);
+
+  const cv::Mat m1 = render(s1);
+  ASSERT_FALSE(m1.empty());
+  EXPECT_EQ(m1.at<uchar>(60, 135), 255) << "image s1 must use depth s1 (far) and the pose of s1";
+  EXPECT_EQ(m1.at<uchar>(60, 24), 0);
+  const cv::Mat m2 = render(s2);
+  ASSERT_FALSE(m2.empty());
+  EXPECT_EQ(cv::countNonZero(m2), 0) << "image s2 must use depth s2 (near wall)";
+  const cv::Mat m3 = render(s1 + 5'000'000);  // between: the latest older inputs are s1's
+  ASSERT_FALSE(m3.empty());
+  EXPECT_EQ(m3.at<uchar>(60, 135), 255);
+  EXPECT_EQ(m3.at<uchar>(60, 24), 0);
+  const cv::Mat m4 = render(s2 + 5'000'000);  // 5 ms after s2: depth s2 still applies
+  ASSERT_FALSE(m4.empty());
+  EXPECT_EQ(cv::countNonZero(m4), 0);
+  const cv::Mat m5 = render(s2 + 50'000'000);  // 50 ms after: too old, no depth; pose of s2
+  ASSERT_FALSE(m5.empty());
+  EXPECT_EQ(m5.at<uchar>(60, 24), 255);
+  EXPECT_EQ(m5.at<uchar>(60, 135), 0);
   EXPECT_TRUE(child.alive());
   EXPECT_EQ(child.stop(), 0);
 }
