@@ -1,5 +1,8 @@
 // bag_recorder: `argraph bag record` as a node for launch files. Records until SIGINT/SIGTERM
-// (the launcher stops it last-started-first), then writes the summary.
+// (the launcher stops it last-started-first), then writes the summary. The output's folder
+// is created when missing (exit 1 naming it when that fails).
+#include <filesystem>
+#include <system_error>
 #include <thread>
 
 #include <argraph/bag/recorder.h>
@@ -22,6 +25,17 @@ int main(int argc, char** argv) {
   const node::Params& p = n.params();
   bag::RecorderOptions o;
   o.output_path = p.get_string("output");
+  if (o.output_path.empty()) return n.log().error("parameter output: expected a file path"), 2;
+  const std::filesystem::path folder = std::filesystem::path(o.output_path).parent_path();
+  if (!folder.empty()) {
+    std::error_code ec;
+    std::filesystem::create_directories(folder, ec);
+    if (ec || !std::filesystem::is_directory(folder)) {
+      return n.log().error("cannot create the folder '{}' of output '{}': {}", folder.string(),
+                           o.output_path, ec ? ec.message() : "not a directory"),
+             1;
+    }
+  }
   o.topics = p.get_string_list("topics");
   o.all = o.topics.empty();
   auto compression = bag::parse_compression(p.get_string("compression"));
@@ -40,7 +54,7 @@ int main(int argc, char** argv) {
   stop = true;
   t.join();
   if (!stats) return n.log().error("{}", stats.error().message), 1;
-  n.log().info("recorded {} messages ({} bytes, {} dropped) into {}", stats->messages,
-               stats->bytes, stats->dropped, o.output_path);
+  n.log().info("recorded {} messages ({} bytes, {} dropped) into {}", stats->messages, stats->bytes,
+               stats->dropped, o.output_path);
   return stats->dropped ? 1 : 0;
 }
