@@ -4,7 +4,9 @@
 //                      the raw write speed measured just before in the same run
 //   bag_record_bus     the same frames published on the bus (reliable) and recorded by the
 //                      Recorder core in another thread (lz4)
-//   bag_replay_jitter  Player at 30 Hz: |actual - recorded| inter-arrival at a subscriber
+//   bag_replay_jitter  Player at 30 Hz: |actual - recorded| inter-arrival at a subscriber, for
+//                      spin_before 200 us (the old default) and 1 ms (the default), and with
+//                      SCHED_FIFO; player_cpu_pct = CPU time of the replay thread / wall time
 //   bag_lockstep       lockstep replay rate through player -> relay -> relay -> relay -> recorder
 //                      (real processes, nodes/relay) and whether 3 replays gave identical outputs
 // Record rows are the best of 3 interleaved runs of raw and MCAP writes (shared machine).
@@ -12,7 +14,7 @@
 // resized to 640 x 480 RGB8 ("frames_from":"vtest.avi"); without opencv-doc, synthetic
 // gradient frames with sensor noise ("frames_from":"synthetic", said in every row).
 // Usage: bench_bag [--dir DIR] [--frames N] [--quick] [--only record,bus,jitter,lockstep]
-//        [--writer-threads N]   (DIR default: /tmp)
+//        [--writer-threads N] [--spin-us 200,1000]   (DIR default: /tmp)
 #include <fcntl.h>
 #include <pthread.h>
 #include <sched.h>
@@ -201,7 +203,7 @@ double pct(std::vector<double> v, double p) {
   return v[std::min(i, v.size() - 1)];
 }
 
-void replay_jitter(const std::string& dir, int n, int rt_priority) {
+void replay_jitter(const std::string& dir, int n, int rt_priority, int spin_us) {
   const std::string path = dir + "/bench_bag_30hz.mcap";
   write_clock_file(path, "/cam", n, 33'333'333);
   const bus::Graph g{"benchbagj_" + std::to_string(::getpid())};
@@ -212,6 +214,7 @@ void replay_jitter(const std::string& dir, int n, int rt_priority) {
   po.path = path;
   po.graph = g;
   po.realtime_priority = rt_priority;
+  po.spin_before = std::chrono::microseconds(spin_us);
   auto player = bag::Player::create(po);
   if (!sub || !player) return;
   std::vector<std::int64_t> at;
@@ -230,18 +233,23 @@ void replay_jitter(const std::string& dir, int n, int rt_priority) {
       }
     }
   });
+  timespec c0{}, c1{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c0);
   auto rep = player->run();
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c1);
+  const double cpu_s = double(c1.tv_sec - c0.tv_sec) + double(c1.tv_nsec - c0.tv_nsec) * 1e-9;
   t.join();
   std::vector<double> err_us;
   for (std::size_t i = 1; i < at.size(); ++i) {
     err_us.push_back(std::fabs(double(at[i] - at[i - 1]) - 33'333'333.0) * 1e-3);
   }
   std::printf(
-      "{\"bench\":\"bag_replay_jitter\",\"rate_hz\":30,\"realtime\":%s,\"messages\":%zu,"
-      "\"p50_us\":%.1f,\"p99_us\":%.1f,\"max_us\":%.1f,\"publish_lateness_p99_us\":%.1f}\n",
-      rep && rep->realtime ? "true" : "false", at.size(), pct(err_us, 0.5), pct(err_us, 0.99),
-      err_us.empty() ? 0.0 : *std::max_element(err_us.begin(), err_us.end()),
-      rep ? rep->lateness_p99_us : -1.0);
+      "{\"bench\":\"bag_replay_jitter\",\"rate_hz\":30,\"realtime\":%s,\"spin_before_us\":%d,"
+      "\"messages\":%zu,\"p50_us\":%.1f,\"p99_us\":%.1f,\"max_us\":%.1f,"
+      "\"publish_lateness_p99_us\":%.1f,\"player_cpu_pct\":%.1f}\n",
+      rep && rep->realtime ? "true" : "false", spin_us, at.size(), pct(err_us, 0.5),
+      pct(err_us, 0.99), err_us.empty() ? 0.0 : *std::max_element(err_us.begin(), err_us.end()),
+      rep ? rep->lateness_p99_us : -1.0, rep && rep->wall_s > 0 ? 100.0 * cpu_s / rep->wall_s : 0.0);
   std::fflush(stdout);
   fs::remove(path);
 }
@@ -349,6 +357,7 @@ int main(int argc, char** argv) {
   int frames = 300;
   bool quick = false;
   std::string only = "record,bus,jitter,lockstep";
+  std::vector<int> spins = {200, 1000};  // jitter rows: spin_before, us (the last also SCHED_FIFO)
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--dir" && i + 1 < argc)
@@ -361,7 +370,15 @@ int main(int argc, char** argv) {
       only = argv[++i];
     else if (a == "--writer-threads" && i + 1 < argc)
       g_writer_threads = std::atoi(argv[++i]);
-    else {
+    else if (a == "--spin-us" && i + 1 < argc) {
+      spins.clear();
+      std::string list = argv[++i];
+      for (std::size_t at = 0; at <= list.size();) {
+        const std::size_t comma = std::min(list.find(',', at), list.size());
+        spins.push_back(std::atoi(list.substr(at, comma - at).c_str()));
+        at = comma + 1;
+      }
+    } else {
       std::fprintf(stderr, "bench_bag: unknown argument '%s' (see the header of bench_bag.cpp)\n",
                    a.c_str());
       return 2;
@@ -437,8 +454,9 @@ int main(int argc, char** argv) {
     std::fflush(stdout);
   }
   if (want("jitter")) {
-    replay_jitter(dir, quick ? 60 : 150, 0);
-    replay_jitter(dir, quick ? 60 : 150, 20);
+    // The previous default (200 us of spin) next to the current one, then SCHED_FIFO.
+    for (int spin : spins) replay_jitter(dir, quick ? 60 : 150, 0, spin);
+    replay_jitter(dir, quick ? 60 : 150, 20, spins.back());
   }
   if (want("lockstep")) lockstep(dir, quick ? 100 : 300);
   return 0;

@@ -19,12 +19,19 @@ int main(int argc, char** argv) {
   params.declare_string_list("topics", {}, "only these recorded topics (empty: all)");
   params.declare_bool("clock", false, "publish log time on /clock");
   params.declare_bool("lockstep", false, "send each message when the graph is idle again");
-  params.declare_double("lockstep_timeout_s", 30, "longest wait for the graph per message", {0.01, 3600});
-  params.declare_double("wait_for_subscribers_s", 10, "wait this long for subscribers first", {0, 3600});
-  params.declare_string_list("wait_for_nodes", {}, "before playing, wait until each of these nodes "
-                             "(full names) reports on /argraph/status, i.e. is set up and spinning");
+  params.declare_double("lockstep_timeout_s", 30, "longest wait for the graph per message",
+                        {0.01, 3600});
+  params.declare_double("wait_for_subscribers_s", 10, "wait this long for subscribers first",
+                        {0, 3600});
+  params.declare_string_list(
+      "wait_for_nodes", {},
+      "before playing, wait until each of these nodes "
+      "(full names) reports on /argraph/status, i.e. is set up and spinning");
   params.declare_double("start_s", 0, "skip this many seconds of the file", {0, 1e9});
   params.declare_double("duration_s", -1, "play at most this many seconds (<0: all)");
+  params.declare_int("spin_us", 1000,
+                     "timed mode: sleep until this long before each message, then spin to it, us",
+                     {0, 1000000});
   auto started = node::start_node(argc, argv, "bag_player", std::move(params),
                                   "Replays an MCAP file on the bus (lockstep optional)");
   if (!started.node) return started.exit_code;
@@ -37,11 +44,13 @@ int main(int argc, char** argv) {
   o.topics = p.get_string_list("topics");
   o.clock = p.get_bool("clock");
   o.lockstep = p.get_bool("lockstep");
-  o.lockstep_timeout = std::chrono::milliseconds(std::int64_t(1000 * p.get_double("lockstep_timeout_s")));
+  o.lockstep_timeout =
+      std::chrono::milliseconds(std::int64_t(1000 * p.get_double("lockstep_timeout_s")));
   o.wait_for_subscribers =
       std::chrono::milliseconds(std::int64_t(1000 * p.get_double("wait_for_subscribers_s")));
   o.start_s = p.get_double("start_s");
   o.duration_s = p.get_double("duration_s");
+  o.spin_before = std::chrono::microseconds(p.get_int("spin_us"));
   o.graph = n.graph();
   // Nodes report on /argraph/status only once their executor spins, so every subscription
   // they make during set-up exists by then: a lockstep replay counts all of them.

@@ -2,11 +2,13 @@
 
 #include <pthread.h>
 #include <sched.h>
+#include <sys/prctl.h>
 #include <time.h>
 
 #include <algorithm>
 #include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <optional>
 #include <set>
 
@@ -33,7 +35,11 @@ bool PlayerOptions::IsValid(std::string* error) const {
     if (a.empty() || b.empty() || b[0] != '/') return bad("bad remap '" + a + ":=" + b + "'");
   }
   if (lockstep_timeout.count() <= 0) return bad("lockstep_timeout must be > 0");
-  if (realtime_priority < 0 || realtime_priority > 99) return bad("realtime_priority must be in [0, 99]");
+  if (realtime_priority < 0 || realtime_priority > 99)
+    return bad("realtime_priority must be in [0, 99]");
+  if (spin_before.count() < 0 || spin_before > std::chrono::seconds(1))
+    return bad("spin_before must be in [0, 1 s], got " + std::to_string(spin_before.count()) +
+               " us");
   return true;
 }
 
@@ -53,18 +59,25 @@ std::uint64_t to_u64(const std::string& s) {
   return end && *end == 0 ? std::uint64_t(v) : 0;
 }
 
-void sleep_until_ns(std::int64_t deadline_ns) {
-  // Sleep to ~200 us before the deadline, then spin: the wake-up latency of a loaded VM
-  // would otherwise show up as jitter.
-  constexpr std::int64_t kSpinNs = 200000;
-  const std::int64_t coarse = deadline_ns - kSpinNs;
+void cpu_relax() {
+#if defined(__x86_64__) || defined(__i386__)
+  __builtin_ia32_pause();
+#elif defined(__aarch64__)
+  asm volatile("yield");
+#endif
+}
+
+// Sleeps (clock_nanosleep, TIMER_ABSTIME on CLOCK_MONOTONIC: steady_now_ns()'s clock) until
+// `spin_ns` before the deadline, then spins to it: the wake-up latency of the sleep (timer
+// slack, scheduler) is absorbed by the spin instead of showing up as jitter.
+void sleep_until_ns(std::int64_t deadline_ns, std::int64_t spin_ns) {
+  const std::int64_t coarse = deadline_ns - spin_ns;
   if (steady_now_ns() < coarse) {
     timespec ts{time_t(coarse / 1000000000), long(coarse % 1000000000)};
     while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
     }
   }
-  while (steady_now_ns() < deadline_ns) {
-  }
+  while (steady_now_ns() < deadline_ns) cpu_relax();
 }
 
 double percentile(std::vector<double> v, double p) {
@@ -226,11 +239,10 @@ struct Player::Impl {
         return {};
       }
       if (steady_now_ns() > deadline) {
-        return fail(Error::kTimeout,
-                    "lockstep: the graph was not quiescent " +
-                        std::to_string(opt.lockstep_timeout.count()) +
-                        " ms after the last message; still waiting on " + pending +
-                        " (do those nodes run with ARGRAPH_LOCKSTEP=1?)");
+        return fail(Error::kTimeout, "lockstep: the graph was not quiescent " +
+                                         std::to_string(opt.lockstep_timeout.count()) +
+                                         " ms after the last message; still waiting on " + pending +
+                                         " (do those nodes run with ARGRAPH_LOCKSTEP=1?)");
       }
       if (acks) (void)acks->wait(std::chrono::microseconds(500));
     }
@@ -247,8 +259,9 @@ struct Player::Impl {
     return {};
   }
 
-  BagResult<void> for_each(const MessageFilter& f,
-                           const std::function<bool(const mcap::Channel&, const mcap::Message&)>& fn) {
+  BagResult<void> for_each(
+      const MessageFilter& f,
+      const std::function<bool(const mcap::Channel&, const mcap::Message&)>& fn) {
     if (indexed) return indexed->read_messages(f, fn);
     auto sr = StreamReader::open(opt.path);
     if (!sr) return unexpected(sr.error());
@@ -324,7 +337,8 @@ BagResult<PlayReport> Player::run(const std::atomic<bool>* stop,
   if (s.opt.lockstep) {
     bus::SubscriberOptions so;
     so.reliability = bus::Reliability::kReliable;
-    auto a = bus::Subscriber::create(s.opt.graph, kLockstepTopic, bus::type_id<argraph::LockstepAck>(), so);
+    auto a = bus::Subscriber::create(s.opt.graph, kLockstepTopic,
+                                     bus::type_id<argraph::LockstepAck>(), so);
     if (!a) return fail(Error::kBus, "lockstep acks: " + a.error().message);
     s.acks.emplace(std::move(*a));
   }
@@ -335,8 +349,9 @@ BagResult<PlayReport> Player::run(const std::atomic<bool>* stop,
     if (!o) return unexpected(o.error());
   }
   if (s.opt.wait_for_subscribers.count() > 0) {
-    const std::int64_t until = steady_now_ns() + std::chrono::duration_cast<std::chrono::nanoseconds>(
-                                                      s.opt.wait_for_subscribers).count();
+    const std::int64_t until =
+        steady_now_ns() +
+        std::chrono::duration_cast<std::chrono::nanoseconds>(s.opt.wait_for_subscribers).count();
     while (steady_now_ns() < until) {
       bool all = true;
       for (auto& [id, o] : s.outs) all = all && o.pub.subscriber_count() > 0;
@@ -377,6 +392,18 @@ BagResult<PlayReport> Player::run(const std::atomic<bool>* stop,
       if (on) pthread_setschedparam(pthread_self(), policy, &param);
     }
   } restore{rep.realtime, old_policy, old_param};
+  // 1 ns timer slack for the replay thread (default 50 us), so the coarse sleep ends on time.
+  const int old_slack = prctl(PR_GET_TIMERSLACK, 0, 0, 0, 0);
+  if (!s.opt.lockstep) prctl(PR_SET_TIMERSLACK, 1UL, 0, 0, 0);
+  struct RestoreSlack {
+    int slack;
+    bool on;
+    ~RestoreSlack() {
+      if (on && slack > 0) prctl(PR_SET_TIMERSLACK, static_cast<unsigned long>(slack), 0, 0, 0);
+    }
+  } restore_slack{old_slack, !s.opt.lockstep};
+  const std::int64_t spin_ns =
+      std::chrono::duration_cast<std::chrono::nanoseconds>(s.opt.spin_before).count();
   const std::int64_t wall0 = steady_now_ns();
 
   do {
@@ -395,10 +422,24 @@ BagResult<PlayReport> Player::run(const std::atomic<bool>* stop,
         failed = o.error();
         return false;
       }
+      // Loan the slot and copy the message in before waiting for its deadline, so only
+      // publish() itself is left for the deadline.
+      if (m.data.size() > (*o)->pub.slot_bytes()) {
+        failed = Failure<Error>{Error::kBus,
+                                (*o)->topic + ": message of " + std::to_string(m.data.size()) +
+                                    " bytes does not fit the topic's " +
+                                    std::to_string((*o)->pub.slot_bytes()) + " B slots"};
+        return false;
+      }
+      auto loan = (*o)->pub.loan();
+      if (!loan) {
+        failed = Failure<Error>{Error::kBus, (*o)->topic + ": " + loan.error().message};
+        return false;
+      }
+      if (!m.data.empty()) std::memcpy(loan->buffer().data(), m.data.data(), m.data.size());
       if (!s.opt.lockstep) {
-        const std::int64_t deadline =
-            t0 + std::int64_t(double(m.log_time_ns - l0) / s.opt.rate);
-        sleep_until_ns(deadline);
+        const std::int64_t deadline = t0 + std::int64_t(double(m.log_time_ns - l0) / s.opt.rate);
+        sleep_until_ns(deadline, spin_ns);
         lateness.push_back(double(steady_now_ns() - deadline) * 1e-3);
       }
       if (s.clock_pub) {
@@ -407,9 +448,7 @@ BagResult<PlayReport> Player::run(const std::atomic<bool>* stop,
           return false;
         }
       }
-      auto pr = (*o)->pub.publish_copy(
-          std::span<const std::byte>(reinterpret_cast<const std::byte*>(m.data.data()), m.data.size()),
-          std::int64_t(m.publish_time_ns));
+      auto pr = (*o)->pub.publish(std::move(*loan), m.data.size(), std::int64_t(m.publish_time_ns));
       if (!pr) {
         failed = Failure<Error>{Error::kBus, (*o)->topic + ": " + pr.error().message};
         return false;

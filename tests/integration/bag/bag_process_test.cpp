@@ -10,6 +10,9 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
 #include <thread>
 
 #include <flatbuffers/flatbuffers.h>
@@ -471,4 +474,55 @@ TEST(Lockstep, ClockIsPublishedAndAckedBySimTimeNodes) {
   r1.signal(SIGTERM);
   r1.wait_exit();
   (void)bus::clean_dead_segments(g);
+}
+
+// ---- nodes/bag_recorder ------------------------------------------------------------------
+
+TEST(BagRecorderNode, CreatesTheMissingFolderOfItsOutput) {
+  TempDir dir;
+  const std::string out = dir.file("day1/run2/session.mcap");
+  const bus::Graph g = test_graph("recdir");
+  auto pub = bus::Publisher::create(g, "/tick", bus::type_id<argraph::Clock>());
+  ASSERT_TRUE(pub);
+  Child rec({bin("bag_recorder"), "--param", "output=" + out, "--param", "topics=[/tick]"},
+            {"ARGRAPH_GRAPH=" + g.name, "ARGRAPH_LOG_LEVEL=warn"});
+  ASSERT_TRUE(wait_until([&] { return pub->reliable_subscriber_count() >= 1; }, 20s))
+      << "the recorder did not subscribe /tick";
+  ASSERT_TRUE(pub->publish_copy(clock_msg(42), 42));
+  rec.signal(SIGTERM);  // what is published is still recorded before the summary
+  EXPECT_EQ(rec.wait_exit(), 0);
+  const auto msgs = messages_of(out, "/tick");
+  ASSERT_EQ(msgs.size(), 1u);
+  EXPECT_EQ(msgs[0].publish_time_ns, 42u);
+}
+
+TEST(BagRecorderNode, FolderThatCannotBeCreatedIsAnErrorNamingIt) {
+  TempDir dir;
+  const std::string file = dir.file("plain_file");
+  { std::ofstream(file) << "x"; }
+  const std::string out = file + "/sub/session.mcap";  // below a regular file
+  const std::string log = dir.file("stderr.txt");
+  const std::string cmd = bin("bag_recorder") + " --param output=" + out + " 2> " + log;
+  const int rc = std::system(("ARGRAPH_GRAPH=" + test_graph("recbad").name + " " + cmd).c_str());
+  ASSERT_TRUE(WIFEXITED(rc));
+  EXPECT_EQ(WEXITSTATUS(rc), 1);
+  std::ifstream f(log);
+  const std::string err((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  EXPECT_NE(err.find("cannot create the folder '" + file + "/sub' of output '" + out + "'"),
+            std::string::npos)
+      << err;
+  EXPECT_FALSE(std::filesystem::exists(out));
+}
+
+TEST(PlayerOptions, SpinBeforeOutsideZeroToOneSecondIsRefusedWithItsValue) {
+  bag::PlayerOptions o;
+  o.path = "x.mcap";
+  std::string why;
+  EXPECT_TRUE(o.IsValid(&why)) << why;
+  EXPECT_EQ(o.spin_before, std::chrono::microseconds(1000));
+  o.spin_before = std::chrono::microseconds(-1);
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("spin_before must be in [0, 1 s], got -1 us"), std::string::npos) << why;
+  o.spin_before = std::chrono::microseconds(1000001);
+  EXPECT_FALSE(o.IsValid(&why));
 }

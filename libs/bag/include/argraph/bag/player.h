@@ -3,7 +3,9 @@
 // file on the bus with their recorded timing.
 //
 // Timing: message i is published at the absolute deadline t0 + (log_time_i - log_time_0) /
-// rate (CLOCK_MONOTONIC; sleep until ~200 us before, then spin), so errors never accumulate;
+// rate, so errors never accumulate: its slot is loaned and filled first, then the replay
+// thread sleeps (clock_nanosleep TIMER_ABSTIME on CLOCK_MONOTONIC, 1 ns timer slack) until
+// spin_before ahead of the deadline and spins (cpu pause) to it, then publishes.
 // PlayReport::lateness_* says how far after its deadline each message went out.
 // Topics: each channel is republished on its topic (after remaps) with the recorded type
 // (channel metadata "type"/"schema_hash", else the schema name) and slot size (metadata
@@ -63,6 +65,10 @@ struct PlayerOptions {
   /// > 0: run the replay thread SCHED_FIFO at this priority (1..99) for steadier timing on a
   /// loaded machine; if the system refuses, replay goes on normally (PlayReport::realtime).
   int realtime_priority = 0;
+  /// Timed mode: sleep until this long before each deadline, then spin to it. Longer absorbs
+  /// slower wake-ups and costs more CPU (spin_before x message rate: 3 % of a core at 30 Hz
+  /// with 1 ms); 0 = sleep only. In [0, 1 s].
+  std::chrono::microseconds spin_before{1000};
   /// The graph to publish into.
   bus::Graph graph = bus::Graph::from_environment();
   bool IsValid(std::string* error) const;
