@@ -16,6 +16,7 @@ args:
   mode: {default: zbuffer, doc: "occlusion mode: none, model, zbuffer, mesh, mixed"}
   stereo_exec: {default: stereo_depth, doc: "executable of the depth node"}
   num_disparities: {default: 128, doc: "disparities searched by stereo_depth"}
+  wait_for: {default: "[/stereo/mesh]", doc: "topics the scenario's frame barrier also waits for (\"[]\" for a depth node without a mesh)"}
 nodes:
   - name: session_recorder
     exec: bag_recorder
@@ -33,6 +34,7 @@ nodes:
     exec: scenario
     params:
       scene: $(arg scene)
+      wait_for: $(arg wait_for)
   - name: placement
     env: {ARGRAPH_LOCKSTEP: "1"}
     exec: placement_solver

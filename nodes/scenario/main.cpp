@@ -6,8 +6,12 @@
 // Frame barrier: the left image of a frame is held until the placement results of that
 // frame's requests are in, then republished on `image_out` (default /scenario/image). A
 // renderer fed from there draws each frame with its own depth map and resting poses, which
-// makes lockstep replays reproduce every composite exactly.
+// makes lockstep replays reproduce every composite exactly. `wait_for` names more topics
+// (e.g. /stereo/mesh for mesh occlusion) whose message of the same capture stamp must have
+// come before the image goes out; an image still waiting when `max_held` newer frames are
+// held is released anyway, with a warning that names what it lacked.
 #include <map>
+#include <set>
 
 #include <argraph/msgs/PlacementRequest_generated.h>
 #include <argraph/msgs/PlacementResult_generated.h>
@@ -44,6 +48,10 @@ int main(int argc, char** argv) {
   params.declare_int("max_steps", 20000, "step budget of each placement", {1, 1e7});
   params.declare_string("image_in", "/camera/left/image", "images to hold back (empty: no barrier)");
   params.declare_string("image_out", "/scenario/image", "where held images are republished");
+  params.declare_string_list("wait_for", {}, "topics whose message of a frame's stamp must "
+                             "come before its image is released (e.g. /stereo/mesh)");
+  params.declare_int("max_held", 4, "images held at most; the oldest then goes out as is",
+                     {1, 1000});
   auto started = node::start_node(argc, argv, "scenario", std::move(params),
                                   "Publishes the scene's objects and placement requests");
   if (!started.node) return started.exit_code;
@@ -79,13 +87,27 @@ int main(int argc, char** argv) {
   int drops = 0;
   for (const auto& o : scene->objects) drops += (o.drop && !o.real) ? 1 : 0;
 
-  // The frame barrier: held images by capture stamp, and results still awaited per stamp.
+  // The frame barrier: held images by capture stamp, results still awaited per stamp, and
+  // the stamps seen on each wait_for topic.
   std::map<std::int64_t, std::vector<std::byte>> held;
   std::map<std::int64_t, int> awaited;
+  const std::vector<std::string> wait_for = n.params().get_string_list("wait_for");
+  std::vector<std::set<std::int64_t>> seen(wait_for.size());
+  std::set<std::int64_t> triggered;  // stamps whose drop requests went out
+  const std::string trigger = n.params().get_string("trigger");
+  const std::size_t max_held = std::size_t(n.params().get_int("max_held"));
   node::RawPublisher image_pub;
-  auto release = [&](std::int64_t stamp) {
-    auto it = held.find(stamp);
-    if (it == held.end() || awaited.count(stamp)) return;
+  auto missing = [&](std::int64_t stamp) {
+    std::string out;
+    if (drops && !triggered.count(stamp)) out += " " + trigger;
+    if (awaited.count(stamp)) out += " placement results";
+    for (std::size_t i = 0; i < wait_for.size(); ++i) {
+      if (!seen[i].count(stamp)) out += " " + wait_for[i];
+    }
+    return out;
+  };
+  auto publish = [&](std::map<std::int64_t, std::vector<std::byte>>::iterator it) {
+    const std::int64_t stamp = it->first;
     if (!image_pub.valid()) {
       bus::TopicOptions t;
       t.slot_bytes = it->second.size() + (64 << 10);
@@ -94,14 +116,31 @@ int main(int argc, char** argv) {
       image_pub = std::move(*p);
     }
     if (auto r = image_pub.publish_bytes(it->second, stamp); !r) n.report_error(r.error().message);
-    held.erase(held.begin(), std::next(it));  // older frames that never got depth go too
+    // Older frames that never completed go too, and what was waited for them is forgotten.
+    held.erase(held.begin(), std::next(it));
+    awaited.erase(awaited.begin(), awaited.upper_bound(stamp));
+    triggered.erase(triggered.begin(), triggered.upper_bound(stamp));
+    for (auto& s : seen) s.erase(s.begin(), s.upper_bound(stamp));
+  };
+  auto remember = [](std::set<std::int64_t>& stamps, std::int64_t stamp) {
+    stamps.insert(stamp);
+    if (stamps.size() > 64) stamps.erase(stamps.begin());  // no image ever came for those
+  };
+  auto release = [&](std::int64_t stamp) {
+    auto it = held.find(stamp);
+    if (it != held.end() && missing(stamp).empty()) publish(it);
+    while (held.size() > max_held) {
+      n.log().warn("releasing the image of stamp {} without{}", held.begin()->first,
+                   missing(held.begin()->first));
+      publish(held.begin());
+    }
   };
   std::vector<node::Subscription> barrier;
   if (!n.params().get_string("image_in").empty()) {
     auto img = n.subscribe_raw(n.params().get_string("image_in"), bus::TypeId{},
                                [&](const bus::Sample& s) {
                                  held[s.stamp_ns()].assign(s.data().begin(), s.data().end());
-                                 if (!drops) release(s.stamp_ns());
+                                 release(s.stamp_ns());
                                });
     auto res = n.subscribe<argraph::PlacementResult>(
         "/placement/result", [&](const argraph::PlacementResult& r, const bus::Sample&) {
@@ -116,11 +155,21 @@ int main(int argc, char** argv) {
     if (!img || !res) return n.log().error("cannot subscribe the barrier topics"), 1;
     barrier.push_back(std::move(*img));
     barrier.push_back(std::move(*res));
+    for (std::size_t i = 0; i < wait_for.size(); ++i) {
+      auto w = n.subscribe_raw(wait_for[i], bus::TypeId{}, [&, i](const bus::Sample& s) {
+        if (!held.empty() && s.stamp_ns() < held.begin()->first) return;  // already gone
+        remember(seen[i], s.stamp_ns());
+        release(s.stamp_ns());
+      });
+      if (!w) return n.log().error("cannot subscribe {}: {}", wait_for[i], w.error().message), 1;
+      barrier.push_back(std::move(*w));
+    }
   }
 
   auto sub = n.subscribe_raw(
-      n.params().get_string("trigger"), bus::TypeId{}, [&](const bus::Sample& s) {
+      trigger, bus::TypeId{}, [&](const bus::Sample& s) {
         if (drops) awaited[s.stamp_ns()] = drops;
+        remember(triggered, s.stamp_ns());
         for (const auto& o : scene->objects) {
           if (!o.drop || o.real) continue;
           auto sent = request_pub->build_and_publish(s.stamp_ns(), [&](auto& b) {

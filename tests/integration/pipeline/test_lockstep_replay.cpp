@@ -56,7 +56,8 @@ std::vector<fs::path> files_of(const std::string& dir, const std::string& prefix
 /// (reports on /argraph/status), plays `session` with `argraph bag play --lockstep`, stops the
 /// graph with SIGTERM. Expects clean exits and no leftover segments.
 void replay(const std::string& session, const std::string& out_dir, const std::string& depth_exec,
-            const std::string& tag, bool delay_images = true) {
+            const std::string& tag, bool delay_images = true,
+            const std::string& mode = "zbuffer") {
   const std::string graph = unique_graph("ls" + tag);
   GraphEnv env(graph);
   {
@@ -71,7 +72,9 @@ void replay(const std::string& session, const std::string& out_dir, const std::s
     ASSERT_TRUE(status);
     LauncherProcess l({source_path("tests/integration/pipeline/graphs/lockstep_pipeline.yaml"),
                        "scene:=" + source_path("launch/scenes/synthetic_room.yaml"),
-                       "out:=" + out_dir, "depth_exec:=" + depth_exec,
+                       "out:=" + out_dir, "depth_exec:=" + depth_exec, "mode:=" + mode,
+                       // truth_depth publishes no mesh for the frame barrier to wait for
+                       std::string("wait_for:=") + (depth_exec == "truth_depth" ? "[]" : "[/stereo/mesh]"),
                        std::string("renderer_image:=") +
                            (delay_images ? "/scenario/image_delayed" : "/scenario/image")});
     const auto deadline = std::chrono::steady_clock::now() + 90s;
@@ -128,9 +131,9 @@ std::string LockstepReplay::session_;
 
 /// Replays twice and expects the same composites and masks, file by file.
 void expect_identical_replays(const std::string& session, const std::string& a, const std::string& b,
-                              bool delay_images) {
-  replay(session, a, "stereo_depth", delay_images ? "a" : "na", delay_images);
-  replay(session, b, "stereo_depth", delay_images ? "b" : "nb", delay_images);
+                              bool delay_images, const std::string& mode = "zbuffer") {
+  replay(session, a, "stereo_depth", (delay_images ? "a" : "na") + mode, delay_images, mode);
+  replay(session, b, "stereo_depth", (delay_images ? "b" : "nb") + mode, delay_images, mode);
   for (const std::string prefix : {"render_composite_", "render_mask_", "stereo_depth_"}) {
     const auto fa = files_of(a, prefix), fb = files_of(b, prefix);
     ASSERT_EQ(fa.size(), std::size_t(kFrames)) << prefix << " in " << a;
@@ -154,6 +157,14 @@ TEST_F(LockstepReplay, TwoReplaysOfTheStereoPipelineWriteByteIdenticalComposites
 TEST_F(LockstepReplay, TwoReplaysAreIdenticalWithoutTheImageDelay) {
   ASSERT_TRUE(recorded_);
   expect_identical_replays(session_, *dir_ / "nodelay_a", *dir_ / "nodelay_b", false);
+}
+
+// Mesh occlusion: the renderer draws each frame with the depth mesh of that frame, because
+// the scenario's frame barrier also waits for /stereo/mesh (stereo_depth publishes it after
+// the depth map that triggers the placements).
+TEST_F(LockstepReplay, TwoMeshModeReplaysAreIdentical) {
+  ASSERT_TRUE(recorded_);
+  expect_identical_replays(session_, *dir_ / "mesh_a", *dir_ / "mesh_b", false, "mesh");
 }
 
 TEST_F(LockstepReplay, TrueDepthNodeReplacesStereoDepthWithCompleteMaps) {

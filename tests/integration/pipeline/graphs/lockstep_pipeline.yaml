@@ -15,6 +15,7 @@ args:
   depth_exec: {default: stereo_depth, doc: "stereo_depth or truth_depth"}
   renderer_image: {default: /scenario/image_delayed, doc: "the renderer's image topic"}
   image_delay_ms: {default: 200, doc: "how long image_delay holds each image"}
+  wait_for: {default: "[/stereo/mesh]", doc: "topics the frame barrier also waits for"}
 nodes:
   - name: depth
     env: {ARGRAPH_LOCKSTEP: "1"}
@@ -24,6 +25,7 @@ nodes:
     exec: scenario
     params:
       scene: $(arg scene)
+      wait_for: $(arg wait_for)
   - name: placement
     env: {ARGRAPH_LOCKSTEP: "1"}
     exec: placement_solver
