@@ -3,12 +3,14 @@
 // the transfer floor in the same process: upload the RGB image (as BGRA) and the R32F depth,
 // read back RGBA8, draw nothing. One JSON line per configuration on stdout.
 //
-// Rows: "lod_px" is the renderer's level-of-detail budget (0 = full detail; one zbuffer row
+// Rows: "objects":0 (zbuffer only) is the renderer's fixed cost: image in, depth map up,
+// virtual layer back, composite made, nothing drawn. "lod_px" is the renderer's level-of-detail budget (0 = full detail; one zbuffer row
 // at 640x480 / 10 objects is repeated at full detail), "triangles_drawn" what it drew,
 // "ms" the median wall time, "cpu_ms" the mean process CPU time (all llvmpipe threads).
 //
-// Usage: bench_render [--quick]   (LP_NUM_THREADS defaults to 2 here: the CI machine has 2
-// cores; set it to override.)
+// Usage: bench_render [--quick | --loop SECONDS]   (LP_NUM_THREADS defaults to 2 here: the
+// CI machine has 2 cores; set it to override.) --loop renders only zbuffer at 640x480 with
+// 10 objects for SECONDS, for a profiler (perf record -g bench_render --loop 10).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -95,12 +97,14 @@ Timing transfer_floor(int w, int h, const cv::Mat& bgra, const cv::Mat& depth, d
 
 int main(int argc, char** argv) {
   const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
+  const double loop_s = argc > 2 && std::strcmp(argv[1], "--loop") == 0 ? std::atof(argv[2]) : 0.0;
   setenv("LP_NUM_THREADS", "2", 0);
   const char* lp = std::getenv("LP_NUM_THREADS");
   const double budget_ms = quick ? 150 : 600;
   const int sizes[2][2] = {{640, 480}, {1280, 720}};
   for (const auto& sz : sizes) {
     const int W = sz[0], H = sz[1];
+    if (loop_s > 0 && W != 640) break;
     const double f = 0.9 * W;
     const auto cam = scene::CameraModel::pinhole(W, H, f, f, (W - 1) / 2.0, (H - 1) / 2.0);
     auto r = render::OcclusionRenderer::create(cam);
@@ -155,7 +159,8 @@ int main(int argc, char** argv) {
                 "\"floor_cpu_ms\":%.3f,\"renderer\":\"%s\",\"platform\":\"%s\",\"lp_num_threads\":\"%s\"}\n",
                 W, H, floor_ms, fl.cpu_ms, info.gl_renderer.c_str(), info.platform.c_str(), lp ? lp : "");
     std::fflush(stdout);
-    for (const int n : {1, 10, 100}) {
+    for (const int n : {0, 1, 10, 100}) {
+      if (loop_s > 0 && n != 10) continue;
       // Spheres on a grid in a 1.2 x 0.9 m window at 1.5 .. 2.7 m: some hidden, some not.
       std::vector<render::VirtualObject> objects;
       const int cols = int(std::ceil(std::sqrt(n * 4.0 / 3.0)));
@@ -171,6 +176,7 @@ int main(int argc, char** argv) {
       for (auto mode : {render::OcclusionMode::kNone, render::OcclusionMode::kModel,
                         render::OcclusionMode::kZBuffer, render::OcclusionMode::kMesh,
                         render::OcclusionMode::kMixed}) {
+        if ((loop_s > 0 || n == 0) && mode != render::OcclusionMode::kZBuffer) continue;
         r->set_mode(mode);
         render::FrameInput in;
         in.image = image;
@@ -190,6 +196,13 @@ int main(int argc, char** argv) {
           }
           render::FrameOutputs out;
           bool ok = true;
+          if (loop_s > 0) {
+            if (rr != &*r) continue;
+            int frames = 0;
+            for (const auto t0 = Clock::now(); ms_since(t0) < loop_s * 1e3; ++frames) ok = ok && bool(rr->render(fin, {}, &out));
+            std::printf("{\"bench\":\"render_loop\",\"frames\":%d,\"ms\":%.3f}\n", frames, loop_s * 1e3 / frames);
+            return ok ? 0 : 1;
+          }
           const Timing t = time_frames([&] { ok = ok && bool(rr->render(fin, {}, &out)); }, 5, budget_ms);
           if (!ok) {
             std::fprintf(stderr, "bench_render: render failed\n");

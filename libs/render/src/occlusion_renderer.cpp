@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <vector>
 
 #include <epoxy/gl.h>
@@ -109,22 +110,25 @@ struct OcclusionRenderer::Impl {
   gl::ShaderProgram warp_pass;   // canvas key/mask -> camera geometry (distortion)
   GLint dp_ab = -1;
   GLuint empty_vao = 0;
-  gl::Texture2D depth_m_tex, depth_tex, composite_tex, key_tex, mask_tex;
-  bool cpu_depth = false;  // depth map converted on the CPU into depth_tex (see DepthUpload)
-  cv::Mat window_depth;    // this frame's depth map as window depth (cpu_depth)
+  // The virtual layer: key (RGBA8, B G R A; read only where the mask is set, never cleared)
+  // and mask (R8); the composite is made on the CPU from them and the camera image.
+  gl::Texture2D depth_m_tex, depth_tex, key_tex, mask_tex;
+  RendererOptions::DepthUpload depth_path = RendererOptions::DepthUpload::kFragmentTest;
+  cv::Mat window_depth;    // this frame's depth map as window depth (kCpu)
   gl::Framebuffer fbo;  // canvas size
   // Distortion only: the outputs in the camera's geometry, and per camera pixel its canvas
   // position (RG32F).
-  gl::Texture2D out_composite_tex, out_key_tex, out_mask_tex, warp_map_tex;
+  gl::Texture2D out_key_tex, out_mask_tex, warp_map_tex;
   gl::Framebuffer out_fbo;
   cv::Mat depth_canvas;  // this frame's depth map moved onto the canvas (distortion)
+  cv::Mat key_bgra, mask_staging;  // readback of the virtual layer
   std::unique_ptr<gl::MeshBuffer> depth_mesh;
   std::vector<GpuModel> models;
-  cv::Mat bgra;      // staging for image conversion and readback
   std::vector<glm::mat4> camera_from_object;  // per virtual object, this frame
 
   // Uniform locations.
   GLint sh_clip = -1, sh_cam = -1, sh_textured = -1, sh_color = -1, sh_light = -1, sh_ad = -1;
+  GLint sh_depth_test = -1, sh_depth_ab = -1;
   GLint do_clip = -1, do_cam = -1;
 
   explicit Impl(EglContext c) : context(std::move(c)) {}
@@ -135,10 +139,9 @@ struct OcclusionRenderer::Impl {
   RenderResult<void> resize(int w, int h) {
     depth_m_tex = gl::Texture2D(GL_R32F, w, h);
     depth_tex = gl::Texture2D(GL_DEPTH_COMPONENT32F, w, h);
-    composite_tex = gl::Texture2D(GL_RGBA8, w, h);
     key_tex = gl::Texture2D(GL_RGBA8, w, h);
     mask_tex = gl::Texture2D(GL_R8, w, h);
-    auto fb = gl::Framebuffer::create({&composite_tex, &key_tex, &mask_tex}, &depth_tex);
+    auto fb = gl::Framebuffer::create({&key_tex, &mask_tex}, &depth_tex);
     if (!fb) return unexpected(fb.error());
     fbo = std::move(*fb);
     return {};
@@ -148,7 +151,6 @@ struct OcclusionRenderer::Impl {
   // mask are sampled bilinearly by the warp pass.
   RenderResult<void> make_warp_targets() {
     const int w = projection.width_px, h = projection.height_px;
-    out_composite_tex = gl::Texture2D(GL_RGBA8, w, h);
     out_key_tex = gl::Texture2D(GL_RGBA8, w, h);
     out_mask_tex = gl::Texture2D(GL_R8, w, h);
     warp_map_tex = gl::Texture2D(GL_RG32F, w, h);
@@ -157,7 +159,7 @@ struct OcclusionRenderer::Impl {
       glTextureParameteri(t, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
       glTextureParameteri(t, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
     }
-    auto fb = gl::Framebuffer::create({&out_composite_tex, &out_key_tex, &out_mask_tex});
+    auto fb = gl::Framebuffer::create({&out_key_tex, &out_mask_tex});
     if (!fb) return unexpected(fb.error());
     out_fbo = std::move(*fb);
     return {};
@@ -230,6 +232,45 @@ void to_window_depth(const cv::Mat& depth_m, const PinholeProjection& p, cv::Mat
   });
 }
 
+// composite = image (BGR, grey or BGRA; black when empty) with the key's B G R where the mask
+// is set; key = the key's B G R where the mask is set, else black. Either may be null. Rows
+// split over OpenCV's threads.
+void compose(const cv::Mat& image, const cv::Mat& key_bgra, const cv::Mat& mask, cv::Mat* composite,
+             cv::Mat* key) {
+  if (composite) composite->create(mask.size(), CV_8UC3);
+  if (key) key->create(mask.size(), CV_8UC3);
+  const int channels = image.empty() ? 0 : image.channels();
+  cv::parallel_for_(cv::Range(0, mask.rows), [&](const cv::Range& rows) {
+    for (int v = rows.start; v < rows.end; ++v) {
+      const uchar* m = mask.ptr<uchar>(v);
+      const uchar* k = key_bgra.ptr<uchar>(v);
+      if (composite) {
+        uchar* c = composite->ptr<uchar>(v);
+        if (channels == 3) {
+          std::memcpy(c, image.ptr<uchar>(v), size_t(mask.cols) * 3);
+        } else if (channels == 4) {
+          const uchar* p = image.ptr<uchar>(v);
+          for (int u = 0; u < mask.cols; ++u) c[3 * u] = p[4 * u], c[3 * u + 1] = p[4 * u + 1], c[3 * u + 2] = p[4 * u + 2];
+        } else if (channels == 1) {
+          const uchar* p = image.ptr<uchar>(v);
+          for (int u = 0; u < mask.cols; ++u) c[3 * u] = c[3 * u + 1] = c[3 * u + 2] = p[u];
+        } else {
+          std::memset(c, 0, size_t(mask.cols) * 3);
+        }
+        for (int u = 0; u < mask.cols; ++u)
+          if (m[u]) c[3 * u] = k[4 * u], c[3 * u + 1] = k[4 * u + 1], c[3 * u + 2] = k[4 * u + 2];
+      }
+      if (key) {
+        uchar* o = key->ptr<uchar>(v);
+        for (int u = 0; u < mask.cols; ++u) {
+          const uchar on = m[u] ? 0xff : 0;
+          o[3 * u] = k[4 * u] & on, o[3 * u + 1] = k[4 * u + 1] & on, o[3 * u + 2] = k[4 * u + 2] & on;
+        }
+      }
+    }
+  });
+}
+
 glm::mat4 to_glm(const scene::Pose& T) {
   glm::mat4 m(1.0f);
   const Eigen::Matrix4d& M = T.matrix();
@@ -267,9 +308,9 @@ RenderResult<OcclusionRenderer> OcclusionRenderer::create(const scene::CameraMod
   impl->depth_pass = std::move(*zp);
   impl->dp_ab = impl->depth_pass.uniform("u_depth_ab");
   glCreateVertexArrays(1, &impl->empty_vao);
-  impl->cpu_depth = options.depth_upload == RendererOptions::DepthUpload::kCpu ||
-                    (options.depth_upload == RendererOptions::DepthUpload::kAuto &&
-                     impl->context.info().software);
+  impl->depth_path = options.depth_upload == RendererOptions::DepthUpload::kAuto
+                         ? RendererOptions::DepthUpload::kFragmentTest
+                         : options.depth_upload;
   auto dp = gl::ShaderProgram::create("depth-only", shaders::kObjectVertex, nullptr);
   if (!dp) return unexpected(dp.error());
   impl->shaded = std::move(*sh);
@@ -281,6 +322,8 @@ RenderResult<OcclusionRenderer> OcclusionRenderer::create(const scene::CameraMod
   I.sh_color = I.shaded.uniform("u_color_bgra");
   I.sh_light = I.shaded.uniform("u_light_c");
   I.sh_ad = I.shaded.uniform("u_ambient_diffuse");
+  I.sh_depth_test = I.shaded.uniform("u_depth_test");
+  I.sh_depth_ab = I.shaded.uniform("u_depth_ab");
   I.do_clip = I.depth_only.uniform("u_clip_from_object");
   I.do_cam = I.depth_only.uniform("u_camera_from_object");
   glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE);
@@ -469,29 +512,16 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
     need_mesh |= g == OcclusionMode::kMesh && !mesh.indices.empty();
   }
 
-  // --- uploads: the image straight into the composite (no colour pass), the depth map into
-  // an R32F texture for the depth pass ------------------------------------------------------
-  const cv::Mat* image_bgra = nullptr;
-  if (!frame.image.empty()) {
-    const cv::Mat* src = &frame.image;
-    if (frame.image.channels() != 4 || !frame.image.isContinuous()) {
-      if (frame.image.channels() == 4) {
-        frame.image.copyTo(I.bgra);
-      } else {
-        cv::cvtColor(frame.image, I.bgra,
-                     frame.image.channels() == 1 ? cv::COLOR_GRAY2BGRA : cv::COLOR_BGR2BGRA);
-      }
-      src = &I.bgra;
-    }
-    image_bgra = src;
-  }
+  // --- uploads: the depth map (metres, R32F) for the fragment test or the depth pass, or as
+  // window depth for the depth texture (kCpu); the camera image is never uploaded ----------
+  using DepthUpload = RendererOptions::DepthUpload;
   const cv::Mat* depth_m = &frame.depth_m;
   if (need_depth && I.warp) {  // the depth map lives in the camera's geometry: onto the canvas
     cv::remap(frame.depth_m, I.depth_canvas, I.warp->image_from_canvas_x, I.warp->image_from_canvas_y,
               cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(std::nan("")));
     depth_m = &I.depth_canvas;
   }
-  if (need_depth && I.cpu_depth) {
+  if (need_depth && I.depth_path == DepthUpload::kCpu) {
     to_window_depth(*depth_m, I.canvas, &I.window_depth);
   } else if (need_depth) {
     const cv::Mat d = depth_m->isContinuous() ? *depth_m : depth_m->clone();
@@ -506,30 +536,29 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
   out->stats = FrameStats{};
   out->stats.passes = int(groups.size());
   I.stats = &out->stats;
-  const unsigned selected = (select.composite ? 1u : 0u) | (select.key ? 2u : 0u) | (select.mask ? 4u : 0u);
+  // Attachment 0 is the key, 1 the mask; the mask is always drawn (the composite and the key
+  // output are made from it), the key only when its colours are needed.
+  const bool need_key = select.composite || select.key;
+  const unsigned layers = (need_key ? 1u : 0u) | 2u;
   I.fbo.bind();
-  // With distortion the canvas holds only the virtual layer (key and mask, always).
-  I.fbo.set_draw_buffers(I.warp ? 6u : selected);
+  I.fbo.set_draw_buffers(layers);
   glViewport(0, 0, CW, CH);
   glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
   glDepthMask(GL_TRUE);
   glDisable(GL_SCISSOR_TEST);
-  const float black[4] = {0, 0, 0, 1}, zero[4] = {0, 0, 0, 0};
-  gl::Texture2D& image_tex = I.warp ? I.out_composite_tex : I.composite_tex;
-  const bool image_uploaded = image_bgra != nullptr && select.composite;
-  if (image_uploaded) image_tex.upload(GL_RGBA, GL_UNSIGNED_BYTE, image_bgra->data);
-  if (!image_uploaded && !I.warp) glClearBufferfv(GL_COLOR, 0, black);
-  glClearBufferfv(GL_COLOR, 1, black);  // no-ops for outputs not selected (GL_NONE)
-  glClearBufferfv(GL_COLOR, 2, zero);
+  const float zero[4] = {0, 0, 0, 0};
+  glClearBufferfv(GL_COLOR, 1, zero);
   if (I.options.cull_back_faces) glEnable(GL_CULL_FACE);
 
   const glm::vec3 light = glm::normalize(glm::make_vec3(I.options.light_direction_camera.data()));
   for (size_t gi = 0; gi < groups.size(); ++gi) {
     const OcclusionMode g = groups[gi];
     glDepthMask(GL_TRUE);
-    if (uses_depth_map(g) && have_depth && I.cpu_depth) {
+    const bool depth_map = uses_depth_map(g) && have_depth;
+    const bool fragment_test = depth_map && I.depth_path == DepthUpload::kFragmentTest;
+    if (depth_map && I.depth_path == DepthUpload::kCpu) {
       I.depth_tex.upload(GL_DEPTH_COMPONENT, GL_FLOAT, I.window_depth.data);
-    } else if (uses_depth_map(g) && have_depth) {
+    } else if (depth_map && I.depth_path == DepthUpload::kGpuPass) {
       // Every pixel is written: no clear needed.
       const float a = float(I.projection.far_m / (I.projection.far_m - I.projection.near_m));
       I.depth_pass.use();
@@ -576,6 +605,12 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
     I.shaded.use();
     glUniform3f(I.sh_light, light.x, light.y, light.z);
     glUniform2f(I.sh_ad, I.options.ambient, I.options.diffuse);
+    glUniform1i(I.sh_depth_test, fragment_test ? 1 : 0);
+    if (fragment_test) {
+      const float a = float(I.canvas.far_m / (I.canvas.far_m - I.canvas.near_m));
+      glUniform2f(I.sh_depth_ab, a, a * float(I.canvas.near_m));
+      I.depth_m_tex.bind(1);
+    }
     for (size_t i = 0; i < frame.objects.size(); ++i) {
       const auto& o = frame.objects[i];
       if (o.occlusion.value_or(I.options.mode) != g) continue;
@@ -588,11 +623,9 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
   // --- distortion: the virtual layer into the camera's geometry -----------------------------
   if (I.warp) {
     I.out_fbo.bind();
-    I.out_fbo.set_draw_buffers(selected);
+    I.out_fbo.set_draw_buffers(layers);
     glViewport(0, 0, W, H);
-    if (!image_uploaded) glClearBufferfv(GL_COLOR, 0, black);
-    glClearBufferfv(GL_COLOR, 1, black);
-    glClearBufferfv(GL_COLOR, 2, zero);
+    glClearBufferfv(GL_COLOR, 1, zero);
     glDisable(GL_DEPTH_TEST);
     I.warp_pass.use();
     I.warp_map_tex.bind(2);
@@ -601,18 +634,16 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
     glBindVertexArray(I.empty_vao);
     glDrawArrays(GL_TRIANGLES, 0, 3);
   }
-  // --- read back -------------------------------------------------------------------------
+  // --- read back the virtual layer; composite and key on the CPU -------------------------
   const gl::Framebuffer& result = I.warp ? I.out_fbo : I.fbo;
-  auto read_bgr = [&](int attachment, cv::Mat* dst) {
-    I.bgra.create(H, W, CV_8UC4);
-    result.read(attachment, GL_RGBA, GL_UNSIGNED_BYTE, I.bgra.data);
-    cv::cvtColor(I.bgra, *dst, cv::COLOR_BGRA2BGR);
-  };
-  if (select.composite) read_bgr(0, &out->composite);
-  if (select.key) read_bgr(1, &out->key);
-  if (select.mask) {
-    out->mask.create(H, W, CV_8UC1);
-    result.read(2, GL_RED, GL_UNSIGNED_BYTE, out->mask.data);
+  cv::Mat* mask = select.mask ? &out->mask : &I.mask_staging;
+  mask->create(H, W, CV_8UC1);
+  result.read(1, GL_RED, GL_UNSIGNED_BYTE, mask->data);
+  if (need_key) {
+    I.key_bgra.create(H, W, CV_8UC4);
+    result.read(0, GL_RGBA, GL_UNSIGNED_BYTE, I.key_bgra.data);
+    compose(frame.image, I.key_bgra, *mask, select.composite ? &out->composite : nullptr,
+            select.key ? &out->key : nullptr);
   }
   const GLenum err = glGetError();
   if (err != GL_NO_ERROR) return fail(RenderError::kGl, "GL error " + std::to_string(err) + " in render()");

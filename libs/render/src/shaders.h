@@ -30,17 +30,14 @@ inline constexpr const char* kWarpFragment = R"(#version 450 core
 layout(binding = 2) uniform sampler2D u_map;
 layout(binding = 3) uniform sampler2D u_key;
 layout(binding = 4) uniform sampler2D u_mask;
-layout(location = 0) out vec4 o_composite;
-layout(location = 1) out vec4 o_key;
-layout(location = 2) out float o_mask;
+layout(location = 0) out vec4 o_key;
+layout(location = 1) out float o_mask;
 void main() {
   vec2 src = texelFetch(u_map, ivec2(gl_FragCoord.xy), 0).xy;
   vec2 tc = (src + 0.5) / vec2(textureSize(u_key, 0));
   float a = texture(u_mask, tc).r;
   if (a < 0.5) discard;
-  vec3 c = texture(u_key, tc).rgb / a;
-  o_composite = vec4(c, 1.0);
-  o_key = vec4(c, 1.0);
+  o_key = vec4(texture(u_key, tc).rgb / a, 1.0);
   o_mask = 1.0;
 }
 )";
@@ -70,19 +67,29 @@ void main() {
 }
 )";
 
+// The depth map test (DepthUpload::kFragmentTest): a fragment behind the real surface of its
+// pixel (window depth d = a - b / z of the metric depth map; unknown never occludes) is
+// discarded, as the LEQUAL depth test against the depth map would; only the objects' own
+// pixels pay for it, not a full-screen pass.
 inline constexpr const char* kObjectFragment = R"(#version 450 core
 layout(binding = 0) uniform sampler2D u_texture;
+layout(binding = 1) uniform sampler2D u_depth;
 uniform int u_textured;
 uniform vec4 u_color_bgra;
+uniform int u_depth_test;
+uniform vec2 u_depth_ab;
 in float v_intensity;
 in vec2 v_uv;
-layout(location = 0) out vec4 o_composite;
-layout(location = 1) out vec4 o_key;
-layout(location = 2) out float o_mask;
+layout(location = 0) out vec4 o_key;
+layout(location = 1) out float o_mask;
 void main() {
+  if (u_depth_test != 0) {
+    float z = texelFetch(u_depth, ivec2(gl_FragCoord.xy), 0).r;
+    float d = (z > 0.0 && !isinf(z)) ? clamp(u_depth_ab.x - u_depth_ab.y / z, 0.0, 1.0) : 1.0;
+    if (gl_FragCoord.z > d) discard;
+  }
   vec4 albedo = u_textured != 0 ? texture(u_texture, v_uv) : u_color_bgra;
   vec3 c = albedo.rgb * v_intensity;
-  o_composite = vec4(c, 1.0);
   o_key = vec4(c, 1.0);
   o_mask = 1.0;
 }

@@ -125,8 +125,9 @@ TEST_F(AnalyticScene, ZBufferModeMatchesAnalyticVisibility) {
   expect_consistent_outputs(out);
 }
 
-TEST_F(AnalyticScene, BothDepthUploadPathsMatchAnalyticVisibility) {
-  for (const auto path : {RendererOptions::DepthUpload::kGpuPass, RendererOptions::DepthUpload::kCpu}) {
+TEST_F(AnalyticScene, EveryDepthUploadPathMatchesAnalyticVisibility) {
+  for (const auto path : {RendererOptions::DepthUpload::kFragmentTest, RendererOptions::DepthUpload::kGpuPass,
+                          RendererOptions::DepthUpload::kCpu}) {
     RendererOptions options;
     options.depth_upload = path;
     auto r = OcclusionRenderer::create(cam_, options);

@@ -92,11 +92,13 @@ struct RendererOptions {
   // has 8 triangles per pixel; 0.25 px keeps silhouettes within the 0.5 px alignment budget.
   // 0 always draws full detail.
   float lod_max_error_px = 0.25f;
-  // How the depth map reaches the depth buffer: kGpuPass uploads metres (R32F) and converts
-  // in a full-screen pass writing gl_FragDepth (free on a GPU); kCpu converts to window
-  // depth on the CPU and uploads into the depth texture (cheaper under llvmpipe, where the
-  // gl_FragDepth pass runs late depth on every pixel); kAuto picks kCpu on software renderers.
-  enum class DepthUpload { kAuto, kGpuPass, kCpu };
+  // How the depth map occludes. kFragmentTest (kAuto): uploaded as metres (R32F) and
+  // tested in the virtual objects' fragment shader (a fragment behind the real surface is
+  // discarded), so only object pixels pay; the depth buffer is just cleared. kGpuPass: a
+  // full-screen pass writes it into the depth buffer (gl_FragDepth; llvmpipe then runs late
+  // depth on every pixel). kCpu: converted to window depth on the CPU and uploaded into the
+  // depth texture (llvmpipe's depth-texture upload alone costs ~1.1 ms at 640x480).
+  enum class DepthUpload { kAuto, kFragmentTest, kGpuPass, kCpu };
   DepthUpload depth_upload = DepthUpload::kAuto;
   // EGL platform choice (GPU device when present, else Mesa surfaceless).
   EglOptions egl;
