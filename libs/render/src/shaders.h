@@ -1,7 +1,7 @@
 #pragma once
 // GLSL sources of the renderer (OpenGL 4.5 core). Colours are kept in B, G, R, A order
-// throughout (the camera image is uploaded as BGRA bytes into RGBA8), so readback needs no
-// swizzle.
+// throughout (the key is RGBA8 holding B G R A bytes), so readback needs no swizzle. Object
+// and warp fragments write the key at location 0 and the mask at location 1.
 
 namespace argraph::render::shaders {
 
