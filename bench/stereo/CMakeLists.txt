@@ -15,3 +15,13 @@ if(VTK_FOUND)
   target_link_libraries(bench_stereo PRIVATE ${VTK_LIBRARIES})
   target_compile_definitions(bench_stereo PRIVATE ARGRAPH_HAVE_VTK=1)
 endif()
+
+# bench_selfcal: self-calibrated vs calibrated stereo on perturbed pairs (issue #10), and the
+# relative pose on the opencv-doc chessboard pairs when argraph::calib is built.
+argraph_executable(bench_selfcal
+  SOURCES bench_selfcal.cpp datasets.cpp
+  LIBS argraph::stereo opencv_imgcodecs opencv_calib3d opencv_imgproc ZLIB::ZLIB)
+if(TARGET argraph::calib)
+  target_link_libraries(bench_selfcal PRIVATE argraph::calib)
+  target_compile_definitions(bench_selfcal PRIVATE ARGRAPH_HAVE_CALIB=1)
+endif()

@@ -161,6 +161,8 @@ std::vector<StereoDataset> load_datasets() {
     d.focal_px = 3979.911 / 4;
     d.baseline_m = 0.193001;
     d.doffs_px = 124.343 / 4;
+    d.cx_px = 1244.772 / 4;
+    d.cy_px = 1019.507 / 4;
     if (!d.gt_px.empty() && d.gt_px.size() != d.left.size()) {
       std::fprintf(stderr, "bench_stereo: motorcycle GT %dx%d differs from the pair, skipped\n",
                    d.gt_px.cols, d.gt_px.rows);

@@ -15,6 +15,7 @@ struct StereoDataset {
   cv::Mat disc_mask;     // CV_8UC1, nonzero = near a depth discontinuity (Middlebury disc.png)
   int num_disparities = 64;
   double focal_px = 1000, baseline_m = 0.1, doffs_px = 0;  // for depth / mesh figures
+  double cx_px = -1, cy_px = -1;  // principal point where known (< 0: image centre)
 };
 
 /// Every dataset that is present: Aloe (opencv-doc, full size and a 640x480 crop of the half

@@ -216,6 +216,17 @@ Result<Correspondences, SelfCalibError> dense_correspondences(const std::vector<
   const int r = o.block_px / 2, n_px = o.block_px * o.block_px;
   Correspondences out;
   std::vector<double> rms;
+  // Where the rectified images hold image content (rectification turns part of the frame
+  // outside the raw image: black, which must not be matched).
+  cv::Mat valid_l, valid_r;
+  if (!left.empty() && !left[0].empty()) {
+    const cv::Mat white(left[0].size(), CV_8UC1, cv::Scalar(255));
+    cv::Mat ml, mr;
+    auto ok = rect->rectify(white, white, &ml, &mr);
+    if (!ok) return fail(SelfCalibError::kInvalidInput, "dense refinement: " + ok.error().message);
+    valid_l = ml == 255;
+    mr.convertTo(valid_r, CV_32F);
+  }
   for (std::size_t i = 0; i < left.size(); ++i) {
     cv::Mat lr, rr;
     auto ok = rect->rectify(left[i], right[i], &lr, &rr);
@@ -233,7 +244,6 @@ Result<Correspondences, SelfCalibError> dense_correspondences(const std::vector<
     cv::Sobel(L, gy, CV_32F, 0, 1, 3, 1.0 / 8);
     const cv::Mat& d = disp->disparity_px;
     const cv::Mat& raw = disp->raw_disparity_px;
-    std::vector<float> e(n_px);
     for (int yc = r + 1; yc < L.rows - r - 1; yc += o.step_px)
       for (int xc = r + 1; xc < L.cols - r - 1; xc += o.step_px) {
         if (!std::isfinite(raw.at<float>(yc, xc))) continue;
@@ -242,7 +252,7 @@ Result<Correspondences, SelfCalibError> dense_correspondences(const std::vector<
         bool finite = true;
         for (int y = yc - r; y <= yc + r && finite; ++y)
           for (int x = xc - r; x <= xc + r; ++x) {
-            if (!std::isfinite(d.at<float>(y, x))) {
+            if (!std::isfinite(d.at<float>(y, x)) || !valid_l.at<uchar>(y, x)) {
               finite = false;
               break;
             }
@@ -261,8 +271,9 @@ Result<Correspondences, SelfCalibError> dense_correspondences(const std::vector<
           int k = 0;
           for (int y = yc - r; y <= yc + r && inside; ++y)
             for (int x = xc - r; x <= xc + r; ++x, ++k) {
-              float w;
-              if (!sample(R, x - d.at<float>(y, x) + u, y + v, &w)) {
+              float w, m;
+              const double xs = x - d.at<float>(y, x) + u, ys = y + v;
+              if (!sample(R, xs, ys, &w) || !sample(valid_r, xs, ys, &m) || m < 254.5f) {
                 inside = false;
                 break;
               }
@@ -297,6 +308,42 @@ Result<Correspondences, SelfCalibError> dense_correspondences(const std::vector<
     out = std::move(kept);
   }
   return out;
+}
+
+constexpr int kMaxRefineRounds = 5;
+
+// Indices whose epipolar distance (the larger of the two images', pixels) is within thr_px.
+std::vector<int> epipolar_inliers(const opengv::bearingVectors_t& bl,
+                                  const opengv::bearingVectors_t& br, const Eigen::Matrix3d& R_rl,
+                                  const Eigen::Vector3d& t_rl, double focal_px, double thr_px) {
+  std::vector<int> out;
+  for (int i = 0; i < int(bl.size()); ++i) {
+    const Eigen::Vector3d n_r = t_rl.cross(R_rl * bl[i]);  // epipolar plane normal, right frame
+    const Eigen::Vector3d n_l = br[i].cross(t_rl);         // ... its norm seen from the left
+    const double e = br[i].dot(n_r);
+    const double nr = n_r.norm(), nl = n_l.norm();
+    if (!(nr > 0 && nl > 0)) continue;
+    if (focal_px * std::max(std::abs(e) / nr, std::abs(e) / nl) <= thr_px) out.push_back(i);
+  }
+  return out;
+}
+
+// How many of `idx` triangulate in front of both cameras (X_right = R X_left + t).
+int count_in_front(const opengv::bearingVectors_t& bl, const opengv::bearingVectors_t& br,
+                   const std::vector<int>& idx, const Eigen::Matrix3d& R_rl,
+                   const Eigen::Vector3d& t_rl) {
+  int n = 0;
+  for (int i : idx) {
+    // lambda_r * r - lambda_l * (R l) = t, solved by crossing with r and with R l.
+    const Eigen::Vector3d Rl = R_rl * bl[i];
+    const Eigen::Vector3d rxRl = br[i].cross(Rl);
+    const double q = rxRl.squaredNorm();
+    if (!(q > 0)) continue;
+    const double lambda_l = -br[i].cross(t_rl).dot(rxRl) / q;
+    const double lambda_r = Rl.cross(t_rl).dot(-rxRl) / q;
+    n += lambda_l > 0 && lambda_r > 0;
+  }
+  return n;
 }
 }  // namespace
 
@@ -501,50 +548,82 @@ Result<RelativePose, SelfCalibError> estimate_relative_pose(const Correspondence
 
   s.rms_before_px = epipolar_rms_px(bl, br, ransac.inliers_, R_rl, t_rl, focal_px);
   RelativePose pose;
+  std::vector<int> inliers = ransac.inliers_;
   if (options.refine) {
-    double aa[3];
-    Eigen::AngleAxisd a(R_rl);
-    Eigen::Vector3d v = a.axis() * a.angle();
-    aa[0] = v.x(), aa[1] = v.y(), aa[2] = v.z();
-    double t[3] = {t_rl.x(), t_rl.y(), t_rl.z()};
-    ceres::Problem problem;
-    for (int i : ransac.inliers_) {
-      auto* cost = new ceres::AutoDiffCostFunction<EpipolarResidual, 2, 3, 3>(
-          new EpipolarResidual(bl[i], br[i], focal_px));
-      problem.AddResidualBlock(cost, new ceres::CauchyLoss(options.refine_loss_px), aa, t);
+    // Refine on the inliers, then choose the inliers again with the refined pose and repeat
+    // until the set settles: RANSAC's model is only as good as its 5-point sample (on a
+    // narrow-angle pair its yaw can be off by 10 mrad), and inliers picked by it are biased
+    // towards it, which one refinement on that set keeps (measured: 1.3 mrad of yaw left on
+    // 10000 synthetic 0.3 px matches, 0.1 after re-selection).
+    for (int round = 0; round < kMaxRefineRounds; ++round) {
+      double aa[3];
+      Eigen::AngleAxisd a(R_rl);
+      Eigen::Vector3d v = a.axis() * a.angle();
+      aa[0] = v.x(), aa[1] = v.y(), aa[2] = v.z();
+      double t[3] = {t_rl.x(), t_rl.y(), t_rl.z()};
+      ceres::Problem problem;
+      for (int i : inliers) {
+        auto* cost = new ceres::AutoDiffCostFunction<EpipolarResidual, 2, 3, 3>(
+            new EpipolarResidual(bl[i], br[i], focal_px));
+        problem.AddResidualBlock(cost, new ceres::CauchyLoss(options.refine_loss_px), aa, t);
+      }
+      if (options.baseline_prior_sigma_rad > 0) {
+        const auto& d = options.baseline_prior_left;
+        problem.AddResidualBlock(
+            new ceres::AutoDiffCostFunction<BaselinePrior, 3, 3, 3>(new BaselinePrior(
+                Eigen::Vector3d(d[0], d[1], d[2]), options.baseline_prior_sigma_rad)),
+            nullptr, aa, t);
+      }
+      problem.SetManifold(t, new ceres::SphereManifold<3>());
+      ceres::Solver::Options so;
+      so.linear_solver_type = ceres::DENSE_QR;
+      so.max_num_iterations = 100;
+      // The yaw valley is flat (its vertical parallax is second order): Ceres' default
+      // tolerances stop in it early.
+      so.function_tolerance = 1e-12;
+      so.parameter_tolerance = 1e-12;
+      so.gradient_tolerance = 1e-14;
+      so.num_threads = 1;
+      ceres::Solver::Summary cs;
+      ceres::Solve(so, &problem, &cs);
+      if (!cs.IsSolutionUsable()) {
+        s.termination = "refinement failed: " + cs.message;
+        return done(fail(SelfCalibError::kSolverFailed,
+                         "estimate_relative_pose: Ceres refinement: " + cs.message));
+      }
+      Eigen::Vector3d w(aa[0], aa[1], aa[2]);
+      const double ang = w.norm();
+      R_rl = ang > 0 ? Eigen::AngleAxisd(ang, w / ang).toRotationMatrix()
+                     : Eigen::Matrix3d::Identity();
+      t_rl = Eigen::Vector3d(t[0], t[1], t[2]).normalized();
+      s.refined = true;
+      s.refine_rounds = round + 1;
+      std::vector<int> again =
+          epipolar_inliers(bl, br, R_rl, t_rl, focal_px, 2.0 * options.ransac_threshold_px);
+      if (int(again.size()) < options.min_inliers) {
+        s.termination = "too few inliers after refinement";
+        return done(fail(SelfCalibError::kTooFewMatches,
+                         "estimate_relative_pose: " + std::to_string(again.size()) +
+                             " inliers of the refined pose, at least " +
+                             std::to_string(options.min_inliers) + " needed"));
+      }
+      const bool settled = again == inliers;
+      inliers = std::move(again);
+      if (settled) break;
     }
-    if (options.baseline_prior_sigma_rad > 0) {
-      const auto& d = options.baseline_prior_left;
-      problem.AddResidualBlock(
-          new ceres::AutoDiffCostFunction<BaselinePrior, 3, 3, 3>(new BaselinePrior(
-              Eigen::Vector3d(d[0], d[1], d[2]), options.baseline_prior_sigma_rad)),
-          nullptr, aa, t);
-    }
-    problem.SetManifold(t, new ceres::SphereManifold<3>());
-    ceres::Solver::Options so;
-    so.linear_solver_type = ceres::DENSE_QR;
-    so.max_num_iterations = 50;
-    so.num_threads = 1;
-    ceres::Solver::Summary cs;
-    ceres::Solve(so, &problem, &cs);
-    if (!cs.IsSolutionUsable()) {
-      s.termination = "refinement failed: " + cs.message;
-      return done(fail(SelfCalibError::kSolverFailed,
-                       "estimate_relative_pose: Ceres refinement: " + cs.message));
-    }
-    Eigen::Vector3d w(aa[0], aa[1], aa[2]);
-    const double ang = w.norm();
-    R_rl =
-        ang > 0 ? Eigen::AngleAxisd(ang, w / ang).toRotationMatrix() : Eigen::Matrix3d::Identity();
-    t_rl = Eigen::Vector3d(t[0], t[1], t[2]).normalized();
-    s.refined = true;
   }
-  s.rms_after_px = epipolar_rms_px(bl, br, ransac.inliers_, R_rl, t_rl, focal_px);
+  // Cheirality: the epipolar residual does not change when t flips, and on a narrow-angle
+  // pair RANSAC's pick among the essential matrix's decompositions was seen to flip it (dense
+  // matches on aloe); keep the sign that puts more inliers in front of both cameras.
+  if (count_in_front(bl, br, inliers, R_rl, -t_rl) > count_in_front(bl, br, inliers, R_rl, t_rl))
+    t_rl = -t_rl;
+  s.final_inliers = int(inliers.size());
+  s.rms_after_px = epipolar_rms_px(bl, br, inliers, R_rl, t_rl, focal_px);
   for (int r = 0; r < 3; ++r) {
     for (int c = 0; c < 3; ++c) pose.R_right_left[3 * r + c] = R_rl(r, c);
     pose.t_right_left_unit[r] = t_rl(r);
   }
-  pose.inliers = ransac.inliers_;
+  pose.inliers = inliers;
   s.termination =
       s.refined ? "converged: RANSAC + Ceres refinement" : "converged: RANSAC (no refinement)";
   return done(Result<RelativePose, SelfCalibError>(std::move(pose)));

@@ -69,6 +69,40 @@ TEST(SelfCalibration, SyntheticCorrespondencesGiveTheTruePose) {
   EXPECT_LE(s.rms_after_px, s.rms_before_px + 1e-9);
 }
 
+// A narrow-angle rig (450 px at f = 1000, as the Middlebury pairs): the yaw is seen only
+// through the second-order vertical parallax, so RANSAC's five-point model is 3-25 mrad off
+// and its inlier set is biased towards it; refinement with inlier re-selection must still
+// find the yaw to a fraction of a mrad (1 mrad = 1 px of disparity here).
+TEST(SelfCalibration, NarrowAngleRigYawIsRecovered) {
+  const auto cam = scene::CameraModel::pinhole(450, 375, 1000, 1000, 225, 187);
+  for (double noise : {0.3, 1.0}) {
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> ux(-0.25, 0.25), uy(-0.2, 0.2), uz(2.0, 6.0);
+    std::normal_distribution<double> nz(0.0, noise);
+    Correspondences c;
+    while (c.left_px.size() < 10000) {
+      const double z = uz(rng);
+      const cv::Vec3d X(ux(rng) * z, uy(rng) * z, z);
+      const cv::Vec3d Y = X + cv::Vec3d(-0.16, 0, 0);
+      c.left_px.emplace_back(1000 * X[0] / X[2] + 225 + nz(rng),
+                             1000 * X[1] / X[2] + 187 + nz(rng));
+      c.right_px.emplace_back(1000 * Y[0] / Y[2] + 225 + nz(rng),
+                              1000 * Y[1] / Y[2] + 187 + nz(rng));
+    }
+    RelativePoseSummary s;
+    auto p = estimate_relative_pose(c, cam, cam, {}, &s);
+    ASSERT_TRUE(p) << p.error().message;
+    cv::Vec3d w;
+    cv::Rodrigues(cv::Mat(to_matx(p->R_right_left)), w);
+    EXPECT_LT(cv::norm(w), 0.7e-3)
+        << "noise " << noise << ": rotation error " << cv::norm(w) * 1e3 << " mrad";
+    EXPECT_LT(direction_diff_deg(to_vec(p->t_right_left_unit), cv::Vec3d(-1, 0, 0)), 0.5)
+        << "noise " << noise;
+    EXPECT_GE(s.refine_rounds, 1);
+    EXPECT_GT(s.final_inliers, 8000);
+  }
+}
+
 TEST(SelfCalibration, PureRotationIsReportedAsDegenerate) {
   const auto cam = scene::CameraModel::pinhole(640, 480, 500, 500, 320, 240);
   auto c = synthetic(rodrigues({0.01, 0.08, 0.0}), cv::Vec3d(0, 0, 0), cam, 200, 0.3, 2);

@@ -161,6 +161,8 @@ struct RelativePoseSummary {
   double rms_before_px = -1;      // epipolar (angular, in px) RMS of inliers before refinement
   double rms_after_px = -1;       // ... after refinement
   bool refined = false;
+  int refine_rounds = 0;    // refine / re-select-inliers rounds run
+  int final_inliers = 0;    // inliers of the final pose (what `inliers` lists)
   std::string termination;  // how the run ended, in words
 };
 

@@ -1,0 +1,370 @@
+// bench_selfcal: the self-calibrating stereo pipeline against the calibrated one (issue
+// #10). For each rectified pair with ground truth (bench_stereo's datasets), the right
+// image is warped by a known rotation of the right camera (K R K^-1), the rig is
+// self-calibrated from the perturbed pair alone (known intrinsics and baseline length), the
+// pair is rectified with the estimate (left camera kept, correction on the right image) and
+// the disparity pipeline runs on it. bad-2.0 (non-occluded pixels with known ground truth,
+// unmatched = bad, |d - d_gt| > 2 px = bad) is scored in the original left image, next to
+// the calibrated pipeline on the unperturbed pair, the perturbation known exactly, the
+// perturbed pair left uncorrected and the sparse (feature-only) estimate. Then the
+// relative pose on the opencv-doc chessboard pairs against their chessboard stereo
+// calibration. One JSON object per line on stdout.
+//
+// Usage: bench_selfcal [--dataset NAME] [--dense-iterations N] [--rotation x,y,z (rad)]
+//                      [--no-chessboard]
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <argraph/stereo/pipeline.h>
+#include <argraph/stereo/self_calibration.h>
+#ifdef ARGRAPH_HAVE_CALIB
+#include <argraph/calib/stereo.h>
+#endif
+
+#include "datasets.h"
+
+namespace {
+
+namespace st = argraph::stereo;
+namespace sc = argraph::scene;
+using argraph::bench::StereoDataset;
+
+double ms_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+cv::Matx33d to_matx(const std::array<double, 9>& a) {
+  return cv::Matx33d(a[0], a[1], a[2], a[3], a[4], a[5], a[6], a[7], a[8]);
+}
+cv::Vec3d to_vec(const std::array<double, 3>& a) { return cv::Vec3d(a[0], a[1], a[2]); }
+double rotation_diff_deg(const cv::Matx33d& a, const cv::Matx33d& b) {
+  const cv::Matx33d d = a * b.t();
+  return std::acos(std::clamp((cv::trace(d) - 1.0) / 2.0, -1.0, 1.0)) * 180.0 / CV_PI;
+}
+double direction_diff_deg(const cv::Vec3d& a, const cv::Vec3d& b) {
+  return std::acos(std::clamp(a.dot(b) / (cv::norm(a) * cv::norm(b)), -1.0, 1.0)) * 180.0 / CV_PI;
+}
+
+struct Intrinsics {
+  double f, cx, cy, B, doffs;
+};
+
+// bad-2.0 % of a depth map in a rectified left camera (rotation R_rect_orig from the
+// original left camera, focal f_rect, centre c_rect) against the dataset's ground truth in
+// the original left image (d = f B / Z - doffs), over its eval mask.
+double bad2_pct(const cv::Mat& depth_m, const cv::Matx33d& R_rect_orig, double f_rect,
+                cv::Point2d c_rect, const StereoDataset& ds, const Intrinsics& in) {
+  long n = 0, bad = 0;
+  const cv::Matx33d R = R_rect_orig.t();
+  std::vector<char> seen(ds.gt_px.total(), 0);
+  for (int v = 0; v < depth_m.rows; ++v)
+    for (int u = 0; u < depth_m.cols; ++u) {
+      const cv::Vec3d ray = R * cv::Vec3d((u - c_rect.x) / f_rect, (v - c_rect.y) / f_rect, 1.0);
+      if (ray[2] <= 0) continue;
+      const int uo = int(std::lround(in.f * ray[0] / ray[2] + in.cx));
+      const int vo = int(std::lround(in.f * ray[1] / ray[2] + in.cy));
+      if (uo < 0 || vo < 0 || uo >= ds.gt_px.cols || vo >= ds.gt_px.rows) continue;
+      const float g = ds.gt_px.at<float>(vo, uo);
+      if (!ds.eval_mask.at<uchar>(vo, uo) || !std::isfinite(g)) continue;
+      char& s = seen[std::size_t(vo) * ds.gt_px.cols + uo];
+      if (s) continue;  // score each ground-truth pixel once
+      s = 1;
+      ++n;
+      const float z = depth_m.at<float>(v, u);
+      if (!std::isfinite(z) || z <= 0) {
+        ++bad;
+        continue;
+      }
+      const double d = in.f * in.B / (z * ray[2]) - in.doffs;
+      bad += std::abs(d - g) > 2.0;
+    }
+  // Ground-truth pixels the rectified image does not cover count as unmatched.
+  long total = 0;
+  for (int v = 0; v < ds.gt_px.rows; ++v)
+    for (int u = 0; u < ds.gt_px.cols; ++u)
+      total += ds.eval_mask.at<uchar>(v, u) && std::isfinite(ds.gt_px.at<float>(v, u));
+  bad += total - n;
+  return total ? 100.0 * double(bad) / double(total) : 100.0;
+}
+
+// Runs the pipeline on (left, right) rectified by `cams`; bad-2.0 in the original frame.
+double score_cams(const std::array<sc::CameraModel, 2>& cams, const cv::Mat& left,
+                  const cv::Mat& right, const st::PipelineOptions& po, const StereoDataset& ds,
+                  const Intrinsics& in) {
+  auto pipe = st::StereoPipeline::create(cams[0], cams[1], po);
+  if (!pipe) {
+    std::fprintf(stderr, "bench_selfcal: %s: %s\n", ds.name.c_str(), pipe.error().message.c_str());
+    return -1;
+  }
+  auto out = pipe->process(left, right);
+  if (!out) {
+    std::fprintf(stderr, "bench_selfcal: %s: %s\n", ds.name.c_str(), out.error().message.c_str());
+    return -1;
+  }
+  const auto& c = pipe->camera();
+  return bad2_pct(out->depth_m, to_matx(c.R), c.P[0], {c.P[2], c.P[6]}, ds, in);
+}
+
+double median_dy_px(const cv::Mat& left, const cv::Mat& right, const sc::StereoModel& model,
+                    const std::array<sc::CameraModel, 2>& cams) {
+  auto c = st::match_features(left, right);
+  if (!c || c->left_px.empty()) return -1;
+  std::vector<cv::Point2d> ul, ur;
+  for (int side = 0; side < 2; ++side) {
+    const sc::CameraModel& raw = side == 0 ? model.left : model.right;
+    cv::Mat K(3, 3, CV_64F, const_cast<double*>(raw.K.data()));
+    cv::Mat R(3, 3, CV_64F, const_cast<double*>(cams[side].R.data()));
+    cv::Mat P(3, 4, CV_64F, const_cast<double*>(cams[side].P.data()));
+    cv::undistortPoints(side == 0 ? c->left_px : c->right_px, side == 0 ? ul : ur, K, raw.D, R, P);
+  }
+  std::vector<double> dy;
+  for (std::size_t i = 0; i < ul.size(); ++i) dy.push_back(std::abs(ul[i].y - ur[i].y));
+  std::nth_element(dy.begin(), dy.begin() + dy.size() / 2, dy.end());
+  return dy[dy.size() / 2];
+}
+
+sc::StereoModel model_with(const sc::StereoModel& intr, const cv::Matx33d& R, const cv::Vec3d& t) {
+  sc::StereoModel m = intr;
+  for (int i = 0; i < 9; ++i) m.R_right_left[i] = R.val[i];
+  for (int i = 0; i < 3; ++i) m.t_right_left_m[i] = t[i];
+  return m;
+}
+
+// The smallest margin m such that the frame inset by m of the image warped by H shows only
+// source pixels (no black border: a rotated real camera has none).
+int valid_margin(const cv::Matx33d& H, cv::Size size) {
+  const cv::Matx33d Hi = H.inv();
+  auto inside = [&](double x, double y) {
+    const cv::Vec3d p = Hi * cv::Vec3d(x, y, 1.0);
+    const double u = p[0] / p[2], v = p[1] / p[2];
+    return u >= 0 && v >= 0 && u <= size.width - 1 && v <= size.height - 1;
+  };
+  for (int m = 0; m < std::min(size.width, size.height) / 4; ++m) {
+    bool ok = true;
+    for (int x = m; x < size.width - m && ok; x += 2)
+      ok = inside(x, m) && inside(x, size.height - 1 - m);
+    for (int y = m; y < size.height - m && ok; y += 2)
+      ok = inside(m, y) && inside(size.width - 1 - m, y);
+    if (ok) return m + 1;
+  }
+  return -1;
+}
+
+void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Vec3d& rvec) {
+  const Intrinsics full_in{full.focal_px, full.cx_px >= 0 ? full.cx_px : 0.5 * (full.left.cols - 1),
+                           full.cy_px >= 0 ? full.cy_px : 0.5 * (full.left.rows - 1),
+                           full.baseline_m, full.doffs_px};
+  cv::Matx33d R_p;
+  cv::Rodrigues(rvec, R_p);
+  const cv::Matx33d K1(full_in.f, 0, full_in.cx + full_in.doffs, 0, full_in.f, full_in.cy, 0, 0, 1);
+  const cv::Matx33d H = K1 * R_p * K1.inv();
+  cv::Mat right_warped;
+  cv::warpPerspective(full.right, right_warped, cv::Mat(H), full.right.size(), cv::INTER_LINEAR,
+                      cv::BORDER_CONSTANT);
+  // Both images (and the ground truth) cropped to where the warped right image is defined.
+  const int margin = valid_margin(H, full.right.size());
+  if (margin < 0) {
+    std::fprintf(stderr, "bench_selfcal: %s: the perturbation leaves no valid frame\n",
+                 full.name.c_str());
+    return;
+  }
+  const cv::Rect roi(margin, margin, full.left.cols - 2 * margin, full.left.rows - 2 * margin);
+  StereoDataset ds = full;
+  ds.left = full.left(roi).clone();
+  ds.right = full.right(roi).clone();
+  ds.gt_px = full.gt_px(roi).clone();
+  ds.eval_mask = full.eval_mask(roi).clone();
+  const cv::Mat right_p = right_warped(roi).clone();
+  const Intrinsics in{full_in.f, full_in.cx - margin, full_in.cy - margin, full_in.B,
+                      full_in.doffs};
+  const int w = ds.left.cols, h = ds.left.rows;
+  sc::StereoModel intr;
+  intr.left = sc::CameraModel::pinhole(w, h, in.f, in.f, in.cx, in.cy);
+  intr.right = sc::CameraModel::pinhole(w, h, in.f, in.f, in.cx + in.doffs, in.cy);
+  intr.left.name = "left", intr.right.name = "right";
+
+  st::PipelineOptions po;
+  po.matcher.num_disparities = ds.num_disparities;
+  po.rectifier.cubic = true;  // the right image is resampled twice (perturbation, rectification)
+
+  // Calibrated pipeline on the unperturbed, already rectified pair.
+  double bad_ref = -1;
+  {
+    auto pipe = st::StereoPipeline::create(
+        st::StereoGeometry{w, h, in.f, in.cx, in.cy, in.B, in.doffs}, po);
+    if (!pipe) {
+      std::fprintf(stderr, "bench_selfcal: %s: %s\n", ds.name.c_str(),
+                   pipe.error().message.c_str());
+      return;
+    }
+    auto out = pipe->process(ds.left, ds.right);
+    if (!out) {
+      std::fprintf(stderr, "bench_selfcal: %s: %s\n", ds.name.c_str(), out.error().message.c_str());
+      return;
+    }
+    bad_ref = bad2_pct(out->depth_m, cv::Matx33d::eye(), in.f, {in.cx, in.cy}, ds, in);
+  }
+  const auto identity_cams =
+      st::left_reference_rectification(model_with(intr, cv::Matx33d::eye(), {-in.B, 0, 0}));
+  const double bad_plain = score_cams(*identity_cams, ds.left, right_p, po, ds, in);
+  const auto truth = model_with(intr, R_p, R_p * cv::Vec3d(-in.B, 0, 0));
+  const double bad_truth =
+      score_cams(*st::left_reference_rectification(truth), ds.left, right_p, po, ds, in);
+
+  st::SelfCalibrationOptions so;
+  so.dense.iterations = dense_iterations;
+  so.dense.block_px = 21;
+  so.dense.step_px = 4;
+  so.dense.min_texture = 3;
+  // Room for the disparity offset the sparse estimate leaves (its yaw error * f).
+  so.dense.matcher.num_disparities = ds.num_disparities + 16;
+  st::SelfCalibrationSummary s;
+  const auto t0 = std::chrono::steady_clock::now();
+  auto m = st::self_calibrate({ds.left}, {right_p}, intr, in.B, so, &s);
+  const double ms = ms_since(t0);
+  if (!m) {
+    std::printf("{\"bench\":\"stereo_selfcal\",\"dataset\":\"%s\",\"error\":\"%s: %s\"}\n",
+                ds.name.c_str(), st::to_string(m.error().code), m.error().message.c_str());
+    return;
+  }
+  cv::Vec3d werr;
+  cv::Rodrigues(cv::Mat(to_matx(m->R_right_left) * R_p.t()), werr);
+  const double rot = rotation_diff_deg(to_matx(m->R_right_left), R_p);
+  const double dir = direction_diff_deg(to_vec(m->t_right_left_m), R_p * cv::Vec3d(-in.B, 0, 0));
+  auto cams = st::left_reference_rectification(*m);
+  const double bad_self = cams ? score_cams(*cams, ds.left, right_p, po, ds, in) : -1;
+  const double dy = cams ? median_dy_px(ds.left, right_p, *m, *cams) : -1;
+
+  // The sparse (feature-only) estimate, for the record.
+  st::SelfCalibrationOptions sparse = so;
+  sparse.dense.iterations = 0;
+  auto ms_sparse = st::self_calibrate({ds.left}, {right_p}, intr, in.B, sparse);
+  double bad_sparse = -1, yaw_sparse = 0;
+  if (ms_sparse) {
+    cv::Vec3d w2;
+    cv::Rodrigues(cv::Mat(to_matx(ms_sparse->R_right_left) * R_p.t()), w2);
+    yaw_sparse = w2[1];
+    auto c2 = st::left_reference_rectification(*ms_sparse);
+    if (c2) bad_sparse = score_cams(*c2, ds.left, right_p, po, ds, in);
+  }
+  const double ratio = bad_ref > 0 ? bad_self / bad_ref : -1;
+  std::printf(
+      "{\"bench\":\"stereo_selfcal\",\"dataset\":\"%s\",\"width\":%d,\"height\":%d,\"crop_px\":%d,"
+      "\"focal_px\":%.3f,\"perturbation_rad\":[%.3f,%.3f,%.3f],\"dense_iterations\":%d,"
+      "\"sparse_matches\":%d,\"dense_blocks\":%d,\"inliers\":%d,\"rot_err_deg\":%.4f,"
+      "\"yaw_err_mrad\":%.3f,\"baseline_dir_err_deg\":%.4f,\"median_dy_px\":%.3f,"
+      "\"bad2_calibrated_pct\":%.2f,\"bad2_selfcal_pct\":%.2f,\"ratio\":%.3f,"
+      "\"within_10pct\":%s,\"bad2_perturbation_known_pct\":%.2f,\"bad2_uncorrected_pct\":%.2f,"
+      "\"bad2_sparse_only_pct\":%.2f,\"yaw_err_sparse_mrad\":%.3f,\"selfcal_ms\":%.0f}\n",
+      ds.name.c_str(), w, h, margin, in.f, rvec[0], rvec[1], rvec[2], dense_iterations,
+      s.matching.matches, s.dense_correspondences, s.pose.ransac_inliers, rot, werr[1] * 1e3, dir,
+      dy, bad_ref, bad_self, ratio, ratio >= 0 && ratio <= 1.1 ? "true" : "false", bad_truth,
+      bad_plain, bad_sparse, yaw_sparse * 1e3, ms);
+  std::fflush(stdout);
+}
+
+#ifdef ARGRAPH_HAVE_CALIB
+void bench_chessboard() {
+  const std::string dir = "/usr/share/doc/opencv-doc/examples/data/";
+  std::vector<std::string> lp, rp;
+  for (int i = 1; i <= 14; ++i) {
+    char l[32], r[32];
+    std::snprintf(l, sizeof l, "left%02d.jpg", i);
+    std::snprintf(r, sizeof r, "right%02d.jpg", i);
+    if (!cv::haveImageReader(dir + l) || !cv::haveImageReader(dir + r)) continue;
+    lp.push_back(dir + l);
+    rp.push_back(dir + r);
+  }
+  if (lp.empty()) {
+    std::fprintf(stderr, "bench_selfcal: opencv-doc chessboard pairs not installed, skipped\n");
+    return;
+  }
+  auto views =
+      argraph::calib::detect_stereo_pairs(lp, rp, argraph::calib::BoardSpec{}, {}, nullptr);
+  if (!views) {
+    std::fprintf(stderr, "bench_selfcal: chessboard: %s\n", views.error().message.c_str());
+    return;
+  }
+  auto ref = argraph::calib::calibrate_stereo(views->first, views->second);
+  if (!ref) {
+    std::fprintf(stderr, "bench_selfcal: chessboard: %s\n", ref.error().message.c_str());
+    return;
+  }
+  std::vector<cv::Mat> left, right;
+  for (std::size_t i = 0; i < lp.size(); ++i) {
+    left.push_back(cv::imread(lp[i], cv::IMREAD_GRAYSCALE));
+    right.push_back(cv::imread(rp[i], cv::IMREAD_GRAYSCALE));
+  }
+  st::SelfCalibrationSummary s;
+  const auto t0 = std::chrono::steady_clock::now();
+  auto m = st::self_calibrate(left, right, ref->model, ref->model.baseline_m(), {}, &s);
+  const double ms = ms_since(t0);
+  if (!m) {
+    std::printf("{\"bench\":\"stereo_selfcal_chessboard\",\"error\":\"%s\"}\n",
+                m.error().message.c_str());
+    return;
+  }
+  const double rot = rotation_diff_deg(to_matx(m->R_right_left), to_matx(ref->model.R_right_left));
+  const double dir_err =
+      direction_diff_deg(to_vec(m->t_right_left_m), to_vec(ref->model.t_right_left_m));
+  std::printf(
+      "{\"bench\":\"stereo_selfcal_chessboard\",\"pairs\":%zu,\"matches\":%d,\"inliers\":%d,"
+      "\"rms_px\":%.3f,\"rot_err_deg\":%.3f,\"baseline_dir_err_deg\":%.3f,\"goal_rot_deg\":1.0,"
+      "\"goal_dir_deg\":2.0,\"ms\":%.0f}\n",
+      lp.size(), s.matching.matches, s.pose.ransac_inliers, s.pose.rms_after_px, rot, dir_err, ms);
+}
+#endif
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string only;
+  int dense_iterations = 2;
+  bool chessboard = true;
+  // Perturbation of the right camera, rad: 10 mrad of yaw = f/100 px of disparity.
+  cv::Vec3d rvec(0.006, -0.010, 0.008);
+  for (int i = 1; i < argc; ++i) {
+    if (!std::strcmp(argv[i], "--dataset") && i + 1 < argc) {
+      only = argv[++i];
+    } else if (!std::strcmp(argv[i], "--dense-iterations") && i + 1 < argc) {
+      dense_iterations = std::atoi(argv[++i]);
+    } else if (!std::strcmp(argv[i], "--rotation") && i + 1 < argc) {
+      if (std::sscanf(argv[++i], "%lf,%lf,%lf", &rvec[0], &rvec[1], &rvec[2]) != 3) {
+        std::fprintf(stderr, "bench_selfcal: --rotation wants x,y,z (rad), got '%s'\n", argv[i]);
+        return 2;
+      }
+    } else if (!std::strcmp(argv[i], "--no-chessboard")) {
+      chessboard = false;
+    } else {
+      std::fprintf(stderr,
+                   "bench_selfcal: unknown argument '%s'\nusage: bench_selfcal [--dataset NAME] "
+                   "[--dense-iterations N] [--rotation x,y,z] [--no-chessboard]\n",
+                   argv[i]);
+      return 2;
+    }
+  }
+  if (dense_iterations < 0) {
+    std::fprintf(stderr, "bench_selfcal: --dense-iterations must be >= 0\n");
+    return 2;
+  }
+  for (const auto& ds : argraph::bench::load_datasets())
+    if (only.empty() || ds.name == only) bench_dataset(ds, dense_iterations, rvec);
+#ifdef ARGRAPH_HAVE_CALIB
+  if (chessboard && only.empty()) bench_chessboard();
+#else
+  if (chessboard)
+    std::fprintf(stderr, "bench_selfcal: built without argraph::calib, no chessboard line\n");
+#endif
+  return 0;
+}
