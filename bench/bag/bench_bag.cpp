@@ -5,7 +5,7 @@
 //   bag_record_bus     the same frames published on the bus (reliable) and recorded by the
 //                      Recorder core in another thread (lz4)
 //   bag_replay_jitter  Player at 30 Hz: |actual - recorded| inter-arrival at a subscriber, for
-//                      spin_before 200 us (the old default) and 1 ms (the default), and with
+//                      spin_before 200 us (the default) and 1 ms, and with
 //                      SCHED_FIFO; player_cpu_pct = CPU time of the replay thread / wall time
 //   bag_lockstep       lockstep replay rate through player -> relay -> relay -> relay -> recorder
 //                      (real processes, nodes/relay) and whether 3 replays gave identical outputs
@@ -246,10 +246,10 @@ void replay_jitter(const std::string& dir, int n, int rt_priority, int spin_us) 
   std::printf(
       "{\"bench\":\"bag_replay_jitter\",\"rate_hz\":30,\"realtime\":%s,\"spin_before_us\":%d,"
       "\"messages\":%zu,\"p50_us\":%.1f,\"p99_us\":%.1f,\"max_us\":%.1f,"
-      "\"publish_lateness_p99_us\":%.1f,\"player_cpu_pct\":%.1f}\n",
+      "\"publish_lateness_p50_us\":%.1f,\"publish_lateness_p99_us\":%.1f,\"player_cpu_pct\":%.1f}\n",
       rep && rep->realtime ? "true" : "false", spin_us, at.size(), pct(err_us, 0.5),
       pct(err_us, 0.99), err_us.empty() ? 0.0 : *std::max_element(err_us.begin(), err_us.end()),
-      rep ? rep->lateness_p99_us : -1.0, rep && rep->wall_s > 0 ? 100.0 * cpu_s / rep->wall_s : 0.0);
+      rep ? rep->lateness_p50_us : -1.0, rep ? rep->lateness_p99_us : -1.0, rep && rep->wall_s > 0 ? 100.0 * cpu_s / rep->wall_s : 0.0);
   std::fflush(stdout);
   fs::remove(path);
 }
@@ -454,7 +454,7 @@ int main(int argc, char** argv) {
     std::fflush(stdout);
   }
   if (want("jitter")) {
-    // The previous default (200 us of spin) next to the current one, then SCHED_FIFO.
+    // spin_before 200 us (the default) and 1 ms, then SCHED_FIFO with the last one.
     for (int spin : spins) replay_jitter(dir, quick ? 60 : 150, 0, spin);
     replay_jitter(dir, quick ? 60 : 150, 20, spins.back());
   }

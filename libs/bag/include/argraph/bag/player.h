@@ -66,9 +66,12 @@ struct PlayerOptions {
   /// loaded machine; if the system refuses, replay goes on normally (PlayReport::realtime).
   int realtime_priority = 0;
   /// Timed mode: sleep until this long before each deadline, then spin to it. Longer absorbs
-  /// slower wake-ups and costs more CPU (spin_before x message rate: 3 % of a core at 30 Hz
-  /// with 1 ms); 0 = sleep only. In [0, 1 s].
-  std::chrono::microseconds spin_before{1000};
+  /// slower wake-ups but costs CPU (spin_before x message rate: 0.6 % of a core at 30 Hz with
+  /// 200 us, 3 % with 1 ms), and on a loaded machine the spin is charged to the player's
+  /// scheduling group: with 1 ms, subscribers in the same group woke ~2 ms late at p50
+  /// (bench_bag), with 200 us they did not. 200 us covers hrtimer wake-ups with 1 ns slack;
+  /// 0 = sleep only. In [0, 1 s].
+  std::chrono::microseconds spin_before{200};
   /// The graph to publish into.
   bus::Graph graph = bus::Graph::from_environment();
   bool IsValid(std::string* error) const;
