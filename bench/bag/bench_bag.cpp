@@ -111,7 +111,14 @@ double raw_write_mb_s(const std::string& path, const std::vector<std::vector<std
 
 struct RecordResult {
   double mb_s = 0, ratio = 0;
+  double mb_per_cpu_s = 0;  // MB per CPU second of the whole process (all writer threads)
 };
+
+double process_cpu_s() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return double(t.tv_sec) + double(t.tv_nsec) * 1e-9;
+}
 
 int g_writer_threads = 0;  // WriterOptions::writer_threads (0: the writer's default)
 
@@ -123,6 +130,7 @@ RecordResult mcap_write(const std::string& path,
   o.compression_level = level;
   o.background_thread = thread;
   o.writer_threads = g_writer_threads;
+  const double cpu0 = process_cpu_s();
   const std::int64_t t0 = steady_now_ns();
   auto w = bag::McapWriter::open(path, o);
   if (!w) return {};
@@ -133,12 +141,15 @@ RecordResult mcap_write(const std::string& path,
   }
   (void)w->close();
   const double s = double(steady_now_ns() - t0) * 1e-9;
+  const double cpu = process_cpu_s() - cpu0;
   const auto st = w->stats();
   fs::remove(path);
-  return {double(n) * double(kFrameBytes) / 1e6 / s,
+  const double mb = double(n) * double(kFrameBytes) / 1e6;
+  return {mb / s,
           st.compressed_chunk_bytes
               ? double(st.uncompressed_chunk_bytes) / double(st.compressed_chunk_bytes)
-              : 0};
+              : 0,
+          cpu > 0 ? mb / cpu : 0};
 }
 
 double record_over_bus(const std::string& path,
@@ -417,10 +428,10 @@ int main(int argc, char** argv) {
           "{\"bench\":\"bag_record\",\"compression\":\"%s\",\"writer_thread\":%s,"
           "\"writer_threads\":%d,\"frames_from\":\"%s\","
           "\"frame_bytes\":%zu,\"frames\":%d,\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,"
-          "\"of_raw\":%.2f,\"ratio\":%.2f,\"best_of\":3}\n",
+          "\"of_raw\":%.2f,\"ratio\":%.2f,\"mb_per_cpu_s\":%.1f,\"best_of\":3}\n",
           name, thread ? "true" : "false",
           thread ? bag::effective_writer_threads(g_writer_threads) : 0, g_frames_from, kFrameBytes,
-          frames, r.mb_s, raw, raw > 0 ? r.mb_s / raw : 0, r.ratio);
+          frames, r.mb_s, raw, raw > 0 ? r.mb_s / raw : 0, r.ratio, r.mb_per_cpu_s);
       std::fflush(stdout);
     }
   }
@@ -435,10 +446,11 @@ int main(int argc, char** argv) {
     }
     std::printf(
         "{\"bench\":\"bag_record\",\"compression\":\"lz4\",\"lz4_level\":-8,"
-        "\"writer_thread\":false,\"frames_from\":\"%s\",\"frame_bytes\":%zu,\"frames\":%d,\"mb_per_"
-        "s\":%.1f,"
-        "\"raw_mb_per_s\":%.1f,\"of_raw\":%.2f,\"ratio\":%.2f,\"best_of\":3}\n",
-        g_frames_from, kFrameBytes, frames, r.mb_s, raw, raw > 0 ? r.mb_s / raw : 0, r.ratio);
+        "\"writer_thread\":false,\"frames_from\":\"%s\",\"frame_bytes\":%zu,\"frames\":%d,"
+        "\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,\"of_raw\":%.2f,\"ratio\":%.2f,"
+        "\"mb_per_cpu_s\":%.1f,\"best_of\":3}\n",
+        g_frames_from, kFrameBytes, frames, r.mb_s, raw, raw > 0 ? r.mb_s / raw : 0, r.ratio,
+        r.mb_per_cpu_s);
     std::fflush(stdout);
   }
   if (want("bus")) {
