@@ -3,7 +3,12 @@
 // markers on /markers (argraph.MarkerDetections, with the pose's RMS and quality), world <-
 // camera on /tf (foxglove.FrameTransforms) with world <- each moving object (child frame = its
 // name) and a pointer's tip ("<name>_tip"); the scene's static boards as real objects latched on
-// /scene/objects when publish_objects is set. The algorithms live in libs/calib.
+// /scene/objects when publish_objects is set. With features=true it carries on from natural
+// features (libs/track) when the markers leave the view: marker-posed images with a depth map
+// (depth_topic) become keyframes, a source switch glides instead of jumping, and /markers
+// says which source each pose came from (pose_source) and its quality. external_poses
+// replays an external 6-DOF tracker's CSV or MCAP recording on /tf. The algorithms live in
+// libs/calib and libs/track.
 #include <argraph/node/start.h>
 
 #include "tracker_node.h"

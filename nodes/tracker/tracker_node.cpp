@@ -1,5 +1,6 @@
 #include "tracker_node.h"
 
+#include <deque>
 #include <memory>
 #include <string>
 
@@ -14,6 +15,7 @@
 #include <argraph/msgs/RawImage_generated.h>
 #include <argraph/msgs/SceneObjects_generated.h>
 #include <argraph/scene/camera_model.h>
+#include <argraph/track/hybrid_tracker.h>
 #include "external_poses.h"
 
 namespace argraph::tracker {
@@ -40,6 +42,24 @@ void declare_params(node::Params& p) {
   p.declare_double("ransac_threshold_px", 2.0, "RANSAC inlier threshold", {0.1, 100});
   p.declare_double("prior_max_rms_px", 1.5, "refine from the previous pose while its RMS stays below this; 0: never",
                    {0, 100});
+  p.declare_bool("features", false,
+                 "carry on from natural features (libs/track) when the markers are out of view: "
+                 "marker poses with a "
+                 "depth map become keyframes; /markers says which source each pose came from");
+  p.declare_string("depth_topic", "/stereo/depth",
+                   "features: depth maps aligned to `image` (foxglove.RawImage 32FC1, metres, same "
+                   "stamp as the image)");
+  p.declare_double("keyframe_distance_m", 0.05,
+                   "features: a new keyframe when every keyframe is farther than this",
+                   {0.001, 100});
+  p.declare_double("keyframe_angle_deg", 5.0, "... or turned more than this", {0.1, 180});
+  p.declare_int("max_keyframes", 50, "features: keyframes kept at most", {1, 10000});
+  p.declare_int(
+      "blend_frames", 10,
+      "features: frames over which a source switch glides onto the new source; 0: at once",
+      {0, 1000});
+  p.declare_double("min_marker_quality", 0.3,
+                   "features: marker poses below this quality are not used", {0, 1});
 }
 
 namespace {
@@ -92,6 +112,46 @@ struct State {
   std::string world_frame, camera_frame;
 
   std::optional<scene::CameraModel> camera;
+  // Natural-feature tracking (features = true).
+  bool use_features = false;
+  track::HybridOptions hybrid_options;
+  std::optional<track::HybridTracker> hybrid;
+  struct Depth {
+    std::int64_t stamp_ns;
+    cv::Mat depth_m;
+  };
+  std::deque<Depth> depths;  // the latest few depth maps, by stamp
+  struct Pending {           // a marker-posed image waiting for its depth map
+    std::int64_t stamp_ns;
+    cv::Mat gray;
+    scene::Pose T_world_camera;
+  };
+  std::deque<Pending> pending;
+  static constexpr std::size_t kKeep = 4;
+
+  void on_depth(const foxglove::RawImage& msg, const bus::Sample& sample) {
+    auto view = convert::image_view(msg);
+    if (!view) return n->report_error("depth: " + view.error().message);
+    if (view->type() != CV_32FC1)
+      return n->report_error("depth: expected encoding 32FC1, got " + msg.encoding()->str());
+    const std::int64_t stamp = sample.stamp_ns();
+    for (auto it = pending.begin(); it != pending.end(); ++it) {
+      if (it->stamp_ns != stamp) continue;
+      if (hybrid) {
+        auto k = hybrid->add_keyframe(it->gray, *view, it->T_world_camera);
+        if (!k) n->report_error("keyframe: " + k.error().message);
+      }
+      pending.erase(it);
+      return;
+    }
+    depths.push_back({stamp, view->clone()});
+    while (depths.size() > kKeep) depths.pop_front();
+  }
+  cv::Mat depth_at(std::int64_t stamp) const {
+    for (const auto& d : depths)
+      if (d.stamp_ns == stamp) return d.depth_m;
+    return {};
+  }
 
   bool set_camera(const scene::CameraModel& cam) {
     // A latched calibration arrives again on every reconnect: keep the tracker (and its
@@ -106,7 +166,17 @@ struct State {
       return false;
     }
     tracker.emplace(std::move(*t));
-    n->log().info("tracking with camera {}x{} fx {:.1f}", cam.width_px, cam.height_px, cam.fx());
+    if (use_features) {
+      auto h = track::HybridTracker::create(cam, hybrid_options);
+      if (!h) {
+        n->report_error("features: " + h.error().message);
+        return false;
+      }
+      hybrid.emplace(std::move(*h));
+      pending.clear();
+    }
+    n->log().info("tracking with camera {}x{} fx {:.1f}{}", cam.width_px, cam.height_px, cam.fx(),
+                  use_features ? ", markers then natural features" : "");
     return true;
   }
 
@@ -126,6 +196,46 @@ struct State {
     } else if (auto d = tracker->detect(img)) {
       seen = *d;
     }
+    if (!est && est.error().code != calib::Error::kBoardNotFound)
+      n->report_error("pose: " + est.error().message);
+    // The pose of this frame: the markers', or with features on, the hybrid tracker's.
+    std::optional<scene::Pose> T_world_camera;
+    argraph::PoseSource source = argraph::PoseSource::NONE;
+    float rms = -1, quality = 0;
+    int points = 0;
+    if (est) {
+      T_world_camera = est->T_camera_world.inverse();
+      source = argraph::PoseSource::MARKERS;
+      rms = float(est->rms_px);
+      quality = float(est->quality);
+      points = est->num_points;
+    }
+    if (hybrid) {
+      std::optional<track::MarkerPose> mp;
+      if (est) mp = track::MarkerPose{*T_world_camera, est->quality, est->rms_px, est->num_points};
+      const cv::Mat depth = est ? depth_at(stamp) : cv::Mat();
+      auto h = hybrid->update(img, mp, depth);
+      if (h) {
+        T_world_camera = h->T_world_camera;
+        source = h->source == track::PoseSource::kMarker ? argraph::PoseSource::MARKERS
+                                                         : argraph::PoseSource::FEATURES;
+        rms = float(h->rms_px);
+        quality = float(h->quality);
+        points = h->points;
+        if (h->keyframe_added)
+          n->log().debug("keyframe {} at frame {}", hybrid->keyframes(), stamp);
+      } else {
+        T_world_camera.reset();
+        source = argraph::PoseSource::NONE;
+        if (h.error().code != track::TrackError::kTooFewMatches)
+          n->report_error("features: " + h.error().message);
+      }
+      if (est && depth.empty() && hybrid->keyframes() < hybrid_options.max_keyframes) {
+        // Its depth map may still be on its way: keep the image for a keyframe until then.
+        pending.push_back({stamp, img.clone(), est->T_camera_world.inverse()});
+        while (pending.size() > kKeep) pending.pop_front();
+      }
+    }
     auto r = markers_pub.build_and_publish(stamp, [&](flatbuffers::FlatBufferBuilder& b) {
       std::vector<argraph::MarkerCorners> corners;
       for (const auto& m : seen) {
@@ -133,26 +243,25 @@ struct State {
         corners.emplace_back(m.id, float(c[0].x()), float(c[0].y()), float(c[1].x()), float(c[1].y()),
                              float(c[2].x()), float(c[2].y()), float(c[3].x()), float(c[3].y()));
       }
-      return argraph::CreateMarkerDetectionsDirect(b, std::uint64_t(stamp), frame.c_str(), scene.dictionary.c_str(),
-                                                   &corners, bool(est), est ? float(est->rms_px) : -1.0f,
-                                                   est ? float(est->quality) : 0.0f, est ? est->num_points : 0);
+      return argraph::CreateMarkerDetectionsDirect(
+          b, std::uint64_t(stamp), frame.c_str(), scene.dictionary.c_str(), &corners,
+          bool(T_world_camera), rms, quality, points, source);
     });
     if (!r) n->report_error("/markers: " + r.error().message);
-    if (!est) {
-      if (est.error().code != calib::Error::kBoardNotFound) n->report_error("pose: " + est.error().message);
-      return;
-    }
-    const scene::Pose T_world_camera = est->T_camera_world.inverse();
+    if (!T_world_camera) return;
     auto t = tf_pub.build_and_publish(stamp, [&](flatbuffers::FlatBufferBuilder& b) {
       std::vector<flatbuffers::Offset<foxglove::FrameTransform>> tfs = {
-          convert::build_transform(b, T_world_camera, world_frame, frame, stamp)};
-      // Moving objects (the pointer, tracked objects) and pointer tips.
-      for (const auto& o : est->objects) {
-        tfs.push_back(convert::build_transform(b, o.T_world_object, world_frame, o.name, stamp));
-        if (o.p_world_tip_m) {
-          scene::Pose T_world_tip = o.T_world_object;
-          T_world_tip.translation() = *o.p_world_tip_m;
-          tfs.push_back(convert::build_transform(b, T_world_tip, world_frame, o.name + "_tip", stamp));
+          convert::build_transform(b, *T_world_camera, world_frame, frame, stamp)};
+      // Moving objects (the pointer, tracked objects) and pointer tips, seen with the markers.
+      if (est) {
+        for (const auto& o : est->objects) {
+          tfs.push_back(convert::build_transform(b, o.T_world_object, world_frame, o.name, stamp));
+          if (o.p_world_tip_m) {
+            scene::Pose T_world_tip = o.T_world_object;
+            T_world_tip.translation() = *o.p_world_tip_m;
+            tfs.push_back(
+                convert::build_transform(b, T_world_tip, world_frame, o.name + "_tip", stamp));
+          }
         }
       }
       return foxglove::CreateFrameTransformsDirect(b, &tfs);
@@ -209,6 +318,14 @@ bool start(node::Node& n) {
   st->options.threshold_window_max_px = int(p.get_int("threshold_window_max_px"));
   st->options.threshold_window_step_px = int(p.get_int("threshold_window_step_px"));
   st->world_frame = p.get_string("world_frame");
+  st->use_features = p.get_bool("features");
+  st->hybrid_options.keyframe_distance_m = p.get_double("keyframe_distance_m");
+  st->hybrid_options.keyframe_angle_deg = p.get_double("keyframe_angle_deg");
+  st->hybrid_options.max_keyframes = int(p.get_int("max_keyframes"));
+  st->hybrid_options.blend_frames = int(p.get_int("blend_frames"));
+  st->hybrid_options.min_marker_quality = p.get_double("min_marker_quality");
+  if (std::string why; st->use_features && !st->hybrid_options.IsValid(&why))
+    return n.log().error("features: {}", why), false;
   st->camera_frame = p.get_string("camera_frame");
 
   auto markers_pub = n.advertise<argraph::MarkerDetections>("/markers");
@@ -259,6 +376,13 @@ bool start(node::Node& n) {
         latched);
     if (!sub) return n.log().error("{}", sub.error().message), false;
     st->subs.push_back(std::move(*sub));
+  }
+  if (st->use_features) {
+    auto dsub = n.subscribe<foxglove::RawImage>(
+        p.get_string("depth_topic"),
+        [st](const foxglove::RawImage& m, const bus::Sample& s) { st->on_depth(m, s); });
+    if (!dsub) return n.log().error("{}", dsub.error().message), false;
+    st->subs.push_back(std::move(*dsub));
   }
   auto sub = n.subscribe<foxglove::RawImage>(
       p.get_string("image"), [st](const foxglove::RawImage& m, const bus::Sample& s) { st->on_image(m, s); });

@@ -2,8 +2,10 @@
 // The tracker node's bridge between the bus and calib::MarkerTracker: images in, marker
 // detections on /markers, T_world_camera on /tf (foxglove.FrameTransforms, refined from the
 // previous frame's pose, with its quality on /markers) and each moving object (pointer and
-// tip), the scene's static marker objects as real
-// objects latched on /scene/objects (optional). Single-threaded (runs on the node's executor).
+// tip), the scene's static marker objects as real objects latched on /scene/objects
+// (optional); with features=true, track::HybridTracker takes over from the markers when they
+// leave the view (depth maps from depth_topic make the keyframes). Single-threaded (runs on
+// the node's executor).
 
 #include <optional>
 

@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,7 @@
 #include <argraph/msgs/types.h>
 #include <argraph/node/node.h>
 
+#include "../track/hybrid_sequence.h"
 #include "synthetic_points.h"
 
 extern char** environ;
@@ -238,6 +240,119 @@ TEST(TrackerNode, ReplaysAnMcapRecordingOfAnExternalTrackerOnTf) {
     EXPECT_EQ(stamps[i] - stamps[i - 1], 40000000);
   }
   EXPECT_NEAR(xs.back(), 0.22, 1e-9);
+}
+
+TEST(TrackerNode, SwitchesFromMarkersToFeaturesWithoutAJump) {
+  // features=true on the hand-over sequence (tests/unit/track/hybrid_sequence.h): images and
+  // exact depth maps in, one frame at a time; /markers says which source each pose came from.
+  namespace seq = track::testing;
+  const cv::Mat key = seq::texture();
+  if (key.empty()) GTEST_SKIP() << "python3-skimage data not installed";
+  const std::string graph = "calibfeat" + std::to_string(getpid());
+  const auto scene_path = std::filesystem::temp_directory_path() /
+                          ("argraph_feat_" + std::to_string(getpid()) + ".yaml");
+  {
+    std::ofstream f(scene_path);
+    f << "dictionary: DICT_6X6_250\nobjects:\n";
+    for (const auto& o : seq::marker_scene().objects)
+      f << "  - {name: " << o.name << ", type: marker, id: " << o.id << ", size_m: " << o.size_m
+        << ", T_world_object: \"" << scene::format_pose(o.T_world_object) << "\"}\n";
+  }
+  Child tracker(graph, {"--param", "markers=" + scene_path.string(), "--param", "features=true",
+                        "--param", "camera_frame=cam"});
+  ASSERT_GT(tracker.pid, 0);
+  node::NodeOptions no;
+  no.name = "tracker_feat_test";
+  no.graph = graph;
+  no.status_period = 0ms;
+  no.handle_signals = false;
+  no.log_level = "off";
+  auto made = node::Node::create(no);
+  ASSERT_TRUE(made) << made.error().message;
+  node::Node& n = **made;
+  bus::TopicOptions big;
+  big.slot_bytes = 640 * 480 * 4 + (64 << 10);
+  auto image_pub = n.advertise<foxglove::RawImage>("/camera/left/image", big);
+  auto depth_pub = n.advertise<foxglove::RawImage>("/stereo/depth", big);
+  bus::TopicOptions latched;
+  latched.history_depth = 1;
+  latched.slot_bytes = 64 << 10;
+  auto cal_pub = n.advertise<foxglove::CameraCalibration>("/camera/left/calibration", latched);
+  ASSERT_TRUE(image_pub && depth_pub && cal_pub);
+  struct Frame {
+    bool found = false;
+    argraph::PoseSource source = argraph::PoseSource::NONE;
+    std::optional<scene::Pose> T_world_camera;
+  };
+  std::map<std::int64_t, Frame> frames;
+  auto mk_sub = n.subscribe<argraph::MarkerDetections>(
+      "/markers", [&](const argraph::MarkerDetections& m, const bus::Sample& s) {
+        frames[s.stamp_ns()].found = m.pose_found();
+        frames[s.stamp_ns()].source = m.pose_source();
+      });
+  auto tf_sub = n.subscribe<foxglove::FrameTransforms>(
+      "/tf", [&](const foxglove::FrameTransforms& m, const bus::Sample& s) {
+        if (!m.transforms() || m.transforms()->size() < 1) return;
+        if (auto p = convert::pose(*m.transforms()->Get(0)))
+          frames[s.stamp_ns()].T_world_camera = *p;
+      });
+  ASSERT_TRUE(mk_sub && tf_sub);
+  const auto cam = seq::camera();
+  const int last = 60;
+  for (int i = 0; i <= last; ++i) {
+    const std::int64_t stamp = 1000 + i;
+    const cv::Mat img = seq::view(key, i), depth = seq::depth(i);
+    // Each frame waits for its answer; the first is repeated until the tracker is up.
+    const auto deadline = std::chrono::steady_clock::now() + (i == 0 ? 30s : 10s);
+    auto sent = std::chrono::steady_clock::now() - 1h;
+    while (!frames.count(stamp) && std::chrono::steady_clock::now() < deadline) {
+      if (std::chrono::steady_clock::now() - sent > (i == 0 ? 500ms : 5s)) {
+        sent = std::chrono::steady_clock::now();
+        (void)cal_pub->build_and_publish(
+            1, [&](auto& b) { return convert::build_calibration(b, cam, 1); });
+        (void)depth_pub->build_and_publish(
+            stamp, [&](auto& b) { return convert::build_image(b, depth, "32FC1", "cam", stamp); });
+        (void)image_pub->build_and_publish(
+            stamp, [&](auto& b) { return convert::build_image(b, img, "mono8", "cam", stamp); });
+      }
+      (void)n.spin_once(10ms);
+    }
+    ASSERT_TRUE(frames.count(stamp)) << "no /markers for frame " << i;
+    (void)n.spin_once(20ms);  // its /tf
+  }
+  std::filesystem::remove(scene_path);
+  int k = -1;
+  for (int i = 0; i <= last; ++i) {
+    const Frame& f = frames[1000 + i];
+    EXPECT_TRUE(f.found) << "frame " << i;
+    ASSERT_TRUE(f.T_world_camera) << "no /tf for frame " << i;
+    if (k < 0 && f.source == argraph::PoseSource::FEATURES) k = i;
+    EXPECT_EQ(f.source, k < 0 ? argraph::PoseSource::MARKERS : argraph::PoseSource::FEATURES)
+        << "frame " << i;
+  }
+  ASSERT_GT(k, 5) << "markers first";
+  ASSERT_LT(k, 40) << "features once the markers are gone";
+  // No jump at the switch: the published step matches the true one within the scatter of the
+  // marker poses (a few mm at 2 m), and the poses stay on the true trajectory.
+  double travelled = 0;
+  for (int i = 1; i <= last; ++i) {
+    const auto& P = *frames[1000 + i].T_world_camera;
+    const auto& Q = *frames[1000 + i - 1].T_world_camera;
+    travelled +=
+        (seq::T_world_camera(i).translation() - seq::T_world_camera(i - 1).translation()).norm();
+    const Eigen::Vector3d step = P.translation() - Q.translation();
+    const Eigen::Vector3d truth =
+        seq::T_world_camera(i).translation() - seq::T_world_camera(i - 1).translation();
+    if (i == k)
+      std::printf("switch at frame %d: step error %.2f mm\n", k, 1e3 * (step - truth).norm());
+    if (i >= k && i < k + 3) {
+      EXPECT_LT((step - truth).norm(), 0.005) << "frame " << i;
+    }
+    if (i >= k) {
+      EXPECT_LT(translation_error_m(P, seq::T_world_camera(i)), 0.02 * travelled) << "frame " << i;
+      EXPECT_LT(rotation_error_deg(P, seq::T_world_camera(i)), 1.0) << "frame " << i;
+    }
+  }
 }
 
 }  // namespace
