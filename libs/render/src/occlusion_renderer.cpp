@@ -110,18 +110,19 @@ struct OcclusionRenderer::Impl {
   gl::ShaderProgram warp_pass;   // canvas key/mask -> camera geometry (distortion)
   GLint dp_ab = -1;
   GLuint empty_vao = 0;
-  // The virtual layer: key (RGBA8, B G R A; read only where the mask is set, never cleared)
-  // and mask (R8); the composite is made on the CPU from them and the camera image.
-  gl::Texture2D depth_m_tex, depth_tex, key_tex, mask_tex;
+  // The virtual layer: one RGBA8 attachment holding B, G, R and, as alpha, the mask (255
+  // where a virtual object is visible, cleared to 0); composite, key and mask are made on the
+  // CPU from it and the camera image. (One attachment: llvmpipe pays per fragment output.)
+  gl::Texture2D depth_m_tex, depth_tex, key_tex;
   RendererOptions::DepthUpload depth_path = RendererOptions::DepthUpload::kFragmentTest;
   cv::Mat window_depth;    // this frame's depth map as window depth (kCpu)
   gl::Framebuffer fbo;  // canvas size
   // Distortion only: the outputs in the camera's geometry, and per camera pixel its canvas
   // position (RG32F).
-  gl::Texture2D out_key_tex, out_mask_tex, warp_map_tex;
+  gl::Texture2D out_key_tex, warp_map_tex;
   gl::Framebuffer out_fbo;
   cv::Mat depth_canvas;  // this frame's depth map moved onto the canvas (distortion)
-  cv::Mat key_bgra, mask_staging;  // readback of the virtual layer
+  cv::Mat key_bgra;  // readback of the virtual layer
   std::unique_ptr<gl::MeshBuffer> depth_mesh;
   std::vector<GpuModel> models;
   std::vector<glm::mat4> camera_from_object;  // per virtual object, this frame
@@ -140,8 +141,7 @@ struct OcclusionRenderer::Impl {
     depth_m_tex = gl::Texture2D(GL_R32F, w, h);
     depth_tex = gl::Texture2D(GL_DEPTH_COMPONENT32F, w, h);
     key_tex = gl::Texture2D(GL_RGBA8, w, h);
-    mask_tex = gl::Texture2D(GL_R8, w, h);
-    auto fb = gl::Framebuffer::create({&key_tex, &mask_tex}, &depth_tex);
+    auto fb = gl::Framebuffer::create({&key_tex}, &depth_tex);
     if (!fb) return unexpected(fb.error());
     fbo = std::move(*fb);
     return {};
@@ -152,14 +152,11 @@ struct OcclusionRenderer::Impl {
   RenderResult<void> make_warp_targets() {
     const int w = projection.width_px, h = projection.height_px;
     out_key_tex = gl::Texture2D(GL_RGBA8, w, h);
-    out_mask_tex = gl::Texture2D(GL_R8, w, h);
     warp_map_tex = gl::Texture2D(GL_RG32F, w, h);
     warp_map_tex.upload(GL_RG, GL_FLOAT, warp->canvas_from_image.data);
-    for (GLuint t : {key_tex.id(), mask_tex.id()}) {
-      glTextureParameteri(t, GL_TEXTURE_MIN_FILTER, GL_LINEAR);
-      glTextureParameteri(t, GL_TEXTURE_MAG_FILTER, GL_LINEAR);
-    }
-    auto fb = gl::Framebuffer::create({&out_key_tex, &out_mask_tex});
+    glTextureParameteri(key_tex.id(), GL_TEXTURE_MIN_FILTER, GL_LINEAR);
+    glTextureParameteri(key_tex.id(), GL_TEXTURE_MAG_FILTER, GL_LINEAR);
+    auto fb = gl::Framebuffer::create({&out_key_tex});
     if (!fb) return unexpected(fb.error());
     out_fbo = std::move(*fb);
     return {};
@@ -232,40 +229,42 @@ void to_window_depth(const cv::Mat& depth_m, const PinholeProjection& p, cv::Mat
   });
 }
 
-// composite = image (BGR, grey or BGRA; black when empty) with the key's B G R where the mask
-// is set; key = the key's B G R where the mask is set, else black. Either may be null. Rows
-// split over OpenCV's threads.
-void compose(const cv::Mat& image, const cv::Mat& key_bgra, const cv::Mat& mask, cv::Mat* composite,
-             cv::Mat* key) {
-  if (composite) composite->create(mask.size(), CV_8UC3);
-  if (key) key->create(mask.size(), CV_8UC3);
+// From the read-back layer (B, G, R, mask as alpha): composite = image (BGR, grey or BGRA;
+// black when empty) with the layer's B G R where the mask is set; key = the layer's B G R
+// where the mask is set, else black; mask = the alpha. Any may be null. Rows split over
+// OpenCV's threads.
+void compose(const cv::Mat& image, const cv::Mat& layer, cv::Mat* composite, cv::Mat* key, cv::Mat* mask) {
+  if (composite) composite->create(layer.size(), CV_8UC3);
+  if (key) key->create(layer.size(), CV_8UC3);
+  if (mask) mask->create(layer.size(), CV_8UC1);
   const int channels = image.empty() ? 0 : image.channels();
-  cv::parallel_for_(cv::Range(0, mask.rows), [&](const cv::Range& rows) {
+  const int W = layer.cols;
+  cv::parallel_for_(cv::Range(0, layer.rows), [&](const cv::Range& rows) {
     for (int v = rows.start; v < rows.end; ++v) {
-      const uchar* m = mask.ptr<uchar>(v);
-      const uchar* k = key_bgra.ptr<uchar>(v);
+      const uchar* k = layer.ptr<uchar>(v);
       if (composite) {
         uchar* c = composite->ptr<uchar>(v);
         if (channels == 3) {
-          std::memcpy(c, image.ptr<uchar>(v), size_t(mask.cols) * 3);
+          std::memcpy(c, image.ptr<uchar>(v), size_t(W) * 3);
         } else if (channels == 4) {
           const uchar* p = image.ptr<uchar>(v);
-          for (int u = 0; u < mask.cols; ++u) c[3 * u] = p[4 * u], c[3 * u + 1] = p[4 * u + 1], c[3 * u + 2] = p[4 * u + 2];
+          for (int u = 0; u < W; ++u) c[3 * u] = p[4 * u], c[3 * u + 1] = p[4 * u + 1], c[3 * u + 2] = p[4 * u + 2];
         } else if (channels == 1) {
           const uchar* p = image.ptr<uchar>(v);
-          for (int u = 0; u < mask.cols; ++u) c[3 * u] = c[3 * u + 1] = c[3 * u + 2] = p[u];
+          for (int u = 0; u < W; ++u) c[3 * u] = c[3 * u + 1] = c[3 * u + 2] = p[u];
         } else {
-          std::memset(c, 0, size_t(mask.cols) * 3);
+          std::memset(c, 0, size_t(W) * 3);
         }
-        for (int u = 0; u < mask.cols; ++u)
-          if (m[u]) c[3 * u] = k[4 * u], c[3 * u + 1] = k[4 * u + 1], c[3 * u + 2] = k[4 * u + 2];
+        for (int u = 0; u < W; ++u)
+          if (k[4 * u + 3]) c[3 * u] = k[4 * u], c[3 * u + 1] = k[4 * u + 1], c[3 * u + 2] = k[4 * u + 2];
       }
       if (key) {
         uchar* o = key->ptr<uchar>(v);
-        for (int u = 0; u < mask.cols; ++u) {
-          const uchar on = m[u] ? 0xff : 0;
-          o[3 * u] = k[4 * u] & on, o[3 * u + 1] = k[4 * u + 1] & on, o[3 * u + 2] = k[4 * u + 2] & on;
-        }
+        for (int u = 0; u < W; ++u) o[3 * u] = k[4 * u], o[3 * u + 1] = k[4 * u + 1], o[3 * u + 2] = k[4 * u + 2];
+      }
+      if (mask) {
+        uchar* m = mask->ptr<uchar>(v);
+        for (int u = 0; u < W; ++u) m[u] = k[4 * u + 3];
       }
     }
   });
@@ -536,18 +535,14 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
   out->stats = FrameStats{};
   out->stats.passes = int(groups.size());
   I.stats = &out->stats;
-  // Attachment 0 is the key, 1 the mask; the mask is always drawn (the composite and the key
-  // output are made from it), the key only when its colours are needed.
-  const bool need_key = select.composite || select.key;
-  const unsigned layers = (need_key ? 1u : 0u) | 2u;
+  // The layer (B, G, R, mask as alpha), cleared to 0: black, nothing visible.
   I.fbo.bind();
-  I.fbo.set_draw_buffers(layers);
   glViewport(0, 0, CW, CH);
   glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
   glDepthMask(GL_TRUE);
   glDisable(GL_SCISSOR_TEST);
   const float zero[4] = {0, 0, 0, 0};
-  glClearBufferfv(GL_COLOR, 1, zero);
+  glClearBufferfv(GL_COLOR, 0, zero);
   if (I.options.cull_back_faces) glEnable(GL_CULL_FACE);
 
   const glm::vec3 light = glm::normalize(glm::make_vec3(I.options.light_direction_camera.data()));
@@ -623,27 +618,22 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
   // --- distortion: the virtual layer into the camera's geometry -----------------------------
   if (I.warp) {
     I.out_fbo.bind();
-    I.out_fbo.set_draw_buffers(layers);
     glViewport(0, 0, W, H);
-    glClearBufferfv(GL_COLOR, 1, zero);
+    glClearBufferfv(GL_COLOR, 0, zero);
     glDisable(GL_DEPTH_TEST);
     I.warp_pass.use();
     I.warp_map_tex.bind(2);
     I.key_tex.bind(3);
-    I.mask_tex.bind(4);
     glBindVertexArray(I.empty_vao);
     glDrawArrays(GL_TRIANGLES, 0, 3);
   }
   // --- read back the virtual layer; composite and key on the CPU -------------------------
   const gl::Framebuffer& result = I.warp ? I.out_fbo : I.fbo;
-  cv::Mat* mask = select.mask ? &out->mask : &I.mask_staging;
-  mask->create(H, W, CV_8UC1);
-  result.read(1, GL_RED, GL_UNSIGNED_BYTE, mask->data);
-  if (need_key) {
+  if (select.composite || select.key || select.mask) {
     I.key_bgra.create(H, W, CV_8UC4);
     result.read(0, GL_RGBA, GL_UNSIGNED_BYTE, I.key_bgra.data);
-    compose(frame.image, I.key_bgra, *mask, select.composite ? &out->composite : nullptr,
-            select.key ? &out->key : nullptr);
+    compose(frame.image, I.key_bgra, select.composite ? &out->composite : nullptr,
+            select.key ? &out->key : nullptr, select.mask ? &out->mask : nullptr);
   }
   const GLenum err = glGetError();
   if (err != GL_NO_ERROR) return fail(RenderError::kGl, "GL error " + std::to_string(err) + " in render()");

@@ -1,7 +1,7 @@
 #pragma once
 // GLSL sources of the renderer (OpenGL 4.5 core). Colours are kept in B, G, R, A order
-// throughout (the key is RGBA8 holding B G R A bytes), so readback needs no swizzle. Object
-// and warp fragments write the key at location 0 and the mask at location 1.
+// throughout (the layer is RGBA8 holding B, G, R and the mask as alpha), so readback needs
+// no swizzle. Object and warp fragments write the layer at location 0.
 
 namespace argraph::render::shaders {
 
@@ -24,21 +24,18 @@ void main() {
 )";
 
 // Distortion: each camera pixel takes the canvas key and mask at its canvas position
-// (u_map), bilinearly; it shows the virtual layer where the interpolated mask is >= 0.5 (the
-// edge lands where it lies between canvas pixels), in the mask-weighted mean colour.
+// (u_map), bilinearly; it shows the virtual layer where the interpolated mask (alpha) is
+// >= 0.5 (the edge lands where it lies between canvas pixels), in the mask-weighted mean
+// colour (the layer is black where the mask is 0).
 inline constexpr const char* kWarpFragment = R"(#version 450 core
 layout(binding = 2) uniform sampler2D u_map;
 layout(binding = 3) uniform sampler2D u_key;
-layout(binding = 4) uniform sampler2D u_mask;
-layout(location = 0) out vec4 o_key;
-layout(location = 1) out float o_mask;
+layout(location = 0) out vec4 o_layer;
 void main() {
   vec2 src = texelFetch(u_map, ivec2(gl_FragCoord.xy), 0).xy;
-  vec2 tc = (src + 0.5) / vec2(textureSize(u_key, 0));
-  float a = texture(u_mask, tc).r;
-  if (a < 0.5) discard;
-  o_key = vec4(texture(u_key, tc).rgb / a, 1.0);
-  o_mask = 1.0;
+  vec4 k = texture(u_key, (src + 0.5) / vec2(textureSize(u_key, 0)));
+  if (k.a < 0.5) discard;
+  o_layer = vec4(k.rgb / k.a, 1.0);
 }
 )";
 
@@ -80,8 +77,7 @@ uniform int u_depth_test;
 uniform vec2 u_depth_ab;
 in float v_intensity;
 in vec2 v_uv;
-layout(location = 0) out vec4 o_key;
-layout(location = 1) out float o_mask;
+layout(location = 0) out vec4 o_layer;  // B, G, R, mask
 void main() {
   if (u_depth_test != 0) {
     float z = texelFetch(u_depth, ivec2(gl_FragCoord.xy), 0).r;
@@ -90,8 +86,7 @@ void main() {
   }
   vec4 albedo = u_textured != 0 ? texture(u_texture, v_uv) : u_color_bgra;
   vec3 c = albedo.rgb * v_intensity;
-  o_key = vec4(c, 1.0);
-  o_mask = 1.0;
+  o_layer = vec4(c, 1.0);
 }
 )";
 
