@@ -295,10 +295,83 @@ TEST(MarkerTracker, HalfPixelCornerNoiseMeetsTheAccuracyBar) {
   const double rms_rot = std::sqrt(ss_rot / trials), rms_tr = std::sqrt(ss_tr / trials);
   std::printf("0.5 px corner noise, %d trials, 48 corners at %.2f m: rot RMS %.4f (worst %.4f) deg, trans RMS %.4f "
               "(worst %.4f) %%\n", trials, dist, rms_rot, worst_rot, rms_tr, worst_tr);
-  // The bar holds for the RMS (one-sigma) error; single trials can exceed it.
+  // The bar holds for the RMS (one-sigma) error; single trials exceed it (worst ~0.49 deg):
+  // 48 corners over ~45 % of the image width are too few for it per trial. The next test
+  // holds it in every trial with a board that fills more of the image.
   EXPECT_LE(rms_rot, 0.3);
   EXPECT_LE(rms_tr, 0.5);
   EXPECT_LE(worst_tr, 0.5);
+}
+
+TEST(MarkerTracker, HalfPixelCornerNoiseMeetsTheBarInEveryTrialWithABoardFillingTheImage) {
+  // The bar per trial, not only as an RMS: a 5 x 4 grid board (6 cm markers, 80 corners,
+  // 35 x 28 cm) seen obliquely from ~0.55 m fills ~60 % of the image width. The estimate is
+  // the maximum-likelihood one (plain least squares over all corners after RANSAC), as
+  // cv::solvePnP's Levenberg-Marquardt on the same corners shows: the error left is what
+  // 0.5 px of noise on these corners allows, so only more or wider-spread corners lower it.
+  const auto cam = scene::CameraModel::pinhole(640, 480, 600, 600, 319.5, 239.5);
+  auto dict = cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_250);
+  const double marker = 0.06, sep = 0.012;
+  auto board = cv::aruco::GridBoard::create(5, 4, marker, sep, dict);
+  const double w = 5 * marker + 4 * sep, h = 4 * marker + 3 * sep;
+  const scene::Pose T_world_board = make_pose(M_PI, 0, 0, -w / 2, h / 2, 0);
+  std::vector<Eigen::Vector3d> world;
+  std::vector<cv::Point3f> world_cv;
+  for (const auto& m : board->objPoints)
+    for (const auto& p : m) {
+      world.push_back(T_world_board * Eigen::Vector3d(p.x, p.y, p.z));
+      world_cv.emplace_back(float(world.back().x()), float(world.back().y()),
+                            float(world.back().z()));
+    }
+  const scene::Pose truth = testing::look_at({0.12, 0.15, 0.5}, {0.0, 0.0, 0}, 0.3).inverse();
+  const double dist = truth.inverse().translation().norm();
+  double umin = 1e9, umax = -1e9;
+  for (const auto& p : world) {
+    const Eigen::Vector2d px = project_px(cam, truth * p);
+    ASSERT_TRUE(px.x() > 0 && px.x() < 639 && px.y() > 0 && px.y() < 479)
+        << "board leaves the image";
+    umin = std::min(umin, px.x()), umax = std::max(umax, px.x());
+  }
+  const cv::Mat K = (cv::Mat_<double>(3, 3) << 600, 0, 319.5, 0, 600, 239.5, 0, 0, 1);
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0, 0.5);
+  double worst_rot = 0, worst_tr = 0, ss_rot = 0, ss_tr = 0, ss_rot_cv = 0;
+  const int trials = 200;
+  for (int trial = 0; trial < trials; ++trial) {
+    std::vector<Eigen::Vector2d> px;
+    std::vector<cv::Point2f> px_cv;
+    for (const auto& p : world) {
+      px.push_back(project_px(cam, truth * p) + Eigen::Vector2d(noise(rng), noise(rng)));
+      px_cv.emplace_back(float(px.back().x()), float(px.back().y()));
+    }
+    auto r = register_landmarks(world, px, cam);
+    ASSERT_TRUE(r) << r.error().message;
+    const double rot = rotation_error_deg(r->T_camera_object, truth);
+    const double tr =
+        100 * translation_error_m(r->T_camera_object.inverse(), truth.inverse()) / dist;
+    worst_rot = std::max(worst_rot, rot);
+    worst_tr = std::max(worst_tr, tr);
+    ss_rot += rot * rot;
+    ss_tr += tr * tr;
+    cv::Mat rvec, tvec, R;
+    ASSERT_TRUE(
+        cv::solvePnP(world_cv, px_cv, K, cv::Mat(), rvec, tvec, false, cv::SOLVEPNP_ITERATIVE));
+    cv::Rodrigues(rvec, R);
+    scene::Pose T = scene::Pose::Identity();
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) T.linear()(a, b) = R.at<double>(a, b);
+    ss_rot_cv += std::pow(rotation_error_deg(T, truth), 2);
+  }
+  const double rms_rot = std::sqrt(ss_rot / trials), rms_tr = std::sqrt(ss_tr / trials);
+  std::printf(
+      "0.5 px corner noise, %d trials, 80 corners over %.0f px of width at %.2f m: rot RMS %.4f "
+      "(worst %.4f, "
+      "solvePnP RMS %.4f) deg, camera position RMS %.4f (worst %.4f) %% of the distance\n",
+      trials, umax - umin, dist, rms_rot, worst_rot, std::sqrt(ss_rot_cv / trials), rms_tr,
+      worst_tr);
+  EXPECT_LE(worst_rot, 0.3);
+  EXPECT_LE(worst_tr, 0.5);
+  EXPECT_LE(rms_rot, 1.02 * std::sqrt(ss_rot_cv / trials));  // as good as OpenCV's LM
 }
 
 TEST(MarkerTracker, RefinesFromThePreviousPose) {
