@@ -123,9 +123,12 @@ void bench_matching(int trials) {
     std::fprintf(stderr, "bench_track: opencv-doc left01/right01 missing, matching skipped\n");
     return;
   }
+  using Index = argraph::stereo::FeatureOptions::Index;
+  for (Index index : {Index::kLsh, Index::kLinear})
   for (int kp : {1000, 2000, 4000})
     for (bool subpix : {false, true}) {
       argraph::stereo::FeatureOptions o;
+      o.index = index;  // kLinear: exact and repeatable (the library default); kLsh: approximate
       o.max_keypoints = kp;
       o.subpixel_refine = subpix;
       std::vector<double> det, match;
@@ -140,10 +143,11 @@ void bench_matching(int trials) {
         kps = s.keypoints_left;
       }
       const double md = median(match);
-      std::printf("{\"bench\":\"matching\",\"impl\":\"orb_flann_lsh\",\"image\":\"%dx%d\",\"max_keypoints\":%d,"
+      std::printf("{\"bench\":\"matching\",\"impl\":\"%s\",\"image\":\"%dx%d\",\"max_keypoints\":%d,"
                   "\"keypoints\":%d,\"subpixel\":%s,\"matches\":%d,\"detect_ms_median\":%.2f,"
                   "\"match_ms_median\":%.2f,\"matches_per_s\":%.0f,\"pairs_per_s\":%.1f}\n",
-                  l.cols, l.rows, kp, kps, subpix ? "true" : "false", matches, median(det), md,
+                  index == Index::kLsh ? "orb_flann_lsh" : "orb_flann_linear", l.cols, l.rows, kp, kps,
+                  subpix ? "true" : "false", matches, median(det), md,
                   md > 0 ? 1000.0 * matches / md : 0.0, 1000.0 / (median(det) + md));
     }
 }

@@ -422,7 +422,11 @@ Result<Correspondences, SelfCalibError> match_features(const cv::Mat& left, cons
   }
   t0 = std::chrono::steady_clock::now();
   flann::seed_random(options.seed);
-  flann::LshIndexParams params(options.lsh_tables, options.lsh_key_bits, options.lsh_probe_level);
+  const flann::IndexParams params =
+      options.index == FeatureOptions::Index::kLsh
+          ? flann::IndexParams(flann::LshIndexParams(options.lsh_tables, options.lsh_key_bits,
+                                                     options.lsh_probe_level))
+          : flann::IndexParams(flann::LinearIndexParams());
   HammingIndex index_right(flann::Matrix<unsigned char>(dr.ptr<unsigned char>(), dr.rows, dr.cols),
                            params);
   index_right.buildIndex();

@@ -45,6 +45,13 @@ struct FeatureOptions {
   // Keep a match only if it is also the best match from the right image (cross check):
   // removes many-to-one matches on repeated texture (chessboards) at ~2x matching cost.
   bool cross_check = true;
+  // FLANN index for the Hamming search. kLinear: FLANN's exhaustive search, exact and
+  // repeatable. kLsh: FLANN's LSH, approximate; Debian's libflann (1.9.2) shuffles the hash
+  // bits with std::random_device, so its matches (and every pose from them) change from run
+  // to run whatever the seed (measured on Motorcycle: 1436-1472 matches, yaw spread 0.6
+  // mrad); flann::seed_random does not reach it.
+  enum class Index { kLinear, kLsh };
+  Index index = Index::kLinear;
   // LSH index: tables, key bits, multi-probe level. Measured on Motorcycle (4000 ORB):
   // 6/12/1 gave 1478 matches in ~120 ms; probe level 2 adds ~15% matches at 3-4x the
   // time, 12 tables ~10% at 2x. Fewer key bits = larger buckets = more recall, slower.
@@ -62,8 +69,8 @@ struct FeatureOptions {
   bool subpixel_refine = true;
   int subpixel_window_px = 15;
   double subpixel_max_shift_px = 2.0;
-  // Seed of FLANN's LSH hash tables. FLANN draws them from std::rand, a process-wide
-  // generator: match_features reseeds it (flann::seed_random) so that runs repeat.
+  // Seed for FLANN's std::rand-based helpers (flann::seed_random); see `index` for why the
+  // LSH tables do not repeat anyway.
   unsigned int seed = 1;
   bool IsValid(std::string* error) const;
 };
