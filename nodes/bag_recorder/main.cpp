@@ -18,6 +18,8 @@ int main(int argc, char** argv) {
   params.declare_string("compression", "lz4", "chunk compression", {"zstd", "lz4", "none"});
   params.declare_int("chunk_size", 4 << 20, "chunk size in bytes", {1024, 1 << 30});
   params.declare_bool("lockstep", false, "ack each message for lockstep replay");
+  params.declare_int("writer_threads", 0,
+                     "threads compressing chunks in parallel (0: one per CPU, at most 4)", {0, 64});
   auto started = node::start_node(argc, argv, "bag_recorder", std::move(params),
                                   "Records bus topics into an MCAP file");
   if (!started.node) return started.exit_code;
@@ -42,6 +44,7 @@ int main(int argc, char** argv) {
   if (!compression) return n.log().error("{}", compression.error().message), 2;
   o.writer.compression = *compression;
   o.writer.chunk_size_bytes = std::uint64_t(p.get_int("chunk_size"));
+  o.writer.writer_threads = int(p.get_int("writer_threads"));
   o.lockstep = p.get_bool("lockstep") || n.lockstep();
   o.node_name = n.fully_qualified_name();
   o.graph = n.graph();
