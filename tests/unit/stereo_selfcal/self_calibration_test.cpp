@@ -103,6 +103,46 @@ TEST(SelfCalibration, NarrowAngleRigYawIsRecovered) {
   }
 }
 
+// An exact pair rendered by the test (three textured planes, a known rotation and baseline
+// of the right camera): the images carry no calibration error of their own, so what is
+// left is the estimator's. Both the feature-based and the dense estimate must find the yaw
+// to a small fraction of a mrad (0.1 mrad = 0.07 px of disparity at f = 700).
+TEST(SelfCalibration, RenderedPairGivesTheTruePose) {
+  const cv::Size size(640, 480);
+  const double f = 700, B = 0.12;
+  const cv::Matx33d K(f, 0, 319.5, 0, f, 239.5, 0, 0, 1);
+  const cv::Matx33d R = rodrigues({0.004, -0.008, 0.006});
+  const cv::Vec3d t = R * cv::Vec3d(-B, 0, 0);
+  const testing::PlaneScene scene;
+  const cv::Mat left = testing::render(scene, K, cv::Matx33d::eye(), cv::Vec3d(0, 0, 0), size);
+  const cv::Mat right = testing::render(scene, K, R, t, size);
+  scene::StereoModel intr;
+  intr.left = intr.right = scene::CameraModel::pinhole(size.width, size.height, f, f, 319.5, 239.5);
+  for (int dense : {0, 1}) {
+    SelfCalibrationOptions so;
+    so.dense.iterations = dense;
+    so.dense.block_px = 21;
+    so.dense.step_px = 4;
+    so.dense.min_texture = 3;
+    SelfCalibrationSummary s;
+    auto m = self_calibrate({left}, {right}, intr, B, so, &s);
+    ASSERT_TRUE(m) << m.error().message;
+    cv::Vec3d w;
+    cv::Rodrigues(cv::Mat(to_matx(m->R_right_left) * R.t()), w);
+    const double dir = direction_diff_deg(to_vec(m->t_right_left_m), t);
+    std::printf(
+        "rendered, dense rounds %d: %d matches, %d dense blocks, %d inliers, rms %.3f px, "
+        "rotation error (%.3f, %.3f, %.3f) mrad, baseline direction %.3f deg\n",
+        dense, s.matching.matches, s.dense_correspondences, s.pose.final_inliers,
+        s.pose.rms_after_px, w[0] * 1e3, w[1] * 1e3, w[2] * 1e3, dir);
+    EXPECT_LT(cv::norm(w), 0.2e-3) << "dense rounds " << dense;
+    EXPECT_LT(dir, 0.1) << "dense rounds " << dense;
+    if (dense) {
+      EXPECT_GT(s.dense_correspondences, 5000);
+    }
+  }
+}
+
 TEST(SelfCalibration, PureRotationIsReportedAsDegenerate) {
   const auto cam = scene::CameraModel::pinhole(640, 480, 500, 500, 320, 240);
   auto c = synthetic(rodrigues({0.01, 0.08, 0.0}), cv::Vec3d(0, 0, 0), cam, 200, 0.3, 2);

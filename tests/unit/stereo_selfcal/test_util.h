@@ -121,4 +121,77 @@ inline double bad2_pct(const cv::Mat& depth_rect_m, const cv::Matx33d& R_rect_or
   return n ? 100.0 * double(bad) / double(n) : 100.0;
 }
 
+/// 3-D value noise (trilinear between hashed lattice values in [0, 1]), at unit frequency.
+inline double value_noise(double x, double y, double z) {
+  auto hash = [](long i, long j, long k) {
+    std::uint64_t h = std::uint64_t(i) * 0x9E3779B97F4A7C15ull ^
+                      std::uint64_t(j) * 0xC2B2AE3D27D4EB4Full ^
+                      std::uint64_t(k) * 0x165667B19E3779F9ull;
+    h ^= h >> 29;
+    h *= 0xBF58476D1CE4E5B9ull;
+    h ^= h >> 32;
+    return double(h & 0xFFFFFF) / double(0xFFFFFF);
+  };
+  const double fx = std::floor(x), fy = std::floor(y), fz = std::floor(z);
+  const long i = long(fx), j = long(fy), k = long(fz);
+  auto s = [](double t) { return t * t * (3 - 2 * t); };
+  const double ax = s(x - fx), ay = s(y - fy), az = s(z - fz);
+  double c[2][2];
+  for (int dj = 0; dj < 2; ++dj)
+    for (int dk = 0; dk < 2; ++dk)
+      c[dj][dk] = (1 - ax) * hash(i, j + dj, k + dk) + ax * hash(i + 1, j + dj, k + dk);
+  const double c0 = (1 - ay) * c[0][0] + ay * c[1][0], c1 = (1 - ay) * c[0][1] + ay * c[1][1];
+  return (1 - az) * c0 + az * c1;
+}
+
+/// A synthetic scene for exact stereo pairs: a back wall (Z = 6 m), a floor (Y = 1 m) and a
+/// slanted panel (|X| < 1, |Y| < 0.6 around (0, 0, 3.5)), textured with 3-D value noise
+/// (three octaves, 20-80 cycles per metre) in the left camera's frame.
+struct PlaneScene {
+  /// Grey level of the first surface hit by the ray from `origin` along `dir`; 0 for none.
+  double shade(const cv::Vec3d& origin, const cv::Vec3d& dir) const {
+    double best = 1e9;
+    auto hit = [&](const cv::Vec3d& n, double d, auto&& inside) {
+      const double den = n.dot(dir);
+      if (std::abs(den) < 1e-12) return;
+      const double s = (d - n.dot(origin)) / den;
+      if (s > 1e-6 && s < best && inside(origin + s * dir)) best = s;
+    };
+    hit(cv::Vec3d(0, 0, 1), 6.0, [](const cv::Vec3d&) { return true; });
+    hit(cv::Vec3d(0, 1, 0), 1.0, [](const cv::Vec3d& p) { return p[2] < 6.0; });
+    const cv::Vec3d np = cv::normalize(cv::Vec3d(0.5, 0, 1));
+    hit(np, np.dot(cv::Vec3d(0, 0, 3.5)),
+        [](const cv::Vec3d& p) { return std::abs(p[0]) < 1.0 && std::abs(p[1]) < 0.6; });
+    if (best >= 1e9) return 0;
+    const cv::Vec3d p = origin + best * dir;
+    double v = 0, amp = 0.55;
+    for (double fr : {20.0, 40.0, 80.0}) {
+      v += amp * value_noise(fr * p[0], fr * p[1], fr * p[2]);
+      amp *= 0.5;
+    }
+    return std::clamp(255.0 * (v - 0.1) / 0.85, 0.0, 255.0);
+  }
+};
+
+/// Renders the camera K (pixel centres at integers) whose frame is X_cam = R * X + t (X in
+/// the scene frame) with 3x3 supersampling.
+inline cv::Mat render(const PlaneScene& scene, const cv::Matx33d& K, const cv::Matx33d& R,
+                      const cv::Vec3d& t, cv::Size size) {
+  cv::Mat out(size, CV_8UC1);
+  const cv::Matx33d Rt = R.t();
+  const cv::Vec3d centre = -(Rt * t);
+  const cv::Matx33d Ki = K.inv();
+  for (int v = 0; v < size.height; ++v)
+    for (int u = 0; u < size.width; ++u) {
+      double sum = 0;
+      for (int a = -1; a <= 1; ++a)
+        for (int b = -1; b <= 1; ++b) {
+          const cv::Vec3d ray = Rt * (Ki * cv::Vec3d(u + a / 3.0, v + b / 3.0, 1.0));
+          sum += scene.shade(centre, ray);
+        }
+      out.at<uchar>(v, u) = cv::saturate_cast<uchar>(sum / 9.0);
+    }
+  return out;
+}
+
 }  // namespace argraph::stereo::testing
