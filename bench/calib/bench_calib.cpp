@@ -16,7 +16,10 @@
 #include <opencv2/aruco.hpp>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
+#include <argraph/calib/intrinsics.h>
 #include <argraph/calib/markers.h>
 #include <argraph/calib/registration.h>
 #include <argraph/calib/synthetic.h>
@@ -224,6 +227,98 @@ void bench_tracker(int frames) {
   }
 }
 
+// Chessboard targets through the tracker on the opencv-doc left images (9x6, the camera
+// calibrated from the same images), against OpenCV's own findChessboardCorners + cornerSubPix
+// + solvePnP on the same images, and on a board-less image (the cost of looking).
+void bench_chessboard_tracker(int frames) {
+  cv::setNumThreads(1);
+  const std::string dir = "/usr/share/doc/opencv-doc/examples/data";
+  std::vector<std::string> paths;
+  std::vector<cv::Mat> images;
+  for (int i = 1; i <= 14; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "/left%02d.jpg", i);
+    cv::Mat img = cv::imread(dir + name, cv::IMREAD_GRAYSCALE);
+    if (img.empty()) continue;
+    paths.push_back(dir + name);
+    images.push_back(img);
+  }
+  if (images.empty()) {
+    std::fprintf(stderr, "bench_calib: opencv-doc images not installed; chessboard rows skipped\n");
+    return;
+  }
+  calib::BoardSpec spec;  // chessboard 9x6, 25 mm
+  auto cal = calib::calibrate_intrinsics(calib::detect_board_in_files(paths, spec, {}, nullptr));
+  if (!cal) {
+    std::fprintf(stderr, "bench_calib: %s\n", cal.error().message.c_str());
+    return;
+  }
+  const auto& cam = cal->camera;
+  calib::MarkerScene scene;
+  calib::MarkerObject cb;
+  cb.name = "board";
+  cb.kind = calib::MarkerObjectKind::kChessboard;
+  cb.cols = 9;
+  cb.rows = 6;
+  cb.square_m = 0.025;
+  scene.objects.push_back(cb);
+  cv::Mat K(3, 3, CV_64F, const_cast<double*>(cam.K.data())), D(cam.D, true);
+  const std::vector<cv::Point3f> board = [] {
+    std::vector<cv::Point3f> b;
+    for (int r = 0; r < 6; ++r)
+      for (int c = 0; c < 9; ++c) b.emplace_back(c * 0.025f, r * 0.025f, 0.f);
+    return b;
+  }();
+  const cv::Mat blank(images[0].size(), CV_8U, cv::Scalar(128));
+  for (const bool with_board : {true, false}) {
+    for (const char* impl :
+         {"argraph", "argraph_no_prior", "opencv_findChessboardCorners_solvePnP"}) {
+      auto tracker = calib::MarkerTracker::create(scene, cam);
+      if (!tracker) return;
+      int ok = 0;
+      std::vector<double> rms;
+      const auto t0 = Clock::now();
+      for (int f = 0; f < frames; ++f) {
+        const cv::Mat& img = with_board ? images[static_cast<size_t>(f) % images.size()] : blank;
+        if (std::strncmp(impl, "argraph", 7) == 0) {
+          // argraph: as in a video (the previous pose and board are tried first, with a
+          // fallback to RANSAC and the fast check when they do not fit these unrelated views);
+          // argraph_no_prior: each image on its own.
+          if (std::strcmp(impl, "argraph_no_prior") == 0) tracker->reset();
+          auto e = tracker->estimate(img);
+          if (e) ++ok, rms.push_back(e->rms_px);
+        } else {
+          std::vector<cv::Point2f> pts;
+          if (!cv::findChessboardCorners(img, cv::Size(9, 6), pts,
+                                         cv::CALIB_CB_ADAPTIVE_THRESH |
+                                             cv::CALIB_CB_NORMALIZE_IMAGE |
+                                             cv::CALIB_CB_FAST_CHECK))
+            continue;
+          cv::cornerSubPix(
+              img, pts, cv::Size(11, 11), cv::Size(-1, -1),
+              cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 30, 0.001));
+          cv::Mat rvec, tvec;
+          if (!cv::solvePnP(board, pts, K, D, rvec, tvec)) continue;
+          std::vector<cv::Point2f> proj;
+          cv::projectPoints(board, rvec, tvec, K, D, proj);
+          double ss = 0;
+          for (size_t k = 0; k < pts.size(); ++k) ss += std::pow(cv::norm(proj[k] - pts[k]), 2);
+          ++ok, rms.push_back(std::sqrt(ss / pts.size()));
+        }
+      }
+      const double ms = ms_since(t0);
+      std::printf(
+          "{\"bench\":\"tracker_chessboard\",\"impl\":\"%s\",\"images\":\"%s\",\"width\":%d,"
+          "\"height\":%d,"
+          "\"threads\":1,\"frames\":%d,\"ok\":%d,\"fps\":%.1f,\"ms_per_frame\":%.3f,\"median_rms_"
+          "px\":%.4f}\n",
+          impl, with_board ? "opencv-doc left01..14" : "board-less gray", blank.cols, blank.rows,
+          frames, ok, 1000.0 * frames / ms, ms / frames, rms.empty() ? -1.0 : median(rms));
+      std::fflush(stdout);
+    }
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -235,5 +330,6 @@ int main(int argc, char** argv) {
   }
   bench_registration(trials, points);
   bench_tracker(frames);
+  bench_chessboard_tracker(frames);
   return 0;
 }

@@ -193,6 +193,7 @@ struct MarkerTracker::Impl {
     std::string name;
     int cols = 0, rows = 0;
     std::vector<Eigen::Vector3d> corners_world;  // by corner id (row * cols + col)
+    bool seen_last = false;                      // found in the previous image
   };
   std::vector<Chessboard> chessboards;
   std::optional<scene::Pose> prior;
@@ -205,7 +206,10 @@ MarkerTracker::~MarkerTracker() = default;
 MarkerTracker::MarkerTracker(MarkerTracker&&) noexcept = default;
 MarkerTracker& MarkerTracker::operator=(MarkerTracker&&) noexcept = default;
 
-void MarkerTracker::reset() { impl_->prior.reset(); }
+void MarkerTracker::reset() {
+  impl_->prior.reset();
+  for (auto& cb : impl_->chessboards) cb.seen_last = false;
+}
 
 CalibResult<MarkerTracker> MarkerTracker::create(const MarkerScene& scene, const scene::CameraModel& camera,
                                                  const MarkerTrackerOptions& options) {
@@ -377,10 +381,19 @@ CalibResult<std::vector<MarkerDetection>> MarkerTracker::detect(const cv::Mat& i
 }
 
 CalibResult<CameraPoseEstimate> MarkerTracker::estimate(const cv::Mat& image) {
-  auto det = detect(image);
-  if (!det) return fail(det.error().code, det.error().message);
   CameraPoseEstimate est;
-  est.markers = std::move(det.value());
+  // A scene of chessboards only has no marker to look for (the search costs ~6 ms on a
+  // chessboard image, whose squares all look like marker candidates).
+  const bool has_markers = impl_->chessboards.size() < impl_->scene.objects.size();
+  if (has_markers) {
+    auto det = detect(image);
+    if (!det) return fail(det.error().code, det.error().message);
+    est.markers = std::move(det.value());
+  } else if (image.empty() || image.depth() != CV_8U ||
+             (image.channels() != 1 && image.channels() != 3)) {
+    return fail(Error::kInvalidInput,
+                "chessboard detection: expected a non-empty 8-bit gray or BGR image");
+  }
   std::vector<Eigen::Vector3d> world;
   std::vector<Eigen::Vector2d> px;
   std::set<int> used_by_charuco;
@@ -390,10 +403,13 @@ CalibResult<CameraPoseEstimate> MarkerTracker::estimate(const cv::Mat& image) {
       cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
     else
       gray = image;
-    for (const auto& cb : impl_->chessboards) {
+    for (auto& cb : impl_->chessboards) {
+      // The fast check only pays off where the board is likely absent; where it was just
+      // seen it is a second pass over the image.
       const auto pts =
           find_chessboard(gray, cb.cols, cb.rows, impl_->options.chessboard_subpix_half_window_px,
-                          impl_->options.chessboard_fast_check);
+                          impl_->options.chessboard_fast_check && !cb.seen_last);
+      cb.seen_last = !pts.empty();
       if (pts.empty()) continue;
       ChessboardDetection d;
       d.name = cb.name;

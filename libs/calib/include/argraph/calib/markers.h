@@ -108,7 +108,7 @@ struct MarkerTrackerOptions {
   /// fall in one window. 0 disables refinement.
   int chessboard_subpix_half_window_px = 11;
   /// Chessboards: try findChessboardCorners' fast check first (cheap rejection of images
-  /// without the board; costs nothing when the board is there).
+  /// without the board) when the board was not found in the previous image.
   bool chessboard_fast_check = true;
   /// Start from the previous frame's pose (refine only, no RANSAC) when it is available and
   /// its refined RMS stays below this, pixels; <= 0 disables.
