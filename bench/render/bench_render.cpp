@@ -218,6 +218,37 @@ int main(int argc, char** argv) {
         }
         if (!r->make_current()) return 1;
       }
+      // The same zbuffer frame through a camera with strong lens distortion (K of this
+      // camera, k1 = -0.27 as the opencv-doc chessboard camera): the canvas, the depth remap
+      // and the warp pass (Intrinsics::kDistorted).
+      if (n == 10 && loop_s == 0) {
+        scene::CameraModel dcam = cam;
+        dcam.D = {-0.27, 0.05, 0.0, 0.0, 0.0};
+        render::RendererOptions dopt;
+        dopt.intrinsics = render::Intrinsics::kDistorted;
+        auto d = render::OcclusionRenderer::create(dcam, dopt);
+        if (!d) {
+          std::fprintf(stderr, "bench_render: %s\n", d.error().message.c_str());
+          return 1;
+        }
+        std::vector<render::VirtualObject> dobjects = objects;
+        const auto dsphere = *d->add_model(render::make_sphere(0.07, 51, 100));
+        for (auto& o : dobjects) o.model = dsphere;
+        render::FrameInput in;
+        in.image = image;
+        in.depth_m = depth;
+        in.objects = dobjects;
+        render::FrameOutputs out;
+        bool ok = true;
+        const Timing t = time_frames([&] { ok = ok && bool(d->render(in, {}, &out)); }, 5, budget_ms);
+        if (!ok) return 1;
+        std::printf("{\"bench\":\"render\",\"mode\":\"zbuffer\",\"distortion\":true,\"width\":%d,"
+                    "\"height\":%d,\"objects\":%d,\"triangles_drawn\":%zu,\"ms\":%.3f,\"fps\":%.1f,"
+                    "\"cpu_ms\":%.3f,\"floor_ms\":%.3f}\n",
+                    W, H, n, out.stats.triangles_drawn, t.ms, 1000.0 / t.ms, t.cpu_ms, floor_ms);
+        std::fflush(stdout);
+        if (!r->make_current()) return 1;
+      }
     }
   }
   return 0;

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
 
 namespace argraph::render {
 
@@ -70,8 +71,13 @@ RenderResult<DistortionWarp> DistortionWarp::create(const scene::CameraModel& ca
     }
   }
   const cv::Matx33d Kc(w.canvas.fx, 0, w.canvas.cx, 0, w.canvas.fy, w.canvas.cy, 0, 0, 1);
+  cv::Mat mx, my;
   cv::initUndistortRectifyMap(K, D, cv::noArray(), Kc, cv::Size(w.canvas.width_px, w.canvas.height_px),
-                              CV_32FC1, w.image_from_canvas_x, w.image_from_canvas_y);
+                              CV_32FC1, mx, my);
+  cv::Mat unused;
+  cv::convertMaps(mx, my, w.image_from_canvas, unused, CV_16SC2, true);
+  cv::convertMaps(w.canvas_from_image, cv::noArray(), w.canvas_from_image_fixed, w.canvas_from_image_frac,
+                  CV_16SC2);
   return w;
 }
 

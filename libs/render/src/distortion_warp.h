@@ -8,9 +8,9 @@
 //   canvas_from_image  image size, CV_32FC2: for each camera pixel (u, v) the canvas pixel
 //                      where the ideal pinhole draws the same ray (cv::undistortPoints,
 //                      iterated until re-distorting lands within 1e-3 px of (u, v));
-//   image_from_canvas  canvas size, two CV_32FC1 (x, y): for each canvas pixel the camera
-//                      pixel of its ray (cv::initUndistortRectifyMap), used to move the depth
-//                      map (which lives in the camera's geometry) onto the canvas.
+//   image_from_canvas  canvas size: for each canvas pixel the nearest camera pixel of its ray
+//                      (cv::initUndistortRectifyMap), used to move the depth map (which lives
+//                      in the camera's geometry) onto the canvas.
 // Pixel (0, 0) is the centre of the top-left pixel on both grids.
 #include <opencv2/core.hpp>
 
@@ -23,7 +23,10 @@ namespace argraph::render {
 struct DistortionWarp {
   PinholeProjection canvas;  // K's focal lengths; principal point and size of the canvas
   cv::Mat canvas_from_image;  // CV_32FC2, camera size
-  cv::Mat image_from_canvas_x, image_from_canvas_y;  // CV_32FC1, canvas size
+  // The same as cv::remap's fixed-point maps (cv::convertMaps: CV_16SC2 + CV_16UC1), for
+  // the bilinear warp of the rendered layer into the camera's geometry.
+  cv::Mat canvas_from_image_fixed, canvas_from_image_frac;
+  cv::Mat image_from_canvas;  // CV_16SC2, canvas size: nearest camera pixel (for depth maps)
 
   /// Builds the maps for `camera` (whose distortion must be non-zero) drawn with `ideal`
   /// (the K projection of the camera). Fails with kInvalidArgument when the distortion

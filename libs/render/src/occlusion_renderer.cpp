@@ -99,15 +99,14 @@ struct OcclusionRenderer::Impl {
   RendererOptions options;
   PinholeProjection projection;  // the camera's (K or P), camera image size
   // Where the scene is drawn: `projection` itself, or with kDistorted and a distorted
-  // camera the ideal canvas of `warp`, whose virtual layer is then warped into the camera's
-  // geometry (out_fbo).
+  // camera the ideal canvas of `warp`, whose read-back virtual layer is then warped into the
+  // camera's geometry on the CPU.
   PinholeProjection canvas;
   std::optional<DistortionWarp> warp;
   glm::mat4 clip_from_camera{1.0f};  // of `canvas`
   gl::ShaderProgram shaded;
   gl::ShaderProgram depth_only;
   gl::ShaderProgram depth_pass;  // depth map -> depth buffer
-  gl::ShaderProgram warp_pass;   // canvas key/mask -> camera geometry (distortion)
   GLint dp_ab = -1;
   GLuint empty_vao = 0;
   // The virtual layer: one RGBA8 attachment holding B, G, R and, as alpha, the mask (255
@@ -117,12 +116,9 @@ struct OcclusionRenderer::Impl {
   RendererOptions::DepthUpload depth_path = RendererOptions::DepthUpload::kFragmentTest;
   cv::Mat window_depth;    // this frame's depth map as window depth (kCpu)
   gl::Framebuffer fbo;  // canvas size
-  // Distortion only: the outputs in the camera's geometry, and per camera pixel its canvas
-  // position (RG32F).
-  gl::Texture2D out_key_tex, warp_map_tex;
-  gl::Framebuffer out_fbo;
   cv::Mat depth_canvas;  // this frame's depth map moved onto the canvas (distortion)
-  cv::Mat key_bgra;  // readback of the virtual layer
+  cv::Mat key_bgra;     // the virtual layer in the camera's geometry (B, G, R, mask)
+  cv::Mat canvas_layer;  // distortion: the layer read back from the canvas
   std::unique_ptr<gl::MeshBuffer> depth_mesh;
   std::vector<GpuModel> models;
   std::vector<glm::mat4> camera_from_object;  // per virtual object, this frame
@@ -144,21 +140,6 @@ struct OcclusionRenderer::Impl {
     auto fb = gl::Framebuffer::create({&key_tex}, &depth_tex);
     if (!fb) return unexpected(fb.error());
     fbo = std::move(*fb);
-    return {};
-  }
-
-  // Distortion: output textures of the camera's size and the warp map; the canvas key and
-  // mask are sampled bilinearly by the warp pass.
-  RenderResult<void> make_warp_targets() {
-    const int w = projection.width_px, h = projection.height_px;
-    out_key_tex = gl::Texture2D(GL_RGBA8, w, h);
-    warp_map_tex = gl::Texture2D(GL_RG32F, w, h);
-    warp_map_tex.upload(GL_RG, GL_FLOAT, warp->canvas_from_image.data);
-    glTextureParameteri(key_tex.id(), GL_TEXTURE_MIN_FILTER, GL_LINEAR);
-    glTextureParameteri(key_tex.id(), GL_TEXTURE_MAG_FILTER, GL_LINEAR);
-    auto fb = gl::Framebuffer::create({&out_key_tex});
-    if (!fb) return unexpected(fb.error());
-    out_fbo = std::move(*fb);
     return {};
   }
 
@@ -229,11 +210,12 @@ void to_window_depth(const cv::Mat& depth_m, const PinholeProjection& p, cv::Mat
   });
 }
 
-// From the read-back layer (B, G, R, mask as alpha): composite = image (BGR, grey or BGRA;
-// black when empty) with the layer's B G R where the mask is set; key = the layer's B G R
-// where the mask is set, else black; mask = the alpha. Any may be null. Rows split over
-// OpenCV's threads.
-void compose(const cv::Mat& image, const cv::Mat& layer, cv::Mat* composite, cv::Mat* key, cv::Mat* mask) {
+// From the layer (B, G, R premultiplied by the mask, mask as alpha: 0 or 255 as drawn,
+// in between where the distortion warp interpolated an edge): the virtual layer is visible
+// where alpha >= 128, in colour B G R * 255 / alpha. composite = image (BGR, grey or BGRA;
+// black when empty) with the visible layer over it; key = the visible layer on black;
+// mask = 255 where visible. Any may be null. Rows split over OpenCV's threads.
+void compose(const cv::Mat& image, cv::Mat& layer, cv::Mat* composite, cv::Mat* key, cv::Mat* mask) {
   if (composite) composite->create(layer.size(), CV_8UC3);
   if (key) key->create(layer.size(), CV_8UC3);
   if (mask) mask->create(layer.size(), CV_8UC1);
@@ -242,6 +224,18 @@ void compose(const cv::Mat& image, const cv::Mat& layer, cv::Mat* composite, cv:
   cv::parallel_for_(cv::Range(0, layer.rows), [&](const cv::Range& rows) {
     for (int v = rows.start; v < rows.end; ++v) {
       const uchar* k = layer.ptr<uchar>(v);
+      // Interpolated alphas (distortion): visible from 128, un-premultiplied into the row.
+      uchar* w = const_cast<uchar*>(k);
+      for (int u = 0; u < W; ++u) {
+        const unsigned a = w[4 * u + 3];
+        if (a == 0 || a == 255) continue;
+        if (a < 128) {
+          w[4 * u] = w[4 * u + 1] = w[4 * u + 2] = w[4 * u + 3] = 0;
+          continue;
+        }
+        for (int c = 0; c < 3; ++c) w[4 * u + c] = uchar(std::min(255u, (w[4 * u + c] * 255u + a / 2) / a));
+        w[4 * u + 3] = 255;
+      }
       if (composite) {
         uchar* c = composite->ptr<uchar>(v);
         if (channels == 3) {
@@ -300,10 +294,6 @@ RenderResult<OcclusionRenderer> OcclusionRenderer::create(const scene::CameraMod
   auto zp = gl::ShaderProgram::create("depth pass", shaders::kDepthPassVertex,
                                       shaders::kDepthPassFragment);
   if (!zp) return unexpected(zp.error());
-  auto wp = gl::ShaderProgram::create("distortion warp", shaders::kDepthPassVertex,
-                                      shaders::kWarpFragment);
-  if (!wp) return unexpected(wp.error());
-  impl->warp_pass = std::move(*wp);
   impl->depth_pass = std::move(*zp);
   impl->dp_ab = impl->depth_pass.uniform("u_depth_ab");
   glCreateVertexArrays(1, &impl->empty_vao);
@@ -363,11 +353,7 @@ RenderResult<void> OcclusionRenderer::set_camera(const scene::CameraModel& camer
   impl_->canvas = canvas;
   impl_->warp = std::move(warp);
   impl_->clip_from_camera = glm::make_mat4(canvas.clip_from_camera().data());
-  if (resize) {
-    auto ok = impl_->resize(canvas.width_px, canvas.height_px);
-    if (!ok) return ok;
-  }
-  if (impl_->warp) return impl_->make_warp_targets();
+  if (resize) return impl_->resize(canvas.width_px, canvas.height_px);
   return {};
 }
 
@@ -516,8 +502,7 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
   using DepthUpload = RendererOptions::DepthUpload;
   const cv::Mat* depth_m = &frame.depth_m;
   if (need_depth && I.warp) {  // the depth map lives in the camera's geometry: onto the canvas
-    cv::remap(frame.depth_m, I.depth_canvas, I.warp->image_from_canvas_x, I.warp->image_from_canvas_y,
-              cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(std::nan("")));
+    cv::remap(frame.depth_m, I.depth_canvas, I.warp->image_from_canvas, cv::noArray(), cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(std::nan("")));
     depth_m = &I.depth_canvas;
   }
   if (need_depth && I.depth_path == DepthUpload::kCpu) {
@@ -615,23 +600,18 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
 
   glDisable(GL_CULL_FACE);
   I.stats = nullptr;
-  // --- distortion: the virtual layer into the camera's geometry -----------------------------
-  if (I.warp) {
-    I.out_fbo.bind();
-    glViewport(0, 0, W, H);
-    glClearBufferfv(GL_COLOR, 0, zero);
-    glDisable(GL_DEPTH_TEST);
-    I.warp_pass.use();
-    I.warp_map_tex.bind(2);
-    I.key_tex.bind(3);
-    glBindVertexArray(I.empty_vao);
-    glDrawArrays(GL_TRIANGLES, 0, 3);
-  }
-  // --- read back the virtual layer; composite and key on the CPU -------------------------
-  const gl::Framebuffer& result = I.warp ? I.out_fbo : I.fbo;
+  // --- read back the layer (distortion: warped into the camera's geometry, bilinearly);
+  // composite, key and mask on the CPU --------------------------------------------------
   if (select.composite || select.key || select.mask) {
-    I.key_bgra.create(H, W, CV_8UC4);
-    result.read(0, GL_RGBA, GL_UNSIGNED_BYTE, I.key_bgra.data);
+    if (I.warp) {
+      I.canvas_layer.create(CH, CW, CV_8UC4);
+      I.fbo.read(0, GL_RGBA, GL_UNSIGNED_BYTE, I.canvas_layer.data);
+      cv::remap(I.canvas_layer, I.key_bgra, I.warp->canvas_from_image_fixed, I.warp->canvas_from_image_frac,
+                cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(0));
+    } else {
+      I.key_bgra.create(H, W, CV_8UC4);
+      I.fbo.read(0, GL_RGBA, GL_UNSIGNED_BYTE, I.key_bgra.data);
+    }
     compose(frame.image, I.key_bgra, select.composite ? &out->composite : nullptr,
             select.key ? &out->key : nullptr, select.mask ? &out->mask : nullptr);
   }

@@ -1,7 +1,7 @@
 #pragma once
 // GLSL sources of the renderer (OpenGL 4.5 core). Colours are kept in B, G, R, A order
 // throughout (the layer is RGBA8 holding B, G, R and the mask as alpha), so readback needs
-// no swizzle. Object and warp fragments write the layer at location 0.
+// no swizzle. Object fragments write the layer at location 0.
 
 namespace argraph::render::shaders {
 
@@ -20,22 +20,6 @@ uniform vec2 u_depth_ab;
 void main() {
   float z = texelFetch(u_depth, ivec2(gl_FragCoord.xy), 0).r;
   gl_FragDepth = (z > 0.0 && !isinf(z)) ? clamp(u_depth_ab.x - u_depth_ab.y / z, 0.0, 1.0) : 1.0;
-}
-)";
-
-// Distortion: each camera pixel takes the canvas key and mask at its canvas position
-// (u_map), bilinearly; it shows the virtual layer where the interpolated mask (alpha) is
-// >= 0.5 (the edge lands where it lies between canvas pixels), in the mask-weighted mean
-// colour (the layer is black where the mask is 0).
-inline constexpr const char* kWarpFragment = R"(#version 450 core
-layout(binding = 2) uniform sampler2D u_map;
-layout(binding = 3) uniform sampler2D u_key;
-layout(location = 0) out vec4 o_layer;
-void main() {
-  vec2 src = texelFetch(u_map, ivec2(gl_FragCoord.xy), 0).xy;
-  vec4 k = texture(u_key, (src + 0.5) / vec2(textureSize(u_key, 0)));
-  if (k.a < 0.5) discard;
-  o_layer = vec4(k.rgb / k.a, 1.0);
 }
 )";
 

@@ -27,7 +27,7 @@
 // (no distortion) or P (rectified); see projection.h. With Intrinsics::kDistorted and a
 // camera with distortion, image, depth map and outputs are in the camera's own, distorted
 // geometry: the scene is drawn with K on a larger ideal canvas and the virtual layer warped
-// into the camera's pixels (within 0.5 px of cv::projectPoints with the distortion; its
+// (on the CPU, bilinearly) into the camera's pixels (within 0.5 px of cv::projectPoints with the distortion; its
 // edges are resampled bilinearly). The depth mesh, phantoms and objects stay in the camera
 // frame as always.
 //
