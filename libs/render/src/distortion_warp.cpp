@@ -38,7 +38,8 @@ RenderResult<DistortionWarp> DistortionWarp::create(const scene::CameraModel& ca
                 "camera '" + camera.name + "': the distortion cannot be inverted over the image (" +
                     "pixel (" + std::to_string(int(pixels[worst_i].x)) + ", " +
                     std::to_string(int(pixels[worst_i].y)) + ") re-distorts " +
-                    std::to_string(worst) + " px away); expected coefficients that do not fold "
+                    std::to_string(worst) +
+                    " px away); expected coefficients that do not fold "
                     "the image");
   }
   // The canvas: K's focal lengths, the bounds of the undistorted image plus one pixel.
@@ -72,12 +73,12 @@ RenderResult<DistortionWarp> DistortionWarp::create(const scene::CameraModel& ca
   }
   const cv::Matx33d Kc(w.canvas.fx, 0, w.canvas.cx, 0, w.canvas.fy, w.canvas.cy, 0, 0, 1);
   cv::Mat mx, my;
-  cv::initUndistortRectifyMap(K, D, cv::noArray(), Kc, cv::Size(w.canvas.width_px, w.canvas.height_px),
-                              CV_32FC1, mx, my);
+  cv::initUndistortRectifyMap(K, D, cv::noArray(), Kc,
+                              cv::Size(w.canvas.width_px, w.canvas.height_px), CV_32FC1, mx, my);
   cv::Mat unused;
   cv::convertMaps(mx, my, w.image_from_canvas, unused, CV_16SC2, true);
-  cv::convertMaps(w.canvas_from_image, cv::noArray(), w.canvas_from_image_fixed, w.canvas_from_image_frac,
-                  CV_16SC2);
+  cv::convertMaps(w.canvas_from_image, cv::noArray(), w.canvas_from_image_fixed,
+                  w.canvas_from_image_frac, CV_16SC2);
   return w;
 }
 

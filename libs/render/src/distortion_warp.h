@@ -21,7 +21,7 @@
 namespace argraph::render {
 
 struct DistortionWarp {
-  PinholeProjection canvas;  // K's focal lengths; principal point and size of the canvas
+  PinholeProjection canvas;   // K's focal lengths; principal point and size of the canvas
   cv::Mat canvas_from_image;  // CV_32FC2, camera size
   // The same as cv::remap's fixed-point maps (cv::convertMaps: CV_16SC2 + CV_16UC1), for
   // the bilinear warp of the rendered layer into the camera's geometry.

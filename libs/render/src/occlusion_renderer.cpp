@@ -223,9 +223,9 @@ void compose(const cv::Mat& image, cv::Mat& layer, cv::Mat* composite, cv::Mat* 
   const int W = layer.cols;
   cv::parallel_for_(cv::Range(0, layer.rows), [&](const cv::Range& rows) {
     for (int v = rows.start; v < rows.end; ++v) {
-      const uchar* k = layer.ptr<uchar>(v);
-      // Interpolated alphas (distortion): visible from 128, un-premultiplied into the row.
-      uchar* w = const_cast<uchar*>(k);
+      uchar* k = layer.ptr<uchar>(v);
+      // Interpolated alphas (distortion): visible from 128, un-premultiplied in place.
+      uchar* w = k;
       for (int u = 0; u < W; ++u) {
         const unsigned a = w[4 * u + 3];
         if (a == 0 || a == 255) continue;

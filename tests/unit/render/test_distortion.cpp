@@ -40,8 +40,8 @@ cv::Point2d project(const scene::CameraModel& c, const Eigen::Vector3d& p, bool 
 // Centroid of the image area covered by the square face (side side_m, centre at the origin
 // of its plane z = 0) posed by T_camera_face, by cv::projectPoints with the distortion: the
 // face is cut into a fine grid whose projected cells are summed by area.
-cv::Point2d projected_face_centroid(const scene::CameraModel& c, const Eigen::Isometry3d& T_camera_face,
-                                    double side_m) {
+cv::Point2d projected_face_centroid(const scene::CameraModel& c,
+                                    const Eigen::Isometry3d& T_camera_face, double side_m) {
   const int n = 120;
   std::vector<cv::Point3d> grid;
   for (int j = 0; j <= n; ++j)
@@ -55,8 +55,8 @@ cv::Point2d projected_face_centroid(const scene::CameraModel& c, const Eigen::Is
   double area = 0, sx = 0, sy = 0;
   for (int j = 0; j < n; ++j)
     for (int i = 0; i < n; ++i) {
-      const cv::Point2d a = q[j * (n + 1) + i], b = q[j * (n + 1) + i + 1], d = q[(j + 1) * (n + 1) + i],
-                        e = q[(j + 1) * (n + 1) + i + 1];
+      const cv::Point2d a = q[j * (n + 1) + i], b = q[j * (n + 1) + i + 1],
+                        d = q[(j + 1) * (n + 1) + i], e = q[(j + 1) * (n + 1) + i + 1];
       const double cell = 0.5 * std::abs((e - a).cross(d - b));  // quad area by its diagonals
       const cv::Point2d mid = (a + b + d + e) * 0.25;
       area += cell;
@@ -69,7 +69,8 @@ cv::Point2d projected_face_centroid(const scene::CameraModel& c, const Eigen::Is
 // The camera ray (z = 1) of distorted pixel (u, v), by OpenCV's undistortion.
 Eigen::Vector3d distorted_ray(const scene::CameraModel& c, double u, double v) {
   std::vector<cv::Point2d> n;
-  cv::undistortPoints(std::vector<cv::Point2d>{{u, v}}, n, K_of(c), c.D, cv::noArray(), cv::noArray(),
+  cv::undistortPoints(std::vector<cv::Point2d>{{u, v}}, n, K_of(c), c.D, cv::noArray(),
+                      cv::noArray(),
                       cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 100, 1e-9));
   return {n[0].x, n[0].y, 1.0};
 }
@@ -91,7 +92,7 @@ TEST(Distortion, VirtualPointsLandWhereProjectPointsPutsThem) {
   // the drawn mask must lie within 0.5 px of the centroid of the face as cv::projectPoints
   // (with the distortion) maps it.
   const auto plate = *r->add_model(make_box(0.06, 0.06, 0.002));
-  const std::vector<cv::Point2d> targets{{30, 30},   {610, 30},  {30, 450}, {610, 450},
+  const std::vector<cv::Point2d> targets{{30, 30},   {610, 30},  {30, 450},  {610, 450},
                                          {320, 240}, {150, 330}, {500, 120}, {330, 25}};
   double worst_px = 0, worst_ignored_px = 1e9;  // drawn vs projectPoints; pinhole vs distorted
   for (const auto& t : targets) {
@@ -101,7 +102,8 @@ TEST(Distortion, VirtualPointsLandWhereProjectPointsPutsThem) {
                      .toRotationMatrix() *
                  Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitZ()).toRotationMatrix();
     T.translation() = centre;
-    const std::vector<VirtualObject> objects{{plate, T, ParentFrame::kCamera, OcclusionMode::kNone, {}}};
+    const std::vector<VirtualObject> objects{
+        {plate, T, ParentFrame::kCamera, OcclusionMode::kNone, {}}};
     FrameInput in;
     in.objects = objects;
     FrameOutputs out;
@@ -110,16 +112,19 @@ TEST(Distortion, VirtualPointsLandWhereProjectPointsPutsThem) {
     const cv::Moments m = cv::moments(out.mask, true);
     ASSERT_GT(m.m00, 50) << "plate at " << t << " not drawn";
     const cv::Point2d drawn(m.m10 / m.m00, m.m01 / m.m00);
-    const cv::Point2d expected = projected_face_centroid(cam, T * Eigen::Translation3d(0, 0, -0.001), 0.06);
+    const cv::Point2d expected =
+        projected_face_centroid(cam, T * Eigen::Translation3d(0, 0, -0.001), 0.06);
     const cv::Point2d pinhole = project(cam, centre, false);
-    EXPECT_LT(cv::norm(drawn - expected), 0.5) << "target " << t << ": drawn at " << drawn
-                                               << ", cv::projectPoints says " << expected;
+    EXPECT_LT(cv::norm(drawn - expected), 0.5)
+        << "target " << t << ": drawn at " << drawn << ", cv::projectPoints says " << expected;
     worst_px = std::max(worst_px, cv::norm(drawn - expected));
     if (cv::norm(t - cv::Point2d(320, 240)) > 250)
       worst_ignored_px = std::min(worst_ignored_px, cv::norm(pinhole - expected));
   }
-  std::printf("worst centroid offset %.3f px; ignoring the distortion would put corner plates "
-              ">= %.1f px off\n", worst_px, worst_ignored_px);
+  std::printf(
+      "worst centroid offset %.3f px; ignoring the distortion would put corner plates "
+      ">= %.1f px off\n",
+      worst_px, worst_ignored_px);
   EXPECT_GT(worst_ignored_px, 10.0);  // the test would catch a renderer ignoring distortion
 }
 
@@ -137,7 +142,8 @@ TEST(Distortion, DepthMapInTheDistortedImageOccludesLikeTheRayCast) {
   for (int v = 0; v < 480; ++v)
     for (int u = 0; u < 640; ++u) {
       const Eigen::Vector3d dir = distorted_ray(cam, u, v);
-      const bool on_box = std::abs(dir.x() * box_z) <= box_half && std::abs(dir.y() * box_z) <= box_half;
+      const bool on_box =
+          std::abs(dir.x() * box_z) <= box_half && std::abs(dir.y() * box_z) <= box_half;
       const double real_z = on_box ? box_z : wall_z;
       depth.at<float>(v, u) = float(real_z);
       const auto z = testing::ray_box_depth(dir, T_camera_cube, cube_size);
@@ -149,10 +155,14 @@ TEST(Distortion, DepthMapInTheDistortedImageOccludesLikeTheRayCast) {
   const auto cube = *r->add_model(make_box(cube_size.x(), cube_size.y(), cube_size.z()));
   const auto wall = *r->add_model(make_box(20, 20, 0.01));
   const auto real_box = *r->add_model(make_box(2 * box_half, 2 * box_half, 0.4));
-  const std::vector<VirtualObject> objects{{cube, T_camera_cube, ParentFrame::kCamera, {},
+  const std::vector<VirtualObject> objects{{cube,
+                                            T_camera_cube,
+                                            ParentFrame::kCamera,
+                                            {},
                                             std::array<float, 4>{0.1f, 0.9f, 0.2f, 1.0f}}};
-  const std::vector<PhantomObject> phantoms{{wall, pose(0, 0, wall_z + 0.005), ParentFrame::kCamera},
-                                            {real_box, pose(0, 0, box_z + 0.2), ParentFrame::kCamera}};
+  const std::vector<PhantomObject> phantoms{
+      {wall, pose(0, 0, wall_z + 0.005), ParentFrame::kCamera},
+      {real_box, pose(0, 0, box_z + 0.2), ParentFrame::kCamera}};
   for (auto mode : {OcclusionMode::kZBuffer, OcclusionMode::kModel}) {
     r->set_mode(mode);
     FrameInput in;
@@ -170,7 +180,8 @@ TEST(Distortion, DepthMapInTheDistortedImageOccludesLikeTheRayCast) {
     for (int v = 0; v < 480; ++v)
       for (int u = 0; u < 640; ++u) {
         if (out.mask.at<uchar>(v, u) != 0 || band.at<uchar>(v, u) != 0) continue;
-        (out.composite.at<cv::Vec3b>(v, u) == image.at<cv::Vec3b>(v, u) ? image_kept : image_changed)++;
+        (out.composite.at<cv::Vec3b>(v, u) == image.at<cv::Vec3b>(v, u) ? image_kept
+                                                                        : image_changed)++;
       }
     EXPECT_EQ(image_changed, 0) << to_string(mode);
     EXPECT_GT(image_kept, 200000);
@@ -200,7 +211,8 @@ TEST(Distortion, DistortionFreeCameraDrawsAsWithK) {
   auto a = OcclusionRenderer::create(cam, distorted_options());
   ASSERT_TRUE(a);
   const auto box = *a->add_model(make_box(0.3, 0.2, 0.2));
-  const std::vector<VirtualObject> objects{{box, pose(0.1, 0, 1.5, 0.3, 0.4, 0), ParentFrame::kCamera, {}, {}}};
+  const std::vector<VirtualObject> objects{
+      {box, pose(0.1, 0, 1.5, 0.3, 0.4, 0), ParentFrame::kCamera, {}, {}}};
   FrameInput in;
   in.objects = objects;
   FrameOutputs out_a;
