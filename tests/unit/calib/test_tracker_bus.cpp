@@ -12,19 +12,23 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <vector>
 
 #include <argraph/bag/mcap_writer.h>
+#include <argraph/calib/intrinsics.h>
 #include <argraph/calib/synthetic.h>
 #include <argraph/convert/convert.h>
 #include <argraph/msgs/FrameTransforms_generated.h>
 #include <argraph/msgs/MarkerDetections_generated.h>
+#include <argraph/msgs/SceneObjects_generated.h>
 #include <argraph/msgs/types.h>
 #include <argraph/node/node.h>
 
 #include "../track/hybrid_sequence.h"
 #include "synthetic_points.h"
+#include "test_data.h"
 
 extern char** environ;
 
@@ -353,6 +357,99 @@ TEST(TrackerNode, SwitchesFromMarkersToFeaturesWithoutAJump) {
       EXPECT_LT(rotation_error_deg(P, seq::T_world_camera(i)), 1.0) << "frame " << i;
     }
   }
+}
+
+TEST(TrackerNode, ChessboardImagesGiveThePoseOnTfAndTheBoardAsARealObject) {
+  // The opencv-doc left images (9x6 chessboard) through the tracker process: the camera from
+  // a calibration file, the board as the world; /tf matches the library's pose of each image.
+  if (!testing::have_doc_images()) GTEST_SKIP() << "opencv-doc images not installed";
+  const std::string graph = "calibcb" + std::to_string(getpid());
+  const std::string tag = std::to_string(getpid());
+  const auto dir = std::filesystem::temp_directory_path();
+  const auto scene_path = dir / ("argraph_cb_" + tag + ".yaml"),
+             cal_path = dir / ("argraph_cb_cam_" + tag + ".yaml");
+  {
+    std::ofstream f(scene_path);
+    f << "objects:\n  - {name: board, type: chessboard, cols: 9, rows: 6, square_m: 0.025}\n";
+  }
+  auto cal = calibrate_intrinsics(testing::doc_views("left"));
+  ASSERT_TRUE(cal) << cal.error().message;
+  ASSERT_TRUE(scene::write_camera_model(cal_path.string(), cal->camera));
+  auto scene = load_marker_scene(scene_path.string());
+  ASSERT_TRUE(scene) << scene.error().message;
+  auto lib = MarkerTracker::create(*scene, cal->camera);
+  ASSERT_TRUE(lib) << lib.error().message;
+  Child tracker(graph, {"--param", "markers=" + scene_path.string(), "--param",
+                        "calibration=" + cal_path.string(), "--param", "publish_objects=true",
+                        "--param", "camera_frame=cam"});
+  ASSERT_GT(tracker.pid, 0);
+  node::NodeOptions no;
+  no.name = "tracker_cb_test";
+  no.graph = graph;
+  no.status_period = 0ms;
+  no.handle_signals = false;
+  no.log_level = "off";
+  auto made = node::Node::create(no);
+  ASSERT_TRUE(made) << made.error().message;
+  node::Node& n = **made;
+  bus::TopicOptions big;
+  big.slot_bytes = 640 * 480 + (64 << 10);
+  auto image_pub = n.advertise<foxglove::RawImage>("/camera/left/image", big);
+  ASSERT_TRUE(image_pub);
+  std::map<std::int64_t, scene::Pose> tf;
+  std::map<std::int64_t, argraph::PoseSource> source;
+  std::string object;
+  auto tf_sub = n.subscribe<foxglove::FrameTransforms>(
+      "/tf", [&](const foxglove::FrameTransforms& m, const bus::Sample& s) {
+        if (m.transforms() && m.transforms()->size() >= 1)
+          if (auto p = convert::pose(*m.transforms()->Get(0))) tf[s.stamp_ns()] = *p;
+      });
+  auto mk_sub = n.subscribe<argraph::MarkerDetections>(
+      "/markers", [&](const argraph::MarkerDetections& m, const bus::Sample& s) {
+        source[s.stamp_ns()] = m.pose_source();
+      });
+  node::SubscribeOptions latched;
+  latched.bus.history = 1;
+  auto obj_sub = n.subscribe<argraph::SceneObjects>(
+      "/scene/objects",
+      [&](const argraph::SceneObjects& m, const bus::Sample&) {
+        if (m.objects() && m.objects()->size() == 1 && m.objects()->Get(0)->id())
+          object = m.objects()->Get(0)->id()->str();
+      },
+      latched);
+  ASSERT_TRUE(tf_sub && mk_sub && obj_sub);
+  const auto paths = testing::doc_images("left");
+  int checked = 0;
+  for (size_t i = 0; i < paths.size(); ++i) {
+    const cv::Mat img = cv::imread(paths[i], cv::IMREAD_GRAYSCALE);
+    if (img.empty()) continue;  // no left10
+    const std::int64_t stamp = 100 + std::int64_t(i);
+    const auto deadline = std::chrono::steady_clock::now() + (checked == 0 ? 20s : 10s);
+    auto sent = std::chrono::steady_clock::now() - 1h;
+    while (!tf.count(stamp) && std::chrono::steady_clock::now() < deadline) {
+      if (std::chrono::steady_clock::now() - sent > 500ms) {  // until the tracker is up
+        sent = std::chrono::steady_clock::now();
+        (void)image_pub->build_and_publish(
+            stamp, [&](auto& b) { return convert::build_image(b, img, "mono8", "cam", stamp); });
+      }
+      (void)n.spin_once(10ms);
+    }
+    ASSERT_TRUE(tf.count(stamp)) << "no /tf for " << paths[i];
+    (void)n.spin_once(20ms);
+    lib->reset();
+    auto e = lib->estimate(img);
+    ASSERT_TRUE(e) << e.error().message;
+    // The node refines from the previous image's pose; both end at the least-squares optimum.
+    EXPECT_LT(rotation_error_deg(tf[stamp], e->T_camera_world.inverse()), 1e-3) << paths[i];
+    EXPECT_LT(translation_error_m(tf[stamp], e->T_camera_world.inverse()), 1e-5) << paths[i];
+    EXPECT_EQ(source[stamp], argraph::PoseSource::MARKERS) << paths[i];
+    ++checked;
+  }
+  for (int k = 0; k < 20 && object.empty(); ++k) (void)n.spin_once(20ms);
+  std::filesystem::remove(scene_path);
+  std::filesystem::remove(cal_path);
+  EXPECT_EQ(checked, 13);
+  EXPECT_EQ(object, "board");
 }
 
 }  // namespace

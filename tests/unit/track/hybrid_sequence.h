@@ -71,7 +71,8 @@ inline calib::MarkerScene marker_scene() {
   for (int k = 0; k < 4; ++k) {
     const double v0 = 20 + 115 * k, size_m = kMarkerPx / kF * kPlaneDepthM;
     calib::MarkerObject o;
-    o.name = "m" + std::to_string(k);
+    o.name = "m";
+    o.name += std::to_string(k);  // (not "m" + ...: GCC 12 -Wrestrict false positive)
     o.id = k;
     o.size_m = size_m;
     o.T_world_object = scene::Pose::Identity();
