@@ -170,7 +170,9 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
   const cv::Matx33d K1(full_in.f, 0, full_in.cx + full_in.doffs, 0, full_in.f, full_in.cy, 0, 0, 1);
   const cv::Matx33d H = K1 * R_p * K1.inv();
   cv::Mat right_warped;
-  cv::warpPerspective(full.right, right_warped, cv::Mat(H), full.right.size(), cv::INTER_LINEAR,
+  // Lanczos: a rotated camera does not blur its image (bilinear cost the known-pose run
+  // 2-5 % more bad-2.0 than this).
+  cv::warpPerspective(full.right, right_warped, cv::Mat(H), full.right.size(), cv::INTER_LANCZOS4,
                       cv::BORDER_CONSTANT);
   // Both images (and the ground truth) cropped to where the warped right image is defined.
   const int margin = valid_margin(H, full.right.size());
