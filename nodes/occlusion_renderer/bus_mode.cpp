@@ -1,5 +1,8 @@
 #include "bus_mode.h"
 
+#include <algorithm>
+#include <chrono>
+#include <deque>
 #include <map>
 #include <optional>
 #include <string>
@@ -53,6 +56,7 @@ class OcclusionRendererNode {
     options_.cull_back_faces = p.get_bool("cull_back_faces");
     intrinsics_ = p.get_string("intrinsics");
     max_input_age_ns_ = std::int64_t(p.get_double("max_input_age_ms") * 1e6);
+    input_wait_ = std::chrono::microseconds(std::int64_t(p.get_double("input_wait_ms") * 1e3));
   }
 
   bool start() {
@@ -70,6 +74,10 @@ class OcclusionRendererNode {
     options_.mode = *mode;
     std::string why;
     if (!options_.IsValid(&why)) return n_.log().error("parameters: {}", why), false;
+    if (input_wait_.count() > 0) {
+      const auto period = std::max<std::chrono::nanoseconds>(std::chrono::milliseconds(1), input_wait_ / 4);
+      wait_timer_ = n_.create_timer(period, [this] { release_ready(); });
+    }
     node::SubscribeOptions latched;
     latched.bus.history = 1;
     const std::string file = n_.params().get_string("calibration");
@@ -149,6 +157,8 @@ class OcclusionRendererNode {
     if (!view || view->type() != CV_32FC1) return n_.report_error("/stereo/depth: expected 32FC1");
     view->copyTo(depth_by_stamp_[sample.stamp_ns()]);
     while (depth_by_stamp_.size() > kInputHistory) depth_by_stamp_.erase(depth_by_stamp_.begin());
+    depth_seen_ = true;
+    release_ready();
   }
 
   void on_mesh(const argraph::DepthMesh& m, const bus::Sample& sample) {
@@ -158,6 +168,27 @@ class OcclusionRendererNode {
     if (m.vertices()) mesh.vertices.assign(m.vertices()->begin(), m.vertices()->end());
     if (m.indices()) mesh.indices.assign(m.indices()->begin(), m.indices()->end());
     while (mesh_by_stamp_.size() > kInputHistory) mesh_by_stamp_.erase(mesh_by_stamp_.begin());
+    mesh_seen_ = true;
+    release_ready();
+  }
+
+  // input_wait_ms: an image is held until the depth map and the mesh of its stamp are in
+  // (or a later one: its own will not come), each only once that topic has been seen, or
+  // until it has waited input_wait_ms; held images are drawn in arrival order.
+  bool inputs_in(std::int64_t stamp_ns) const {
+    const bool depth = !depth_seen_ || depth_by_stamp_.lower_bound(stamp_ns) != depth_by_stamp_.end();
+    const bool mesh = !mesh_seen_ || mesh_by_stamp_.lower_bound(stamp_ns) != mesh_by_stamp_.end();
+    return depth && mesh;
+  }
+
+  void release_ready() {
+    const auto now = std::chrono::steady_clock::now();
+    while (!held_.empty()) {
+      const HeldImage& h = held_.front();
+      if (held_.size() <= kMaxHeld && now - h.since < input_wait_ && !inputs_in(h.stamp_ns)) break;
+      draw(h.image, h.frame_id, h.stamp_ns);
+      held_.pop_front();
+    }
   }
 
   // The entry of `stamp_ns`, else the latest older one no more than `max_age_ns` older
@@ -263,11 +294,20 @@ class OcclusionRendererNode {
     if (enc == "rgb8") cv::cvtColor(*view, image, cv::COLOR_RGB2BGR);
     if (enc == "rgba8") cv::cvtColor(*view, image, cv::COLOR_RGBA2BGRA);
     if (image.depth() != CV_8U) return n_.report_error("/camera/left/image: encoding '" + enc + "' is not 8-bit");
+    const std::string frame = m.frame_id() ? m.frame_id()->str() : camera_frame_;
+    if (input_wait_.count() == 0) return draw(image, frame, sample.stamp_ns());
+    held_.push_back({image.data == view->data ? image.clone() : image, frame, sample.stamp_ns(),
+                     std::chrono::steady_clock::now()});
+    release_ready();
+  }
+
+  // Draws and publishes the frame of `stamp_ns` with the inputs of that stamp.
+  void draw(const cv::Mat& image, const std::string& frame, std::int64_t stamp_ns) {
     std::vector<render::VirtualObject> objects;
     std::vector<render::PhantomObject> phantoms;
     for (const auto& e : scene_) {
       auto id = model(e.model_key);
-      auto T = id ? camera_pose(e, sample.stamp_ns()) : std::nullopt;
+      auto T = id ? camera_pose(e, stamp_ns) : std::nullopt;
       if (!T) continue;
       if (e.real) {
         phantoms.push_back({*id, *T, render::ParentFrame::kCamera});
@@ -278,7 +318,7 @@ class OcclusionRendererNode {
     render::FrameInput in;
     in.image = image;
     // Depth and mesh of this image's stamp (or the latest older one within max_input_age_ms).
-    if (auto d = at_or_before(depth_by_stamp_, sample.stamp_ns(), max_input_age_ns_); d != depth_by_stamp_.end()) {
+    if (auto d = at_or_before(depth_by_stamp_, stamp_ns, max_input_age_ns_); d != depth_by_stamp_.end()) {
       if (d->second.cols == width_ && d->second.rows == height_) {
         in.depth_m = d->second;
       } else if (!warned_depth_size_) {
@@ -286,17 +326,16 @@ class OcclusionRendererNode {
         n_.report_error("/stereo/depth: size differs from the camera (ignored)");
       }
     }
-    if (auto mesh = at_or_before(mesh_by_stamp_, sample.stamp_ns(), max_input_age_ns_); mesh != mesh_by_stamp_.end())
+    if (auto mesh = at_or_before(mesh_by_stamp_, stamp_ns, max_input_age_ns_); mesh != mesh_by_stamp_.end())
       in.depth_mesh = {mesh->second.vertices, mesh->second.indices};
     in.objects = objects;
     in.phantoms = phantoms;
     const render::OutputSelection sel{true, publish_key_, publish_mask_};
     auto ok = renderer_->render(in, sel, &out_);
     if (!ok) return n_.report_error(ok.error().message);
-    const std::string frame = m.frame_id() ? m.frame_id()->str() : camera_frame_;
-    publish(composite_pub_, "/render/composite", out_.composite, "bgr8", frame, sample.stamp_ns());
-    if (publish_key_) publish(key_pub_, "/render/key", out_.key, "bgr8", frame, sample.stamp_ns());
-    if (publish_mask_) publish(mask_pub_, "/render/mask", out_.mask, "mono8", frame, sample.stamp_ns());
+    publish(composite_pub_, "/render/composite", out_.composite, "bgr8", frame, stamp_ns);
+    if (publish_key_) publish(key_pub_, "/render/key", out_.key, "bgr8", frame, stamp_ns);
+    if (publish_mask_) publish(mask_pub_, "/render/mask", out_.mask, "mono8", frame, stamp_ns);
   }
 
   void publish(node::Publisher<foxglove::RawImage>& pub, const char* topic, const cv::Mat& image,
@@ -328,6 +367,17 @@ class OcclusionRendererNode {
   static constexpr std::size_t kInputHistory = 8;  // depth maps / meshes kept by stamp
   static constexpr std::size_t kTfHistory = 64;    // transforms kept per child frame
   std::int64_t max_input_age_ns_ = 0;
+  struct HeldImage {
+    cv::Mat image;  // owned
+    std::string frame_id;
+    std::int64_t stamp_ns = 0;
+    std::chrono::steady_clock::time_point since;
+  };
+  static constexpr std::size_t kMaxHeld = 4;  // a fifth image releases the oldest
+  std::chrono::microseconds input_wait_{0};
+  std::deque<HeldImage> held_;
+  node::Timer wait_timer_;
+  bool depth_seen_ = false, mesh_seen_ = false;
   // child -> stamp -> (parent, T_parent_child)
   std::map<std::string, std::map<std::int64_t, std::pair<std::string, scene::Pose>>> tf_;
   std::vector<SceneEntry> scene_;
@@ -356,6 +406,10 @@ int run_bus(int argc, char** argv) {
                       "an image without a depth map / mesh of its own stamp uses the latest older "
                       "one at most this much older (capture stamps), else none",
                       {0.0, 1e7})
+      .declare_double("input_wait_ms", 0.0,
+                      "hold an image up to this long (wall time) until the depth map / mesh of its "
+                      "stamp arrive; 0 draws at once (keep 0 for lockstep replays)",
+                      {0.0, 1e4})
       .declare_double("near_m", 0.05, "near clip, metres", {1e-4, 1e3})
       .declare_double("far_m", 100.0, "far clip, metres", {1e-3, 1e6})
       .declare_bool("cull_back_faces", true, "skip back faces (off for open models)")

@@ -18,7 +18,10 @@
 //                                  depth and mesh are kept by capture stamp (the last 8): an
 //                                  image uses the one of its own stamp, else the latest older
 //                                  one at most `max_input_age_ms` older, else none, whatever
-//                                  order they arrive in
+//                                  order they arrive in; with `input_wait_ms` > 0 an image
+//                                  that comes before them is held (up to that long, wall
+//                                  time, at most 4 images) until the depth map / mesh of its
+//                                  stamp (or a later one) is in, for each topic once seen
 //        /scene/objects            argraph.SceneObjects (latched): VIRTUAL objects are drawn,
 //                                  REAL ones are phantoms; box_size or model_uri (relative to
 //                                  the `model_dir` parameter), colour and occlusion override

@@ -285,4 +285,82 @@ TEST(OcclusionRendererBus, MatchesDepthAndTfToTheImageStampWhateverTheirArrivalO
   EXPECT_EQ(child.stop(), 0);
 }
 
+// input_wait_ms: an image that arrives before its depth map is held until the depth map of
+// its stamp comes, and drawn with it (without the wait it would take the older one).
+TEST(OcclusionRendererBus, HoldsAnImageUntilTheDepthMapOfItsStampArrives) {
+  const std::string graph = "render_wait_" + std::to_string(::getpid());
+  node::NodeOptions o;
+  o.name = "render_wait_test";
+  o.graph = graph;
+  o.status_period = 0ms;
+  o.handle_signals = false;
+  auto made = node::Node::create(o);
+  ASSERT_TRUE(made) << made.error().message;
+  node::Node& n = **made;
+  scene::CameraModel cam = scene::CameraModel::pinhole(160, 120, 150, 150, 79.5, 59.5);
+  cam.frame_id = "camera_left";
+  const cv::Mat near_wall(120, 160, CV_32FC1, cv::Scalar(1.0));  // hides the cube
+  const cv::Mat far_wall(120, 160, CV_32FC1, cv::Scalar(3.0));
+  const cv::Mat image(120, 160, CV_8UC3, cv::Scalar(40, 90, 140));
+  bus::TopicOptions latched;
+  latched.history_depth = 1;
+  latched.slot_bytes = 64 << 10;
+  bus::TopicOptions big;
+  big.slot_bytes = 160 * 120 * 4 + (64 << 10);
+  auto cal = n.advertise<foxglove::CameraCalibration>("/camera/left/calibration", latched);
+  auto objects = n.advertise<argraph::SceneObjects>("/scene/objects", latched);
+  auto img = n.advertise<foxglove::RawImage>("/camera/left/image", big);
+  auto dep = n.advertise<foxglove::RawImage>("/stereo/depth", big);
+  ASSERT_TRUE(cal && objects && img && dep);
+  ASSERT_TRUE(cal->build_and_publish(1, [&](auto& b) { return convert::build_calibration(b, cam, 1); }));
+  ASSERT_TRUE(objects->build_and_publish(1, [&](auto& b) {
+    std::vector<flatbuffers::Offset<argraph::SceneObject>> v{
+        scene_object(b, "cube", argraph::ObjectRole::VIRTUAL, {0.4, 0.4, 0.4}, {0.3, 0, 1.5}, {1, 0, 0, 1})};
+    return argraph::CreateSceneObjectsDirect(b, 1, &v);
+  }));
+  std::map<std::int64_t, cv::Mat> masks;
+  auto sub_mask = n.subscribe<foxglove::RawImage>("/render/mask", [&](const foxglove::RawImage& m, const bus::Sample& s) {
+    auto v = convert::image_view(m);
+    ASSERT_TRUE(v);
+    v->copyTo(masks[s.stamp_ns()]);
+  });
+  ASSERT_TRUE(sub_mask);
+  NodeProcess child({std::string(ARGRAPH_BIN_DIR) + "/occlusion_renderer", "--param", "mode=zbuffer",
+                     "--param", "publish_mask=true", "--param", "input_wait_ms=3000"},
+                    graph);
+  ASSERT_GT(child.pid(), 0);
+  auto publish_image = [&](std::int64_t stamp) {
+    return bool(img->build_and_publish(stamp, [&](auto& b) { return convert::build_image(b, image, "bgr8", "camera_left", stamp); }));
+  };
+  auto publish_depth = [&](std::int64_t stamp, const cv::Mat& d) {
+    return bool(dep->build_and_publish(stamp, [&](auto& b) { return convert::build_image(b, d, "32FC1", "camera_left", stamp); }));
+  };
+  auto wait_mask = [&](std::int64_t stamp, std::chrono::milliseconds wait) {
+    const auto deadline = std::chrono::steady_clock::now() + wait;
+    while (!masks.count(stamp) && std::chrono::steady_clock::now() < deadline) (void)n.spin_once(10ms);
+    return masks.count(stamp) ? masks[stamp] : cv::Mat();
+  };
+  // Warm-up with image + depth pairs until the node draws the (visible) cube.
+  std::int64_t stamp = 1'000'000'000;
+  bool drawn = false;
+  for (const auto deadline = std::chrono::steady_clock::now() + 30s; !drawn && std::chrono::steady_clock::now() < deadline;) {
+    stamp += 1'000'000;
+    ASSERT_TRUE(publish_depth(stamp, far_wall));
+    ASSERT_TRUE(publish_image(stamp));
+    const cv::Mat m = wait_mask(stamp, 300ms);
+    drawn = !m.empty() && m.at<uchar>(60, 135) == 255;
+  }
+  ASSERT_TRUE(drawn) << "the node never drew the scene";
+  // The next image comes first; its depth map (a near wall) 200 ms later.
+  const std::int64_t next = stamp + 40'000'000;
+  ASSERT_TRUE(publish_image(next));
+  EXPECT_TRUE(wait_mask(next, 200ms).empty()) << "the image must be held for its depth map";
+  ASSERT_TRUE(publish_depth(next, near_wall));
+  const cv::Mat m = wait_mask(next, 2500ms);
+  ASSERT_FALSE(m.empty()) << "the image was not drawn once its depth map came";
+  EXPECT_EQ(cv::countNonZero(m), 0) << "drawn with an older depth map";
+  EXPECT_TRUE(child.alive());
+  EXPECT_EQ(child.stop(), 0);
+}
+
 }  // namespace
