@@ -11,7 +11,7 @@
 namespace argraph::occlusion_node {
 
 struct OfflineOptions {
-  std::string image_path;                // camera image (PNG/JPEG), undistorted or rectified
+  std::string image_path;                // camera image (PNG/JPEG) in the calibration's geometry
   std::string depth_path;                // PFM depth, metres along z (inf/NaN/<=0 unknown)
   std::string disparity_path;            // PFM disparity, pixels (inf/NaN/<=0 unknown)
   std::string middlebury_calib_path;     // calib.txt: camera, baseline and doffs for disparity

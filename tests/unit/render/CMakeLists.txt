@@ -8,7 +8,7 @@ argraph_test(test_render
 if(TARGET occlusion_renderer)
   argraph_test(test_occlusion_renderer_node
     SOURCES test_occlusion_renderer_node.cpp
-    LIBS argraph::scene opencv_core opencv_imgcodecs
+    LIBS argraph::scene opencv_core opencv_imgcodecs opencv_imgproc opencv_calib3d
     LABELS unit)
   add_dependencies(test_occlusion_renderer_node occlusion_renderer)
 endif()

@@ -8,7 +8,9 @@
 #include <filesystem>
 #include <fstream>
 
+#include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include <argraph/scene/camera_model.h>
 #include <argraph/scene/pfm.h>
@@ -175,6 +177,30 @@ TEST_F(OfflineNode, BadModeAndBadObjectAreUsageErrors) {
   r = run_node(base + " --object " + path("nomodel.obj") + ":0,0,1,0,0,0,1");
   EXPECT_EQ(r.rc, 1);
   EXPECT_NE(r.output.find("nomodel.obj"), std::string::npos) << r.output;
+}
+
+// A calibration with lens distortion: the image is taken in the camera's own geometry and the
+// virtual objects are drawn where cv::projectPoints (with the distortion) puts them.
+TEST_F(OfflineNode, DistortedCalibrationDrawsWhereProjectPointsPutsTheObject) {
+  auto cam = cam_;
+  cam.D = {-0.27, 0.05, 0, 0, 0};
+  ASSERT_TRUE(argraph::scene::write_camera_model(path("distorted.yaml"), cam));
+  const ProcessResult r = run_node("--image " + path("image.png") + " --calibration " + path("distorted.yaml") +
+                                   " --object box:0.04,0.04,0.04:0.4,0.3,1,0,0,0,1 --mode none --out " +
+                                   path("c.png") + " --mask-out " + path("m.png"));
+  ASSERT_EQ(r.rc, 0) << r.output;
+  const cv::Mat m = cv::imread(path("m.png"), cv::IMREAD_GRAYSCALE);
+  ASSERT_FALSE(m.empty());
+  const cv::Moments mo = cv::moments(m, true);
+  ASSERT_GT(mo.m00, 10);
+  const cv::Point2d drawn(mo.m10 / mo.m00, mo.m01 / mo.m00);
+  const cv::Matx33d K(cam.fx(), 0, cam.cx(), 0, cam.fy(), cam.cy(), 0, 0, 1);
+  std::vector<cv::Point2d> with, without;
+  const std::vector<cv::Point3d> centre{{0.4, 0.3, 1.0}};
+  cv::projectPoints(centre, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K, cam.D, with);
+  cv::projectPoints(centre, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K, std::vector<double>(5, 0.0), without);
+  EXPECT_LT(cv::norm(drawn - with[0]), 1.0) << "drawn at " << drawn << ", projectPoints " << with[0];
+  EXPECT_GT(cv::norm(without[0] - with[0]), 3.0);  // the distortion matters here
 }
 
 }  // namespace
