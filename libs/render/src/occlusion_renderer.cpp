@@ -390,12 +390,13 @@ RenderResult<ModelId> OcclusionRenderer::add_model(const Model& model) {
     }
     gp.centre = (lo + hi) * 0.5f;
     gp.radius = glm::length(hi - lo) * 0.5f;
-    // Levels of detail: halve the triangles while meshoptimizer manages to.
+    // Levels of detail: 70 % of the triangles of the level before, while meshoptimizer
+    // manages to (finer steps than halving let farther parts drop detail sooner).
     if (impl_->options.lod_max_error_px > 0 && part.triangle_count() >= 512) {
       const float scale = meshopt_simplifyScale(part.positions_m.data(), nv, 3 * sizeof(float));
       std::vector<std::uint32_t> level(part.indices.size());
       size_t previous = part.indices.size();
-      for (size_t target = previous / 2; target >= 3 * 128; target /= 2) {
+      for (size_t target = previous * 7 / 10 / 3 * 3; target >= 3 * 128; target = target * 7 / 10 / 3 * 3) {
         float error = 0;
         const size_t n = meshopt_simplify(level.data(), part.indices.data(), part.indices.size(),
                                           part.positions_m.data(), nv, 3 * sizeof(float), target,
