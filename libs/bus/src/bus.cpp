@@ -382,29 +382,41 @@ struct Subscriber::Impl {
   std::uint64_t join_seq = 0;  // head when joining: older messages are history, not drops
   std::uint64_t drops = 0;
 
-  ~Impl() { demote(); }
+  ~Impl() {
+    demote(att.get());
+    // Closing before following a replacement: free the entry the replacing publisher carried
+    // over for us, so that it neither waits for us nor counts us.
+    if (att && std::uint32_t(self_pid()) == att->pid &&
+        att->map->h()->superseded.load(std::memory_order_acquire))
+      release_carried(graph.name, topic, att->index, att->registered_ns);
+  }
 
   // A reliable subscriber that goes away while Samples still hold its entry must not hold the
   // publisher back any longer: it becomes a plain subscriber until its last Sample is gone.
-  void demote() {
-    if (!att || att->kind != kKindReliableSubscriber) return;
-    if (std::uint32_t(self_pid()) != att->pid) return;  // inherited through fork()
-    SegmentHeader* h = att->map->h();
+  static void demote(Attachment* a) {
+    if (!a || a->kind != kKindReliableSubscriber) return;
+    if (std::uint32_t(self_pid()) != a->pid) return;  // inherited through fork()
+    SegmentHeader* h = a->map->h();
     {
       RobustGuard g(&h->registry_lock);
-      ParticipantEntry& e = att->v().participants()[att->index];
+      ParticipantEntry& e = a->v().participants()[a->index];
       if (e.kind.load() == kKindReliableSubscriber) {
         e.kind.store(kKindSubscriber, std::memory_order_seq_cst);
         h->reliable_count.fetch_sub(1, std::memory_order_seq_cst);
       }
     }
-    att->kind = kKindSubscriber;
+    a->kind = kKindSubscriber;
     signal_progress(h);
   }
 
-  BusResult<bool> open(std::int64_t prefer_existing_ns = 0) {
+  // Attaches (the first time, or following a replacement of `follow`'s segment).
+  BusResult<bool> open(const Attachment* follow = nullptr) {
     AttachRequest r;
-    r.prefer_existing_ns = prefer_existing_ns;
+    if (follow) {
+      r.prefer_existing_ns = 200'000'000;  // the replacing publisher creates the new segment
+      r.follow_index = follow->index;
+      r.follow_registered_ns = follow->registered_ns;
+    }
     r.graph = graph.name;
     r.topic = topic;
     r.type = type;
@@ -421,13 +433,16 @@ struct Subscriber::Impl {
     return true;
   }
 
-  // Reopens after a publisher replaced a provisional segment.
+  // Follows a publisher's replacement of the provisional segment: adopts the entry it
+  // carried over for us (with our reliability, protecting every message from the first).
+  // On failure the old attachment stays, so a later call tries again.
   BusResult<bool> refresh() {
     if (!att->map->h()->superseded.load(std::memory_order_acquire)) return true;
-    demote();
-    att.reset();
-    auto r = open(200'000'000);  // the replacing publisher creates the new segment
+    std::shared_ptr<Attachment> old = att;
+    auto r = open(old.get());  // replaces att on success only
     if (!r) return r;
+    demote(old.get());  // Samples of the old segment may keep its entry a while
+    old.reset();
     // Every message of the replacing segment was published after we joined the old one.
     next_seq = 1;
     join_seq = 0;
@@ -615,7 +630,9 @@ BusResult<std::vector<std::size_t>> WaitSet::wait(std::chrono::nanoseconds timeo
       timeout.count() < 0 ? INT64_MAX : start + std::min<std::int64_t>(to_ns(timeout), INT64_MAX / 4);
   std::vector<std::size_t> ready;
   std::vector<WaitvEntry> entries;
-  std::vector<Attachment*> headers;
+  // Shared: a refresh in collect() may drop a subscriber's old attachment while it is counted
+  // as sleeping there.
+  std::vector<std::shared_ptr<Attachment>> headers;
   auto collect = [&]() -> BusResult<bool> {
     ready.clear();
     for (std::size_t i = 0; i < w.subs.size(); ++i) {
@@ -655,7 +672,7 @@ BusResult<std::vector<std::size_t>> WaitSet::wait(std::chrono::nanoseconds timeo
     for (Subscriber* s : w.subs) {
       if (!s || !s->impl_) continue;
       SegmentHeader* h = s->impl_->att->map->h();
-      headers.push_back(s->impl_->att.get());
+      headers.push_back(s->impl_->att);
       entries.push_back({&h->notify, h->notify.load(std::memory_order_seq_cst)});
     }
     std::int64_t now = mono_ns();
@@ -668,7 +685,7 @@ BusResult<std::vector<std::size_t>> WaitSet::wait(std::chrono::nanoseconds timeo
       nanosleep(&ts, nullptr);
       continue;
     }
-    for (Attachment* a : headers) sleep_enter(*a);
+    for (const auto& a : headers) sleep_enter(*a);
     bool still = true;
     for (std::size_t i = 0; i < entries.size(); ++i)
       if (entries[i].word->load(std::memory_order_seq_cst) != entries[i].expected) still = false;
@@ -699,7 +716,7 @@ BusResult<std::vector<std::size_t>> WaitSet::wait(std::chrono::nanoseconds timeo
         }
       }
     }
-    for (Attachment* a : headers) sleep_exit(*a);
+    for (const auto& a : headers) sleep_exit(*a);
   }
 }
 
@@ -711,6 +728,7 @@ namespace {
 struct RawSegment {
   std::string file;  // name under /dev/shm
   std::string topic;
+  bool temp = false;  // a replacement being built (kTempMark), not a topic
 };
 
 std::vector<RawSegment> scan_graph(const Graph& graph) {
@@ -721,7 +739,7 @@ std::vector<RawSegment> scan_graph(const Graph& graph) {
   while (dirent* e = readdir(d)) {
     std::string n = e->d_name;
     if (n.size() > prefix.size() && n.compare(0, prefix.size(), prefix) == 0)
-      out.push_back({n, unescape_topic(n.substr(prefix.size()))});
+      out.push_back({n, unescape_topic(n.substr(prefix.size())), n[prefix.size()] == kTempMark});
   }
   closedir(d);
   std::sort(out.begin(), out.end(), [](auto& a, auto& b) { return a.topic < b.topic; });
@@ -772,6 +790,7 @@ BusResult<std::vector<TopicInfo>> list_topics(const Graph& graph) {
   if (!check_graph(graph.name, &why)) return fail(Error::kInvalidArgument, why);
   std::vector<TopicInfo> out;
   for (const RawSegment& r : scan_graph(graph)) {
+    if (r.temp) continue;
     bool uninit = false;
     std::int64_t age = 0;
     auto m = map_existing(r, false, &uninit, &age);
@@ -806,6 +825,17 @@ BusResult<std::vector<std::string>> clean_dead_segments(const Graph& graph) {
   if (!check_graph(graph.name, &why)) return fail(Error::kInvalidArgument, why);
   std::vector<std::string> removed;
   for (const RawSegment& r : scan_graph(graph)) {
+    if (r.temp) {
+      // A replacement whose publisher was killed before renaming it over the topic's name
+      // (a replacement takes milliseconds; older than 10 s it is left over).
+      struct stat st {};
+      const std::string path = "/dev/shm/" + r.file;
+      if (stat(path.c_str(), &st) == 0 &&
+          wall_ns() - (std::int64_t(st.st_mtim.tv_sec) * 1000000000LL + st.st_mtim.tv_nsec) >
+              10'000'000'000LL)
+        shm_unlink(("/" + r.file).c_str());
+      continue;
+    }
     bool uninit = false;
     std::int64_t age = 0;
     auto m = map_existing(r, true, &uninit, &age);

@@ -32,7 +32,8 @@
 namespace argraph::bus::detail {
 
 inline constexpr std::uint32_t kMagic = 0x41524742u;  // "ARGB", written last by the creator
-inline constexpr std::uint32_t kLayoutVersion = 2;  // 2: ParticipantEntry::sleeping
+// 2: ParticipantEntry::sleeping; 3: ParticipantEntry::carried (replacement carries subscribers)
+inline constexpr std::uint32_t kLayoutVersion = 3;
 inline constexpr std::uint32_t kMaxParticipants = 64;  // one lease bit each in a u64 mask
 inline constexpr std::uint32_t kMaxSlots = 4096;       // slot index packs into 16 bits
 inline constexpr std::size_t kTopicBytes = 256;
@@ -57,6 +58,10 @@ struct alignas(64) ParticipantEntry {
   // This participant's share of SegmentHeader::sleepers (subtracted when it is reclaimed, so
   // a subscriber killed inside FUTEX_WAIT does not make every later publish call FUTEX_WAKE).
   std::atomic<std::uint32_t> sleeping;
+  // 1: registered on the subscriber's behalf by a publisher that replaced the provisional
+  // segment the subscriber was in (same index, pid, start_ticks, registered_ns); the
+  // subscriber adopts it (sets 0) when it follows, or frees it if it closes before that.
+  std::atomic<std::uint32_t> carried;
 };
 
 struct alignas(64) SlotHeader {

@@ -9,6 +9,7 @@
 #include <climits>
 #include <cstdio>
 #include <cstring>
+#include <functional>
 #include <new>
 #include <thread>
 
@@ -81,11 +82,12 @@ const char* role(std::uint32_t kind) {
   return kind == kKindPublisher ? "publisher" : "subscriber";
 }
 
-// Creates and initialises a new segment; returns nullptr with errno-ish error on EEXIST.
-BusResult<std::shared_ptr<Mapping>> create_segment(const std::string& shm_name,
-                                                   const std::string& topic,
-                                                   const TopicOptions& o, const TypeId& type,
-                                                   bool provisional, bool* exists) {
+// Creates and initialises a new segment; returns nullptr with *exists set on EEXIST.
+// `fill`, when given, fills the participant table before the magic is stored.
+BusResult<std::shared_ptr<Mapping>> create_segment(
+    const std::string& shm_name, const std::string& topic, const TopicOptions& o,
+    const TypeId& type, bool provisional, bool* exists,
+    const std::function<void(const View&)>& fill = {}) {
   *exists = false;
   int fd = shm_open(shm_name.c_str(), O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, o.mode & 0777);
   if (fd < 0) {
@@ -167,6 +169,7 @@ BusResult<std::shared_ptr<Mapping>> create_segment(const std::string& shm_name,
   for (std::uint32_t i = 0; i < l.log_len; ++i) new (&log[i]) std::atomic<std::uint64_t>(0);
   auto* slots = reinterpret_cast<SlotHeader*>(m->v.base + l.slot_headers_offset);
   for (std::uint32_t i = 0; i < o.slots; ++i) new (&slots[i]) SlotHeader();
+  if (fill) fill(m->v);
   h->magic.store(kMagic, std::memory_order_release);
   return m;
 }
@@ -274,6 +277,94 @@ void wake_all_subscribers(SegmentHeader* h) {
   h->notify.fetch_add(1, std::memory_order_seq_cst);
   futex_wake(&h->notify, INT_MAX);
   signal_progress(h);
+}
+
+// Replaces the provisional segment `old` (its registry_lock held, still linked, no
+// publisher, nothing published) by one with the publisher's options. The new segment is built
+// under a temporary name with every live participant of `old` carried over to the same index
+// (kind, pid, start time, registered_ns; read position 1, so a reliable one protects every
+// message from the first on) and the publisher registered, then renamed over the topic's name
+// (the name never goes missing), and only then `old` is marked superseded. So the publisher
+// counts and waits for the subscribers from its first message on, also before they notice
+// the replacement, and nothing is published before they are in the table.
+BusResult<std::shared_ptr<Attachment>> replace_provisional_locked(
+    const std::shared_ptr<Mapping>& old, const AttachRequest& r, const TopicOptions& o,
+    const std::string& shm_name) {
+  SegmentHeader* oh = old->h();
+  const ParticipantEntry* op = old->v.participants();
+  std::uint32_t mine = kMaxParticipants;
+  for (std::uint32_t i = 0; i < kMaxParticipants && mine == kMaxParticipants; ++i)
+    if (op[i].pid.load(std::memory_order_acquire) == 0) mine = i;
+  if (mine == kMaxParticipants)
+    return fail(Error::kNoSlot, "topic '" + r.topic + "' already has " +
+                                    std::to_string(kMaxParticipants) +
+                                    " participants (the most a segment holds)");
+  // check_type_locked() already merged the publisher's type into the old header.
+  const TypeId type{std::string(oh->type_name, strnlen(oh->type_name, kTypeNameBytes)),
+                    oh->schema_hash};
+  const std::uint32_t self = std::uint32_t(self_pid());
+  const std::int64_t now = wall_ns();
+  auto fill = [&](const View& v) {
+    ParticipantEntry* np = v.participants();
+    std::uint32_t reliable = 0;
+    for (std::uint32_t i = 0; i < kMaxParticipants; ++i) {
+      const std::uint32_t pid = op[i].pid.load(std::memory_order_acquire);
+      if (pid == 0) continue;
+      const std::uint32_t kind = op[i].kind.load(std::memory_order_acquire);
+      np[i].kind.store(kind, std::memory_order_relaxed);
+      np[i].start_ticks.store(op[i].start_ticks.load(std::memory_order_relaxed),
+                              std::memory_order_relaxed);
+      np[i].read_seq.store(1, std::memory_order_relaxed);
+      np[i].registered_ns.store(op[i].registered_ns.load(std::memory_order_relaxed),
+                                std::memory_order_relaxed);
+      np[i].carried.store(1, std::memory_order_relaxed);
+      np[i].pid.store(pid, std::memory_order_relaxed);
+      if (kind == kKindReliableSubscriber) ++reliable;
+    }
+    ParticipantEntry& e = np[mine];
+    e.kind.store(kKindPublisher, std::memory_order_relaxed);
+    e.start_ticks.store(self_start_ticks(), std::memory_order_relaxed);
+    e.read_seq.store(1, std::memory_order_relaxed);
+    e.registered_ns.store(now, std::memory_order_relaxed);
+    e.pid.store(self, std::memory_order_relaxed);
+    v.header()->reliable_count.store(reliable, std::memory_order_relaxed);
+  };
+  static std::atomic<std::uint32_t> counter{0};
+  std::string temp = "/";
+  temp.append(segment_prefix(r.graph));
+  temp.push_back(kTempMark);
+  temp.append(std::to_string(self)).append("-").append(std::to_string(counter.fetch_add(1)));
+  std::shared_ptr<Mapping> m;
+  for (int attempt = 0; attempt < 2 && !m; ++attempt) {
+    bool exists = false;
+    auto created = create_segment(temp, r.topic, o, type, false, &exists, fill);
+    if (!created) return fail(created.error().code, created.error().message);
+    if (exists) {
+      shm_unlink(temp.c_str());  // left behind by a killed process that had our pid
+      continue;
+    }
+    m = *created;
+  }
+  if (!m)
+    return fail(Error::kSystem, "topic '" + r.topic + "': replacement segment " + temp +
+                                    " exists and cannot be removed");
+  if (rename(shm_path(temp).c_str(), shm_path(shm_name).c_str()) != 0) {
+    const int e = errno;
+    shm_unlink(temp.c_str());
+    return fail(Error::kSystem, "topic '" + r.topic + "': cannot rename the replacement segment " +
+                                    shm_path(temp) + " to " + shm_path(shm_name) + ": " +
+                                    errno_text(e));
+  }
+  m->shm_name = shm_name;
+  oh->superseded.store(1, std::memory_order_seq_cst);
+  wake_all_subscribers(oh);
+  auto att = std::make_shared<Attachment>();
+  att->map = m;
+  att->index = mine;
+  att->kind = kKindPublisher;
+  att->pid = self;
+  att->registered_ns = now;
+  return att;
 }
 
 }  // namespace
@@ -384,6 +475,32 @@ Attachment::~Attachment() {
   }
 }
 
+void release_carried(const std::string& graph, const std::string& topic, std::uint32_t index,
+                     std::int64_t registered_ns) {
+  std::string why;
+  if (index >= kMaxParticipants || !check_graph(graph, &why) || !check_topic(topic, &why)) return;
+  bool gone = false;
+  auto opened = open_segment(segment_name(graph, topic), topic, &gone);
+  if (!opened || gone) return;
+  std::shared_ptr<Mapping> m = *opened;
+  SegmentHeader* h = m->h();
+  RobustGuard g(&h->registry_lock);
+  ParticipantEntry& e = m->v.participants()[index];
+  if (e.carried.load() == 0 || e.pid.load() != std::uint32_t(self_pid()) ||
+      e.start_ticks.load() != self_start_ticks() || e.registered_ns.load() != registered_ns)
+    return;
+  // The subscriber never used this entry: it holds no lease and no loan here.
+  e.carried.store(0, std::memory_order_relaxed);
+  e.kind.store(kKindNone, std::memory_order_relaxed);
+  e.pid.store(0, std::memory_order_release);
+  reclaim_dead_locked(m->v);  // also recounts reliable_count
+  std::uint32_t live = 0;
+  for (std::uint32_t i = 0; i < kMaxParticipants; ++i)
+    if (m->v.participants()[i].pid.load(std::memory_order_acquire) != 0) ++live;
+  if (live == 0 && !h->superseded.load() && m->still_linked()) shm_unlink(m->shm_name.c_str());
+  signal_progress(h);
+}
+
 BusResult<std::shared_ptr<Attachment>> attach(const AttachRequest& r, std::uint64_t* start_seq) {
   std::string why;
   if (!check_graph(r.graph, &why)) return fail(Error::kInvalidArgument, why);
@@ -397,7 +514,6 @@ BusResult<std::shared_ptr<Attachment>> attach(const AttachRequest& r, std::uint6
   const std::string shm_name = segment_name(r.graph, r.topic);
   const bool provisional = r.wanted == nullptr;
 
-  std::uint32_t displaced = 0;  // subscribers of a provisional segment this publisher replaced
   const std::int64_t prefer_until = r.prefer_existing_ns > 0 ? mono_ns() + r.prefer_existing_ns : 0;
   for (int attempt = 0; attempt < 1000; ++attempt) {
     if (prefer_until != 0) {
@@ -461,13 +577,9 @@ BusResult<std::shared_ptr<Attachment>> attach(const AttachRequest& r, std::uint6
                 has_publisher = true;
             if (h->provisional.load() && !has_publisher && h->head.load() == 0) {
               // Created by a subscriber with defaults: replace it with the publisher's
-              // options; attached subscribers see `superseded` and reopen.
-              for (std::uint32_t i = 0; i < kMaxParticipants; ++i)
-                if (m->v.participants()[i].pid.load() != 0) ++displaced;
-              h->superseded.store(1);
-              if (m->still_linked()) shm_unlink(shm_name.c_str());
-              wake_all_subscribers(h);
-              retry = true;
+              // options, carrying its subscribers over; they see `superseded` and follow.
+              if (!m->still_linked()) continue;  // unlinked by its last participant: afresh
+              return replace_provisional_locked(m, r, create_opts, shm_name);
             } else {
               return fail(Error::kOptionsMismatch,
                           "topic '" + r.topic + "' exists with " +
@@ -488,19 +600,40 @@ BusResult<std::shared_ptr<Attachment>> attach(const AttachRequest& r, std::uint6
                                 std::to_string(parts[i].pid.load()) + " publishes it");
             }
           }
+          ParticipantEntry* carried = nullptr;  // ours, registered by the replacing publisher
+          if (r.follow_index < kMaxParticipants) {
+            ParticipantEntry& c = parts[r.follow_index];
+            if (c.carried.load() != 0 && c.pid.load() == std::uint32_t(self_pid()) &&
+                c.start_ticks.load() == self_start_ticks() &&
+                c.registered_ns.load() == r.follow_registered_ns)
+              carried = &c;
+          }
           std::uint32_t index = kMaxParticipants;
-          for (std::uint32_t i = 0; i < kMaxParticipants; ++i) {
+          for (std::uint32_t i = 0; i < kMaxParticipants && !carried; ++i) {
             if (parts[i].pid.load(std::memory_order_relaxed) == 0) {
               index = i;
               break;
             }
           }
-          if (index == kMaxParticipants)
+          if (index == kMaxParticipants && !carried)
             return fail(Error::kNoSlot, "topic '" + r.topic + "' already has " +
                                             std::to_string(kMaxParticipants) +
                                             " participants (the most a segment holds)");
           if (!m->still_linked()) {
             retry = true;  // unlinked by its last participant while we opened it
+          } else if (carried) {
+            // Already counted (and, if reliable, protecting) since the replacement: adopt it.
+            if (carried->kind.load() != r.kind) {
+              carried->kind.store(r.kind, std::memory_order_seq_cst);
+              reclaim_dead_locked(m->v);  // recounts reliable_count
+            }
+            *start_seq = carried->read_seq.load(std::memory_order_acquire);
+            carried->carried.store(0, std::memory_order_seq_cst);
+            att->map = m;
+            att->index = r.follow_index;
+            att->kind = r.kind;
+            att->pid = std::uint32_t(self_pid());
+            att->registered_ns = carried->registered_ns.load();
           } else {
             std::uint64_t head = h->head.load(std::memory_order_acquire);
             std::uint64_t start = head + 1;
@@ -512,6 +645,7 @@ BusResult<std::shared_ptr<Attachment>> attach(const AttachRequest& r, std::uint6
             e.read_seq.store(start, std::memory_order_relaxed);
             e.registered_ns.store(wall_ns(), std::memory_order_relaxed);
             e.sleeping.store(0, std::memory_order_relaxed);
+            e.carried.store(0, std::memory_order_relaxed);
             e.pid.store(std::uint32_t(self_pid()), std::memory_order_seq_cst);
             if (r.kind == kKindReliableSubscriber)
               h->reliable_count.fetch_add(1, std::memory_order_seq_cst);
@@ -520,26 +654,12 @@ BusResult<std::shared_ptr<Attachment>> attach(const AttachRequest& r, std::uint6
             att->index = index;
             att->kind = r.kind;
             att->pid = std::uint32_t(self_pid());
+            att->registered_ns = e.registered_ns.load(std::memory_order_relaxed);
           }
         }
       }
     }
     if (retry) continue;
-    if (displaced > 0) {
-      // Give the subscribers of the replaced segment (woken by `superseded`) a moment to
-      // reattach, so that they do not miss the first messages. Bounded: 2 s (a loaded
-      // machine may take a while to schedule them).
-      const std::int64_t until = mono_ns() + 2'000'000'000LL;
-      for (;;) {
-        std::uint32_t subs = 0;
-        for (std::uint32_t i = 0; i < kMaxParticipants; ++i) {
-          const ParticipantEntry& e = att->v().participants()[i];
-          if (e.pid.load() != 0 && e.kind.load() != kKindPublisher) ++subs;
-        }
-        if (subs >= displaced || mono_ns() > until) break;
-        std::this_thread::sleep_for(std::chrono::milliseconds(1));
-      }
-    }
     return att;
   }
   return fail(Error::kSystem, "topic '" + r.topic + "': could not open segment " + shm_name +

@@ -38,6 +38,7 @@ struct Attachment {
   std::uint32_t index = 0;  // participant index (lease bit)
   std::uint32_t kind = kKindNone;
   std::uint32_t pid = 0;
+  std::int64_t registered_ns = 0;  // the entry's registered_ns (identifies a carried copy)
   Attachment() = default;
   Attachment(const Attachment&) = delete;
   Attachment& operator=(const Attachment&) = delete;
@@ -59,7 +60,22 @@ struct AttachRequest {
   /// When > 0: for up to this long, wait for someone else's segment instead of creating one
   /// (a subscriber following a replaced segment lets the replacing publisher create it).
   std::int64_t prefer_existing_ns = 0;
+  /// A subscriber following a replaced segment: its index and registered_ns there. The
+  /// replacing publisher copied its entry to the same index of the new segment (carried);
+  /// attach() adopts that entry instead of registering afresh. kMaxParticipants: none.
+  std::uint32_t follow_index = kMaxParticipants;
+  std::int64_t follow_registered_ns = 0;
 };
+
+/// Frees the entry a replacing publisher carried over for a subscriber (index and
+/// registered_ns in the replaced segment) that closes before following; unlinks the segment
+/// when that leaves no live participant. No-op when there is no such entry.
+void release_carried(const std::string& graph, const std::string& topic, std::uint32_t index,
+                     std::int64_t registered_ns);
+
+/// Segment files whose name (after the graph prefix) starts with this are replacements being
+/// built (renamed over the topic's name when complete): never a topic.
+inline constexpr char kTempMark = '~';
 
 /// Why a mapped header's geometry is unusable, or "" when it is consistent.
 std::string check_layout(const SegmentHeader& h);

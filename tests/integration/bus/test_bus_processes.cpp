@@ -238,6 +238,51 @@ TEST_F(BusProcesses, PublisherProcessReachesSubscriberThatCameFirst) {
   EXPECT_EQ(std::uint64_t(got) + sub->drops(), 200u);
 }
 
+TEST_F(BusProcesses, ReliableSubscriberProcessFirstLosesNothingAcrossReplacement) {
+  // The reliable subscriber process creates the topic (provisional, default options) and is
+  // stopped, so it notices the replacement only after the publisher (other options) has
+  // started publishing: it must still get every message, in order.
+  Child sub({"sub", graph_.name, "/rel_first", "300", "reliable", "slow"});
+  ASSERT_EQ(sub.read_line(), "ready");
+  kill(sub.pid(), SIGSTOP);
+  ASSERT_TRUE(wait_stopped(sub.pid()));
+  PublisherOptions po;
+  po.reliable_timeout = 60s;
+  auto pub = Publisher::create(graph_, "/rel_first", kChecked, checked_options(4096, 4), po);
+  ASSERT_TRUE(pub) << pub.error().message;
+  EXPECT_EQ(pub->reliable_subscriber_count(), 1u);
+  EXPECT_EQ(pub->subscriber_count(), 1u);
+  kill(sub.pid(), SIGCONT);
+  for (int i = 0; i < 300; ++i) {
+    auto loan = pub->loan();
+    ASSERT_TRUE(loan) << "message " << i << ": " << loan.error().message;
+    fill_checked(loan->buffer().first(1000), std::uint64_t(i));
+    ASSERT_TRUE(pub->publish(std::move(*loan), 1000, i));
+  }
+  EXPECT_EQ(sub.read_line(), "ok 300 drops 0");
+  EXPECT_EQ(sub.wait_exit(), 0);
+}
+
+TEST_F(BusProcesses, KilledSubscriberCarriedOverByReplacementDoesNotBlockPublisher) {
+  Child sub({"sub", graph_.name, "/killed_first", "1000", "reliable"});
+  ASSERT_EQ(sub.read_line(), "ready");
+  kill(sub.pid(), SIGSTOP);
+  ASSERT_TRUE(wait_stopped(sub.pid()));
+  PublisherOptions po;
+  po.reliable_timeout = 5s;
+  auto pub = Publisher::create(graph_, "/killed_first", kChecked, checked_options(256, 3), po);
+  ASSERT_TRUE(pub) << pub.error().message;
+  EXPECT_EQ(pub->reliable_subscriber_count(), 1u);
+  sub.kill_now();  // dies without ever following the replacement
+  for (int i = 0; i < 20; ++i) {
+    auto loan = pub->loan();
+    ASSERT_TRUE(loan) << "message " << i << ": " << loan.error().message;
+    fill_checked(loan->buffer().first(64), std::uint64_t(i));
+    ASSERT_TRUE(pub->publish(std::move(*loan), 64, i));
+  }
+  EXPECT_EQ(pub->reliable_subscriber_count(), 0u);
+}
+
 TEST_F(BusProcesses, PublisherKilledMidWriteNeverExposesTornMessage) {
   constexpr int kKills = 200;
   constexpr std::size_t kBytes = 256 * 1024;

@@ -7,6 +7,7 @@
 
 #include <atomic>
 #include <cstring>
+#include <optional>
 #include <thread>
 
 #include "argraph/bus/bus.h"
@@ -389,6 +390,179 @@ TEST(BusOptionsMismatch, PublisherReplacesSegmentCreatedBySubscriberFirst) {
   ASSERT_TRUE(s && s->has_value());
   EXPECT_EQ(text_of(**s), "hello");
   EXPECT_EQ(pub->subscriber_count(), 1u);
+}
+
+// A subscriber that comes first creates a provisional segment; a publisher with other options
+// replaces it. The replacement carries the subscribers over, so from the publisher's first
+// message on they count and (reliable ones) hold it back, also before they notice.
+TopicOptions replacing_options() {
+  TopicOptions o;
+  o.slot_bytes = 512;  // not the default: the publisher replaces the provisional segment
+  o.slots = 4;
+  return o;
+}
+
+TEST(BusReplacement, ReliableSubscriberFirstLosesNothingWithSlowReader) {
+  Graph g = unique_graph();
+  SubscriberOptions so;
+  so.reliability = Reliability::kReliable;
+  auto sub = Subscriber::create(g, "/rel_first", raw(), so);
+  ASSERT_TRUE(sub) << sub.error().message;
+  PublisherOptions po;
+  po.reliable_timeout = 30s;
+  auto pub = Publisher::create(g, "/rel_first", raw(), replacing_options(), po);
+  ASSERT_TRUE(pub) << pub.error().message;
+  EXPECT_EQ(pub->slot_bytes(), 512u);
+  EXPECT_EQ(pub->reliable_subscriber_count(), 1u);
+  EXPECT_EQ(pub->subscriber_count(), 1u);
+  constexpr int kCount = 200;
+  std::vector<int> got;
+  std::atomic<bool> all_published{false};
+  std::thread reader([&] {  // starts only now: it notices the replacement late, and is slow
+    auto until = std::chrono::steady_clock::now() + 60s;
+    while (int(got.size()) < kCount && std::chrono::steady_clock::now() < until) {
+      auto w = sub->wait(100ms);
+      ASSERT_TRUE(w) << w.error().message;
+      auto s = sub->take();
+      ASSERT_TRUE(s) << s.error().message;
+      if (!s->has_value()) {
+        if (all_published && !*w) break;  // nothing more will come
+        continue;
+      }
+      got.push_back(std::stoi(text_of(**s)));
+      std::this_thread::sleep_for(200us);
+    }
+  });
+  for (int i = 0; i < kCount; ++i) {
+    auto r = pub->publish_copy(bytes_of(std::to_string(i)), i);
+    if (!r) {
+      ADD_FAILURE() << "message " << i << ": " << r.error().message;
+      break;
+    }
+  }
+  all_published = true;
+  reader.join();
+  ASSERT_EQ(int(got.size()), kCount);
+  for (int i = 0; i < kCount; ++i) ASSERT_EQ(got[i], i) << "message " << i;
+  EXPECT_EQ(sub->drops(), 0u);
+  // Following adopted the carried entry: still one (reliable) subscriber, not two.
+  EXPECT_EQ(pub->reliable_subscriber_count(), 1u);
+  EXPECT_EQ(pub->subscriber_count(), 1u);
+}
+
+TEST(BusReplacement, ReliableSubscriberFirstHoldsPublisherBackBeforeItFollows) {
+  Graph g = unique_graph();
+  SubscriberOptions so;
+  so.reliability = Reliability::kReliable;
+  auto sub = Subscriber::create(g, "/rel_idle", raw(), so);
+  ASSERT_TRUE(sub);
+  PublisherOptions po;
+  po.reliable_timeout = 50ms;
+  auto pub = Publisher::create(g, "/rel_idle", raw(), replacing_options(), po);
+  ASSERT_TRUE(pub) << pub.error().message;
+  int published = 0;
+  Error last = Error::kInvalidArgument;
+  for (int i = 0; i < 10; ++i) {
+    auto r = pub->publish_copy(bytes_of(std::to_string(i)), i);
+    if (!r) {
+      last = r.error().code;
+      break;
+    }
+    ++published;
+  }
+  EXPECT_EQ(published, 4);  // every slot unread by the subscriber that has not followed yet
+  EXPECT_EQ(last, Error::kNoSlot);
+  for (int i = 0; i < published; ++i) {
+    auto s = sub->take();
+    ASSERT_TRUE(s && s->has_value()) << "message " << i;
+    EXPECT_EQ(text_of(**s), std::to_string(i));
+  }
+  EXPECT_EQ(sub->drops(), 0u);
+  EXPECT_TRUE(pub->publish_copy(bytes_of("again"), 0));
+}
+
+TEST(BusReplacement, BestEffortSubscribersFirstGetMessagesPublishedBeforeTheyFollow) {
+  Graph g = unique_graph();
+  auto a = Subscriber::create(g, "/be_first", raw());
+  ASSERT_TRUE(a);
+  SubscriberOptions so;
+  so.reliability = Reliability::kReliable;
+  auto b = Subscriber::create(g, "/be_first", raw(), so);
+  ASSERT_TRUE(b);
+  auto pub = Publisher::create(g, "/be_first", raw(), small(8));
+  ASSERT_TRUE(pub) << pub.error().message;
+  EXPECT_EQ(pub->subscriber_count(), 2u);
+  EXPECT_EQ(pub->reliable_subscriber_count(), 1u);
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(pub->publish_copy(bytes_of(std::to_string(i)), i));
+  for (Subscriber* s : {&*a, &*b}) {
+    for (int i = 0; i < 3; ++i) {
+      auto m = s->take();
+      ASSERT_TRUE(m && m->has_value()) << "message " << i;
+      EXPECT_EQ(text_of(**m), std::to_string(i));
+    }
+    auto none = s->take();
+    ASSERT_TRUE(none);
+    EXPECT_FALSE(none->has_value());
+    EXPECT_EQ(s->drops(), 0u);
+  }
+  EXPECT_EQ(pub->subscriber_count(), 2u);
+  EXPECT_EQ(pub->reliable_subscriber_count(), 1u);
+  auto topics = list_topics(g);
+  ASSERT_TRUE(topics);
+  ASSERT_EQ(topics->size(), 1u);  // the replaced segment and no temporary one
+  EXPECT_EQ((*topics)[0].slots, 8u);
+  EXPECT_EQ((*topics)[0].subscribers, 2u);
+}
+
+TEST(BusReplacement, SubscriberClosedBeforeFollowingNoLongerCountsOrBlocks) {
+  Graph g = unique_graph();
+  PublisherOptions po;
+  po.reliable_timeout = 50ms;
+  std::optional<Publisher> pub;
+  {
+    SubscriberOptions so;
+    so.reliability = Reliability::kReliable;
+    auto sub = Subscriber::create(g, "/gone_first", raw(), so);
+    ASSERT_TRUE(sub);
+    auto p = Publisher::create(g, "/gone_first", raw(), replacing_options(), po);
+    ASSERT_TRUE(p) << p.error().message;
+    pub.emplace(std::move(*p));
+    EXPECT_EQ(pub->reliable_subscriber_count(), 1u);
+  }  // the subscriber closes without having followed
+  EXPECT_EQ(pub->reliable_subscriber_count(), 0u);
+  EXPECT_EQ(pub->subscriber_count(), 0u);
+  for (int i = 0; i < 10; ++i)
+    ASSERT_TRUE(pub->publish_copy(bytes_of(std::to_string(i)), i)) << "message " << i;
+  EXPECT_TRUE(shm_exists(g, "%2Fgone_first"));
+  pub.reset();
+  EXPECT_FALSE(shm_exists(g, "%2Fgone_first"));  // no entry left behind keeps it
+}
+
+TEST(BusReplacement, LeftOverReplacementIsNeverListedAndCleanedWhenOld) {
+  // What a publisher killed while building a replacement (before its rename) leaves behind.
+  Graph g = unique_graph();
+  auto make = [&](const std::string& name, std::int64_t age_s) {
+    int fd = shm_open(("/argraph." + g.name + "." + name).c_str(), O_RDWR | O_CREAT | O_EXCL, 0600);
+    ASSERT_GE(fd, 0);
+    ASSERT_EQ(ftruncate(fd, 4096), 0);
+    struct timespec t[2];
+    clock_gettime(CLOCK_REALTIME, &t[0]);
+    t[0].tv_sec -= age_s;
+    t[1] = t[0];
+    ASSERT_EQ(futimens(fd, t), 0);
+    close(fd);
+  };
+  make("~1-0", 20);
+  make("~1-1", 0);
+  auto topics = list_topics(g);
+  ASSERT_TRUE(topics);
+  EXPECT_TRUE(topics->empty());
+  auto removed = clean_dead_segments(g);
+  ASSERT_TRUE(removed);
+  EXPECT_TRUE(removed->empty());  // not topics
+  EXPECT_FALSE(shm_exists(g, "~1-0"));
+  EXPECT_TRUE(shm_exists(g, "~1-1"));  // may still be being built
+  shm_unlink(("/argraph." + g.name + ".~1-1").c_str());
 }
 
 TEST(BusPublishers, SecondPublisherWorksByDefault) {

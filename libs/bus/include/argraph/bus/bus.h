@@ -25,7 +25,8 @@
 // - Options: a publisher's TopicOptions must match an existing segment (kOptionsMismatch)
 //   unless TopicOptions::adopt_existing; subscribers adopt. A subscriber that comes first
 //   creates the topic provisionally with default options; the first publisher wanting other
-//   options replaces that segment and the subscribers follow it transparently.
+//   options replaces that segment, carrying its subscribers (and their reliability) over, and
+//   they follow it transparently without missing a message published before they noticed.
 // - Types: fixed by the first participant with a non-empty TypeId name; schema_hash 0 = any.
 // - Reliable back-pressure happens in loan() (and publish_copy()): it waits up to
 //   PublisherOptions::reliable_timeout for reliable subscribers, then fails with kNoSlot.
