@@ -112,7 +112,12 @@ struct RelativePoseOptions {
 // f * yaw (1 px per mrad at f = 1000): a few hundred sparse ORB matches leave 1-5 mrad,
 // and LK on unwarped ORB patches was biased by ~3 mrad on Motorcycle.
 struct DenseRefineOptions {
-  int iterations = 0;  // rectify / match / re-estimate rounds; 0 = off
+  // Rectify / match / re-estimate rounds; 0 = off (the default): it needs a disparity range
+  // that fits the scene, and on scenes with little texture beside a chessboard (opencv-doc
+  // left/right01..14) it made the baseline direction worse (0.4 -> 0.8-1.4 deg). Measured
+  // on Motorcycle: yaw error 3-4 mrad (sparse) -> 0.4-1.2 mrad after 2 rounds; on
+  // Middlebury 2001/2003 pairs it was not better than the sparse estimate (bench_selfcal).
+  int iterations = 0;
   // Disparity for the pre-shift: its range must hold the scene (num_disparities, and
   // min_disparity_px for a pair whose right principal point is shifted, as Middlebury's).
   MatcherOptions matcher;
@@ -166,7 +171,7 @@ struct RelativePoseSummary {
   int ransac_iterations = 0;
   int rotation_only_inliers = 0;  // inliers a pure rotation also explains
   double rms_before_px = -1;      // epipolar (angular, in px) RMS of inliers before refinement
-  double rms_after_px = -1;       // ... after refinement
+  double rms_after_px = -1;       // ... of the final inliers after refinement
   bool refined = false;
   int refine_rounds = 0;    // refine / re-select-inliers rounds run
   int final_inliers = 0;    // inliers of the final pose (what `inliers` lists)
