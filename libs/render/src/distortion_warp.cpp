@@ -10,8 +10,24 @@
 
 namespace argraph::render {
 
+namespace {
+RenderResult<DistortionWarp> build(const scene::CameraModel& camera,
+                                   const PinholeProjection& ideal);
+}  // namespace
+
 RenderResult<DistortionWarp> DistortionWarp::create(const scene::CameraModel& camera,
                                                     const PinholeProjection& ideal) {
+  try {
+    return build(camera, ideal);
+  } catch (const cv::Exception& e) {  // OpenCV throws on input it cannot take
+    return fail(RenderError::kInvalidArgument,
+                "camera '" + camera.name + "': OpenCV refused the distortion: " + e.what());
+  }
+}
+
+namespace {
+RenderResult<DistortionWarp> build(const scene::CameraModel& camera,
+                                   const PinholeProjection& ideal) {
   const int W = camera.width_px, H = camera.height_px;
   const cv::Matx33d K(ideal.fx, 0, ideal.cx, 0, ideal.fy, ideal.cy, 0, 0, 1);
   const cv::Mat D(camera.D, true);
@@ -81,5 +97,6 @@ RenderResult<DistortionWarp> DistortionWarp::create(const scene::CameraModel& ca
                   w.canvas_from_image_frac, CV_16SC2);
   return w;
 }
+}  // namespace
 
 }  // namespace argraph::render

@@ -52,6 +52,14 @@ RenderResult<PinholeProjection> projection_from_camera(const scene::CameraModel&
                   "camera '" + camera.name + "': distortion model '" + camera.distortion_model +
                       "' is not supported (expected plumb_bob or rational_polynomial)");
     }
+    const size_t nd = camera.D.size();
+    if (intrinsics == Intrinsics::kDistorted && !camera.undistorted() && nd != 4 && nd != 5 &&
+        nd != 8 && nd != 12 && nd != 14) {
+      return fail(RenderError::kInvalidArgument,
+                  "camera '" + camera.name + "': " + std::to_string(nd) +
+                      " distortion coefficients; expected 4, 5, 8, 12 or 14 (OpenCV's k1 k2 p1 "
+                      "p2 [k3 [k4 k5 k6 [s1 s2 s3 s4 [tx ty]]]])");
+    }
     if (intrinsics == Intrinsics::kK && !camera.undistorted()) {
       return fail(RenderError::kInvalidArgument,
                   "camera '" + camera.name +

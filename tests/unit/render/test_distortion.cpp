@@ -206,6 +206,16 @@ TEST(Distortion, RefusesUnknownDistortionModel) {
   EXPECT_NE(r.error().message.find("equidistant"), std::string::npos) << r.error().message;
 }
 
+TEST(Distortion, RefusesACoefficientCountOpenCvDoesNotTake) {
+  auto cam = distorted_camera();
+  cam.D = {-0.27, 0.05, 0.001};
+  auto r = OcclusionRenderer::create(cam, distorted_options());
+  ASSERT_FALSE(r);
+  EXPECT_EQ(r.error().code, RenderError::kInvalidArgument);
+  EXPECT_NE(r.error().message.find("3 distortion coefficients"), std::string::npos)
+      << r.error().message;
+}
+
 TEST(Distortion, DistortionFreeCameraDrawsAsWithK) {
   const auto cam = scene::CameraModel::pinhole(160, 120, 150, 150, 79.5, 59.5);
   auto a = OcclusionRenderer::create(cam, distorted_options());
