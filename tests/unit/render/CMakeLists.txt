@@ -17,7 +17,8 @@ endif()
 if(TARGET occlusion_renderer AND TARGET argraph::node AND TARGET argraph::convert)
   argraph_test(test_occlusion_renderer_bus
     SOURCES test_occlusion_renderer_bus.cpp
-    LIBS argraph::node argraph::convert argraph::msgs argraph::scene opencv_core
+    LIBS argraph::node argraph::convert argraph::msgs argraph::scene opencv_core opencv_imgproc
+         opencv_calib3d
     LABELS unit)
   add_dependencies(test_occlusion_renderer_bus occlusion_renderer)
 endif()

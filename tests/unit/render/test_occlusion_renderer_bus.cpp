@@ -11,6 +11,8 @@
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include <argraph/convert/convert.h>
 #include <argraph/msgs/FrameTransforms_generated.h>
@@ -359,6 +361,71 @@ TEST(OcclusionRendererBus, HoldsAnImageUntilTheDepthMapOfItsStampArrives) {
   const cv::Mat m = wait_mask(next, 2500ms);
   ASSERT_FALSE(m.empty()) << "the image was not drawn once its depth map came";
   EXPECT_EQ(cv::countNonZero(m), 0) << "drawn with an older depth map";
+  EXPECT_TRUE(child.alive());
+  EXPECT_EQ(child.stop(), 0);
+}
+
+// A calibration with lens distortion on /camera/left/calibration: by default (intrinsics =
+// distorted) the node draws in the camera's own geometry, where cv::projectPoints puts the
+// object.
+TEST(OcclusionRendererBus, DrawsInTheGeometryOfADistortedCalibration) {
+  const std::string graph = "render_dist_" + std::to_string(::getpid());
+  node::NodeOptions o;
+  o.name = "render_dist_test";
+  o.graph = graph;
+  o.status_period = 0ms;
+  o.handle_signals = false;
+  auto made = node::Node::create(o);
+  ASSERT_TRUE(made) << made.error().message;
+  node::Node& n = **made;
+  scene::CameraModel cam = scene::CameraModel::pinhole(160, 120, 150, 150, 79.5, 59.5);
+  cam.frame_id = "camera_left";
+  cam.D = {-0.27, 0.05, 0, 0, 0};
+  const cv::Mat image(120, 160, CV_8UC3, cv::Scalar(40, 90, 140));
+  bus::TopicOptions latched;
+  latched.history_depth = 1;
+  latched.slot_bytes = 64 << 10;
+  bus::TopicOptions big;
+  big.slot_bytes = 160 * 120 * 4 + (64 << 10);
+  auto cal = n.advertise<foxglove::CameraCalibration>("/camera/left/calibration", latched);
+  auto objects = n.advertise<argraph::SceneObjects>("/scene/objects", latched);
+  auto img = n.advertise<foxglove::RawImage>("/camera/left/image", big);
+  ASSERT_TRUE(cal && objects && img);
+  ASSERT_TRUE(cal->build_and_publish(1, [&](auto& b) { return convert::build_calibration(b, cam, 1); }));
+  ASSERT_TRUE(objects->build_and_publish(1, [&](auto& b) {
+    std::vector<flatbuffers::Offset<argraph::SceneObject>> v{
+        scene_object(b, "cube", argraph::ObjectRole::VIRTUAL, {0.04, 0.04, 0.04}, {0.4, 0.3, 1.0}, {1, 0, 0, 1})};
+    return argraph::CreateSceneObjectsDirect(b, 1, &v);
+  }));
+  cv::Mat mask;
+  auto sub_mask = n.subscribe<foxglove::RawImage>("/render/mask", [&](const foxglove::RawImage& m, const bus::Sample&) {
+    auto v = convert::image_view(m);
+    ASSERT_TRUE(v);
+    v->copyTo(mask);
+  });
+  ASSERT_TRUE(sub_mask);
+  NodeProcess child({std::string(ARGRAPH_BIN_DIR) + "/occlusion_renderer", "--param", "mode=none",
+                     "--param", "publish_mask=true"},
+                    graph);
+  ASSERT_GT(child.pid(), 0);
+  std::int64_t stamp = 1000;
+  const auto deadline = std::chrono::steady_clock::now() + 30s;
+  while ((mask.empty() || cv::countNonZero(mask) == 0) && std::chrono::steady_clock::now() < deadline) {
+    ++stamp;
+    ASSERT_TRUE(img->build_and_publish(stamp, [&](auto& b) { return convert::build_image(b, image, "bgr8", "camera_left", stamp); }));
+    for (int i = 0; i < 5; ++i) (void)n.spin_once(20ms);
+  }
+  ASSERT_FALSE(mask.empty());
+  ASSERT_GT(cv::countNonZero(mask), 10) << "the cube was never drawn";
+  const cv::Moments mo = cv::moments(mask, true);
+  const cv::Point2d drawn(mo.m10 / mo.m00, mo.m01 / mo.m00);
+  const cv::Matx33d K(150, 0, 79.5, 0, 150, 59.5, 0, 0, 1);
+  std::vector<cv::Point2d> with, without;
+  const std::vector<cv::Point3d> centre{{0.4, 0.3, 1.0}};
+  cv::projectPoints(centre, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K, cam.D, with);
+  cv::projectPoints(centre, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K, std::vector<double>(5, 0.0), without);
+  EXPECT_LT(cv::norm(drawn - with[0]), 1.0) << "drawn at " << drawn << ", projectPoints " << with[0];
+  EXPECT_GT(cv::norm(without[0] - with[0]), 3.0);
   EXPECT_TRUE(child.alive());
   EXPECT_EQ(child.stop(), 0);
 }
