@@ -60,6 +60,10 @@ void declare_params(node::Params& p) {
       {0, 1000});
   p.declare_double("min_marker_quality", 0.3,
                    "features: marker poses below this quality are not used", {0, 1});
+  p.declare_string("feature_index", "hierarchical",
+                   "features: FLANN index of the keyframe descriptors: hierarchical (the same "
+                   "poses on every run, "
+                   "for lockstep replays) or lsh (faster; its hash masks differ from run to run)");
 }
 
 namespace {
@@ -324,6 +328,11 @@ bool start(node::Node& n) {
   st->hybrid_options.max_keyframes = int(p.get_int("max_keyframes"));
   st->hybrid_options.blend_frames = int(p.get_int("blend_frames"));
   st->hybrid_options.min_marker_quality = p.get_double("min_marker_quality");
+  const std::string index = p.get_string("feature_index");
+  if (index != "hierarchical" && index != "lsh")
+    return n.log().error("feature_index '{}': expected hierarchical or lsh", index), false;
+  st->hybrid_options.features.index =
+      index == "lsh" ? track::FeatureIndex::kLsh : track::FeatureIndex::kHierarchical;
   if (std::string why; st->use_features && !st->hybrid_options.IsValid(&why))
     return n.log().error("features: {}", why), false;
   st->camera_frame = p.get_string("camera_frame");

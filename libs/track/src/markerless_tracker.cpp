@@ -41,6 +41,8 @@ bool TrackerOptions::IsValid(std::string* error) const {
   if (min_inliers < 4) return set_error(error, "min_inliers must be >= 4 (P3P needs 3 + 1 to check)");
   if (lsh_tables < 1 || lsh_key_bits < 1 || lsh_key_bits > 32 || lsh_probe_level < 0)
     return set_error(error, "lsh_*: tables >= 1, key bits 1..32, probe level >= 0");
+  if (hc_branching < 2 || hc_trees < 1 || hc_leaf_size < 1 || hc_checks < 1)
+    return set_error(error, "hc_*: branching >= 2, trees >= 1, leaf size >= 1, checks >= 1");
   if (subpixel_window_px < 3 || !(subpixel_max_shift_px > 0))
     return set_error(error, "subpixel_window_px must be >= 3 and subpixel_max_shift_px > 0");
   return true;
@@ -118,11 +120,19 @@ Result<int, TrackError> MarkerlessTracker::add_keyframe(const cv::Mat& image, co
                                                 std::to_string(impl_->options.min_inliers) + " needed");
   kf->descriptors.create(int(keep.size()), desc.cols, CV_8U);
   for (int r = 0; r < int(keep.size()); ++r) desc.row(keep[r]).copyTo(kf->descriptors.row(r));
-  flann::seed_random(1);  // FLANN's hash tables come from std::rand: repeatable runs
   const auto& o = impl_->options;
-  kf->index = std::make_unique<HammingIndex>(
-      flann::Matrix<unsigned char>(kf->descriptors.ptr<unsigned char>(), kf->descriptors.rows, kf->descriptors.cols),
-      flann::LshIndexParams(o.lsh_tables, o.lsh_key_bits, o.lsh_probe_level));
+  const flann::Matrix<unsigned char> data(kf->descriptors.ptr<unsigned char>(),
+                                          kf->descriptors.rows, kf->descriptors.cols);
+  if (o.index == FeatureIndex::kLsh) {
+    // (LSH masks come from std::random_device in Debian's FLANN 1.9.2: not repeatable.)
+    kf->index = std::make_unique<HammingIndex>(
+        data, flann::LshIndexParams(o.lsh_tables, o.lsh_key_bits, o.lsh_probe_level));
+  } else {
+    flann::seed_random(1);  // Gonzales centres use std::rand: the same tree on every run
+    kf->index = std::make_unique<HammingIndex>(
+        data, flann::HierarchicalClusteringIndexParams(
+                  o.hc_branching, flann::FLANN_CENTERS_GONZALES, o.hc_trees, o.hc_leaf_size));
+  }
   kf->index->buildIndex();
   const int n = int(keep.size());
   impl_->keyframes.push_back(std::move(kf));
@@ -162,7 +172,9 @@ Result<TrackResult, TrackError> MarkerlessTracker::track(const cv::Mat& image) {
     flann::Matrix<unsigned char> q(desc.ptr<unsigned char>(), desc.rows, desc.cols);
     std::vector<std::vector<size_t>> idx;
     std::vector<std::vector<unsigned int>> dist;
-    kf.index->knnSearch(q, idx, dist, 2, flann::SearchParams(-1));
+    kf.index->knnSearch(
+        q, idx, dist, 2,
+        flann::SearchParams(s.options.index == FeatureIndex::kLsh ? -1 : s.options.hc_checks));
     for (int i = 0; i < desc.rows; ++i) {
       // LSH results are not sorted by distance: take the two best here.
       std::size_t a = SIZE_MAX;

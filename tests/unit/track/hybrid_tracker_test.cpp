@@ -51,7 +51,10 @@ double rot_deg(const scene::Pose& a, const scene::Pose& b) {
 
 TEST(HybridTracker, CarriesOnFromMarkersToFeaturesWithoutAJump) {
   if (texture().empty()) GTEST_SKIP() << "python3-skimage data not installed";
-  const SequenceRun run = run_sequence({});
+  // The hierarchical index: the same figures on every run.
+  HybridOptions options;
+  options.features.index = FeatureIndex::kHierarchical;
+  const SequenceRun run = run_sequence(options);
   ASSERT_EQ(run.poses.size(), size_t(kFrames + 1));
   const int k = run.first_features;
   ASSERT_GT(k, 5) << "markers seen in the first frames";
@@ -105,11 +108,12 @@ TEST(HybridTracker, CarriesOnFromMarkersToFeaturesWithoutAJump) {
       "%.2f %% of "
       "the %.3f m travelled, worst rotation %.3f deg\n",
       k - 1, keyframes, kFrames - k + 1, 1e3 * rms, 100 * worst_ratio, travelled, worst_rot);
-  // The features inherit the error of the marker poses their keyframes came from (4 markers
-  // of 84 px at 2 m: a few mm); per frame the 1 % is not met everywhere (worst
-  // ~1.4 %), over the trajectory it is.
+  // The bar, per frame: within 1 % of the distance travelled and 1 degree. The
+  // features inherit the error of the marker poses their keyframes came from (4 markers of
+  // 84 px at 2 m: a few mm), so the margin is small (worst 0.76 %); with the LSH index, whose
+  // matches vary run to run, single frames reached 1.4 %.
   EXPECT_LT(rms, 0.01 * travelled);
-  EXPECT_LT(worst_ratio, 0.02);
+  EXPECT_LT(worst_ratio, 0.01);
   EXPECT_LT(worst_rot, 1.0);
 }
 

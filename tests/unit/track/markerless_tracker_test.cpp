@@ -125,5 +125,32 @@ TEST(MarkerlessTracker, BadInputsAreNamed) {
   EXPECT_EQ(k.error().code, TrackError::kInvalidInput);
 }
 
+TEST(MarkerlessTracker, HierarchicalIndexGivesTheSamePoseEveryTime) {
+  // Two trackers built alike track the same frames to the same bits (LSH would not: its
+  // hash masks come from std::random_device), and as accurately as LSH.
+  cv::Mat key = keyframe_image();
+  if (key.empty()) GTEST_SKIP() << "python3-skimage data not installed";
+  TrackerOptions o;
+  o.index = FeatureIndex::kHierarchical;
+  cv::Mat depth(480, 640, CV_32FC1, cv::Scalar(kPlaneDepthM));
+  auto a = MarkerlessTracker::create(camera(), o), b = MarkerlessTracker::create(camera(), o);
+  ASSERT_TRUE(a && b);
+  ASSERT_TRUE(a->add_keyframe(key, depth, T_world_camera(0)));
+  ASSERT_TRUE(b->add_keyframe(key, depth, T_world_camera(0)));
+  double worst_pos = 0;
+  for (int i = 5; i <= 30; i += 5) {
+    auto ra = a->track(view(key, i)), rb = b->track(view(key, i));
+    ASSERT_TRUE(ra && rb) << "frame " << i;
+    EXPECT_EQ(ra->matches, rb->matches) << "frame " << i;
+    EXPECT_EQ(ra->inliers, rb->inliers) << "frame " << i;
+    EXPECT_TRUE(ra->T_world_camera.matrix() == rb->T_world_camera.matrix()) << "frame " << i;
+    worst_pos = std::max(
+        worst_pos, (ra->T_world_camera.translation() - T_world_camera(i).translation()).norm());
+  }
+  std::printf("hierarchical index: worst position error %.2f mm over frames 5..30\n",
+              1e3 * worst_pos);
+  EXPECT_LT(worst_pos, 0.01);
+}
+
 }  // namespace
 }  // namespace argraph::track

@@ -3,7 +3,8 @@
 //
 // A keyframe is an image with a depth map and its pose (from markers, or the ground truth
 // in tests): its ORB keypoints with a valid depth become 3D points in the world frame. A new
-// image is matched to the keyframe whose pose is nearest the last tracked pose (FLANN LSH,
+// image is matched to the keyframe whose pose is nearest the last tracked pose (FLANN LSH or
+// hierarchical clustering, see FeatureIndex;
 // ratio test), and the pose comes from the 2D-3D matches with OpenGV's P3P (Kneip) in
 // RANSAC, refined on the inliers (OpenGV's nonlinear Levenberg-Marquardt).
 //
@@ -31,6 +32,16 @@ enum class TrackError {
   kTooFewMatches,   // too few 2D-3D matches or RANSAC inliers: tracking lost
 };
 
+/// FLANN index over a keyframe's ORB descriptors (Hamming distance).
+enum class FeatureIndex {
+  // Multi-probe LSH: the fastest; Debian's FLANN 1.9.2 draws the hash masks from
+  // std::random_device, so the matches (and poses) differ slightly from run to run.
+  kLsh,
+  // Hierarchical clustering with Gonzales centres from std::rand (seeded before each build):
+  // the same matches, and poses, on every run (what lockstep replays need).
+  kHierarchical,
+};
+
 /// Which estimator produced a pose (published with it).
 enum class PoseSource { kMarker, kFeatures };
 
@@ -51,10 +62,17 @@ struct TrackerOptions {
   bool subpixel_refine = true;
   int subpixel_window_px = 15;
   double subpixel_max_shift_px = 3.0;
+  FeatureIndex index = FeatureIndex::kLsh;
   // FLANN LSH: tables, key bits, multi-probe level (as stereo::FeatureOptions).
   int lsh_tables = 6;
   int lsh_key_bits = 12;
   int lsh_probe_level = 1;
+  // FLANN hierarchical clustering: branching, trees, leaf size, and the leaves checked per
+  // query (more: closer to exact matching, slower).
+  int hc_branching = 32;
+  int hc_trees = 4;
+  int hc_leaf_size = 100;
+  int hc_checks = 256;
   bool IsValid(std::string* error) const;
 };
 
