@@ -10,3 +10,11 @@ if(TARGET argraph::stereo)
 else()
   message(STATUS "bench/track skipped: needs the stereo component")
 endif()
+# bench_hybrid: the tracker's marker-to-features hand-over (HybridTracker + MarkerTracker), per
+# FLANN index; needs libs/calib for the marker poses.
+if(TARGET argraph::calib)
+  find_package(OpenCV 4 REQUIRED COMPONENTS aruco)
+  argraph_executable(bench_hybrid
+    SOURCES bench_hybrid.cpp
+    LIBS argraph::track argraph::calib opencv_imgcodecs opencv_imgproc opencv_aruco)
+endif()
