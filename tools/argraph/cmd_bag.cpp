@@ -107,6 +107,7 @@ int play(const std::vector<std::string>& args_in, const std::string& prog) {
   std::string graph;
   std::vector<std::string> remaps;
   int timeout_ms = 10000, wait_ms = 0;
+  long long spin_us = po.spin_before.count();
   bool quiet = false;
   app.add_option("file", po.path, "FILE.mcap")->required();
   app.add_option("--rate,-r", po.rate, "speed factor (2 = twice as fast)")->check(CLI::PositiveNumber);
@@ -123,6 +124,11 @@ int play(const std::vector<std::string>& args_in, const std::string& prog) {
                  "wait up to this long for a subscriber on every topic before starting");
   app.add_option("--realtime", po.realtime_priority,
                  "replay thread SCHED_FIFO at this priority (1-99) for steadier timing");
+  app.add_option("--spin-us", spin_us,
+                 "timed mode: sleep until this long before each message, then spin to it, us "
+                 "(0 = sleep only; longer absorbs late wake-ups but costs CPU)")
+      ->capture_default_str()
+      ->check(CLI::Range(0LL, 1000000LL));
   app.add_option("--graph", graph, "graph name (default: ARGRAPH_GRAPH or 'default')");
   app.add_flag("--quiet,-q", quiet, "no progress output");
   std::vector<std::string> args(args_in.rbegin(), args_in.rend());
@@ -131,6 +137,7 @@ int play(const std::vector<std::string>& args_in, const std::string& prog) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
+  po.spin_before = std::chrono::microseconds(spin_us);
   for (const auto& r : remaps) {
     const auto at = r.find(":=");
     if (at == std::string::npos) {
