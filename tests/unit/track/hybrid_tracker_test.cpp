@@ -3,8 +3,10 @@
 // calib::MarkerTracker on the images themselves.
 #include <argraph/track/hybrid_tracker.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -20,7 +22,10 @@ struct SequenceRun {
   int first_features = -1;  // first frame whose pose came from the features
 };
 
-SequenceRun run_sequence(const HybridOptions& options) {
+// Runs the frames `order` (default: 0..kFrames) through a HybridTracker.
+SequenceRun run_sequence(const HybridOptions& options, std::vector<int> order = {}) {
+  if (order.empty())
+    for (int i = 0; i <= kFrames; ++i) order.push_back(i);
   SequenceRun run;
   const cv::Mat key = texture();
   auto markers = calib::MarkerTracker::create(marker_scene(), camera());
@@ -28,7 +33,7 @@ SequenceRun run_sequence(const HybridOptions& options) {
   auto tracker = HybridTracker::create(camera(), options);
   EXPECT_TRUE(tracker) << tracker.error().message;
   if (!markers || !tracker) return run;
-  for (int i = 0; i <= kFrames; ++i) {
+  for (const int i : order) {
     const cv::Mat img = view(key, i);
     std::optional<MarkerPose> mp;
     auto e = markers->estimate(img);
@@ -39,7 +44,8 @@ SequenceRun run_sequence(const HybridOptions& options) {
     auto r = tracker->update(img, mp, mp ? depth(i) : cv::Mat());
     EXPECT_TRUE(r) << "frame " << i << ": " << r.error().message;
     if (!r) return run;
-    if (run.first_features < 0 && r->source == PoseSource::kFeatures) run.first_features = i;
+    if (run.first_features < 0 && r->source == PoseSource::kFeatures)
+      run.first_features = int(run.poses.size());
     run.poses.push_back(*r);
   }
   return run;
@@ -115,6 +121,39 @@ TEST(HybridTracker, CarriesOnFromMarkersToFeaturesWithoutAJump) {
   EXPECT_LT(rms, 0.01 * travelled);
   EXPECT_LT(worst_ratio, 0.01);
   EXPECT_LT(worst_rot, 1.0);
+}
+
+TEST(HybridTracker, GoesBackToMarkersWithoutAJumpWhenTheyReturn) {
+  // Frames 0..36 and back to 0: the markers leave on frame 27 and come back on the way back.
+  if (texture().empty()) GTEST_SKIP() << "python3-skimage data not installed";
+  std::vector<int> order;
+  for (int i = 0; i <= 36; ++i) order.push_back(i);
+  for (int i = 35; i >= 0; --i) order.push_back(i);
+  HybridOptions options;
+  options.features.index = FeatureIndex::kHierarchical;
+  const SequenceRun run = run_sequence(options, order);
+  ASSERT_EQ(run.poses.size(), order.size());
+  int back = -1;  // index in `order` of the first marker pose after the features
+  for (size_t j = size_t(std::max(run.first_features, 0)); j < order.size(); ++j)
+    if (run.poses[j].source == PoseSource::kMarker) {
+      back = int(j);
+      break;
+    }
+  ASSERT_GT(run.first_features, 0);
+  ASSERT_GT(back, run.first_features) << "the markers come back";
+  for (int j = back; j < back + 3; ++j) {
+    const Eigen::Vector3d step =
+        run.poses[j].T_world_camera.translation() - run.poses[j - 1].T_world_camera.translation();
+    const Eigen::Vector3d truth =
+        T_world_camera(order[j]).translation() - T_world_camera(order[j - 1]).translation();
+    std::printf("frame %d (%s): step error %.2f mm, blend %.2f mm\n", order[j],
+                j == back ? "markers back" : "after", 1e3 * (step - truth).norm(),
+                1e3 * run.poses[j].blend_m);
+    EXPECT_LT((step - truth).norm(), 0.003) << "frame " << order[j];
+    EXPECT_EQ(run.poses[j].source, PoseSource::kMarker);
+  }
+  // The blend has decayed: the last pose is the markers' own.
+  EXPECT_EQ(run.poses.back().blend_m, 0.0);
 }
 
 TEST(HybridTracker, WithoutMarkersOrKeyframesThereIsNoPose) {
