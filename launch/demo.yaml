@@ -6,6 +6,8 @@
 #   scenario (scene objects, drop requests) --/placement/request--> placement_solver
 #   --/tf, /placement/result--> scenario (frame barrier) --/scenario/image--> occlusion_renderer
 #   --/render/composite, /render/key--> image_writer
+#   bag_player --/camera/left/image--> tracker (ArUco markers of markers:=FILE) --/tf
+#   (T_world_camera)--> placement_solver (collision:=model) and occlusion_renderer (mode:=model)
 #
 # Swap a node by editing its exec: line or with stereo_exec:=... (same topics).
 graph: $(env ARGRAPH_GRAPH demo)
@@ -16,6 +18,8 @@ args:
   mode: {default: zbuffer, doc: "occlusion mode: none, model, zbuffer, mesh, mixed"}
   stereo_exec: {default: stereo_depth, doc: "executable of the depth node"}
   num_disparities: {default: 128, doc: "disparities searched by stereo_depth"}
+  markers: {default: "", doc: "marker scene file of the tracker (empty: the tracker idles)"}
+  collision: {default: depth, doc: "what dropped objects hit: depth, model (the scene's real objects), mixed"}
   wait_for: {default: "[/stereo/mesh]", doc: "topics the scenario's frame barrier also waits for (\"[]\" for a depth node without a mesh)"}
 nodes:
   - name: session_recorder
@@ -35,9 +39,16 @@ nodes:
     params:
       scene: $(arg scene)
       wait_for: $(arg wait_for)
+  - name: tracker
+    env: {ARGRAPH_LOCKSTEP: "1"}
+    exec: tracker
+    params:
+      markers: $(arg markers)
   - name: placement
     env: {ARGRAPH_LOCKSTEP: "1"}
     exec: placement_solver
+    params:
+      collision: $(arg collision)
   - name: renderer
     env: {ARGRAPH_LOCKSTEP: "1"}
     exec: occlusion_renderer
@@ -59,5 +70,5 @@ nodes:
       file: $(arg session)
       lockstep: true
       wait_for_subscribers_s: 30
-      wait_for_nodes: [/session_recorder, /depth, /scenario, /placement, /renderer, /writer]
+      wait_for_nodes: [/session_recorder, /depth, /tracker, /scenario, /placement, /renderer, /writer]
       lockstep_timeout_s: 120

@@ -61,19 +61,29 @@ for s in motorcycle synthetic_room; do
 done
 
 step "3/5 replaying each session in lockstep through depth -> placement -> occlusion"
+replay() {  # SESSION MODE SCENE [ARGS...]: one lockstep replay through launch/demo.yaml
+  local s=$1 mode=$2 scene=$3
+  shift 3
+  step "   $s, occlusion mode $mode"
+  local run="$out/$s/$mode"
+  mkdir -p "$run"
+  if ! argraph launch "$here/launch/demo.yaml" "session:=$out/sessions/$s.mcap" \
+      "scene:=$here/launch/scenes/$scene.yaml" "out:=$run" "mode:=$mode" "$@" >"$run/launch.log" 2>&1; then
+    step "   FAILED: see $run/launch.log"
+    tail -20 "$run/launch.log"
+    exit 1
+  fi
+}
 for s in motorcycle synthetic_room; do
   for mode in none zbuffer mesh; do
-    step "   $s, occlusion mode $mode"
-    run="$out/$s/$mode"
-    mkdir -p "$run"
-    if ! argraph launch "$here/launch/demo.yaml" "session:=$out/sessions/$s.mcap" \
-        "scene:=$here/launch/scenes/$s.yaml" "out:=$run" "mode:=$mode" >"$run/launch.log" 2>&1; then
-      step "   FAILED: see $run/launch.log"
-      tail -20 "$run/launch.log"
-      exit 1
-    fi
+    replay "$s" "$mode" "$s"
   done
 done
+# The paper's model-based methods: the tracker registers the room from its ArUco markers,
+# the cubes fall onto the registered models of the table and the book (FCL), and those
+# models hide what is behind them.
+replay synthetic_room model synthetic_room_models collision:=model \
+  "markers:=$here/launch/scenes/synthetic_markers.yaml"
 
 step "4/5 the paper's figures (model-based and depth-based occlusion, figures 5 and 6)"
 bash "$here/scripts/make-figures.sh" "$build" "$out/figures" >"$out/figures.log" 2>&1 \

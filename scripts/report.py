@@ -226,7 +226,7 @@ def main():
     figure8(out, [
         ("occlusion, model-based: registered chessboard phantom", f"{out}/figures/fig5_model_based.png"),
         ("occlusion, depth-based: Z-buffer from stereo depth", first(f"{out}/motorcycle/zbuffer/render_composite_*.png")),
-        ("placement, model-based (FCL): in libs/placement tests, not in this demo", None),
+        ("placement, model-based: cubes dropped onto the registered table (FCL)", first(f"{out}/synthetic_room/model/render_composite_*.png")),
         ("placement, depth-based: cubes dropped onto the table", first(f"{out}/synthetic_room/zbuffer/render_composite_*.png")),
     ])
 

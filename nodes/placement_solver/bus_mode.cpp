@@ -1,5 +1,6 @@
 #include "bus_mode.h"
 
+#include <deque>
 #include <map>
 #include <optional>
 #include <string>
@@ -11,6 +12,7 @@
 #include <argraph/msgs/SceneObjects_generated.h>
 #include <argraph/node/start.h>
 #include <argraph/placement/mesh.h>
+#include <argraph/placement/model_collider.h>
 #include <argraph/placement/placement.h>
 #include <spdlog/spdlog.h>
 
@@ -47,7 +49,21 @@ argraph::PlacementStatus status_msg(pl::PlacementStatus s) {
 struct SceneEntry {
   Vector3d box_size_m = Vector3d::Zero();
   std::string model_uri;
+  bool real = false;
+  scene::Pose T_parent_object = scene::Pose::Identity();
+  std::string parent_frame;
 };
+
+/// What collides with the falling object.
+enum class Collision { kDepth, kModel, kMixed };
+
+Result<pl::Mesh, std::string> mesh_of(const SceneEntry& e) {
+  if (e.box_size_m.minCoeff() > 0) return pl::make_box_mesh(e.box_size_m);
+  if (e.model_uri.empty()) return fail(std::string("model"), std::string("no box_size or model_uri"));
+  auto m = pl::load_mesh(e.model_uri);
+  if (!m) return fail(std::string("model"), m.error().message);
+  return std::move(*m);
+}
 
 class PlacementNode {
  public:
@@ -55,6 +71,9 @@ class PlacementNode {
     dopt_.unknown_is_solid = n.params().get_bool("unknown_is_solid");
     dopt_.off_image_is_solid = n.params().get_bool("off_image_is_solid");
     check_support_ = n.params().get_bool("check_support");
+    const std::string c = n.params().get_string("collision");
+    collision_ = c == "model" ? Collision::kModel : c == "mixed" ? Collision::kMixed : Collision::kDepth;
+    max_pending_ = std::size_t(n.params().get_int("max_pending"));
   }
 
   bool start() {
@@ -88,10 +107,21 @@ class PlacementNode {
     for (auto* r : {&objects, &depth, &request}) {
       if (!*r) return n_.log().error("{}", r->error().message), false;
     }
+    if (collision_ != Collision::kDepth) {
+      // Real objects registered in the world need the camera's pose: T_world_camera from
+      // the tracker (or the truth of a synthetic session) on this topic.
+      auto tf = n_.subscribe<foxglove::FrameTransforms>(
+          n_.params().get_string("camera_tf_topic"),
+          [this](const foxglove::FrameTransforms& m, const bus::Sample& s) { on_camera_tf(m, s); });
+      if (!tf) return n_.log().error("{}", tf.error().message), false;
+    }
     bus::TopicOptions t;
     t.slot_bytes = 64 << 10;
     auto result = n_.advertise<argraph::PlacementResult>("/placement/result", t);
-    auto tf = n_.advertise<foxglove::FrameTransforms>("/tf", t);
+    // /tf has other publishers (the tracker): take its segment as it is.
+    bus::TopicOptions tf_options;
+    tf_options.adopt_existing = true;
+    auto tf = n_.advertise<foxglove::FrameTransforms>("/tf", tf_options);
     if (!result) return n_.log().error("{}", result.error().message), false;
     if (!tf) return n_.log().error("{}", tf.error().message), false;
     result_pub_ = std::move(*result);
@@ -108,7 +138,88 @@ class PlacementNode {
       SceneEntry e;
       if (o->box_size()) e.box_size_m = vec(*o->box_size());
       if (o->model_uri()) e.model_uri = o->model_uri()->str();
+      e.real = o->role() == argraph::ObjectRole::REAL;
+      if (o->pose()) e.T_parent_object = pose_of(*o->pose());
+      e.parent_frame = o->parent_frame() ? o->parent_frame()->str() : "";
+      if (e.real && collision_ != Collision::kDepth) {
+        auto mesh = mesh_of(e);
+        if (!mesh) {
+          n_.report_error("real object '" + o->id()->str() + "': " + mesh.error().message + " (not a collider)");
+          continue;
+        }
+        real_meshes_[o->id()->str()] = std::move(*mesh);
+      }
       scene_[o->id()->str()] = e;
+    }
+  }
+
+  // Poses of the camera (child = the depth map's frame) by stamp, for real objects given in
+  // another frame (normally the world). Requests that came before their frame's camera pose
+  // wait for it.
+  void on_camera_tf(const foxglove::FrameTransforms& m, const bus::Sample& s) {
+    if (!m.transforms()) return;
+    for (const auto* t : *m.transforms()) {
+      if (!t->child_frame_id() || !t->parent_frame_id()) continue;
+      auto T = convert::pose(*t);
+      if (!T) {
+        n_.report_error("camera pose: " + T.error().message);
+        continue;
+      }
+      const std::int64_t stamp = t->timestamp() ? convert::from_time(t->timestamp()) : s.stamp_ns();
+      auto& h = camera_poses_[t->child_frame_id()->str()];
+      h[stamp] = {t->parent_frame_id()->str(), *T};
+      while (h.size() > 64) h.erase(h.begin());
+    }
+    serve_pending(false);
+  }
+
+  // T_camera_real of every real object for a frame; nullopt when a pose in another frame has
+  // no camera pose of that stamp yet (`exact`), or none at all.
+  std::optional<std::vector<std::pair<std::string, scene::Pose>>> real_poses(std::int64_t stamp,
+                                                                               bool exact,
+                                                                               std::string* why) {
+    std::vector<std::pair<std::string, scene::Pose>> out;
+    for (const auto& [id, mesh] : real_meshes_) {
+      const SceneEntry& e = scene_.at(id);
+      if (e.parent_frame.empty() || e.parent_frame == depth_frame_) {
+        out.emplace_back(id, e.T_parent_object);
+        continue;
+      }
+      auto h = camera_poses_.find(depth_frame_);
+      auto it = h == camera_poses_.end() ? decltype(h->second.end()){} : h->second.upper_bound(stamp);
+      if (h == camera_poses_.end() || it == h->second.begin()) {
+        *why = "no pose of camera '" + depth_frame_ + "' in '" + e.parent_frame + "' yet";
+        return std::nullopt;
+      }
+      --it;
+      if (exact && it->first != stamp) {
+        *why = "no pose of camera '" + depth_frame_ + "' for this frame";
+        return std::nullopt;
+      }
+      if (it->second.first != e.parent_frame) {
+        *why = "camera '" + depth_frame_ + "' has a pose in '" + it->second.first + "', object '" + id +
+               "' in '" + e.parent_frame + "'";
+        return std::nullopt;
+      }
+      out.emplace_back(id, it->second.second.inverse() * e.T_parent_object);
+    }
+    return out;
+  }
+
+  // Requests waiting for their frame's camera pose, served in order; with `force` (too many
+  // waiting) the oldest goes with the latest earlier pose.
+  void serve_pending(bool force) {
+    while (!pending_.empty()) {
+      const auto& [stamp, bytes] = pending_.front();
+      std::string why;
+      const bool last_resort = force && pending_.size() > max_pending_;
+      if (!real_poses(stamp, !last_resort, &why)) {
+        if (!last_resort) return;
+        n_.log().warn("placement for stamp {}: {}; using the latest earlier camera pose", stamp, why);
+      }
+      const auto request = flatbuffers::GetRoot<argraph::PlacementRequest>(bytes.data());
+      place(*request, !last_resort);
+      pending_.pop_front();
     }
   }
 
@@ -122,7 +233,8 @@ class PlacementNode {
     collider_.reset();
   }
 
-  Result<std::vector<Vector3d>, std::string> points_for(const argraph::PlacementRequest& r) {
+  Result<std::vector<Vector3d>, std::string> points_for(const argraph::PlacementRequest& r,
+                                                        pl::Mesh* mesh_out = nullptr) {
     SceneEntry e;
     if (r.box_size()) e.box_size_m = vec(*r.box_size());
     if (r.model_uri()) e.model_uri = r.model_uri()->str();
@@ -130,16 +242,10 @@ class PlacementNode {
       auto it = scene_.find(r.object_id()->str());
       if (it != scene_.end()) e = it->second;
     }
-    pl::Mesh mesh;
-    if (e.box_size_m.minCoeff() > 0) {
-      mesh = pl::make_box_mesh(e.box_size_m);
-    } else if (!e.model_uri.empty()) {
-      auto m = pl::load_mesh(e.model_uri);
-      if (!m) return fail(std::string("model"), m.error().message);
-      mesh = std::move(*m);
-    } else {
-      return fail(std::string("model"), "no box_size or model_uri in the request nor in /scene/objects");
-    }
+    auto built = mesh_of(e);
+    if (!built) return fail(std::string("model"), built.error().message + " in the request nor in /scene/objects");
+    pl::Mesh mesh = std::move(*built);
+    if (mesh_out) *mesh_out = mesh;
     const pl::TestedPoints kind = r.points() == argraph::TestedPoints::ALL    ? pl::TestedPoints::kAllVertices
                               : r.points() == argraph::TestedPoints::HULL ? pl::TestedPoints::kConvexHull
                                                                           : pl::TestedPoints::kBoundingBox;
@@ -150,14 +256,45 @@ class PlacementNode {
 
   void on_request(const argraph::PlacementRequest& r) {
     const std::string id = r.object_id() ? r.object_id()->str() : "";
-    if (depth_.empty() || !camera_) return invalid(id, "no depth map or calibration received yet");
+    if (collision_ != Collision::kDepth && r.action() == argraph::PlacementAction::DROP) {
+      // A drop against registered models needs the camera pose of the request's frame.
+      std::string why;
+      const std::int64_t stamp = std::int64_t(r.stamp_ns());
+      if (!pending_.empty() || !real_poses(stamp, true, &why)) {
+        flatbuffers::FlatBufferBuilder b;
+        b.Finish(copy_request(b, r));
+        pending_.emplace_back(stamp, std::vector<std::uint8_t>(b.GetBufferPointer(),
+                                                              b.GetBufferPointer() + b.GetSize()));
+        serve_pending(true);
+        return;
+      }
+    }
+    place(r, true);
+  }
+
+  static flatbuffers::Offset<argraph::PlacementRequest> copy_request(flatbuffers::FlatBufferBuilder& b,
+                                                                     const argraph::PlacementRequest& r) {
+    const argraph::Vec3 zero(0, 0, 0);
+    return argraph::CreatePlacementRequestDirect(
+        b, r.stamp_ns(), r.object_id() ? r.object_id()->c_str() : "", r.box_size() ? r.box_size() : &zero,
+        r.model_uri() ? r.model_uri()->c_str() : "", r.start(), r.action(), r.motion(), r.gravity_frame(),
+        r.gravity(), r.mode(), r.points(), r.max_steps());
+  }
+
+  void place(const argraph::PlacementRequest& r, bool exact_pose) {
+    const std::string id = r.object_id() ? r.object_id()->str() : "";
+    request_stamp_ns_ = r.stamp_ns() ? std::int64_t(r.stamp_ns()) : depth_stamp_ns_;
+    const bool need_depth = collision_ != Collision::kModel || r.action() == argraph::PlacementAction::MOVE;
+    if (!camera_) return invalid(id, "no calibration received yet");
+    if (need_depth && depth_.empty()) return invalid(id, "no depth map received yet");
     if (!r.start()) return invalid(id, "request has no start pose");
-    if (!collider_) {
+    if (need_depth && !collider_) {
       auto c = pl::DepthCollider::create(depth_, *camera_, dopt_);
       if (!c) return invalid(id, "depth: " + c.error().message);
       collider_.emplace(std::move(*c));
     }
-    auto points = points_for(r);
+    pl::Mesh mesh;
+    auto points = points_for(r, &mesh);
     if (!points) return invalid(id, points.error().message);
     pl::PlacementOptions o;
     o.mode = r.mode() == argraph::PlacementMode::FAST ? pl::PlacementMode::kFast : pl::PlacementMode::kPaper;
@@ -176,8 +313,20 @@ class PlacementNode {
       if (!r.motion()) return invalid(id, "MOVE without motion");
       const scene::Pose m = pose_of(*r.motion());
       s = pl::move_on_depth(*collider_, *points, start, m.translation(), Eigen::Quaterniond(m.linear()), o);
-    } else {
+    } else if (collision_ == Collision::kDepth) {
       s = pl::drop_on_depth(*collider_, *points, start, o);
+    } else {
+      std::string why;
+      auto reals = real_poses(request_stamp_ns_, exact_pose, &why);
+      if (!reals) return invalid(id, why);
+      auto models = pl::ModelCollider::create(mesh);
+      if (!models) return invalid(id, "model collider: " + models.error().message);
+      for (const auto& [real_id, T] : *reals) {
+        if (auto a = models->add_real_object(real_id, real_meshes_.at(real_id), T); !a)
+          return invalid(id, "real object '" + real_id + "': " + a.error().message);
+      }
+      s = collision_ == Collision::kModel ? pl::drop_on_models(*models, *camera_, *points, start, o)
+                                          : pl::drop_on_depth_and_models(*collider_, *models, *points, start, o);
     }
     if (!s) return invalid(id, s.error().message);
     publish(id, *s);
@@ -192,15 +341,15 @@ class PlacementNode {
     // The pose goes out before the result, so that whoever waits for the result (the
     // scenario's frame barrier) knows the pose has been published.
     if (s.status != pl::PlacementStatus::kStartedInCollision) {  // else the object was not placed
-    auto tf = tf_pub_.build_and_publish(depth_stamp_ns_, [&](auto& b) {
+    auto tf = tf_pub_.build_and_publish(request_stamp_ns_, [&](auto& b) {
       std::vector<flatbuffers::Offset<foxglove::FrameTransform>> v{
-          convert::build_transform(b, s.T_camera_object, depth_frame_, id, depth_stamp_ns_)};
+          convert::build_transform(b, s.T_camera_object, depth_frame_, id, request_stamp_ns_)};
       return foxglove::CreateFrameTransforms(b, b.CreateVector(v));
     });
     if (!tf) n_.report_error(tf.error().message);
     }
-    auto r = result_pub_.build_and_publish(depth_stamp_ns_, [&](auto& b) {
-      return argraph::CreatePlacementResultDirect(b, std::uint64_t(depth_stamp_ns_), id.c_str(),
+    auto r = result_pub_.build_and_publish(request_stamp_ns_, [&](auto& b) {
+      return argraph::CreatePlacementResultDirect(b, std::uint64_t(request_stamp_ns_), id.c_str(),
                                                   status_msg(s.status), &pose, &contacts,
                                                   std::uint32_t(s.steps()), s.queries(), s.ms,
                                                   s.message.c_str());
@@ -210,8 +359,8 @@ class PlacementNode {
 
   void invalid(const std::string& id, const std::string& why) {
     n_.report_error("placement request '" + id + "': " + why);
-    auto r = result_pub_.build_and_publish(depth_stamp_ns_, [&](auto& b) {
-      return argraph::CreatePlacementResultDirect(b, std::uint64_t(std::max<std::int64_t>(0, depth_stamp_ns_)),
+    auto r = result_pub_.build_and_publish(request_stamp_ns_, [&](auto& b) {
+      return argraph::CreatePlacementResultDirect(b, std::uint64_t(std::max<std::int64_t>(0, request_stamp_ns_)),
                                                   id.c_str(), argraph::PlacementStatus::INVALID_REQUEST,
                                                   nullptr, nullptr, 0, 0, 0.0, why.c_str());
     });
@@ -227,6 +376,12 @@ class PlacementNode {
   std::string depth_frame_ = "camera";
   std::optional<pl::DepthCollider> collider_;
   std::map<std::string, SceneEntry> scene_;
+  Collision collision_ = Collision::kDepth;
+  std::size_t max_pending_ = 4;
+  std::map<std::string, pl::Mesh> real_meshes_;
+  std::map<std::string, std::map<std::int64_t, std::pair<std::string, scene::Pose>>> camera_poses_;
+  std::deque<std::pair<std::int64_t, std::vector<std::uint8_t>>> pending_;
+  std::int64_t request_stamp_ns_ = 0;
   node::Publisher<argraph::PlacementResult> result_pub_;
   node::Publisher<foxglove::FrameTransforms> tf_pub_;
 };
@@ -238,7 +393,14 @@ int run_bus(int argc, char** argv) {
   p.declare_string("calibration", "", "camera file; empty: use /stereo/calibration")
       .declare_bool("unknown_is_solid", false, "unknown depth is solid (default: free)")
       .declare_bool("off_image_is_solid", false, "off-image is solid (default: free)")
-      .declare_bool("check_support", false, "tip objects whose centroid overhangs the support (paper: off)");
+      .declare_bool("check_support", false, "tip objects whose centroid overhangs the support (paper: off)")
+      .declare_string("collision", "depth",
+                      "what the falling object hits: depth (the depth map), model (the registered "
+                      "real objects of /scene/objects, FCL) or mixed (both)",
+                      {"depth", "model", "mixed"})
+      .declare_string("camera_tf_topic", "/tf",
+                      "camera poses (child = the depth frame) for real objects given in the world")
+      .declare_int("max_pending", 4, "drops held for their frame's camera pose at most", {1, 1000});
   auto started = node::start_node(argc, argv, "placement_solver", std::move(p),
                                   "Automatic placement of virtual objects on the depth map");
   if (!started.node) return started.exit_code;

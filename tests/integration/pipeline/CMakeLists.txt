@@ -18,6 +18,7 @@ endif()
 
 if(_have_all AND TARGET truth_depth AND TARGET argraph::node AND TARGET argraph::scene)
   argraph_test(test_lockstep_replay SOURCES test_lockstep_replay.cpp
-    LIBS argraph::node argraph::scene argraph::core LABELS integration TIMEOUT 900)
+    LIBS argraph::node argraph::scene argraph::core argraph::bag_mcap argraph::convert
+    LABELS integration TIMEOUT 900)
   add_dependencies(test_lockstep_replay ${_pipeline_nodes} truth_depth)
 endif()

@@ -9,11 +9,16 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <set>
 
 #include <opencv2/core.hpp>
 
+#include <argraph/bag/mcap_reader.h>
+#include <argraph/convert/convert.h>
+#include <argraph/msgs/FrameTransforms_generated.h>
 #include <argraph/msgs/NodeStatus_generated.h>
+#include <argraph/msgs/PlacementResult_generated.h>
 #include <argraph/scene/pfm.h>
 
 #include "../launch/launcher_process.h"
@@ -210,6 +215,85 @@ TEST_F(LockstepReplay, GtDepthLaunchFileDropsTheCubesOnTheTrueDepth) {
   EXPECT_EQ(files_of(out, "render_composite_").size(), std::size_t(kFrames)) << out;
   EXPECT_EQ(files_of(out, "stereo_depth_").size(), std::size_t(kFrames)) << out;
   EXPECT_TRUE(fs::exists(out + "/session.mcap"));
+  (void)bus::clean_dead_segments(bus::Graph{graph});
+  EXPECT_TRUE(leftover_segments(graph).empty()) << join(segments_of(graph));
+}
+
+// The paper's model-based placement through launch/demo.yaml: the tracker registers the room
+// from its ArUco markers, placement_solver (collision:=model) drops the cubes onto the
+// registered boxes of synthetic_room_models.yaml with FCL, the renderer draws those boxes as
+// phantoms (mode:=model). In the tracker's world every cube rests with its lowest corner on
+// the table top or the book (the distance of the tracked camera from the recorded truth is
+// printed).
+TEST_F(LockstepReplay, DemoGraphDropsTheCubesOntoTheRegisteredModels) {
+  ASSERT_TRUE(recorded_);
+  const std::string out = *dir_ / "model";
+  const std::string graph = unique_graph("mb");
+  {
+    GraphEnv env(graph);
+    LauncherProcess l({source_path("launch/demo.yaml"), "session:=" + session_,
+                       "scene:=" + source_path("launch/scenes/synthetic_room_models.yaml"),
+                       "out:=" + out, "mode:=model", "collision:=model",
+                       "markers:=" + source_path("launch/scenes/synthetic_markers.yaml")});
+    const auto code = l.wait_exit(300);
+    ASSERT_TRUE(code.has_value()) << l.output();
+    ASSERT_EQ(*code, 0) << l.output();
+  }
+  EXPECT_EQ(files_of(out, "render_composite_").size(), std::size_t(kFrames)) << out;
+  auto reader = bag::IndexedReader::open(out + "/session.mcap");
+  ASSERT_TRUE(reader) << reader.error().message;
+  std::map<std::int64_t, scene::Pose> truth;    // T_world_camera_left by stamp
+  std::map<std::int64_t, scene::Pose> tracked;  // the tracker's estimate of it
+  struct Rest {
+    std::string id;
+    std::int64_t stamp;
+    argraph::PlacementStatus status;
+    scene::Pose T_camera_object;
+  };
+  std::vector<Rest> rests;
+  auto read = reader->read_messages({}, [&](const bag::mcap::Channel& c, const bag::mcap::Message& m) {
+    const auto* bytes = reinterpret_cast<const std::uint8_t*>(m.data.data());
+    if (c.topic == "/truth/tf" || c.topic == "/tf") {
+      for (const auto* t : *flatbuffers::GetRoot<foxglove::FrameTransforms>(bytes)->transforms()) {
+        if (t->child_frame_id()->str() != "camera_left" || t->parent_frame_id()->str() != "world") continue;
+        if (auto T = convert::pose(*t)) (c.topic == "/tf" ? tracked : truth)[convert::from_time(t->timestamp())] = *T;
+      }
+    } else if (c.topic == "/placement/result") {
+      const auto* r = flatbuffers::GetRoot<argraph::PlacementResult>(bytes);
+      Rest x{r->object_id()->str(), std::int64_t(r->stamp_ns()), r->status(), scene::Pose::Identity()};
+      if (const auto* p = r->pose()) {
+        x.T_camera_object.translation() = Eigen::Vector3d(p->translation().x(), p->translation().y(),
+                                                          p->translation().z());
+        x.T_camera_object.linear() =
+            Eigen::Quaterniond(p->qw(), p->qx(), p->qy(), p->qz()).normalized().toRotationMatrix();
+      }
+      rests.push_back(x);
+    }
+    return true;
+  });
+  ASSERT_TRUE(read) << read.error().message;
+  ASSERT_EQ(rests.size(), std::size_t(3 * kFrames));
+  const std::map<std::string, double> size_m = {{"cube_center", 0.1}, {"cube_right", 0.08}, {"cube_near", 0.07}};
+  for (const Rest& r : rests) {
+    EXPECT_EQ(r.status, argraph::PlacementStatus::RESTED) << r.id << " @" << r.stamp;
+    ASSERT_TRUE(truth.count(r.stamp)) << "no true camera pose for stamp " << r.stamp;
+    ASSERT_TRUE(tracked.count(r.stamp)) << "no tracked camera pose for stamp " << r.stamp;
+    // How far the tracker's registration is from the truth (small markers seen obliquely:
+    // centimetres); the cubes are placed and drawn in the tracker's world.
+    if (r.id == "cube_center") {
+      std::printf("stamp %lld: tracked camera %.1f mm from the true one\n", (long long)r.stamp,
+                  1e3 * (tracked[r.stamp].translation() - truth[r.stamp].translation()).norm());
+    }
+    const double h = size_m.at(r.id) / 2;
+    double lowest = 1e9;
+    for (int k = 0; k < 8; ++k) {
+      const Eigen::Vector3d corner(k & 1 ? h : -h, k & 2 ? h : -h, k & 4 ? h : -h);
+      lowest = std::min(lowest, (tracked[r.stamp] * r.T_camera_object * corner).z());
+    }
+    // Table top at 0.76 m, the book's top at 0.80 m; one paper step is a few millimetres.
+    const double gap = std::min(std::abs(lowest - 0.76), std::abs(lowest - 0.80));
+    EXPECT_LT(gap, 0.012) << r.id << " @" << r.stamp << ": lowest corner at z " << lowest << " m";
+  }
   (void)bus::clean_dead_segments(bus::Graph{graph});
   EXPECT_TRUE(leftover_segments(graph).empty()) << join(segments_of(graph));
 }
