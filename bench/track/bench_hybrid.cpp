@@ -45,7 +45,7 @@ int main() {
     o.features.index = index;
     auto hybrid = track::HybridTracker::create(seq::camera(), o);
     if (!markers || !hybrid) return 1;
-    double ms_markers = 0, ms_features = 0, worst_pct = 0, travelled = 0;
+    double ms_markers = 0, ms_features = 0, ms_search = 0, worst_pct = 0, travelled = 0;
     int marker_frames = 0, feature_frames = 0, lost = 0;
     for (int i = 0; i <= seq::kFrames; ++i) {
       if (i > 0)
@@ -54,6 +54,7 @@ int main() {
                 .norm();
       const auto t0 = Clock::now();
       auto e = markers->estimate(images[i]);
+      const double ms_detect = ms_between(t0, Clock::now());
       std::optional<track::MarkerPose> mp;
       if (e)
         mp = track::MarkerPose{e->T_camera_world.inverse(), e->quality, e->rms_px, e->num_points};
@@ -67,6 +68,7 @@ int main() {
         ms_markers += ms, ++marker_frames;
       } else {
         ms_features += ms, ++feature_frames;
+        ms_search += ms_detect;
         const double err =
             (r->T_world_camera.translation() - seq::T_world_camera(i).translation()).norm();
         worst_pct = std::max(worst_pct, 100 * err / travelled);
@@ -77,11 +79,13 @@ int main() {
         "{\"bench\":\"hybrid_tracking\",\"impl\":\"argraph_hybrid_%s\",\"image\":\"640x480\","
         "\"threads\":1,"
         "\"frames\":%d,\"marker_frames\":%d,\"feature_frames\":%d,\"lost\":%d,\"fps\":%.1f,"
-        "\"ms_per_marker_frame\":%.2f,\"ms_per_feature_frame\":%.2f,\"worst_pos_pct_of_travelled\":"
+        "\"ms_per_marker_frame\":%.2f,\"ms_per_feature_frame\":%.2f,\"ms_marker_search_per_feature_"
+        "frame\":%.2f,\"worst_pos_pct_of_travelled\":"
         "%.3f}\n",
         index == track::FeatureIndex::kLsh ? "lsh" : "hierarchical", seq::kFrames + 1,
         marker_frames, feature_frames, lost, 1000.0 / ms, ms_markers / std::max(1, marker_frames),
-        ms_features / std::max(1, feature_frames), worst_pct);
+        ms_features / std::max(1, feature_frames), ms_search / std::max(1, feature_frames),
+        worst_pct);
     std::fflush(stdout);
   }
   return 0;
