@@ -4,7 +4,8 @@
 #
 #   bag_player --/camera/{left,right}/image + calibration--> stereo_depth --/stereo/depth-->
 #   scenario (scene objects, drop requests) --/placement/request--> placement_solver
-#   --/tf, /placement/result--> scenario (frame barrier) --/scenario/image--> occlusion_renderer
+#   --/tf, /placement/result--> scenario (frame barrier on /stereo/left/image_rect)
+#   --/scenario/image--> occlusion_renderer (camera: /stereo/calibration)
 #   --/render/composite, /render/key--> image_writer
 #   bag_player --/camera/left/image--> tracker (ArUco markers of markers:=FILE) --/tf
 #   (T_world_camera)--> placement_solver (collision:=model) and occlusion_renderer (mode:=model)
@@ -39,6 +40,9 @@ nodes:
     params:
       scene: $(arg scene)
       wait_for: $(arg wait_for)
+      # The rectified left image (the depth map's pixels: the same image for a pair that
+      # was already rectified) is what the renderer composites onto.
+      image_in: /stereo/left/image_rect
   - name: tracker
     env: {ARGRAPH_LOCKSTEP: "1"}
     exec: tracker
@@ -57,6 +61,7 @@ nodes:
       publish_mask: true
     remaps:
       /camera/left/image: /scenario/image
+      /camera/left/calibration: /stereo/calibration
   - name: writer
     env: {ARGRAPH_LOCKSTEP: "1"}
     exec: image_writer

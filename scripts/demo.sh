@@ -56,7 +56,16 @@ argraph launch "$here/launch/record.yaml" \
   "output:=$out/sessions/motorcycle.mcap" >"$out/sessions/motorcycle.log" 2>&1
 argraph launch "$here/launch/record.yaml" source:=synthetic:room frames:=${ARGRAPH_DEMO_FRAMES:-12} rate:=10 \
   "output:=$out/sessions/synthetic_room.mcap" >"$out/sessions/synthetic_room.log" 2>&1
-for s in motorcycle synthetic_room; do
+# The opencv-doc chessboard pairs (a person holding the board in an office), with the rig's
+# calibration from step 1: stereo_depth rectifies them, the tracker registers the board.
+if [ -s "$out/data/chessboard_stereo.yaml" ]; then
+  argraph launch "$here/launch/record.yaml" \
+    "source:=stereo:$data/left[0-9]*.jpg,$data/right[0-9]*.jpg" frames:=13 rate:=2 \
+    "calibration:=$out/data/chessboard_stereo.yaml" \
+    "output:=$out/sessions/chessboard.mcap" >"$out/sessions/chessboard.log" 2>&1
+fi
+for s in motorcycle synthetic_room chessboard; do
+  [ -s "$out/sessions/$s.mcap" ] || continue
   step "   $s: $(argraph bag info "$out/sessions/$s.mcap" --json | $py -c 'import json,sys; d=json.load(sys.stdin); print(sum(c["count"] for c in d["channels"]), "messages")' 2>/dev/null || echo recorded)"
 done
 
@@ -79,6 +88,9 @@ for s in motorcycle synthetic_room; do
     replay "$s" "$mode" "$s"
   done
 done
+if [ -s "$out/sessions/chessboard.mcap" ]; then
+  replay chessboard zbuffer chessboard_office "markers:=$here/launch/scenes/chessboard_board.yaml"
+fi
 # The paper's model-based methods: the tracker registers the room from its ArUco markers,
 # the cubes fall onto the registered models of the table and the book (FCL), and those
 # models hide what is behind them.

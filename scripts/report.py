@@ -213,7 +213,7 @@ def main():
         except ValueError:
             summary["chessboard_stereo_calibration"] = {"error": open(calib).read()[:500]}
     truths = {"synthetic_room": truth_of(f"{out}/sessions/synthetic_room.mcap")}
-    optics = {"synthetic_room": (500.0, 0.12), "motorcycle": (994.978, 0.193001)}
+    optics = {"synthetic_room": (500.0, 0.12), "motorcycle": (994.978, 0.193001), "chessboard": (518.094, 0.0835)}
     for run_dir in sorted(glob.glob(f"{out}/*/*/")):
         session, mode = run_dir.rstrip("/").split("/")[-2:]
         if session in ("sessions", "data", "figures"):

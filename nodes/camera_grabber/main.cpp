@@ -5,6 +5,7 @@
 //   camera_grabber --param source=SPEC [--frames N]   N frames, then one JSON line
 #include <cstdio>
 #include <cstring>
+#include <optional>
 #include <string>
 
 #include <argraph/camera/source.h>
@@ -22,7 +23,8 @@ node::Params declare() {
                    "stereo:LEFT_GLOB,RIGHT_GLOB, synthetic:room");
   p.declare_string("encoding", "rgb8", "published encoding; 'raw' keeps the camera's",
                    {"rgb8", "bgr8", "mono8", "raw"});
-  p.declare_string("calibration", "", "left (or only) camera calibration file, latched "
+  p.declare_string("calibration", "", "left (or only) camera calibration file, or a stereo "
+                   "file (argraph.stereo/1, OpenCV stereo) for both cameras; latched "
                    "(default: the source's own, e.g. synthetic:room)");
   p.declare_string("calibration_right", "", "right camera calibration file, latched");
   p.declare_string("frame_id", "camera_left", "optical frame of the left (or only) camera");
@@ -97,9 +99,21 @@ int main(int argc, char** argv) {
                              std::chrono::milliseconds(std::int64_t(1000 * p.get_double("wait_for_subscribers_s"))));
   const std::string calib[2] = {p.get_string("calibration"), p.get_string("calibration_right")};
   const auto known = (*source)->cameras();
+  // A stereo file (argraph.stereo/1 or OpenCV's stereo output) as `calibration` gives both
+  // cameras, unless calibration_right names another file for the right one.
+  std::optional<scene::StereoModel> stereo_file;
+  if (!calib[0].empty()) {
+    if (auto st = scene::read_stereo_model(calib[0])) stereo_file = std::move(*st);
+  }
   for (int v = 0; v < std::min((*source)->views(), 2); ++v) {
-    if (calib[v].empty() && std::size_t(v) >= known.size()) continue;
-    auto model = calib[v].empty() ? known[v] : scene::read_camera_model(calib[v]);
+    if (calib[v].empty() && !stereo_file && std::size_t(v) >= known.size()) continue;
+    Result<scene::CameraModel, scene::CalibError> model =
+        calib[v].empty() && !stereo_file ? known[v] : scene::CameraModel{};
+    if (stereo_file && (v == 0 || calib[1].empty())) {
+      model = v == 0 ? stereo_file->left : stereo_file->right;
+    } else if (!calib[v].empty()) {
+      model = scene::read_camera_model(calib[v]);
+    }
     if (!model) return n.log().error("{}", model.error().message), 1;
     if (!out.publish_calibration(v, *model)) return 1;
   }

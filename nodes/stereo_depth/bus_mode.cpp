@@ -21,6 +21,7 @@ struct Frame {
   cv::Mat image;  // own copy, 8-bit, 1 or 3 channels
   std::int64_t stamp_ns = -1;
   std::string frame_id;
+  std::string encoding;  // of the message (the channel order of image)
 };
 
 // Images waiting for their partner, oldest first (the topics are taken independently, so a
@@ -57,6 +58,7 @@ class StereoDepthNode {
     options_.mesh.target_triangles = int(p.get_int("mesh_triangles"));
     options_.mesh.grid_step_px = int(p.get_int("mesh_grid_step_px"));
     tolerance_ns_ = std::int64_t(p.get_double("stamp_tolerance_ms") * 1e6);
+    publish_rectified_ = p.get_bool("publish_rectified");
   }
 
   bool start() {
@@ -131,7 +133,13 @@ class StereoDepthNode {
     auto img = to_matchable(m);
     if (!img) return n_.report_error((s == 0 ? "left " : "right ") + img.error().message);
     auto& mine = side_[s].pending;
-    mine.push_back({std::move(*img), sample.stamp_ns(), m.frame_id() ? m.frame_id()->str() : ""});
+    std::string encoding = m.encoding() ? m.encoding()->str() : "";
+    if (encoding == "rgba8") encoding = "rgb8";  // the alpha channel was dropped
+    if (encoding == "bgra8") encoding = "bgr8";
+    if (img->channels() == 3 && encoding != "rgb8") encoding = "bgr8";
+    if (img->channels() == 1) encoding = "mono8";
+    mine.push_back({std::move(*img), sample.stamp_ns(), m.frame_id() ? m.frame_id()->str() : "",
+                    std::move(encoding)});
     if (mine.size() > kMaxPending) mine.pop_front();
     // The partner: the other side's pending image nearest in stamp, within the tolerance.
     auto& other = side_[1 - s].pending;
@@ -157,6 +165,7 @@ class StereoDepthNode {
       return;
     }
     left_frame_id_ = l.frame_id;
+    left_encoding_ = l.encoding;
     process(l.image, r.image, l.stamp_ns);
   }
 
@@ -168,6 +177,9 @@ class StereoDepthNode {
     const std::string& frame = pipeline_->camera().frame_id.empty()
                                    ? left_frame_id_
                                    : pipeline_->camera().frame_id;
+    // The rectified left image first: the depth map is what triggers the rest of the graph
+    // (placements, the scenario's frame barrier), and it belongs to this image.
+    if (publish_rectified_) publish_rectified(f->left_rect, frame, stamp_ns);
     if (!depth_pub_.valid()) {
       bus::TopicOptions t;
       t.slot_bytes = f->depth_m.total() * sizeof(float) + (64 << 10);
@@ -181,6 +193,21 @@ class StereoDepthNode {
     });
     if (!r) n_.report_error(r.error().message);
     if (f->mesh) publish_mesh(*f, frame, stamp_ns);
+  }
+
+  void publish_rectified(const cv::Mat& image, const std::string& frame, std::int64_t stamp_ns) {
+    if (!rect_pub_.valid()) {
+      bus::TopicOptions t;
+      t.slot_bytes = image.total() * image.elemSize() + (64 << 10);
+      t.slots = 8;
+      auto pub = n_.advertise<foxglove::RawImage>("/stereo/left/image_rect", t);
+      if (!pub) return n_.report_error(pub.error().message);
+      rect_pub_ = std::move(*pub);
+    }
+    auto r = rect_pub_.build_and_publish(stamp_ns, [&](auto& b) {
+      return convert::build_image(b, image, left_encoding_, frame, stamp_ns);
+    });
+    if (!r) n_.report_error(r.error().message);
   }
 
   void publish_mesh(const stereo::StereoFrame& f, const std::string& frame,
@@ -216,6 +243,9 @@ class StereoDepthNode {
   node::Publisher<foxglove::RawImage> depth_pub_;
   node::Publisher<foxglove::CameraCalibration> calibration_pub_;
   node::Publisher<argraph::DepthMesh> mesh_pub_;
+  node::Publisher<foxglove::RawImage> rect_pub_;
+  bool publish_rectified_ = true;
+  std::string left_encoding_;
 };
 
 }  // namespace
@@ -228,6 +258,8 @@ int run_bus(int argc, char** argv) {
       .declare_int("downscale", 1, "match at 1/downscale resolution (1 or 2)", {1, 2})
       .declare_double("stamp_tolerance_ms", 1.0, "largest left/right capture-stamp gap", {0, 1e3})
       .declare_bool("publish_mesh", true, "publish /stereo/mesh")
+      .declare_bool("publish_rectified", true,
+                    "publish the rectified left image (the depth map's pixels) on /stereo/left/image_rect")
       .declare_int("mesh_triangles", 10000, "triangles of the decimated mesh", {1, 1e7})
       .declare_int("mesh_grid_step_px", 2, "tessellation grid step, pixels", {1, 64});
   auto started = node::start_node(argc, argv, "stereo_depth", std::move(p),
