@@ -185,59 +185,77 @@ CalibResult<Registration> refine(const Vec3s& pts, const Vec2s& px, const scene:
     ceres::Solve(so, problem.get(), &summary);
     return summary.IsSolutionUsable() ? static_cast<int>(summary.iterations.size()) : -1;
   };
+  // Robust noise sigma from the residuals of the current inliers: the median residual norm
+  // of 2D Gaussian noise is 1.1774 sigma; sqrt(2n / (2n - 6)) undoes the shrinking of the
+  // residuals by the 6 fitted pose parameters.
+  auto robust_sigma = [&](const std::vector<double>& res) {
+    std::vector<double> in_res;
+    for (size_t i = 0; i < pts.size(); ++i)
+      if (inliers[i] && std::isfinite(res[i])) in_res.push_back(res[i]);
+    if (in_res.size() < 4) return 0.0;
+    std::nth_element(in_res.begin(), in_res.begin() + in_res.size() / 2, in_res.end());
+    const double n2 = 2.0 * static_cast<double>(in_res.size());
+    return in_res[in_res.size() / 2] / 1.1774 * std::sqrt(n2 / std::max(1.0, n2 - 6));
+  };
+  auto threshold_for = [&](double sigma) {
+    return std::max(options.final_inlier_threshold_px, options.adaptive_inlier_sigmas * sigma);
+  };
+  // Re-labels with the pose x; returns whether the inlier set changed. Too few would-be
+  // inliers leave the set as it is.
+  auto relabel = [&](double* threshold) {
+    std::vector<double> res;
+    compute_residuals(pts, px, in, from_params(x), &res, &behind);
+    const double sigma = options.adaptive_inlier_sigmas > 0 ? robust_sigma(res) : 0.0;
+    *threshold = threshold_for(sigma);
+    // Huber at 1.345 sigma keeps 95% of least squares' efficiency on Gaussian noise.
+    if (options.loss_scale_px > 0) loss_scale = std::max(options.loss_scale_px, 1.345 * sigma);
+    std::vector<bool> next(pts.size());
+    for (size_t i = 0; i < pts.size(); ++i) next[i] = !behind[i] && res[i] <= *threshold;
+    if (next == inliers || std::count(next.begin(), next.end(), true) < options.min_inliers) return false;
+    inliers = next;
+    return true;
+  };
   if (options.refine) {
     const int iters = build_and_solve();
     if (iters < 0) return fail(Error::kSolverFailed, "registration: Ceres refinement found no usable solution");
     reg.summary.refine_iterations = iters;
-    // Relabel with the refined pose and re-solve until the inlier set is stable. The inlier
-    // threshold adapts to the noise: a robust sigma from the median inlier residual (for 2D
-    // Gaussian noise the median residual norm is 1.1774 sigma).
+    // Robust stage: re-label with the refined pose (threshold adapted to the noise) and
+    // re-solve until the inlier set is stable.
     for (int round = 0; round < options.max_relabel_rounds; ++round) {
-      std::vector<double> res;
-      compute_residuals(pts, px, in, from_params(x), &res, &behind);
-      std::vector<double> in_res;
-      for (size_t i = 0; i < pts.size(); ++i)
-        if (inliers[i] && !behind[i]) in_res.push_back(res[i]);
-      double threshold = options.final_inlier_threshold_px;
-      if (options.adaptive_inlier_sigmas > 0 && !in_res.empty()) {
-        std::nth_element(in_res.begin(), in_res.begin() + in_res.size() / 2, in_res.end());
-        const double sigma = in_res[in_res.size() / 2] / 1.1774;
-        threshold = std::max(threshold, options.adaptive_inlier_sigmas * sigma);
-        // Huber at 1.345 sigma keeps 95% of least squares' efficiency on Gaussian noise.
-        if (options.loss_scale_px > 0) loss_scale = std::max(options.loss_scale_px, 1.345 * sigma);
-      }
-      std::vector<bool> relabel(pts.size());
-      for (size_t i = 0; i < pts.size(); ++i) relabel[i] = !behind[i] && res[i] <= threshold;
-      final_threshold = threshold;
-      if ((relabel == inliers && loss_scale == options.loss_scale_px) ||
-          std::count(relabel.begin(), relabel.end(), true) < options.min_inliers)
-        break;
-      if (relabel == inliers && round > 0) break;
-      inliers = relabel;
+      const double previous_loss_scale = loss_scale;
+      const bool changed = relabel(&final_threshold);
+      // An unchanged set is solved again only once, for the first noise-adapted loss scale.
+      if (!changed && (round > 0 || loss_scale == previous_loss_scale)) break;
       const int more = build_and_solve();
       if (more < 0) return fail(Error::kSolverFailed, "registration: Ceres refinement found no usable solution");
       reg.summary.refine_iterations += more;
     }
-    // Last pass: plain least squares over the final inliers (the maximum-likelihood pose
-    // for Gaussian pixel noise once the outliers are gone).
+    // Final stage: plain least squares over the inliers (the maximum-likelihood pose for
+    // Gaussian pixel noise once the outliers are gone), re-labelled from each least-squares
+    // pose until the set is stable, so that the reported inliers, residual RMS and covariance
+    // all belong to this last fit.
     if (options.final_least_squares && options.loss_scale_px > 0) {
-      std::vector<double> res;
-      compute_residuals(pts, px, in, from_params(x), &res, &behind);
-      for (size_t i = 0; i < pts.size(); ++i) inliers[i] = !behind[i] && res[i] <= final_threshold;
-      if (std::count(inliers.begin(), inliers.end(), true) >= options.min_inliers) {
-        plain_least_squares = true;
+      plain_least_squares = true;
+      relabel(&final_threshold);
+      for (int round = 0; round <= options.max_relabel_rounds; ++round) {
         const int more = build_and_solve();
         if (more < 0) return fail(Error::kSolverFailed, "registration: Ceres refinement found no usable solution");
         reg.summary.refine_iterations += more;
+        reg.summary.least_squares_inliers = true;
+        if (round == options.max_relabel_rounds || !relabel(&final_threshold)) break;
       }
     }
   }
+  reg.summary.inlier_threshold_px = options.refine ? final_threshold : options.ransac_threshold_px;
   reg.T_camera_object = from_params(x);
   compute_residuals(pts, px, in, reg.T_camera_object, &reg.residuals_px, &behind);
   for (size_t i = 0; i < pts.size(); ++i) {
     if (behind[i] && inliers[i])
       return fail(Error::kDegenerate, "registration: model point " + std::to_string(i) + " lies behind the camera");
-    if (options.refine) inliers[i] = !behind[i] && reg.residuals_px[i] <= final_threshold;
+    // Without the final least-squares pass the inliers are re-labelled from the last robust
+    // pose; with it they are exactly the points that fit (and the covariance) used.
+    if (options.refine && !reg.summary.least_squares_inliers)
+      inliers[i] = !behind[i] && reg.residuals_px[i] <= final_threshold;
   }
   // All points behind the camera (only possible when refined from a bad guess).
   reg.inliers = inliers;
@@ -278,6 +296,13 @@ CalibResult<Registration> refine(const Vec3s& pts, const Vec2s& px, const scene:
     }
   }
   return reg;
+}
+
+std::string refine_description(const RegistrationSummary& s) {
+  std::ostringstream o;
+  o << "Ceres (Huber" << (s.least_squares_inliers ? ", then least squares on the inliers" : "") << ") "
+    << s.refine_iterations << " iterations, inlier threshold " << s.inlier_threshold_px << " px";
+  return o.str();
 }
 
 }  // namespace
@@ -363,8 +388,7 @@ CalibResult<Registration> register_landmarks(const Vec3s& pts, const Vec2s& px, 
   T_oc.linear() = svd.matrixU() * svd.matrixV().transpose();
   auto out = refine(pts, px, camera, T_oc.inverse(), inliers, options, std::move(reg));
   if (!out) return out;
-  term << "; " << (options.refine ? "Ceres (Huber) " + std::to_string(out->summary.refine_iterations) + " iterations"
-                                  : std::string("no refinement"))
+  term << "; " << (options.refine ? refine_description(out->summary) : std::string("no refinement"))
        << "; RMS " << out->summary.rms_px << " px over " << out->summary.num_inliers << " inliers";
   out->summary.termination = term.str();
   return out;
@@ -380,8 +404,7 @@ CalibResult<Registration> refine_registration(const Vec3s& pts, const Vec2s& px,
   o.refine = true;
   auto out = refine(pts, px, camera, T_camera_object_guess, std::vector<bool>(pts.size(), true), o, std::move(reg));
   if (!out) return out;
-  out->summary.termination = "refined from a pose guess: Ceres (Huber) " +
-                             std::to_string(out->summary.refine_iterations) + " iterations; RMS " +
+  out->summary.termination = "refined from a pose guess: " + refine_description(out->summary) + "; RMS " +
                              std::to_string(out->summary.rms_px) + " px over " +
                              std::to_string(out->summary.num_inliers) + " inliers";
   return out;

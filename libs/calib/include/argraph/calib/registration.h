@@ -2,8 +2,9 @@
 // Registration of a real object from image landmarks (Breen et al. 1996, section 3): model
 // points (object frame, metres) and their pixels in a calibrated camera give T_camera_object.
 // A minimal solver (OpenGV P3P Kneip or EPnP) inside RANSAC finds the inliers; a Ceres
-// refinement with a robust loss over the inliers, through the full distortion model, gives
-// the final pose, per-point residuals and the pose covariance.
+// refinement with a robust loss, through the full distortion model, re-labels them with a
+// noise-adapted threshold; a last plain least-squares fit over those inliers gives the final
+// pose, per-point residuals and the pose covariance.
 //
 // Frames: T_camera_object maps object points into the camera optical frame (x right, y down,
 // z forward). Pixels: (0,0) is the centre of the top-left pixel.
@@ -42,15 +43,19 @@ struct RegistrationOptions {
   double loss_scale_px = 1.0;
   int max_refine_iterations = 50;
   /// Finish with plain least squares over the final inliers (maximum likelihood for Gaussian
-  /// pixel noise; the robust loss only serves to separate the outliers).
+  /// pixel noise; the robust loss only serves to separate the outliers). The least-squares
+  /// fit is re-labelled and repeated until its inlier set is stable (at most
+  /// max_relabel_rounds + 1 fits), so the reported inliers, RMS and covariance are its own.
   bool final_least_squares = true;
   /// After refinement points are re-labelled: inliers are those with a residual below
-  /// max(final_inlier_threshold_px, adaptive_inlier_sigmas x a robust noise sigma estimated
-  /// from the median inlier residual); then refined again, up to max_relabel_rounds times.
-  /// The adaptive part keeps inliers of noisy data that a fixed RANSAC threshold cuts off.
+  /// max(final_inlier_threshold_px, adaptive_inlier_sigmas x sigma), sigma a robust noise
+  /// estimate from the median inlier residual; then refined again, up to max_relabel_rounds
+  /// times. The adaptive part keeps the inliers of noisy data that a fixed RANSAC threshold
+  /// cuts off: at 5 sigma a Gaussian inlier is dropped with probability exp(-12.5) ~ 4e-6,
+  /// at 3 sigma with 1.1% -- and dropping the few large true residuals biases the fit.
   double final_inlier_threshold_px = 3.0;
-  double adaptive_inlier_sigmas = 3.0;  // 0 = fixed threshold only
-  int max_relabel_rounds = 4;
+  double adaptive_inlier_sigmas = 5.0;  // 0 = fixed threshold only
+  int max_relabel_rounds = 10;
   /// Estimate the 6x6 pose covariance (ceres::Covariance).
   bool compute_covariance = true;
   /// Fewest inliers for a valid registration.
@@ -66,6 +71,10 @@ struct RegistrationSummary {
   double initial_rms_px = -1;  // inlier RMS before refinement
   double rms_px = -1;          // inlier RMS after refinement
   bool covariance_ok = false;
+  /// Residual threshold of the final inlier labelling, pixels.
+  double inlier_threshold_px = -1;
+  /// true when the last fit was plain least squares over exactly the reported inliers.
+  bool least_squares_inliers = false;
   std::string termination;     // how and why the run ended
 };
 
