@@ -13,8 +13,10 @@
 # (from `calibrator stereo`, with the rectification R and P). Free-running cameras are paired
 # by capture stamp within stamp_tolerance_ms (half a frame period by default); a triggered
 # rig (trigger:=Line1 on both) can use 1 ms.
-# The renderer draws on the unrectified left image; with a calibrated rig whose
-# rectification is small this is close, exact for rectified sources (synthetic:room).
+# The renderer composites onto stereo_depth's rectified left image (/stereo/left/image_rect,
+# the depth map's own pixels, with /stereo/calibration) and waits up to input_wait_ms for the
+# depth map of each image's stamp. Without any camera, Aravis's in-process fake camera serves
+# both sides (each grabber has its own): left:=aravis:Fake_1 right:=aravis:Fake_1.
 graph: $(env ARGRAPH_GRAPH live_stereo)
 args:
   left: {default: "aravis:Aravis-Fake-GV01", doc: "left camera source"}
@@ -46,6 +48,10 @@ nodes:
     exec: occlusion_renderer
     params:
       mode: $(arg mode)
+      input_wait_ms: 200
+    remaps:
+      /camera/left/image: /stereo/left/image_rect
+      /camera/left/calibration: /stereo/calibration
   - name: camera_right
     exec: camera_grabber
     params:

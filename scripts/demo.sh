@@ -97,6 +97,19 @@ fi
 replay synthetic_room model synthetic_room_models collision:=model \
   "markers:=$here/launch/scenes/synthetic_markers.yaml"
 
+# The experiment of launch/experiments/gt_depth.yaml: the same graph with the session's true
+# depth in place of stereo_depth, so that placement and occlusion are judged apart from
+# stereo errors (the report shows both side by side).
+step "   synthetic_room, true depth instead of stereo (launch/experiments/gt_depth.yaml)"
+mkdir -p "$out/synthetic_room/gt_depth"
+if ! argraph launch "$here/launch/experiments/gt_depth.yaml" "session:=$out/sessions/synthetic_room.mcap" \
+    "scene:=$here/launch/scenes/synthetic_room.yaml" "out:=$out/synthetic_room/gt_depth" mode:=zbuffer \
+    >"$out/synthetic_room/gt_depth/launch.log" 2>&1; then
+  step "   FAILED: see $out/synthetic_room/gt_depth/launch.log"
+  tail -20 "$out/synthetic_room/gt_depth/launch.log"
+  exit 1
+fi
+
 step "4/5 the paper's figures (model-based and depth-based occlusion, figures 5 and 6)"
 bash "$here/scripts/make-figures.sh" "$build" "$out/figures" >"$out/figures.log" 2>&1 \
   || step "   figures failed: see $out/figures.log"

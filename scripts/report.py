@@ -223,6 +223,7 @@ def main():
     json.dump(summary, open(f"{out}/summary.json", "w"), indent=2)
 
     first = lambda pattern: (sorted(glob.glob(pattern)) or [None])[0]
+    first_n = lambda pattern, k: (sorted(glob.glob(pattern))[k:k + 1] or [None])[0]
     figure8(out, [
         ("occlusion, model-based: registered chessboard phantom", f"{out}/figures/fig5_model_based.png"),
         ("occlusion, depth-based: Z-buffer from stereo depth", first(f"{out}/motorcycle/zbuffer/render_composite_*.png")),
@@ -248,6 +249,15 @@ def main():
         if comp:
             rel = os.path.relpath(comp, out)
             pictures.append(f"<figure><img src='{rel}' width='480'><figcaption>{html.escape(os.path.dirname(rel))}</figcaption></figure>")
+    side_by_side = ""
+    for k in range(3):
+        pair = [first_n(f"{out}/synthetic_room/{m}/render_composite_*.png", k) for m in ("zbuffer", "gt_depth")]
+        if all(pair):
+            cells = "".join(f"<figure><img src='{os.path.relpath(p, out)}' width='480'><figcaption>{html.escape(c)}</figcaption></figure>"
+                            for p, c in zip(pair, ("stereo depth", "true depth")))
+            side_by_side += f"<div>{cells}</div>"
+    if not side_by_side:
+        side_by_side = "<p>(not produced by this run)</p>"
     page = f"""<!doctype html><html><head><meta charset='utf-8'><title>argraph demo report</title>
 <style>body{{font-family:sans-serif;margin:2em}} td,th{{padding:4px 8px;border-bottom:1px solid #ddd}}
 figure{{display:inline-block;margin:6px}}</style></head><body>
@@ -260,6 +270,10 @@ section 5) and occlusion rendering (section 4). Figures and numbers below come f
 <table><tr><th>session / mode</th><th>frames</th><th>depth</th><th>placement</th><th>render</th>
 <th>end to end</th><th>placements rested</th><th>depth bad-2.0 % (truth)</th><th>contact error px (truth)</th></tr>
 {''.join(rows)}</table>
+<h2>Stereo depth against the true depth (launch/experiments/gt_depth.yaml)</h2>
+<p>The synthetic room replayed twice through the same graph: with stereo_depth, and with
+truth_depth swapped in (one line of the launch file). Differences in where the cubes rest and
+what hides them come from stereo errors alone.</p>{side_by_side}
 <h2>Composites</h2>{''.join(pictures)}
 </body></html>"""
     open(f"{out}/report.html", "w").write(page)

@@ -19,6 +19,7 @@
 
 #include <argraph/convert/convert.h>
 #include <argraph/node/node.h>
+#include <argraph/scene/camera_model.h>
 
 extern char** environ;
 
@@ -220,6 +221,44 @@ TEST(CameraGrabber, ReconnectionsLeakNeitherMemoryNorDescriptors) {
               kCycles - kWarmup);
   EXPECT_LE(end.first - after_warmup.first, 2048) << "RSS grew over the reconnections";
   EXPECT_LE(end.second, after_warmup.second) << "descriptors leaked over the reconnections";
+}
+
+// A stereo file (what `calibrator stereo` writes) as `calibration` gives both cameras their
+// own latched calibration.
+TEST(CameraGrabber, StereoCalibrationFileCalibratesBothCameras) {
+  const std::string graph = "camgrab4" + std::to_string(getpid());
+  const std::string file = "/tmp/argraph_camgrab_stereo_" + std::to_string(getpid()) + ".yaml";
+  scene::StereoModel st;
+  st.left = scene::CameraModel::pinhole(640, 480, 534, 534, 342, 234);
+  st.left.frame_id = "camera_left";
+  st.right = scene::CameraModel::pinhole(640, 480, 541, 540, 329, 246);
+  st.right.frame_id = "camera_right";
+  st.t_right_left_m = {-0.0835, 0, 0};
+  ASSERT_TRUE(scene::write_stereo_model(file, st));
+  auto n = make_node(graph);
+  ASSERT_TRUE(n);
+  double fx[2] = {0, 0};
+  node::SubscribeOptions latched;
+  latched.bus.history = 1;
+  std::vector<node::Subscription> subs;
+  for (int side = 0; side < 2; ++side) {
+    auto sub = n->subscribe<foxglove::CameraCalibration>(
+        side == 0 ? "/camera/left/calibration" : "/camera/right/calibration",
+        [&fx, side](const foxglove::CameraCalibration& m, const bus::Sample&) { fx[side] = m.K()->Get(0); },
+        latched);
+    ASSERT_TRUE(sub) << sub.error().message;
+    subs.push_back(std::move(*sub));
+  }
+  const std::string data = "/usr/share/doc/opencv-doc/examples/data/";
+  Process g({grabber(), "--param", "source=stereo:" + data + "left0[1-3].jpg," + data + "right0[1-3].jpg",
+             "--param", "calibration=" + file, "--param", "frame_rate_hz=20", "--frames", "3"},
+            graph);
+  const auto deadline = std::chrono::steady_clock::now() + 30s;
+  while ((fx[0] == 0 || fx[1] == 0) && std::chrono::steady_clock::now() < deadline) (void)n->spin_once(50ms);
+  EXPECT_EQ(g.wait_exit(), 0);
+  std::remove(file.c_str());
+  EXPECT_DOUBLE_EQ(fx[0], 534);
+  EXPECT_DOUBLE_EQ(fx[1], 541);
 }
 
 TEST(CameraGrabber, MissingLibcameraCameraExitsNonZeroWithAPlainMessage) {

@@ -70,5 +70,43 @@ TEST(LivePipeline, FakeGigECameraFramesComeOutCompositedAndSigtermStopsCleanly) 
   EXPECT_TRUE(leftover_segments(graph).empty()) << join(segments_of(graph));
 }
 
+// launch/live_stereo.yaml with two cameras: each camera_grabber opens Aravis's in-process
+// fake camera (two fake GigE cameras on one loopback address disturb each other), the free
+// running pair is matched by stamp, and composites of the rectified left image come out.
+TEST(LivePipeline, StereoLaunchFileWithTwoFakeCamerasCompositesTheRectifiedLeftImage) {
+  const std::string graph = unique_graph("lstereo");
+  GraphEnv env(graph);
+  int composites = 0, depths = 0;
+  {
+    auto n = make_node(graph, "live_stereo_probe");
+    ASSERT_TRUE(n);
+    auto composite = n->subscribe<foxglove::RawImage>(
+        "/render/composite", [&](const foxglove::RawImage&, const bus::Sample&) { ++composites; });
+    auto depth = n->subscribe<foxglove::RawImage>(
+        "/stereo/depth", [&](const foxglove::RawImage& m, const bus::Sample&) {
+          EXPECT_EQ(m.encoding()->str(), "32FC1");
+          ++depths;
+        });
+    ASSERT_TRUE(composite && depth);
+    LauncherProcess l({source_path("launch/live_stereo.yaml"), "left:=aravis:Fake_1",
+                       "right:=aravis:Fake_1", "rate:=10", "stamp_tolerance_ms:=60",
+                       "scene:=" + source_path("launch/live/floating_cubes.yaml")});
+    const auto deadline = std::chrono::steady_clock::now() + 120s;
+    while ((composites < 10 || depths < 10) && std::chrono::steady_clock::now() < deadline) {
+      (void)n->spin_once(50ms);
+      l.wait_for("$^", 0.02);
+    }
+    EXPECT_GE(depths, 10) << l.output();
+    EXPECT_GE(composites, 10) << l.output();
+    EXPECT_TRUE(l.matching("exited with code [1-9]").empty()) << l.output();
+    kill(l.pid(), SIGTERM);
+    const auto code = l.wait_exit(60);
+    ASSERT_TRUE(code.has_value()) << l.output();
+    EXPECT_EQ(*code, 0) << l.output();
+  }
+  (void)bus::clean_dead_segments(bus::Graph{graph});
+  EXPECT_TRUE(leftover_segments(graph).empty()) << join(segments_of(graph));
+}
+
 }  // namespace
 }  // namespace argraph

@@ -6,6 +6,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -94,6 +95,20 @@ TEST(StereoDepthBus, PairsBecomeDepthAndMeshWithTheCaptureStamp) {
 
   int depths = 0, meshes = 0;
   std::int64_t depth_stamp = 0;
+  // The rectified left image (here the input itself: the pair is rectified) with the stamp
+  // of the depth map it belongs to.
+  std::set<std::int64_t> rect_stamps;
+  cv::Mat rect;
+  std::string rect_encoding;
+  auto sub_rect = n.subscribe<foxglove::RawImage>(
+      "/stereo/left/image_rect", [&](const foxglove::RawImage& m, const bus::Sample& s) {
+        auto v = convert::image_view(m);
+        ASSERT_TRUE(v);
+        rect = v->clone();
+        rect_encoding = m.encoding()->str();
+        rect_stamps.insert(s.stamp_ns());
+      });
+  ASSERT_TRUE(sub_rect);
   float fg_depth = 0, bg_depth = 0;
   std::string encoding, frame;
   auto sub_d = n.subscribe<foxglove::RawImage>(
@@ -141,6 +156,10 @@ TEST(StereoDepthBus, PairsBecomeDepthAndMeshWithTheCaptureStamp) {
   EXPECT_EQ(frame, "camera_left");
   EXPECT_GT(depth_stamp, 1000);
   EXPECT_LE(depth_stamp, stamp);
+  EXPECT_TRUE(rect_stamps.count(depth_stamp)) << "no /stereo/left/image_rect of the depth's stamp";
+  EXPECT_EQ(rect_encoding, "bgr8");
+  ASSERT_EQ(rect.size(), p.left.size());
+  EXPECT_EQ(cv::norm(rect, p.left, cv::NORM_INF), 0.0);
   EXPECT_NEAR(fg_depth, 500 * 0.1 / 18, 0.1);
   EXPECT_NEAR(bg_depth, 500 * 0.1 / 6, 0.3);
   deadline = std::chrono::steady_clock::now() + 5s;
