@@ -1,10 +1,15 @@
 // bench_calib: registration accuracy and time against pixel noise and outliers (ours: OpenGV
 // P3P-RANSAC + Ceres; peers in the same run: OpenCV solvePnPRansac with EPnP and SQPnP, each
-// followed by solvePnPRefineLM on its inliers), and marker-tracker frames/s at 640x480 on one
+// followed by solvePnPRefineLM on its inliers; reference: ml_true_inliers, solvePnPRefineLM
+// started at the true pose on exactly the true inliers -- the maximum-likelihood pose an
+// estimator that finds every inlier reaches, not a method), and marker-tracker frames/s at 640x480 on one
 // core (ours with and without the previous-pose prior, and with one adaptive-threshold pass
 // instead of OpenCV's three; peer: cv::aruco detectMarkers +
 // estimatePoseBoard). One JSON object per line on stdout.
-//   bench_calib [--trials N] [--points N] [--frames N]
+//   bench_calib [--trials N] [--points N] [--frames N] [--only registration|tracker|chessboard]
+// The registration rows are medians over the trials (the same poses and seeds for every
+// impl): with 30 trials the median of two estimators near the maximum-likelihood pose differs
+// by chance by ~10%, hence the default of 200.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -87,7 +92,7 @@ void bench_registration(int trials, int points) {
   const double threshold_px = 2.0;
   for (double noise : {0.0, 0.5, 1.0, 2.0}) {
     for (double outliers : {0.0, 0.1, 0.3, 0.5}) {
-      Stats ours, epnp, sqpnp;
+      Stats ours, epnp, sqpnp, ml;
       for (int t = 0; t < trials; ++t) {
         const scene::Pose truth =
             pose_of(0.4 * std::sin(t), 0.5 * std::cos(1.7 * t), 0.3 * t, Eigen::Vector3d(0.05 * std::sin(3.0 * t), 0.03, 1.0 + 0.02 * t));
@@ -113,6 +118,25 @@ void bench_registration(int trials, int points) {
         for (size_t i = 0; i < s.pixels_px.size(); ++i) {
           obj.emplace_back(s.points_object_m[i].x(), s.points_object_m[i].y(), s.points_object_m[i].z());
           img.emplace_back(s.pixels_px[i].x(), s.pixels_px[i].y());
+        }
+        {
+          // Reference: least squares on the true inliers from the true pose (not timed).
+          std::vector<cv::Point3d> oi;
+          std::vector<cv::Point2d> ii;
+          for (size_t i = 0; i < s.pixels_px.size(); ++i)
+            if (!s.is_outlier[i]) oi.push_back(obj[i]), ii.push_back(img[i]);
+          cv::Mat R(3, 3, CV_64F), rvec, tvec(3, 1, CV_64F);
+          for (int i = 0; i < 3; ++i) {
+            for (int j = 0; j < 3; ++j) R.at<double>(i, j) = truth.linear()(i, j);
+            tvec.at<double>(i) = truth.translation()(i);
+          }
+          cv::Rodrigues(R, rvec);
+          cv::solvePnPRefineLM(oi, ii, K, D, rvec, tvec,
+                               cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-12));
+          const scene::Pose T = from_cv(rvec, tvec);
+          ml.rot.push_back(calib::rotation_error_deg(T, truth));
+          ml.tr.push_back(100 * calib::translation_error_m(T, truth) / dist);
+          ml.ms.push_back(0);
         }
         for (int flag : {cv::SOLVEPNP_EPNP, cv::SOLVEPNP_SQPNP}) {
           Stats& st = flag == cv::SOLVEPNP_EPNP ? epnp : sqpnp;
@@ -148,6 +172,7 @@ void bench_registration(int trials, int points) {
       print("argraph", noise, outliers, points, ours);
       print("opencv_epnp", noise, outliers, points, epnp);
       print("opencv_sqpnp", noise, outliers, points, sqpnp);
+      print("ml_true_inliers", noise, outliers, points, ml);
     }
   }
 }
@@ -322,14 +347,28 @@ void bench_chessboard_tracker(int frames) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  int trials = 30, points = 50, frames = 100;
+  int trials = 200, points = 50, frames = 100;
+  std::string only;
   for (int i = 1; i + 1 < argc; i += 2) {
     if (!std::strcmp(argv[i], "--trials")) trials = std::atoi(argv[i + 1]);
     else if (!std::strcmp(argv[i], "--points")) points = std::atoi(argv[i + 1]);
     else if (!std::strcmp(argv[i], "--frames")) frames = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--only")) only = argv[i + 1];
+    else {
+      std::fprintf(stderr, "bench_calib: unknown option %s (expected --trials, --points, --frames, --only)\n", argv[i]);
+      return 2;
+    }
   }
-  bench_registration(trials, points);
-  bench_tracker(frames);
-  bench_chessboard_tracker(frames);
+  if (trials < 1 || points < 6 || frames < 1) {
+    std::fprintf(stderr, "bench_calib: need --trials >= 1, --points >= 6, --frames >= 1\n");
+    return 2;
+  }
+  if (!only.empty() && only != "registration" && only != "tracker" && only != "chessboard") {
+    std::fprintf(stderr, "bench_calib: --only %s: expected registration, tracker or chessboard\n", only.c_str());
+    return 2;
+  }
+  if (only.empty() || only == "registration") bench_registration(trials, points);
+  if (only.empty() || only == "tracker") bench_tracker(frames);
+  if (only.empty() || only == "chessboard") bench_chessboard_tracker(frames);
   return 0;
 }

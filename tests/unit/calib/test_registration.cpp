@@ -1,9 +1,11 @@
 #include <argraph/calib/registration.h>
 
+#include <array>
 #include <cmath>
 
 #include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
+#include <opencv2/calib3d.hpp>
 
 #include "synthetic_points.h"
 
@@ -42,6 +44,65 @@ TEST(Registration, FindsAndFlagsThirtyPercentOutliers) {
     }
   EXPECT_GE(r->summary.num_inliers, 38);
   EXPECT_LT(r->summary.rms_px, 1.0);
+}
+
+// The least-squares pose of exactly the true inliers (OpenCV's Levenberg-Marquardt started at
+// the true pose): what an estimator that finds every inlier and fits them by maximum
+// likelihood returns.
+scene::Pose least_squares_on_true_inliers(const testing::LandmarkSet& s, const scene::CameraModel& cam,
+                                          const scene::Pose& truth) {
+  std::vector<cv::Point3d> obj;
+  std::vector<cv::Point2d> img;
+  for (size_t i = 0; i < s.is_outlier.size(); ++i)
+    if (!s.is_outlier[i]) {
+      obj.emplace_back(s.points_object_m[i].x(), s.points_object_m[i].y(), s.points_object_m[i].z());
+      img.emplace_back(s.pixels_px[i].x(), s.pixels_px[i].y());
+    }
+  std::array<double, 9> K = cam.K;
+  std::vector<double> D(cam.D.begin(), cam.D.end());
+  cv::Mat Km(3, 3, CV_64F, K.data()), Dm(1, static_cast<int>(D.size()), CV_64F, D.data());
+  cv::Mat R(3, 3, CV_64F), rvec, tvec(3, 1, CV_64F);
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) R.at<double>(i, j) = truth.linear()(i, j);
+    tvec.at<double>(i) = truth.translation()(i);
+  }
+  cv::Rodrigues(R, rvec);
+  cv::solvePnPRefineLM(obj, img, Km, Dm, rvec, tvec,
+                       cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-14));
+  cv::Rodrigues(rvec, R);
+  scene::Pose T = scene::Pose::Identity();
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) T.linear()(i, j) = R.at<double>(i, j);
+    T.translation()(i) = tvec.at<double>(i);
+  }
+  return T;
+}
+
+TEST(Registration, KeepsEveryGaussianInlierAndEndsAtTheirLeastSquaresPose) {
+  // 2 px noise: the RANSAC threshold (2 px) cuts off ~40% of the true inliers and a 3-sigma
+  // cut still ~1%, whose large residuals carry the most information; the noise-adapted
+  // labelling must find all of them (and none of the outliers, >= 20 px off) and the final
+  // least-squares fit must land on their maximum-likelihood pose.
+  const auto cam = distorted_camera();
+  for (unsigned seed = 1; seed <= 8; ++seed) {
+    const auto s = make_landmarks(50, kTruth, cam, 2.0, 0.3, 100 + seed);
+    RegistrationOptions o;
+    o.ransac_threshold_px = 2.0;
+    auto r = register_landmarks(s.points_object_m, s.pixels_px, cam, o);
+    ASSERT_TRUE(r) << r.error().message;
+    int wrong = 0;
+    for (size_t i = 0; i < s.is_outlier.size(); ++i) wrong += r->inliers[i] == s.is_outlier[i];
+    EXPECT_EQ(wrong, 0) << "seed " << seed << ": " << r->summary.termination;
+    EXPECT_TRUE(r->summary.least_squares_inliers);
+    const scene::Pose ml = least_squares_on_true_inliers(s, cam, kTruth);
+    EXPECT_LT(rotation_error_deg(r->T_camera_object, ml), 1e-5) << "seed " << seed;
+    EXPECT_LT(translation_error_m(r->T_camera_object, ml), 1e-7) << "seed " << seed;
+    // The reported RMS is the final fit's over the reported inliers.
+    double ss = 0;
+    for (size_t i = 0; i < s.is_outlier.size(); ++i)
+      if (r->inliers[i]) ss += r->residuals_px[i] * r->residuals_px[i];
+    EXPECT_NEAR(r->summary.rms_px, std::sqrt(ss / r->summary.num_inliers), 1e-9);
+  }
 }
 
 TEST(Registration, EpnpSolverRegistersToo) {
