@@ -19,7 +19,7 @@ args:
   mode: {default: zbuffer, doc: "occlusion mode: none, model, zbuffer, mesh, mixed"}
   stereo_exec: {default: stereo_depth, doc: "executable of the depth node"}
   num_disparities: {default: 128, doc: "disparities searched by stereo_depth"}
-  markers: {default: "", doc: "marker scene file of the tracker (empty: the tracker idles)"}
+  markers: {default: $(dirname)/scenes/synthetic_markers.yaml, doc: "the tracker's targets (ArUco markers, boards, chessboards; default: the synthetic room's markers)"}
   collision: {default: depth, doc: "what dropped objects hit: depth, model (the scene's real objects), mixed"}
   wait_for: {default: "[/stereo/mesh]", doc: "topics the scenario's frame barrier also waits for (\"[]\" for a depth node without a mesh)"}
 nodes:

@@ -710,8 +710,9 @@ class Loader {
       }
     }
     YAML::Node params = absent(), exec_node = absent();
+    bool enabled = true;
     for_each_key(
-        f, n, {"name", "exec", "ns", "params", "remaps", "env", "respawn", "required", "qos"},
+        f, n, {"name", "exec", "ns", "params", "remaps", "env", "respawn", "required", "qos", "if"},
         label, [&](const std::string& k, const YAML::Node&, const YAML::Node& v) {
           if (k == "exec") {
             exec_node = v;
@@ -729,6 +730,10 @@ class Loader {
             ok &= b.has_value();
           } else if (k == "qos") {
             ok &= load_qos(f, v, label, &spec.qos);
+          } else if (k == "if") {
+            auto b = boolean(f, v, label + ": if");
+            if (b) enabled = *b;
+            ok &= b.has_value();
           }
         });
     const SchemaEntry* schema = nullptr;
@@ -756,7 +761,8 @@ class Loader {
       ok = false;
     }
     if (params) ok &= load_params(f, params, label, spec.exec, schema, &spec.params);
-    if (ok) graph.nodes.push_back(std::move(spec));
+    // A node with `if: false` is checked like any other but not started.
+    if (ok && enabled) graph.nodes.push_back(std::move(spec));
   }
 
   bool load_pairs(const FileCtx& f, const YAML::Node& v, const std::string& what,

@@ -69,6 +69,39 @@ nodes:
   EXPECT_EQ(g.nodes[1].where.column, 5);
 }
 
+TEST_F(LaunchFileTest, NodeWithIfFalseIsCheckedButNotStarted) {
+  std::string path = write("a.yaml", R"(args:
+  with_listener: {default: "false"}
+nodes:
+  - name: talker
+    exec: talker
+  - name: listener
+    if: $(arg with_listener)
+    exec: listener
+)");
+  auto g = load_ok(path);
+  ASSERT_EQ(g.nodes.size(), 1u);
+  EXPECT_EQ(g.nodes[0].name, "talker");
+  EXPECT_EQ(load_ok(path, {{"with_listener", "true"}}).nodes.size(), 2u);
+  // Still validated when off: a bad node is an error either way, and so is a non-boolean.
+  auto bad = load_launch_file(write("b.yaml", R"(nodes:
+  - name: listener
+    if: false
+    exec: no_such_executable
+)"), {}, fakes_.options());
+  ASSERT_FALSE(bad.has_value());
+  EXPECT_NE(bad.error().message.find("no_such_executable"), std::string::npos) << bad.error().message;
+  auto maybe = load_launch_file(write("c.yaml", R"(nodes:
+  - name: listener
+    if: maybe
+    exec: listener
+)"), {}, fakes_.options());
+  ASSERT_FALSE(maybe.has_value());
+  EXPECT_NE(maybe.error().message.find("c.yaml:3:9: node 'listener': if: expected true or false, got 'maybe'"),
+            std::string::npos)
+      << maybe.error().message;
+}
+
 TEST_F(LaunchFileTest, GraphNameDefaultsToEnvironmentThenDefault) {
   std::string path = write("a.yaml", "nodes:\n  - {name: t, exec: talker}\n");
   unsetenv("ARGRAPH_GRAPH");
