@@ -5,6 +5,8 @@
 # the stereo depth shows there, and the board and the person hide what is behind them.
 format: argraph.scene/1
 objects:
-  - {id: cube_a, box: [0.04, 0.04, 0.04], pose: [0.0, -0.2, 0.55, 0, 0, 0, 1], color: [0.2, 0.45, 0.85, 1], drop: true}
-  - {id: cube_b, box: [0.04, 0.04, 0.04], pose: [0.12, -0.2, 0.6, 0, 0.2588, 0, 0.9659], color: [0.9, 0.75, 0.1, 1], drop: true}
-  - {id: cube_c, box: [0.035, 0.035, 0.035], pose: [-0.14, -0.15, 0.5, 0, 0, 0, 1], color: [0.85, 0.3, 0.8, 1], drop: true}
+  # Near the top of the image, 0.65 m away: in frames where the board or the person already
+  # fills that spot a cube starts inside a real surface and is reported so (not placed).
+  - {id: cube_a, box: [0.04, 0.04, 0.04], pose: [0.0, -0.26, 0.65, 0, 0, 0, 1], color: [0.2, 0.45, 0.85, 1], drop: true}
+  - {id: cube_b, box: [0.04, 0.04, 0.04], pose: [0.15, -0.26, 0.65, 0, 0.2588, 0, 0.9659], color: [0.9, 0.75, 0.1, 1], drop: true}
+  - {id: cube_c, box: [0.035, 0.035, 0.035], pose: [-0.15, -0.26, 0.65, 0, 0, 0, 1], color: [0.85, 0.3, 0.8, 1], drop: true}
