@@ -26,6 +26,9 @@ bool MarkerScene::IsValid(std::string* error) const {
   if (!detail::dictionary_by_name(dictionary, &dict)) return bad("unknown dictionary '" + dictionary + "'");
   const int dict_size = cv::aruco::getPredefinedDictionary(dict)->bytesList.rows;
   if (objects.empty()) return bad("the scene has no marker objects");
+  if (!corner_refinement.empty() && corner_refinement != "none" && corner_refinement != "subpix" &&
+      corner_refinement != "contour" && corner_refinement != "apriltag")
+    return bad("corner_refinement '" + corner_refinement + "': expected none, subpix, contour or apriltag");
   std::set<int> ids;
   auto claim = [&](int id, const std::string& name) -> bool {
     if (id < 0 || id >= dict_size)
@@ -77,6 +80,7 @@ CalibResult<MarkerScene> parse_marker_scene(const std::string& text) {
     const YAML::Node root = YAML::Load(text);
     if (!root.IsMap()) return fail(Error::kParse, "marker scene: expected a YAML map with 'objects'");
     if (root["dictionary"]) scene.dictionary = root["dictionary"].as<std::string>();
+    if (root["corner_refinement"]) scene.corner_refinement = root["corner_refinement"].as<std::string>();
     const YAML::Node objs = root["objects"];
     if (!objs || !objs.IsSequence()) return fail(Error::kParse, "marker scene: 'objects' must be a list");
     for (size_t i = 0; i < objs.size(); ++i) {
@@ -226,7 +230,26 @@ CalibResult<MarkerTracker> MarkerTracker::create(const MarkerScene& scene, const
   try {
     impl->dictionary = cv::aruco::getPredefinedDictionary(dict);
     impl->params = cv::aruco::DetectorParameters::create();
-    if (options.subpixel_corners) impl->params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
+    using Refinement = MarkerTrackerOptions::CornerRefinement;
+    const Refinement refinement = scene.corner_refinement == "none"       ? Refinement::kNone
+                                  : scene.corner_refinement == "subpix"   ? Refinement::kSubpix
+                                  : scene.corner_refinement == "contour"  ? Refinement::kContour
+                                  : scene.corner_refinement == "apriltag" ? Refinement::kAprilTag
+                                                                          : options.corner_refinement;
+    switch (refinement) {
+      case MarkerTrackerOptions::CornerRefinement::kNone:
+        impl->params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_NONE;
+        break;
+      case MarkerTrackerOptions::CornerRefinement::kSubpix:
+        impl->params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
+        break;
+      case MarkerTrackerOptions::CornerRefinement::kContour:
+        impl->params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_CONTOUR;
+        break;
+      case MarkerTrackerOptions::CornerRefinement::kAprilTag:
+        impl->params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_APRILTAG;
+        break;
+    }
     impl->params->adaptiveThreshWinSizeMin = options.threshold_window_min_px;
     impl->params->adaptiveThreshWinSizeMax = options.threshold_window_max_px;
     impl->params->adaptiveThreshWinSizeStep = options.threshold_window_step_px;

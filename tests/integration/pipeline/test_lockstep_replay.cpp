@@ -222,9 +222,9 @@ TEST_F(LockstepReplay, GtDepthLaunchFileDropsTheCubesOnTheTrueDepth) {
 // The paper's model-based placement through launch/demo.yaml: the tracker registers the room
 // from its ArUco markers, placement_solver (collision:=model) drops the cubes onto the
 // registered boxes of synthetic_room_models.yaml with FCL, the renderer draws those boxes as
-// phantoms (mode:=model). In the tracker's world every cube rests with its lowest corner on
-// the table top or the book (the distance of the tracked camera from the recorded truth is
-// printed).
+// phantoms (mode:=model). Judged against the recorded truth: the tracked camera is within a
+// centimetre of the true one, and with the true camera poses every cube rests with its lowest
+// corner on the table top or the book.
 TEST_F(LockstepReplay, DemoGraphDropsTheCubesOntoTheRegisteredModels) {
   ASSERT_TRUE(recorded_);
   const std::string out = *dir_ / "model";
@@ -278,17 +278,15 @@ TEST_F(LockstepReplay, DemoGraphDropsTheCubesOntoTheRegisteredModels) {
     EXPECT_EQ(r.status, argraph::PlacementStatus::RESTED) << r.id << " @" << r.stamp;
     ASSERT_TRUE(truth.count(r.stamp)) << "no true camera pose for stamp " << r.stamp;
     ASSERT_TRUE(tracked.count(r.stamp)) << "no tracked camera pose for stamp " << r.stamp;
-    // How far the tracker's registration is from the truth (small markers seen obliquely:
-    // centimetres); the cubes are placed and drawn in the tracker's world.
-    if (r.id == "cube_center") {
-      std::printf("stamp %lld: tracked camera %.1f mm from the true one\n", (long long)r.stamp,
-                  1e3 * (tracked[r.stamp].translation() - truth[r.stamp].translation()).norm());
-    }
+    // The tracker's registration from the room's markers is good to millimetres (1.6 m away).
+    EXPECT_LT((tracked[r.stamp].translation() - truth[r.stamp].translation()).norm(), 0.01)
+        << "stamp " << r.stamp << ": tracked camera at " << tracked[r.stamp].translation().transpose()
+        << ", true " << truth[r.stamp].translation().transpose();
     const double h = size_m.at(r.id) / 2;
     double lowest = 1e9;
     for (int k = 0; k < 8; ++k) {
       const Eigen::Vector3d corner(k & 1 ? h : -h, k & 2 ? h : -h, k & 4 ? h : -h);
-      lowest = std::min(lowest, (tracked[r.stamp] * r.T_camera_object * corner).z());
+      lowest = std::min(lowest, (truth[r.stamp] * r.T_camera_object * corner).z());
     }
     // Table top at 0.76 m, the book's top at 0.80 m; one paper step is a few millimetres.
     const double gap = std::min(std::abs(lowest - 0.76), std::abs(lowest - 0.80));

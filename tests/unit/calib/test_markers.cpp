@@ -78,6 +78,17 @@ TEST(MarkerScene, MissingFieldIsNamed) {
   EXPECT_NE(s.error().message.find("size_m"), std::string::npos) << s.error().message;
 }
 
+TEST(MarkerScene, CornerRefinementIsReadAndCheckedSoIsAnUnknownOne) {
+  auto s = parse_marker_scene("corner_refinement: apriltag\nobjects:\n  - {type: marker, id: 3, size_m: 0.1}\n");
+  ASSERT_TRUE(s) << s.error().message;
+  EXPECT_EQ(s->corner_refinement, "apriltag");
+  auto bad = parse_marker_scene("corner_refinement: sharpest\nobjects:\n  - {type: marker, id: 3, size_m: 0.1}\n");
+  ASSERT_FALSE(bad);
+  EXPECT_NE(bad.error().message.find("corner_refinement 'sharpest': expected none, subpix, contour or apriltag"),
+            std::string::npos)
+      << bad.error().message;
+}
+
 TEST(MarkerScene, UnknownDictionaryIsAnError) {
   auto s = parse_marker_scene("dictionary: DICT_9X9\nobjects:\n  - {type: marker, id: 3, size_m: 0.1}\n");
   ASSERT_FALSE(s);

@@ -172,11 +172,54 @@ TEST(ListDevices, EveryBackendReports) {
 }  // namespace argraph::camera
 
 #include <argraph/camera/synthetic.h>
+#if ARGRAPH_HAVE_CALIB
+#include <argraph/calib/markers.h>
+#endif
 #include <opencv2/aruco.hpp>
 #include <opencv2/calib3d.hpp>
 
 namespace argraph::camera {
 namespace {
+
+#if ARGRAPH_HAVE_CALIB
+// The tracker on the room's own markers (launch/scenes/synthetic_markers.yaml) against the
+// true camera poses, over a stretch of the camera's arc: the camera sits within 1 % of its
+// distance to the markers and 0.5 degrees (with cornerSubPix refinement it was 1.3-5 % and
+// up to 1.7 degrees: its corners fell back to integer pixels).
+TEST(Synthetic, MarkerTrackerFindsTheTrueCameraPoseInTheRoom) {
+  auto src = open_source("synthetic:room");
+  ASSERT_TRUE(src) << src.error().message;
+  auto markers = calib::load_marker_scene(std::string(ARGRAPH_SOURCE_DIR) + "/launch/scenes/synthetic_markers.yaml");
+  ASSERT_TRUE(markers) << markers.error().message;
+  auto tracker = calib::MarkerTracker::create(*markers, (*src)->cameras()[0]);
+  ASSERT_TRUE(tracker) << tracker.error().message;
+  double worst_pct = 0, worst_deg = 0;
+  for (int frame = 0; frame < 12; ++frame) {
+    cv::Mat left;
+    scene::Pose T_wc = scene::Pose::Identity();
+    auto r = (*src)->grab(std::chrono::milliseconds(100), [&](std::span<const FrameView> v) {
+      left = cv::Mat(v[0].height_px, v[0].width_px, CV_8UC3, const_cast<std::uint8_t*>(v[0].data),
+                     v[0].step_bytes).clone();
+      const auto& p = v[0].T_world_camera;
+      T_wc.linear() = Eigen::Quaterniond(p[6], p[3], p[4], p[5]).toRotationMatrix();
+      T_wc.translation() = Eigen::Vector3d(p[0], p[1], p[2]);
+    });
+    ASSERT_TRUE(r) << r.error().message;
+    auto est = tracker->estimate(left);
+    ASSERT_TRUE(est) << "frame " << frame << ": " << est.error().message;
+    const scene::Pose T_wc_est = est->T_camera_world.inverse();
+    const double distance = (T_wc.translation() - Eigen::Vector3d(0, 1.0, 0.76)).norm();
+    const double pct = 100 * (T_wc_est.translation() - T_wc.translation()).norm() / distance;
+    const double deg = Eigen::AngleAxisd(T_wc_est.rotation().transpose() * T_wc.rotation()).angle() * 180 / M_PI;
+    worst_pct = std::max(worst_pct, pct);
+    worst_deg = std::max(worst_deg, deg);
+    EXPECT_LT(pct, 1.0) << "frame " << frame << " rms " << est->rms_px << " px";
+    EXPECT_LT(deg, 0.5) << "frame " << frame;
+  }
+  std::printf("tracker on synthetic:room, 12 frames: worst position error %.3f %% of the distance, "
+              "worst rotation %.3f deg\n", worst_pct, worst_deg);
+}
+#endif
 
 TEST(Synthetic, RoomGivesStereoTrueDepthAndPoses) {
   auto src = open_source("synthetic:room");
@@ -208,7 +251,7 @@ TEST(Synthetic, RoomGivesStereoTrueDepthAndPoses) {
   std::vector<std::vector<cv::Point2f>> corners;
   std::vector<int> ids;
   auto params = cv::aruco::DetectorParameters::create();
-  params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_SUBPIX;
+  params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_APRILTAG;
   cv::aruco::detectMarkers(left, cv::aruco::getPredefinedDictionary(cv::aruco::DICT_6X6_250),
                            corners, ids, params);
   const SyntheticRoom room = SyntheticRoom::make_default();
@@ -231,17 +274,17 @@ TEST(Synthetic, RoomGivesStereoTrueDepthAndPoses) {
       const Eigen::Vector3d pc = T_cw * Eigen::Vector3d(world[c][0], world[c][1], world[c][2]);
       const double u = room.left.fx() * pc.x() / pc.z() + room.left.cx();
       const double v = room.left.fy() * pc.y() / pc.z() + room.left.cy();
-      // Detected corners of small, unfiltered (aliased) markers seen at a grazing angle are
-      // off by a few pixels (the silhouettes of true depth and image agree to a pixel).
-      EXPECT_NEAR(corners[k][c].x, u, 5.0) << "marker " << ids[k] << " corner " << c;
-      EXPECT_NEAR(corners[k][c].y, v, 5.0) << "marker " << ids[k] << " corner " << c;
+      // Small markers seen at a grazing angle: AprilTag-style edge refinement puts corners
+      // within a pixel or two (cornerSubPix is off by up to 3 px here).
+      EXPECT_NEAR(corners[k][c].x, u, 2.0) << "marker " << ids[k] << " corner " << c;
+      EXPECT_NEAR(corners[k][c].y, v, 2.0) << "marker " << ids[k] << " corner " << c;
       err_sum += std::hypot(corners[k][c].x - u, corners[k][c].y - v);
       ++err_n;
       // The true depth at the corner pixel is the corner's depth (the table top).
       EXPECT_NEAR(depth.at<float>(int(std::lround(v)), int(std::lround(u))), pc.z(), 0.02);
     }
   }
-  EXPECT_LT(err_sum / err_n, 3.0);
+  EXPECT_LT(err_sum / err_n, 1.0);
 }
 
 TEST(Synthetic, UnknownSceneIsNamed) {

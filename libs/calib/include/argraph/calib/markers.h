@@ -25,7 +25,8 @@
 //     - {name: cb, type: chessboard, cols: 9, rows: 6, square_m: 0.025,
 //        T_world_object: "0,0,0,0,0,0,1"}
 //     - {name: pointer, type: marker, id: 7, size_m: 0.03, moving: true, tip_m: [0, -0.1, 0]}
-// T_world_object defaults to identity. Marker ids must be unique across the scene. Objects
+// Optional top-level `corner_refinement: none|subpix|contour|apriltag` picks the ArUco corner
+// refinement for this scene. T_world_object defaults to identity. Marker ids must be unique across the scene. Objects
 // with `moving: true` are tracked, not used for the camera pose; `tip_m` is a pointer's tip.
 // Chessboards are static only (they carry no id, so at most one per size and none moving).
 //
@@ -74,6 +75,10 @@ struct MarkerObject {
 struct MarkerScene {
   std::string dictionary = "DICT_6X6_250";
   std::vector<MarkerObject> objects;
+  /// The scene's choice of ArUco corner refinement (`corner_refinement:` in the file: none,
+  /// subpix, contour or apriltag), overriding MarkerTrackerOptions::corner_refinement; empty:
+  /// the options decide. Small or oblique markers fit apriltag best (see there).
+  std::string corner_refinement;
   /// Checks sizes, dictionary name and id uniqueness.
   bool IsValid(std::string* error) const;
 };
@@ -92,8 +97,16 @@ struct MarkerTrackerOptions {
   /// Solver for the pose from all marker/ChArUco corners. Detected markers rarely have
   /// wrong ids, but RANSAC keeps a misdetection from spoiling the pose.
   RegistrationOptions registration;
-  /// Sub-pixel corner refinement of the detector (CORNER_REFINE_SUBPIX).
-  bool subpixel_corners = true;
+  /// Corner refinement of the ArUco detector (a scene file's `corner_refinement:` overrides
+  /// it). kSubpix (cornerSubPix) is accurate on markers of some size but falls back to the
+  /// integer contour corner on small ones; kAprilTag (edge fits of the quad) is the most
+  /// accurate on the synthetic room's small oblique markers: corners 0.62 px from the truth
+  /// (a common ~0.4 px shift, harmless to the pose) against 0.83 px for kContour and 1.38 px
+  /// for kSubpix, camera within 0.11 % and 0.14 deg against 1.3-5 % and 1.7 deg
+  /// (tests/unit/camera, Synthetic.*); on other scenes it can misfit corners badly, so it is
+  /// chosen per scene, not by default.
+  enum class CornerRefinement { kNone, kSubpix, kContour, kAprilTag };
+  CornerRefinement corner_refinement = CornerRefinement::kSubpix;
   /// Adaptive-threshold windows the detector tries (min, max, step; pixels, odd sizes):
   /// OpenCV's defaults 3..23 step 10 run three thresholding passes, robust to marker size and
   /// lighting; one window (e.g. 13..13) is about 3x faster when markers are 30..150 px.
