@@ -60,6 +60,9 @@ void declare_params(node::Params& p) {
       {0, 1000});
   p.declare_double("min_marker_quality", 0.3,
                    "features: marker poses below this quality are not used", {0, 1});
+  p.declare_int("feature_keypoints", track::TrackerOptions{}.max_keypoints,
+                "features: ORB keypoints per image (fewer: faster, a little less accurate)",
+                {10, 100000});
   p.declare_string("feature_index", "hierarchical",
                    "features: FLANN index of the keyframe descriptors: hierarchical (the same "
                    "poses on every run, "
@@ -328,6 +331,7 @@ bool start(node::Node& n) {
   st->hybrid_options.max_keyframes = int(p.get_int("max_keyframes"));
   st->hybrid_options.blend_frames = int(p.get_int("blend_frames"));
   st->hybrid_options.min_marker_quality = p.get_double("min_marker_quality");
+  st->hybrid_options.features.max_keypoints = int(p.get_int("feature_keypoints"));
   const std::string index = p.get_string("feature_index");
   if (index != "hierarchical" && index != "lsh")
     return n.log().error("feature_index '{}': expected hierarchical or lsh", index), false;

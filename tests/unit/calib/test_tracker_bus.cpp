@@ -359,6 +359,25 @@ TEST(TrackerNode, SwitchesFromMarkersToFeaturesWithoutAJump) {
   }
 }
 
+TEST(TrackerNode, FeatureKeypointsOutOfRangeIsANamedError) {
+  // feature_keypoints sets the ORB keypoints of the natural-feature tracker; below 10 the
+  // node must refuse to start and name the parameter and its range.
+  const std::string cmd = "ARGRAPH_GRAPH=test_kp_" + std::to_string(::getpid()) + " " +
+                          std::string(ARGRAPH_BIN_DIR) +
+                          "/tracker --param features=true --param markers=unused.yaml "
+                          "--param feature_keypoints=5 2>&1";
+  FILE* p = ::popen(cmd.c_str(), "r");
+  ASSERT_NE(p, nullptr);
+  std::string out;
+  char buf[256];
+  while (std::fgets(buf, sizeof buf, p)) out += buf;
+  const int status = ::pclose(p);
+  ASSERT_TRUE(WIFEXITED(status)) << out;
+  EXPECT_NE(WEXITSTATUS(status), 0) << out;
+  EXPECT_NE(out.find("feature_keypoints"), std::string::npos) << out;
+  EXPECT_NE(out.find("[10, 100000]"), std::string::npos) << out;
+}
+
 TEST(TrackerNode, ChessboardImagesGiveThePoseOnTfAndTheBoardAsARealObject) {
   // The opencv-doc left images (9x6 chessboard) through the tracker process: the camera from
   // a calibration file, the board as the world; /tf matches the library's pose of each image.

@@ -46,8 +46,12 @@ enum class FeatureIndex {
 enum class PoseSource { kMarker, kFeatures };
 
 struct TrackerOptions {
-  // ORB keypoints per image; 1500 keeps matching at 640x480 well under 33 ms on one core.
-  int max_keypoints = 1500;
+  // ORB keypoints per image (the tracker node's feature_keypoints). bench_hybrid at 640x480
+  // on one core (CPU time, best of 3 on a shared machine): 1000 keypoints 37.9 fps, worst
+  // 0.99 % of the distance travelled; 1100: 35.0, 0.84 %; 1200: 32.2 fps, 0.71 %; 1500:
+  // 26.6 fps, 0.76 % (the hand-over test's bar is 1 %). 1100 keeps a margin on both speed
+  // (1200 is close to 30 fps) and accuracy (1000 is within 1.4 % of the test's bar).
+  int max_keypoints = 1100;
   // Lowe's ratio test on Hamming distances (see stereo::FeatureOptions).
   double ratio = 0.8;
   // RANSAC reprojection threshold, pixels (converted to an angle at the mean focal length).
