@@ -3,16 +3,12 @@
 #include <gtest/gtest.h>
 
 #include <signal.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <fcntl.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
 #include <cstdio>
 #include <fstream>
-#include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
@@ -21,76 +17,25 @@
 #include <argraph/node/node.h>
 #include <argraph/scene/camera_model.h>
 
-extern char** environ;
+#include "../../support/graph_process.h"
 
 namespace {
 
 using namespace std::chrono_literals;
 using namespace argraph;
 
-struct Process {
-  pid_t pid = -1;
-  std::string out_path;
-  Process(std::vector<std::string> args, const std::string& graph, std::string out = "") {
-    out_path = out;
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    std::vector<std::string> env_s;
-    for (char** e = environ; *e; ++e) {
-      if (std::string(*e).rfind("ARGRAPH_GRAPH=", 0) != 0) env_s.emplace_back(*e);
-    }
-    env_s.push_back("ARGRAPH_GRAPH=" + graph);
-    std::vector<char*> envp;
-    for (auto& e : env_s) envp.push_back(e.data());
-    envp.push_back(nullptr);
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    if (!out.empty()) {
-      posix_spawn_file_actions_addopen(&fa, 1, out.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    }
-    if (posix_spawnp(&pid, argv[0], &fa, nullptr, argv.data(), envp.data()) != 0) pid = -1;
-    posix_spawn_file_actions_destroy(&fa);
-  }
-  int wait_exit() {
-    int status = 0;
-    waitpid(pid, &status, 0);
-    pid = -1;
-    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-  }
-  bool alive() const { return pid > 0 && ::kill(pid, 0) == 0 && waitpid(pid, nullptr, WNOHANG) == 0; }
-  void stop(int sig = SIGTERM) {
-    if (pid > 0) {
-      ::kill(pid, sig);
-      wait_exit();
-    }
-  }
-  ~Process() { stop(SIGKILL); }
-  std::string output() const {
-    std::ifstream in(out_path);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-  }
-};
+using Process = test_support::GraphProcess;
 
 std::string grabber() { return std::string(ARGRAPH_BIN_DIR) + "/camera_grabber"; }
 
 std::unique_ptr<node::Node> make_node(const std::string& graph) {
-  node::NodeOptions o;
-  o.name = "test_subscriber";
-  o.graph = graph;
-  o.status_period = 0ms;
-  o.handle_signals = false;
-  auto n = node::Node::create(o);
-  EXPECT_TRUE(n) << n.error().message;
-  return n ? std::move(*n) : nullptr;
+  return test_support::make_test_node(graph, "test_subscriber");
 }
 
 TEST(CameraGrabber, HundredFakeGigEFramesReachASubscriber) {
   const std::string graph = "camgrab" + std::to_string(getpid());
   Process cam({"arv-fake-gv-camera-0.8", "-i", "127.0.0.1", "-s", "GV03"}, graph);
-  ASSERT_GT(cam.pid, 0);
+  ASSERT_GT(cam.pid(), 0);
   std::this_thread::sleep_for(1s);
   auto n = make_node(graph);
   ASSERT_TRUE(n);
@@ -116,7 +61,7 @@ TEST(CameraGrabber, HundredFakeGigEFramesReachASubscriber) {
   Process g({grabber(), "--param", "source=aravis:Aravis-Fake-GV03", "--param",
              "frame_rate_hz=50", "--frames", "100"},
             graph, out);
-  ASSERT_GT(g.pid, 0);
+  ASSERT_GT(g.pid(), 0);
   const auto deadline = std::chrono::steady_clock::now() + 60s;
   while (frames < 100 && std::chrono::steady_clock::now() < deadline) {
     (void)n->spin_once(50ms);
@@ -205,7 +150,7 @@ TEST(CameraGrabber, ReconnectionsLeakNeitherMemoryNorDescriptors) {
   constexpr int kCycles = 12, kWarmup = 2;
   for (int cycle = 0; cycle < kCycles; ++cycle) {
     ASSERT_TRUE(spin_until(frames + 10, 60s)) << "no frames in cycle " << cycle;
-    if (cycle == kWarmup) after_warmup = rss_kb_and_fds(g.pid);
+    if (cycle == kWarmup) after_warmup = rss_kb_and_fds(g.pid());
     cam->stop(SIGKILL);
     std::this_thread::sleep_for(1500ms);  // past the 1 s loss timeout: the grabber reconnects
     ASSERT_TRUE(g.alive()) << "camera_grabber died in cycle " << cycle;
@@ -213,7 +158,7 @@ TEST(CameraGrabber, ReconnectionsLeakNeitherMemoryNorDescriptors) {
     cam = start_camera();
   }
   ASSERT_TRUE(spin_until(frames + 10, 60s));
-  const auto end = rss_kb_and_fds(g.pid);
+  const auto end = rss_kb_and_fds(g.pid());
   g.stop(SIGTERM);
   ASSERT_GT(after_warmup.first, 0);
   std::printf("grabber RSS %ld kB -> %ld kB, fds %d -> %d over %d reconnections\n",

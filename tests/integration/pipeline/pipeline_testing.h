@@ -21,6 +21,8 @@
 #include <argraph/bus/bus.h>
 #include <argraph/node/node.h>
 
+#include "../../support/graph_process.h"
+
 extern char** environ;
 
 namespace argraph::pipeline_testing {
@@ -85,13 +87,7 @@ inline std::unique_ptr<Child> start_fake_camera(const std::string& serial) {
 
 /// A bus node of the test process in `graph` (no status, no signal handlers).
 inline std::unique_ptr<node::Node> make_node(const std::string& graph, const std::string& name) {
-  node::NodeOptions o;
-  o.name = name;
-  o.graph = graph;
-  o.status_period = std::chrono::milliseconds(0);
-  o.handle_signals = false;
-  auto n = node::Node::create(o);
-  return n ? std::move(*n) : nullptr;
+  return test_support::make_test_node(graph, name);
 }
 
 /// Topics of `graph` still on /dev/shm.

@@ -1,9 +1,5 @@
 // occlusion_renderer in bus mode: calibration, scene, depth, /tf and images in; composite,
 // key and mask out.
-#include <signal.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <chrono>
 #include <map>
@@ -19,47 +15,15 @@
 #include <argraph/msgs/SceneObjects_generated.h>
 #include <argraph/node/node.h>
 
-extern char** environ;
+#include "../../support/graph_process.h"
+
 
 namespace {
 
 using namespace std::chrono_literals;
 using namespace argraph;
 
-// The node as a child process on `graph`; killed if the test leaves it running.
-class NodeProcess {
- public:
-  NodeProcess(std::vector<std::string> args, const std::string& graph) {
-    std::vector<std::string> env;
-    for (char** e = environ; *e; ++e)
-      if (std::string(*e).rfind("ARGRAPH_GRAPH=", 0) != 0) env.emplace_back(*e);
-    env.push_back("ARGRAPH_GRAPH=" + graph);
-    std::vector<char*> argv, envp;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    for (auto& e : env) envp.push_back(e.data());
-    envp.push_back(nullptr);
-    if (posix_spawn(&pid_, argv[0], nullptr, nullptr, argv.data(), envp.data()) != 0) pid_ = -1;
-  }
-  ~NodeProcess() {
-    if (pid_ > 0) {
-      ::kill(pid_, SIGKILL);
-      waitpid(pid_, nullptr, 0);
-    }
-  }
-  pid_t pid() const { return pid_; }
-  bool alive() const { return pid_ > 0 && waitpid(pid_, nullptr, WNOHANG) == 0; }
-  int stop() {
-    ::kill(pid_, SIGTERM);
-    int st = 0;
-    waitpid(pid_, &st, 0);
-    pid_ = -1;
-    return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-  }
-
- private:
-  pid_t pid_ = -1;
-};
+using NodeProcess = test_support::GraphProcess;
 
 flatbuffers::Offset<argraph::SceneObject> scene_object(flatbuffers::FlatBufferBuilder& b, const char* id,
                                                        argraph::ObjectRole role, argraph::Vec3 size,
@@ -71,14 +35,9 @@ flatbuffers::Offset<argraph::SceneObject> scene_object(flatbuffers::FlatBufferBu
 
 TEST(OcclusionRendererBus, RendersSceneObjectsHiddenByTheDepthMapAndFollowsTf) {
   const std::string graph = "render_bus_" + std::to_string(::getpid());
-  node::NodeOptions o;
-  o.name = "render_bus_test";
-  o.graph = graph;
-  o.status_period = 0ms;
-  o.handle_signals = false;
-  auto made = node::Node::create(o);
-  ASSERT_TRUE(made) << made.error().message;
-  node::Node& n = **made;
+  auto made = test_support::make_test_node(graph, "render_bus_test");
+  ASSERT_TRUE(made);
+  node::Node& n = *made;
 
   // A 160x120 camera; the wall at 2 m with a 0.6 m face at 1 m in the middle.
   scene::CameraModel cam = scene::CameraModel::pinhole(160, 120, 150, 150, 79.5, 59.5);
@@ -185,14 +144,9 @@ TEST(OcclusionRendererBus, RendersSceneObjectsHiddenByTheDepthMapAndFollowsTf) {
 // takes the latest older one within max_input_age_ms, and no depth map beyond that age.
 TEST(OcclusionRendererBus, MatchesDepthAndTfToTheImageStampWhateverTheirArrivalOrder) {
   const std::string graph = "render_stamp_" + std::to_string(::getpid());
-  node::NodeOptions o;
-  o.name = "render_stamp_test";
-  o.graph = graph;
-  o.status_period = 0ms;
-  o.handle_signals = false;
-  auto made = node::Node::create(o);
-  ASSERT_TRUE(made) << made.error().message;
-  node::Node& n = **made;
+  auto made = test_support::make_test_node(graph, "render_stamp_test");
+  ASSERT_TRUE(made);
+  node::Node& n = *made;
 
   scene::CameraModel cam = scene::CameraModel::pinhole(160, 120, 150, 150, 79.5, 59.5);
   cam.frame_id = "camera_left";
@@ -291,14 +245,9 @@ TEST(OcclusionRendererBus, MatchesDepthAndTfToTheImageStampWhateverTheirArrivalO
 // its stamp comes, and drawn with it (without the wait it would take the older one).
 TEST(OcclusionRendererBus, HoldsAnImageUntilTheDepthMapOfItsStampArrives) {
   const std::string graph = "render_wait_" + std::to_string(::getpid());
-  node::NodeOptions o;
-  o.name = "render_wait_test";
-  o.graph = graph;
-  o.status_period = 0ms;
-  o.handle_signals = false;
-  auto made = node::Node::create(o);
-  ASSERT_TRUE(made) << made.error().message;
-  node::Node& n = **made;
+  auto made = test_support::make_test_node(graph, "render_wait_test");
+  ASSERT_TRUE(made);
+  node::Node& n = *made;
   scene::CameraModel cam = scene::CameraModel::pinhole(160, 120, 150, 150, 79.5, 59.5);
   cam.frame_id = "camera_left";
   const cv::Mat near_wall(120, 160, CV_32FC1, cv::Scalar(1.0));  // hides the cube
@@ -370,14 +319,9 @@ TEST(OcclusionRendererBus, HoldsAnImageUntilTheDepthMapOfItsStampArrives) {
 // object.
 TEST(OcclusionRendererBus, DrawsInTheGeometryOfADistortedCalibration) {
   const std::string graph = "render_dist_" + std::to_string(::getpid());
-  node::NodeOptions o;
-  o.name = "render_dist_test";
-  o.graph = graph;
-  o.status_period = 0ms;
-  o.handle_signals = false;
-  auto made = node::Node::create(o);
-  ASSERT_TRUE(made) << made.error().message;
-  node::Node& n = **made;
+  auto made = test_support::make_test_node(graph, "render_dist_test");
+  ASSERT_TRUE(made);
+  node::Node& n = *made;
   scene::CameraModel cam = scene::CameraModel::pinhole(160, 120, 150, 150, 79.5, 59.5);
   cam.frame_id = "camera_left";
   cam.D = {-0.27, 0.05, 0, 0, 0};

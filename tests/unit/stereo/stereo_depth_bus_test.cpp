@@ -1,8 +1,4 @@
 // nodes/stereo_depth in bus mode: calibration and image pairs in, depth and mesh out.
-#include <signal.h>
-#include <spawn.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include <chrono>
 #include <cmath>
@@ -16,47 +12,17 @@
 #include <argraph/msgs/DepthMesh_generated.h>
 #include <argraph/node/node.h>
 
+#include "../../support/graph_process.h"
+
 #include "synthetic.h"
 
-extern char** environ;
 
 namespace argraph::stereo {
 namespace {
 
 using namespace std::chrono_literals;
 
-// A child process on graph `graph`, killed when the object goes.
-struct Child {
-  pid_t pid = -1;
-  Child(std::vector<std::string> args, const std::string& graph) {
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    std::vector<std::string> env;
-    for (char** e = environ; *e; ++e)
-      if (std::string(*e).rfind("ARGRAPH_GRAPH=", 0) != 0) env.emplace_back(*e);
-    env.push_back("ARGRAPH_GRAPH=" + graph);
-    std::vector<char*> envp;
-    for (auto& e : env) envp.push_back(e.data());
-    envp.push_back(nullptr);
-    if (posix_spawn(&pid, argv[0], nullptr, nullptr, argv.data(), envp.data()) != 0) pid = -1;
-  }
-  bool alive() const { return pid > 0 && waitpid(pid, nullptr, WNOHANG) == 0; }
-  int stop() {
-    if (pid <= 0) return -1;
-    ::kill(pid, SIGTERM);
-    int st = 0;
-    waitpid(pid, &st, 0);
-    pid = -1;
-    return WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-  }
-  ~Child() {
-    if (pid > 0) {
-      ::kill(pid, SIGKILL);
-      waitpid(pid, nullptr, 0);
-    }
-  }
-};
+using Child = test_support::GraphProcess;
 
 scene::CameraModel rectified(bool right) {
   scene::CameraModel c = scene::CameraModel::pinhole(320, 240, 500, 500, 160, 120);
@@ -67,14 +33,9 @@ scene::CameraModel rectified(bool right) {
 
 TEST(StereoDepthBus, PairsBecomeDepthAndMeshWithTheCaptureStamp) {
   const std::string graph = "stereo_bus_" + std::to_string(::getpid());
-  node::NodeOptions o;
-  o.name = "stereo_depth_test";
-  o.graph = graph;
-  o.status_period = 0ms;
-  o.handle_signals = false;
-  auto made = node::Node::create(o);
-  ASSERT_TRUE(made) << made.error().message;
-  node::Node& n = **made;
+  auto made = test_support::make_test_node(graph, "stereo_depth_test");
+  ASSERT_TRUE(made);
+  node::Node& n = *made;
 
   bus::TopicOptions latched;
   latched.history_depth = 1;
@@ -134,7 +95,7 @@ TEST(StereoDepthBus, PairsBecomeDepthAndMeshWithTheCaptureStamp) {
   Child child({std::string(ARGRAPH_BIN_DIR) + "/stereo_depth", "--param", "num_disparities=32",
                "--param", "mesh_triangles=500"},
               graph);
-  ASSERT_GT(child.pid, 0);
+  ASSERT_GT(child.pid(), 0);
 
   const auto p = testing::layered_pair({320, 240}, cv::Rect(120, 70, 100, 90), 6, 18);
   auto publish_pair = [&](std::int64_t stamp, const cv::Mat& l, const cv::Mat& r) {
