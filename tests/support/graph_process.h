@@ -75,14 +75,17 @@ class GraphProcess {
   std::string stdout_path_;
 };
 
-/// A node of the test itself on `graph`: no status messages, no signal handlers. Null (and the
-/// reason on stderr) when it cannot be made.
-inline std::unique_ptr<node::Node> make_test_node(const std::string& graph, const std::string& name) {
+/// A node of the test itself on `graph`: no status messages, no signal handlers; log_level as
+/// NodeOptions (empty: the environment's). Null (and the reason on stderr) when it cannot be
+/// made.
+inline std::unique_ptr<node::Node> make_test_node(const std::string& graph, const std::string& name,
+                                                  const std::string& log_level = "") {
   node::NodeOptions o;
   o.name = name;
   o.graph = graph;
   o.status_period = std::chrono::milliseconds(0);
   o.handle_signals = false;
+  o.log_level = log_level;
   auto n = node::Node::create(o);
   if (!n) std::fprintf(stderr, "test node %s on %s: %s\n", name.c_str(), graph.c_str(), n.error().message.c_str());
   return n ? std::move(*n) : nullptr;

@@ -3,7 +3,6 @@
 #include <gtest/gtest.h>
 
 #include <signal.h>
-#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -16,32 +15,16 @@
 #include <argraph/msgs/Clock_generated.h>
 #include <argraph/node/node.h>
 
+#include "../../support/graph_process.h"
+
 #include "synthetic_points.h"
 
-extern char** environ;
 
 namespace argraph::calib {
 namespace {
 
 using namespace std::chrono_literals;
 
-pid_t spawn_calibrator(const std::string& graph, std::vector<std::string> args) {
-  std::string exe = std::string(ARGRAPH_BIN_DIR) + "/calibrator";
-  args.insert(args.begin(), {exe, "node"});
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  std::vector<std::string> env_s;
-  for (char** e = environ; *e; ++e)
-    if (std::string(*e).rfind("ARGRAPH_GRAPH=", 0) != 0) env_s.emplace_back(*e);
-  env_s.push_back("ARGRAPH_GRAPH=" + graph);
-  std::vector<char*> envp;
-  for (auto& e : env_s) envp.push_back(e.data());
-  envp.push_back(nullptr);
-  pid_t pid = -1;
-  if (posix_spawn(&pid, exe.c_str(), nullptr, nullptr, argv.data(), envp.data()) != 0) return -1;
-  return pid;
-}
 
 TEST(CalibratorNode, TriggeredCollectionPublishesTheCalibrationLatched) {
   const std::string graph = "calibnode" + std::to_string(getpid());
@@ -63,18 +46,14 @@ TEST(CalibratorNode, TriggeredCollectionPublishesTheCalibrationLatched) {
     ASSERT_TRUE(img) << img.error().message;
     images.push_back(*img);
   }
-  const pid_t pid = spawn_calibrator(graph, {"--param", "board=charuco:5x7:0.04:0.02", "--param", "trigger=/calibrator/start",
-                                             "--param", "views=8", "--param", "min_interval_ms=0"});
-  ASSERT_GT(pid, 0);
-  node::NodeOptions no;
-  no.name = "calibrator_test";
-  no.graph = graph;
-  no.status_period = 0ms;
-  no.handle_signals = false;
-  no.log_level = "off";
-  auto made = node::Node::create(no);
-  ASSERT_TRUE(made) << made.error().message;
-  node::Node& n = **made;
+  test_support::GraphProcess calibrator(
+      {std::string(ARGRAPH_BIN_DIR) + "/calibrator", "node", "--param", "board=charuco:5x7:0.04:0.02", "--param",
+       "trigger=/calibrator/start", "--param", "views=8", "--param", "min_interval_ms=0"},
+      graph);
+  ASSERT_GT(calibrator.pid(), 0);
+  auto made = test_support::make_test_node(graph, "calibrator_test", "off");
+  ASSERT_TRUE(made);
+  node::Node& n = *made;
   bus::TopicOptions big;
   big.slot_bytes = images[0].total() + (64 << 10);
   auto image_pub = n.advertise<foxglove::RawImage>("/camera/left/image", big);
@@ -111,9 +90,7 @@ TEST(CalibratorNode, TriggeredCollectionPublishesTheCalibrationLatched) {
     }
     (void)n.spin_once(20ms);
   }
-  ::kill(pid, SIGTERM);
-  int status = 0;
-  waitpid(pid, &status, 0);
+  calibrator.stop(SIGTERM);
   ASSERT_TRUE(got.has_value()) << "no calibration published";
   EXPECT_NEAR(got->fx(), 600, 6);
   EXPECT_NEAR(got->fy(), 600, 6);

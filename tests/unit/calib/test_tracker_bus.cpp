@@ -3,7 +3,6 @@
 #include <gtest/gtest.h>
 
 #include <signal.h>
-#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -26,40 +25,26 @@
 #include <argraph/msgs/types.h>
 #include <argraph/node/node.h>
 
+#include "../../support/graph_process.h"
+
 #include "../track/hybrid_sequence.h"
 #include "synthetic_points.h"
 #include "test_data.h"
 
-extern char** environ;
 
 namespace argraph::calib {
 namespace {
 
 using namespace std::chrono_literals;
 
-struct Child {
-  pid_t pid = -1;
-  Child(const std::string& graph, std::vector<std::string> args) {
-    std::string exe = std::string(ARGRAPH_BIN_DIR) + "/tracker";
-    args.insert(args.begin(), exe);
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    std::vector<std::string> env_s;
-    for (char** e = environ; *e; ++e)
-      if (std::string(*e).rfind("ARGRAPH_GRAPH=", 0) != 0) env_s.emplace_back(*e);
-    env_s.push_back("ARGRAPH_GRAPH=" + graph);
-    std::vector<char*> envp;
-    for (auto& e : env_s) envp.push_back(e.data());
-    envp.push_back(nullptr);
-    if (posix_spawn(&pid, exe.c_str(), nullptr, nullptr, argv.data(), envp.data()) != 0) pid = -1;
-  }
-  ~Child() {
-    if (pid > 0) {
-      ::kill(pid, SIGTERM);
-      int status = 0;
-      waitpid(pid, &status, 0);
-    }
+// The tracker node on `graph`, stopped with SIGTERM at the end of the test.
+struct Child : test_support::GraphProcess {
+  Child(const std::string& graph, std::vector<std::string> args)
+      : GraphProcess(with_exe(std::move(args)), graph) {}
+  ~Child() { stop(SIGTERM); }
+  static std::vector<std::string> with_exe(std::vector<std::string> args) {
+    args.insert(args.begin(), std::string(ARGRAPH_BIN_DIR) + "/tracker");
+    return args;
   }
 };
 
@@ -80,16 +65,10 @@ TEST(TrackerNode, ImagesOfAKnownBoardGiveItsPoseOnTf) {
   ASSERT_TRUE(img) << img.error().message;
 
   Child tracker(graph, {"--param", "markers=" + scene_path.string(), "--param", "camera_frame=cam"});
-  ASSERT_GT(tracker.pid, 0);
-  node::NodeOptions no;
-  no.name = "tracker_test";
-  no.graph = graph;
-  no.status_period = 0ms;
-  no.handle_signals = false;
-  no.log_level = "off";
-  auto made = node::Node::create(no);
-  ASSERT_TRUE(made) << made.error().message;
-  node::Node& n = **made;
+  ASSERT_GT(tracker.pid(), 0);
+  auto made = test_support::make_test_node(graph, "tracker_test", "off");
+  ASSERT_TRUE(made);
+  node::Node& n = *made;
   bus::TopicOptions big;
   big.slot_bytes = img->total() + (64 << 10);
   auto image_pub = n.advertise<foxglove::RawImage>("/camera/left/image", big);
@@ -149,15 +128,9 @@ TEST(TrackerNode, ReplaysAnExternalTrackerRecordingOnTf) {
     f << "stamp_ns,child_frame,x,y,z,qx,qy,qz,qw\n";
     for (int i = 0; i < 10; ++i) f << 1000000000LL + i * 50000000LL << ",pointer," << 0.01 * i << ",0,0.5,0,0,0,1\n";
   }
-  node::NodeOptions no;
-  no.name = "tracker_ext_test";
-  no.graph = graph;
-  no.status_period = 0ms;
-  no.handle_signals = false;
-  no.log_level = "off";
-  auto made = node::Node::create(no);
-  ASSERT_TRUE(made) << made.error().message;
-  node::Node& n = **made;
+  auto made = test_support::make_test_node(graph, "tracker_ext_test", "off");
+  ASSERT_TRUE(made);
+  node::Node& n = *made;
   std::vector<double> xs;
   std::vector<std::int64_t> stamps;
   auto tf_sub = n.subscribe<foxglove::FrameTransforms>("/tf", [&](const foxglove::FrameTransforms& m, const bus::Sample& s) {
@@ -169,7 +142,7 @@ TEST(TrackerNode, ReplaysAnExternalTrackerRecordingOnTf) {
   });
   ASSERT_TRUE(tf_sub);
   Child tracker(graph, {"--param", "external_poses=" + csv.string()});
-  ASSERT_GT(tracker.pid, 0);
+  ASSERT_GT(tracker.pid(), 0);
   const auto deadline = std::chrono::steady_clock::now() + 20s;
   while (std::chrono::steady_clock::now() < deadline && xs.size() < 10) (void)n.spin_once(20ms);
   std::filesystem::remove(csv);
@@ -209,15 +182,9 @@ TEST(TrackerNode, ReplaysAnMcapRecordingOfAnExternalTrackerOnTf) {
     }
     ASSERT_TRUE(w->close());
   }
-  node::NodeOptions no;
-  no.name = "tracker_mcap_test";
-  no.graph = graph;
-  no.status_period = 0ms;
-  no.handle_signals = false;
-  no.log_level = "off";
-  auto made = node::Node::create(no);
-  ASSERT_TRUE(made) << made.error().message;
-  node::Node& n = **made;
+  auto made = test_support::make_test_node(graph, "tracker_mcap_test", "off");
+  ASSERT_TRUE(made);
+  node::Node& n = *made;
   std::vector<double> xs;
   std::vector<std::int64_t> stamps;
   std::string parent;
@@ -233,7 +200,7 @@ TEST(TrackerNode, ReplaysAnMcapRecordingOfAnExternalTrackerOnTf) {
   ASSERT_TRUE(tf_sub);
   Child tracker(graph, {"--param", "external_poses=" + path.string(), "--param",
                         "external_topic=/magnetic/tf"});
-  ASSERT_GT(tracker.pid, 0);
+  ASSERT_GT(tracker.pid(), 0);
   const auto deadline = std::chrono::steady_clock::now() + 20s;
   while (std::chrono::steady_clock::now() < deadline && xs.size() < 12) (void)n.spin_once(20ms);
   std::filesystem::remove(path);
@@ -264,16 +231,10 @@ TEST(TrackerNode, SwitchesFromMarkersToFeaturesWithoutAJump) {
   }
   Child tracker(graph, {"--param", "markers=" + scene_path.string(), "--param", "features=true",
                         "--param", "camera_frame=cam"});
-  ASSERT_GT(tracker.pid, 0);
-  node::NodeOptions no;
-  no.name = "tracker_feat_test";
-  no.graph = graph;
-  no.status_period = 0ms;
-  no.handle_signals = false;
-  no.log_level = "off";
-  auto made = node::Node::create(no);
-  ASSERT_TRUE(made) << made.error().message;
-  node::Node& n = **made;
+  ASSERT_GT(tracker.pid(), 0);
+  auto made = test_support::make_test_node(graph, "tracker_feat_test", "off");
+  ASSERT_TRUE(made);
+  node::Node& n = *made;
   bus::TopicOptions big;
   big.slot_bytes = 640 * 480 * 4 + (64 << 10);
   auto image_pub = n.advertise<foxglove::RawImage>("/camera/left/image", big);
@@ -401,16 +362,10 @@ TEST(TrackerNode, ChessboardImagesGiveThePoseOnTfAndTheBoardAsARealObject) {
   Child tracker(graph, {"--param", "markers=" + scene_path.string(), "--param",
                         "calibration=" + cal_path.string(), "--param", "publish_objects=true",
                         "--param", "camera_frame=cam"});
-  ASSERT_GT(tracker.pid, 0);
-  node::NodeOptions no;
-  no.name = "tracker_cb_test";
-  no.graph = graph;
-  no.status_period = 0ms;
-  no.handle_signals = false;
-  no.log_level = "off";
-  auto made = node::Node::create(no);
-  ASSERT_TRUE(made) << made.error().message;
-  node::Node& n = **made;
+  ASSERT_GT(tracker.pid(), 0);
+  auto made = test_support::make_test_node(graph, "tracker_cb_test", "off");
+  ASSERT_TRUE(made);
+  node::Node& n = *made;
   bus::TopicOptions big;
   big.slot_bytes = 640 * 480 + (64 << 10);
   auto image_pub = n.advertise<foxglove::RawImage>("/camera/left/image", big);

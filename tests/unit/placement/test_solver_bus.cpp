@@ -3,7 +3,6 @@
 #include <gtest/gtest.h>
 
 #include <signal.h>
-#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -18,9 +17,10 @@
 #include <argraph/msgs/PlacementResult_generated.h>
 #include <argraph/node/node.h>
 
+#include "../../support/graph_process.h"
+
 #include "scenes.h"
 
-extern char** environ;
 
 namespace argraph::placement {
 namespace {
@@ -28,43 +28,20 @@ namespace {
 using namespace std::chrono_literals;
 using namespace testing;
 
-struct Child {
-  pid_t pid = -1;
-  Child(const std::string& graph) {
-    std::string exe = std::string(ARGRAPH_BIN_DIR) + "/placement_solver";
-    std::vector<char*> argv{exe.data(), nullptr};
-    std::vector<std::string> env_s;
-    for (char** e = environ; *e; ++e) {
-      if (std::string(*e).rfind("ARGRAPH_GRAPH=", 0) != 0) env_s.emplace_back(*e);
-    }
-    env_s.push_back("ARGRAPH_GRAPH=" + graph);
-    std::vector<char*> envp;
-    for (auto& e : env_s) envp.push_back(e.data());
-    envp.push_back(nullptr);
-    if (posix_spawn(&pid, exe.c_str(), nullptr, nullptr, argv.data(), envp.data()) != 0) pid = -1;
-  }
-  ~Child() {
-    if (pid > 0) {
-      ::kill(pid, SIGTERM);
-      int status = 0;
-      waitpid(pid, &status, 0);
-    }
-  }
+// placement_solver on `graph`, stopped with SIGTERM at the end of the test.
+struct Child : test_support::GraphProcess {
+  explicit Child(const std::string& graph)
+      : GraphProcess({std::string(ARGRAPH_BIN_DIR) + "/placement_solver"}, graph) {}
+  ~Child() { stop(SIGTERM); }
 };
 
 TEST(PlacementSolverBus, RequestOnTheBusGetsARestPoseResultAndATransform) {
   const std::string graph = "placebus" + std::to_string(getpid());
   Child solver(graph);
-  ASSERT_GT(solver.pid, 0);
-  node::NodeOptions no;
-  no.name = "placement_test";
-  no.graph = graph;
-  no.status_period = 0ms;
-  no.handle_signals = false;
-  no.log_level = "off";
-  auto made = node::Node::create(no);
-  ASSERT_TRUE(made) << made.error().message;
-  node::Node& n = **made;
+  ASSERT_GT(solver.pid(), 0);
+  auto made = test_support::make_test_node(graph, "placement_test", "off");
+  ASSERT_TRUE(made);
+  node::Node& n = *made;
 
   const Pinhole cam = test_camera();
   const double pitch = deg(45);
