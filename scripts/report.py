@@ -222,8 +222,8 @@ def main():
         summary["runs"][f"{session}/{mode}"] = run_summary(run_dir.rstrip("/"), truths.get(session, []), fx, b)
     json.dump(summary, open(f"{out}/summary.json", "w"), indent=2)
 
-    first = lambda pattern: (sorted(glob.glob(pattern)) or [None])[0]
     first_n = lambda pattern, k: (sorted(glob.glob(pattern))[k:k + 1] or [None])[0]
+    first = lambda pattern: first_n(pattern, 0)
     figure8(out, [
         ("occlusion, model-based: registered chessboard phantom", f"{out}/figures/fig5_model_based.png"),
         ("occlusion, depth-based: Z-buffer from stereo depth", first(f"{out}/motorcycle/zbuffer/render_composite_*.png")),

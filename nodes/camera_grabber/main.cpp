@@ -108,12 +108,9 @@ int main(int argc, char** argv) {
   for (int v = 0; v < std::min((*source)->views(), 2); ++v) {
     if (calib[v].empty() && !stereo_file && std::size_t(v) >= known.size()) continue;
     Result<scene::CameraModel, scene::CalibError> model =
-        calib[v].empty() && !stereo_file ? known[v] : scene::CameraModel{};
-    if (stereo_file && (v == 0 || calib[1].empty())) {
-      model = v == 0 ? stereo_file->left : stereo_file->right;
-    } else if (!calib[v].empty()) {
-      model = scene::read_camera_model(calib[v]);
-    }
+        stereo_file && (v == 0 || calib[1].empty()) ? (v == 0 ? stereo_file->left : stereo_file->right)
+        : calib[v].empty()                          ? known[v]
+                                                    : scene::read_camera_model(calib[v]);
     if (!model) return n.log().error("{}", model.error().message), 1;
     if (!out.publish_calibration(v, *model)) return 1;
   }

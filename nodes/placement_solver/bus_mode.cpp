@@ -103,7 +103,7 @@ class PlacementNode {
     auto depth = n_.subscribe<foxglove::RawImage>(
         "/stereo/depth", [this](const foxglove::RawImage& m, const bus::Sample& s) { on_depth(m, s); });
     auto request = n_.subscribe<argraph::PlacementRequest>(
-        "/placement/request", [this](const argraph::PlacementRequest& m, const bus::Sample&) { on_request(m); });
+        "/placement/request", [this](const argraph::PlacementRequest& m, const bus::Sample& s) { on_request(m, s); });
     for (auto* r : {&objects, &depth, &request}) {
       if (!*r) return n_.log().error("{}", r->error().message), false;
     }
@@ -175,10 +175,9 @@ class PlacementNode {
 
   // T_camera_real of every real object for a frame; nullopt when a pose in another frame has
   // no camera pose of that stamp yet (`exact`), or none at all.
-  std::optional<std::vector<std::pair<std::string, scene::Pose>>> real_poses(std::int64_t stamp,
-                                                                               bool exact,
-                                                                               std::string* why) {
-    std::vector<std::pair<std::string, scene::Pose>> out;
+  using RealPoses = std::vector<std::pair<std::string, scene::Pose>>;  // T_camera_real by id
+  std::optional<RealPoses> real_poses(std::int64_t stamp, bool exact, std::string* why) {
+    RealPoses out;
     for (const auto& [id, mesh] : real_meshes_) {
       const SceneEntry& e = scene_.at(id);
       if (e.parent_frame.empty() || e.parent_frame == depth_frame_) {
@@ -213,12 +212,12 @@ class PlacementNode {
       const auto& [stamp, bytes] = pending_.front();
       std::string why;
       const bool last_resort = force && pending_.size() > max_pending_;
-      if (!real_poses(stamp, !last_resort, &why)) {
+      auto reals = real_poses(stamp, !last_resort, &why);
+      if (!reals) {
         if (!last_resort) return;
         n_.log().warn("placement for stamp {}: {}; using the latest earlier camera pose", stamp, why);
       }
-      const auto request = flatbuffers::GetRoot<argraph::PlacementRequest>(bytes.data());
-      place(*request, !last_resort);
+      place(*flatbuffers::GetRoot<argraph::PlacementRequest>(bytes.data()), reals, why);
       pending_.pop_front();
     }
   }
@@ -254,34 +253,21 @@ class PlacementNode {
     return *p;
   }
 
-  void on_request(const argraph::PlacementRequest& r) {
-    const std::string id = r.object_id() ? r.object_id()->str() : "";
-    if (collision_ != Collision::kDepth && r.action() == argraph::PlacementAction::DROP) {
-      // A drop against registered models needs the camera pose of the request's frame.
-      std::string why;
-      const std::int64_t stamp = std::int64_t(r.stamp_ns());
-      if (!pending_.empty() || !real_poses(stamp, true, &why)) {
-        flatbuffers::FlatBufferBuilder b;
-        b.Finish(copy_request(b, r));
-        pending_.emplace_back(stamp, std::vector<std::uint8_t>(b.GetBufferPointer(),
-                                                              b.GetBufferPointer() + b.GetSize()));
-        serve_pending(true);
-        return;
-      }
-    }
-    place(r, true);
+  void on_request(const argraph::PlacementRequest& r, const bus::Sample& sample) {
+    if (collision_ == Collision::kDepth || r.action() != argraph::PlacementAction::DROP) return place(r, {}, "");
+    // A drop against registered models needs the camera pose of the request's frame: it
+    // waits (a copy of the verified message) when that pose has not come yet.
+    std::string why;
+    const std::int64_t stamp = std::int64_t(r.stamp_ns());
+    auto reals = pending_.empty() ? real_poses(stamp, true, &why) : std::nullopt;
+    if (reals) return place(r, reals, why);
+    const auto* bytes = reinterpret_cast<const std::uint8_t*>(sample.data().data());
+    pending_.emplace_back(stamp, std::vector<std::uint8_t>(bytes, bytes + sample.data().size()));
+    serve_pending(true);
   }
 
-  static flatbuffers::Offset<argraph::PlacementRequest> copy_request(flatbuffers::FlatBufferBuilder& b,
-                                                                     const argraph::PlacementRequest& r) {
-    const argraph::Vec3 zero(0, 0, 0);
-    return argraph::CreatePlacementRequestDirect(
-        b, r.stamp_ns(), r.object_id() ? r.object_id()->c_str() : "", r.box_size() ? r.box_size() : &zero,
-        r.model_uri() ? r.model_uri()->c_str() : "", r.start(), r.action(), r.motion(), r.gravity_frame(),
-        r.gravity(), r.mode(), r.points(), r.max_steps());
-  }
-
-  void place(const argraph::PlacementRequest& r, bool exact_pose) {
+  // `reals`: the real objects' poses for a drop against models (nullopt: none, for `why`).
+  void place(const argraph::PlacementRequest& r, const std::optional<RealPoses>& reals, const std::string& why) {
     const std::string id = r.object_id() ? r.object_id()->str() : "";
     request_stamp_ns_ = r.stamp_ns() ? std::int64_t(r.stamp_ns()) : depth_stamp_ns_;
     const bool need_depth = collision_ != Collision::kModel || r.action() == argraph::PlacementAction::MOVE;
@@ -316,8 +302,6 @@ class PlacementNode {
     } else if (collision_ == Collision::kDepth) {
       s = pl::drop_on_depth(*collider_, *points, start, o);
     } else {
-      std::string why;
-      auto reals = real_poses(request_stamp_ns_, exact_pose, &why);
       if (!reals) return invalid(id, why);
       auto models = pl::ModelCollider::create(mesh);
       if (!models) return invalid(id, "model collider: " + models.error().message);
