@@ -1,12 +1,17 @@
 // bench_bag: recording and replay figures, one JSON object per line.
-//   bag_raw_write      sequential write(2) of the frames to a file in the same folder (the floor)
 //   bag_record         McapWriter throughput for 921,600 B frames (none / lz4 / zstd), next to
-//                      the raw write speed measured just before in the same run
+//                      the raw sequential write speed of the same disk measured just before
+//                      in the same run ("target":"disk": done when fdatasync returns; the raw
+//                      floor is the better of write + fdatasync and streaming write-back), and
+//                      the same into the page cache ("target":"page_cache": done at close)
 //   bag_record_bus     the same frames published on the bus (reliable) and recorded by the
 //                      Recorder core in another thread (lz4)
-//   bag_replay_jitter  Player at 30 Hz: |actual - recorded| inter-arrival at a subscriber, for
-//                      spin_before 200 us (the default) and 1 ms, and with
-//                      SCHED_FIFO; player_cpu_pct = CPU time of the replay thread / wall time
+//   timer_wakeup_floor the platform's own lateness of a 30 Hz absolute clock_nanosleep, for a
+//                      normal and a SCHED_FIFO thread (the floor the player sits on)
+//   bag_replay_jitter  Player at 30 Hz: |actual - recorded| inter-arrival at a subscriber, with
+//                      the player's defaults (SCHED_FIFO 10 where permitted) for spin_before
+//                      200 us (the default) and 1 ms, with normal scheduling, and with the
+//                      subscriber SCHED_FIFO too; player_cpu_pct = replay thread CPU / wall
 //   bag_lockstep       lockstep replay rate through player -> relay -> relay -> relay -> recorder
 //                      (real processes, nodes/relay) and whether 3 replays gave identical outputs
 // Record rows are the best of 3 interleaved runs of raw and MCAP writes (shared machine).
@@ -14,12 +19,15 @@
 // resized to 640 x 480 RGB8 ("frames_from":"vtest.avi"); without opencv-doc, synthetic
 // gradient frames with sensor noise ("frames_from":"synthetic", said in every row).
 // Usage: bench_bag [--dir DIR] [--frames N] [--quick] [--only record,bus,jitter,lockstep]
-//        [--writer-threads N] [--spin-us 200,1000]   (DIR default: /tmp)
+//        [--writer-threads N] [--writeback-mib N] [--spin-us 200,1000]
+//        (--writeback-mib: the disk rows' WriterOptions::writeback_bytes, 0 = the kernel's)   (DIR
+//        default: /tmp)
 #include <fcntl.h>
 #include <pthread.h>
 #include <sched.h>
 #include <signal.h>
 #include <spawn.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -89,24 +97,63 @@ std::vector<std::vector<std::uint8_t>> video_frames(const std::string& path, int
 
 const char* g_frames_from = "synthetic";
 
+// Where a write counts as done: in the page cache (close), or on the disk (fdatasync before
+// close; "streaming" also hands every 16 MiB to write-back as it goes, as the recorder does).
+enum class Target { kPageCache, kDisk, kDiskStreaming };
+
+void sync_or_die(int fd, const std::string& path) {
+  if (::fdatasync(fd) != 0) {
+    std::fprintf(stderr, "bench_bag: fdatasync %s: %s\n", path.c_str(), std::strerror(errno));
+    std::exit(1);
+  }
+}
+
 double raw_write_mb_s(const std::string& path, const std::vector<std::vector<std::uint8_t>>& frames,
-                      int n) {
+                      int n, Target target = Target::kPageCache) {
   const std::int64_t t0 = steady_now_ns();
   const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) return 0;
+  if (fd < 0) {
+    std::fprintf(stderr, "bench_bag: cannot create %s: %s\n", path.c_str(), std::strerror(errno));
+    std::exit(1);
+  }
+  std::uint64_t written = 0, handed = 0, prev = 0;
   for (int i = 0; i < n; ++i) {
     const auto& f = frames[std::size_t(i) % frames.size()];
     std::size_t off = 0;
     while (off < f.size()) {
       const ssize_t w = ::write(fd, f.data() + off, f.size() - off);
-      if (w <= 0) break;
+      if (w <= 0) {
+        std::fprintf(stderr, "bench_bag: write %s: %s\n", path.c_str(), std::strerror(errno));
+        std::exit(1);
+      }
       off += std::size_t(w);
+      written += std::uint64_t(w);
+    }
+    if (target == Target::kDiskStreaming && written - handed >= (16u << 20)) {
+      (void)::sync_file_range(fd, off_t(handed), off_t(written - handed), SYNC_FILE_RANGE_WRITE);
+      if (handed > prev) {
+        (void)::sync_file_range(
+            fd, off_t(prev), off_t(handed - prev),
+            SYNC_FILE_RANGE_WAIT_BEFORE | SYNC_FILE_RANGE_WRITE | SYNC_FILE_RANGE_WAIT_AFTER);
+        (void)::posix_fadvise(fd, off_t(prev), off_t(handed - prev), POSIX_FADV_DONTNEED);
+      }
+      prev = handed;
+      handed = written;
     }
   }
+  if (target != Target::kPageCache) sync_or_die(fd, path);
   ::close(fd);
   const double s = double(steady_now_ns() - t0) * 1e-9;
   fs::remove(path);
   return double(n) * double(kFrameBytes) / 1e6 / s;
+}
+
+// The disk's raw sequential write speed: the better of a plain write + fdatasync and the
+// streaming write-back pattern.
+double raw_disk_mb_s(const std::string& path, const std::vector<std::vector<std::uint8_t>>& frames,
+                     int n) {
+  return std::max(raw_write_mb_s(path, frames, n, Target::kDisk),
+                  raw_write_mb_s(path, frames, n, Target::kDiskStreaming));
 }
 
 struct RecordResult {
@@ -121,11 +168,17 @@ double process_cpu_s() {
 }
 
 int g_writer_threads = 0;  // WriterOptions::writer_threads (0: the writer's default)
+std::uint64_t g_writeback_bytes = bag::RecorderOptions{}.writer.writeback_bytes;
 
 RecordResult mcap_write(const std::string& path,
                         const std::vector<std::vector<std::uint8_t>>& frames, int n,
-                        bag::Compression c, bool thread, int level = 0) {
+                        bag::Compression c, bool thread, int level = 0,
+                        Target target = Target::kPageCache) {
   bag::WriterOptions o;
+  if (target != Target::kPageCache) {  // as the recorder writes
+    o.writeback_bytes = g_writeback_bytes;
+    o.sync_on_close = true;
+  }
   o.compression = c;
   o.compression_level = level;
   o.background_thread = thread;
@@ -133,13 +186,19 @@ RecordResult mcap_write(const std::string& path,
   const double cpu0 = process_cpu_s();
   const std::int64_t t0 = steady_now_ns();
   auto w = bag::McapWriter::open(path, o);
-  if (!w) return {};
+  if (!w) {
+    std::fprintf(stderr, "bench_bag: %s\n", w.error().message.c_str());
+    std::exit(1);
+  }
   auto ch = w->add_channel("/camera/left/image", "flatbuffer", 0, {});
   for (int i = 0; i < n; ++i) {
     (void)w->write_message(*ch, std::uint32_t(i), std::uint64_t(i) * 33333333, std::uint64_t(i),
                            frames[std::size_t(i) % frames.size()]);
   }
-  (void)w->close();
+  if (auto c = w->close(); !c) {
+    std::fprintf(stderr, "bench_bag: %s\n", c.error().message.c_str());
+    std::exit(1);
+  }
   const double s = double(steady_now_ns() - t0) * 1e-9;
   const double cpu = process_cpu_s() - cpu0;
   const auto st = w->stats();
@@ -214,7 +273,38 @@ double pct(std::vector<double> v, double p) {
   return v[std::min(i, v.size() - 1)];
 }
 
-void replay_jitter(const std::string& dir, int n, int rt_priority, int spin_us) {
+// The platform's own floor, in the same run: how late an absolute clock_nanosleep at 30 Hz
+// wakes (1 ns timer slack), for a normal and a SCHED_FIFO thread.
+void timer_floor(int n, int rt_priority) {
+  std::vector<double> late_us;
+  bool rt = false;
+  std::thread t([&] {
+    if (rt_priority > 0) {
+      sched_param sp{};
+      sp.sched_priority = rt_priority;
+      rt = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
+    }
+    prctl(PR_SET_TIMERSLACK, 1UL, 0, 0, 0);
+    std::int64_t deadline = steady_now_ns() + 33'333'333;
+    for (int i = 0; i < n; ++i, deadline += 33'333'333) {
+      const timespec ts{time_t(deadline / 1'000'000'000), long(deadline % 1'000'000'000)};
+      while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+      }
+      late_us.push_back(double(steady_now_ns() - deadline) * 1e-3);
+    }
+  });
+  t.join();
+  std::printf(
+      "{\"bench\":\"timer_wakeup_floor\",\"rate_hz\":30,\"realtime\":%s,\"samples\":%zu,"
+      "\"p50_us\":%.1f,\"p99_us\":%.1f,\"max_us\":%.1f}\n",
+      rt ? "true" : "false", late_us.size(), pct(late_us, 0.5), pct(late_us, 0.99),
+      late_us.empty() ? 0.0 : *std::max_element(late_us.begin(), late_us.end()));
+  std::fflush(stdout);
+}
+
+// rt_priority: the player's (PlayerOptions::realtime_priority); sub_rt: the subscriber
+// thread's too.
+void replay_jitter(const std::string& dir, int n, int rt_priority, int spin_us, bool sub_rt) {
   const std::string path = dir + "/bench_bag_30hz.mcap";
   write_clock_file(path, "/cam", n, 33'333'333);
   const bus::Graph g{"benchbagj_" + std::to_string(::getpid())};
@@ -230,7 +320,7 @@ void replay_jitter(const std::string& dir, int n, int rt_priority, int spin_us) 
   if (!sub || !player) return;
   std::vector<std::int64_t> at;
   std::thread t([&] {
-    if (rt_priority > 0) {
+    if (sub_rt && rt_priority > 0) {
       sched_param sp{};
       sp.sched_priority = rt_priority;
       pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
@@ -255,12 +345,16 @@ void replay_jitter(const std::string& dir, int n, int rt_priority, int spin_us) 
     err_us.push_back(std::fabs(double(at[i] - at[i - 1]) - 33'333'333.0) * 1e-3);
   }
   std::printf(
-      "{\"bench\":\"bag_replay_jitter\",\"rate_hz\":30,\"realtime\":%s,\"spin_before_us\":%d,"
-      "\"messages\":%zu,\"p50_us\":%.1f,\"p99_us\":%.1f,\"max_us\":%.1f,"
-      "\"publish_lateness_p50_us\":%.1f,\"publish_lateness_p99_us\":%.1f,\"player_cpu_pct\":%.1f}\n",
-      rep && rep->realtime ? "true" : "false", spin_us, at.size(), pct(err_us, 0.5),
-      pct(err_us, 0.99), err_us.empty() ? 0.0 : *std::max_element(err_us.begin(), err_us.end()),
-      rep ? rep->lateness_p50_us : -1.0, rep ? rep->lateness_p99_us : -1.0, rep && rep->wall_s > 0 ? 100.0 * cpu_s / rep->wall_s : 0.0);
+      "{\"bench\":\"bag_replay_jitter\",\"rate_hz\":30,\"realtime_priority\":%d,"
+      "\"realtime\":%s,\"subscriber_realtime\":%s,\"spin_before_us\":%d,\"messages\":%zu,\"p50_"
+      "us\":%.1f,\"p99_us\":%.1f,\"max_us\":%.1f,"
+      "\"publish_lateness_p50_us\":%.1f,\"publish_lateness_p99_us\":%.1f,\"player_cpu_pct\":%.1f}"
+      "\n",
+      rt_priority, rep && rep->realtime ? "true" : "false", sub_rt ? "true" : "false", spin_us,
+      at.size(), pct(err_us, 0.5), pct(err_us, 0.99),
+      err_us.empty() ? 0.0 : *std::max_element(err_us.begin(), err_us.end()),
+      rep ? rep->lateness_p50_us : -1.0, rep ? rep->lateness_p99_us : -1.0,
+      rep && rep->wall_s > 0 ? 100.0 * cpu_s / rep->wall_s : 0.0);
   std::fflush(stdout);
   fs::remove(path);
 }
@@ -381,6 +475,8 @@ int main(int argc, char** argv) {
       only = argv[++i];
     else if (a == "--writer-threads" && i + 1 < argc)
       g_writer_threads = std::atoi(argv[++i]);
+    else if (a == "--writeback-mib" && i + 1 < argc)
+      g_writeback_bytes = std::uint64_t(std::atoll(argv[++i])) << 20;
     else if (a == "--spin-us" && i + 1 < argc) {
       spins.clear();
       std::string list = argv[++i];
@@ -410,55 +506,58 @@ int main(int argc, char** argv) {
   const std::string path = dir + "/bench_bag.mcap";
   const std::string raw_path = dir + "/bench_bag.raw";
   (void)raw_write_mb_s(raw_path, pool, frames / 4);  // warm up the page cache and allocator
-  for (bool thread : {false, true}) {
-    if (!want("record")) break;
-    for (auto c : {bag::Compression::kNone, bag::Compression::kLz4, bag::Compression::kZstd}) {
-      // Best of 3, raw and MCAP interleaved: the machine is shared, so single runs are noisy.
-      double raw = 0;
-      RecordResult r;
-      for (int rep = 0; rep < 3; ++rep) {
-        raw = std::max(raw, raw_write_mb_s(raw_path, pool, frames));
-        const RecordResult x = mcap_write(path, pool, frames, c, thread);
-        if (x.mb_s > r.mb_s) r = x;
+  // Record rows: "target":"disk" (the issue's figure) counts a write as done when the data
+  // is on the disk (fdatasync; MCAP with the recorder's streaming write-back), next to the
+  // disk's raw speed; "page_cache" rows count it done at close, next to write(2) into the
+  // page cache (memory bandwidth, not the disk).
+  struct Row {
+    Target target;
+    bag::Compression c;
+    bool thread;
+    int level;
+  };
+  std::vector<Row> rows;
+  for (auto t : {Target::kDisk, Target::kPageCache}) {
+    for (bool thread : {true, false}) {
+      for (auto c : {bag::Compression::kNone, bag::Compression::kLz4, bag::Compression::kZstd}) {
+        rows.push_back({t, c, thread, 0});
       }
-      const char* name = c == bag::Compression::kNone  ? "none"
-                         : c == bag::Compression::kLz4 ? "lz4"
-                                                       : "zstd";
-      std::printf(
-          "{\"bench\":\"bag_record\",\"compression\":\"%s\",\"writer_thread\":%s,"
-          "\"writer_threads\":%d,\"frames_from\":\"%s\","
-          "\"frame_bytes\":%zu,\"frames\":%d,\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,"
-          "\"of_raw\":%.2f,\"ratio\":%.2f,\"mb_per_cpu_s\":%.1f,\"best_of\":3}\n",
-          name, thread ? "true" : "false",
-          thread ? bag::effective_writer_threads(g_writer_threads) : 0, g_frames_from, kFrameBytes,
-          frames, r.mb_s, raw, raw > 0 ? r.mb_s / raw : 0, r.ratio, r.mb_per_cpu_s);
-      std::fflush(stdout);
     }
+    rows.push_back({t, bag::Compression::kLz4, false, -8});  // lz4 fast acceleration 8
   }
-  if (want("record")) {
-    // lz4 fast acceleration (level -8): trades ratio for speed on noisy camera frames.
+  for (const Row& row : rows) {
+    if (!want("record")) break;
+    // Best of 3, raw and MCAP interleaved: the machine is shared, so single runs are noisy.
     double raw = 0;
     RecordResult r;
     for (int rep = 0; rep < 3; ++rep) {
-      raw = std::max(raw, raw_write_mb_s(raw_path, pool, frames));
-      const RecordResult x = mcap_write(path, pool, frames, bag::Compression::kLz4, false, -8);
+      raw = std::max(raw, row.target == Target::kPageCache ? raw_write_mb_s(raw_path, pool, frames)
+                                                           : raw_disk_mb_s(raw_path, pool, frames));
+      const RecordResult x =
+          mcap_write(path, pool, frames, row.c, row.thread, row.level, row.target);
       if (x.mb_s > r.mb_s) r = x;
     }
+    const char* name = row.c == bag::Compression::kNone  ? "none"
+                       : row.c == bag::Compression::kLz4 ? "lz4"
+                                                         : "zstd";
     std::printf(
-        "{\"bench\":\"bag_record\",\"compression\":\"lz4\",\"lz4_level\":-8,"
-        "\"writer_thread\":false,\"frames_from\":\"%s\",\"frame_bytes\":%zu,\"frames\":%d,"
-        "\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,\"of_raw\":%.2f,\"ratio\":%.2f,"
-        "\"mb_per_cpu_s\":%.1f,\"best_of\":3}\n",
-        g_frames_from, kFrameBytes, frames, r.mb_s, raw, raw > 0 ? r.mb_s / raw : 0, r.ratio,
-        r.mb_per_cpu_s);
+        "{\"bench\":\"bag_record\",\"target\":\"%s\",\"compression\":\"%s\",\"level\":%d,"
+        "\"writer_thread\":%s,\"writer_threads\":%d,\"frames_from\":\"%s\","
+        "\"frame_bytes\":%zu,\"frames\":%d,\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,"
+        "\"of_raw\":%.2f,\"ratio\":%.2f,\"mb_per_cpu_s\":%.1f,\"best_of\":3}\n",
+        row.target == Target::kPageCache ? "page_cache" : "disk", name, row.level,
+        row.thread ? "true" : "false",
+        row.thread ? bag::effective_writer_threads(g_writer_threads) : 0, g_frames_from,
+        kFrameBytes, frames, r.mb_s, raw, raw > 0 ? r.mb_s / raw : 0, r.ratio, r.mb_per_cpu_s);
     std::fflush(stdout);
   }
   if (want("bus")) {
-    const double raw = raw_write_mb_s(raw_path, pool, frames);
+    const double raw = raw_disk_mb_s(raw_path, pool, frames);
     std::uint64_t dropped = 0;
     const double mb = record_over_bus(path, pool, frames, &dropped);
     std::printf(
-        "{\"bench\":\"bag_record_bus\",\"compression\":\"lz4\",\"frames_from\":\"%s\","
+        "{\"bench\":\"bag_record_bus\",\"target\":\"disk\",\"compression\":\"lz4\",\"frames_from\":"
+        "\"%s\","
         "\"frame_bytes\":%zu,\"frames\":%d,\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,\"of_raw\":%.2f,"
         "\"dropped\":%llu}\n",
         g_frames_from, kFrameBytes, frames, mb, raw, raw > 0 ? mb / raw : 0,
@@ -466,9 +565,14 @@ int main(int argc, char** argv) {
     std::fflush(stdout);
   }
   if (want("jitter")) {
-    // spin_before 200 us (the default) and 1 ms, then SCHED_FIFO with the last one.
-    for (int spin : spins) replay_jitter(dir, quick ? 60 : 150, 0, spin);
-    replay_jitter(dir, quick ? 60 : 150, 20, spins.back());
+    // The timer floor; the player's defaults (SCHED_FIFO where permitted) for each spin
+    // (200 us is the default); normal scheduling; both player and subscriber SCHED_FIFO.
+    const int n = quick ? 60 : 150, rt = bag::PlayerOptions{}.realtime_priority;
+    timer_floor(n, 0);
+    timer_floor(n, rt);
+    for (int spin : spins) replay_jitter(dir, n, rt, spin, false);
+    replay_jitter(dir, n, 0, spins.front(), false);
+    replay_jitter(dir, n, rt, spins.front(), true);
   }
   if (want("lockstep")) lockstep(dir, quick ? 100 : 300);
   return 0;

@@ -32,6 +32,10 @@ int main(int argc, char** argv) {
   params.declare_int("spin_us", 200,
                      "timed mode: sleep until this long before each message, then spin to it, us",
                      {0, 1000000});
+  params.declare_int("realtime_priority", bag::PlayerOptions{}.realtime_priority,
+                     "timed mode: replay thread SCHED_FIFO at this priority (0: normal "
+                     "scheduling; refused by the system: a warning, then normal)",
+                     {0, 99});
   auto started = node::start_node(argc, argv, "bag_player", std::move(params),
                                   "Replays an MCAP file on the bus (lockstep optional)");
   if (!started.node) return started.exit_code;
@@ -51,6 +55,7 @@ int main(int argc, char** argv) {
   o.start_s = p.get_double("start_s");
   o.duration_s = p.get_double("duration_s");
   o.spin_before = std::chrono::microseconds(p.get_int("spin_us"));
+  o.realtime_priority = int(p.get_int("realtime_priority"));
   o.graph = n.graph();
   // Nodes report on /argraph/status only once their executor spins, so every subscription
   // they make during set-up exists by then: a lockstep replay counts all of them.
@@ -84,6 +89,9 @@ int main(int argc, char** argv) {
   stop = true;
   t.join();
   if (!report) return n.log().error("{}", report.error().message), 1;
+  if (!report->realtime_refused.empty()) {
+    n.log().warn("{}; replayed with normal scheduling", report->realtime_refused);
+  }
   n.log().info("played {} messages in {:.2f} s (lockstep wait mean {:.0f} us, max {:.0f} us)",
                report->messages, report->wall_s, report->lockstep_wait_mean_us,
                report->lockstep_wait_max_us);

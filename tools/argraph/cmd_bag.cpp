@@ -26,7 +26,7 @@ std::atomic<bool> g_stop{false};
 void on_signal(int) { g_stop.store(true); }
 
 void install_signals() {
-  struct sigaction sa{};
+  struct sigaction sa {};
   sa.sa_handler = on_signal;
   sigemptyset(&sa.sa_mask);
   sa.sa_flags = 0;  // no SA_RESTART: blocking waits return early
@@ -89,8 +89,9 @@ int record(const std::vector<std::string>& args_in, const std::string& prog) {
     return 1;
   }
   if (!quiet) {
-    std::fprintf(stderr, "recorded %" PRIu64 " messages (%" PRIu64 " bytes) in %" PRIu64
-                         " chunks; dropped %" PRIu64 "\n",
+    std::fprintf(stderr,
+                 "recorded %" PRIu64 " messages (%" PRIu64 " bytes) in %" PRIu64
+                 " chunks; dropped %" PRIu64 "\n",
                  st->messages, st->bytes, st->writer.chunks, st->dropped);
     for (const auto& [topic, t] : st->topics) {
       std::fprintf(stderr, "  %-30s %-24s %8" PRIu64 " messages  %" PRIu64 " dropped%s\n",
@@ -110,7 +111,8 @@ int play(const std::vector<std::string>& args_in, const std::string& prog) {
   long long spin_us = po.spin_before.count();
   bool quiet = false;
   app.add_option("file", po.path, "FILE.mcap")->required();
-  app.add_option("--rate,-r", po.rate, "speed factor (2 = twice as fast)")->check(CLI::PositiveNumber);
+  app.add_option("--rate,-r", po.rate, "speed factor (2 = twice as fast)")
+      ->check(CLI::PositiveNumber);
   app.add_flag("--loop,-l", po.loop, "start again at the end");
   app.add_option("--topics", po.topics, "only these topics");
   app.add_option("--start,-s", po.start_s, "skip the first S seconds");
@@ -123,7 +125,9 @@ int play(const std::vector<std::string>& args_in, const std::string& prog) {
   app.add_option("--wait-for-subscribers-ms", wait_ms,
                  "wait up to this long for a subscriber on every topic before starting");
   app.add_option("--realtime", po.realtime_priority,
-                 "replay thread SCHED_FIFO at this priority (1-99) for steadier timing");
+                 "timed replay thread SCHED_FIFO at this priority (1-99; 0 = normal "
+                 "scheduling) for steadier timing")
+      ->capture_default_str();
   app.add_option("--spin-us", spin_us,
                  "timed mode: sleep until this long before each message, then spin to it, us "
                  "(0 = sleep only; longer absorbs late wake-ups but costs CPU)")
@@ -184,12 +188,19 @@ int play(const std::vector<std::string>& args_in, const std::string& prog) {
   if (!quiet) {
     std::fprintf(stderr, "played %" PRIu64 " messages in %.2f s", rep->messages, rep->wall_s);
     if (po.lockstep) {
-      std::fprintf(stderr, " (lockstep wait mean %.0f us, max %.0f us)\n", rep->lockstep_wait_mean_us,
-                   rep->lockstep_wait_max_us);
+      std::fprintf(stderr, " (lockstep wait mean %.0f us, max %.0f us)\n",
+                   rep->lockstep_wait_mean_us, rep->lockstep_wait_max_us);
     } else {
-      std::fprintf(stderr, " (lateness p50 %.0f us, p99 %.0f us, max %.0f us)\n",
-                   rep->lateness_p50_us, rep->lateness_p99_us, rep->lateness_max_us);
+      std::fprintf(stderr, " (lateness p50 %.0f us, p99 %.0f us, max %.0f us%s)\n",
+                   rep->lateness_p50_us, rep->lateness_p99_us, rep->lateness_max_us,
+                   rep->realtime ? ", SCHED_FIFO" : "");
     }
+  }
+  if (!rep->realtime_refused.empty()) {  // said even with --quiet: timing may be less steady
+    std::fprintf(stderr,
+                 "argraph bag play: %s; replayed with normal scheduling (--realtime 0 to not "
+                 "ask)\n",
+                 rep->realtime_refused.c_str());
   }
   return 0;
 }
@@ -243,7 +254,8 @@ int recover_cmd(const std::vector<std::string>& args_in, const std::string& prog
               " attachments, %" PRIu64 " metadata from the first %" PRIu64 " bytes\n",
               rep->messages, rep->channels, rep->schemas, rep->attachments, rep->metadata,
               rep->bytes_read);
-  if (rep->chunks_skipped) std::printf("skipped %" PRIu64 " damaged chunk(s)\n", rep->chunks_skipped);
+  if (rep->chunks_skipped)
+    std::printf("skipped %" PRIu64 " damaged chunk(s)\n", rep->chunks_skipped);
   if (rep->messages_dropped) {
     std::printf("dropped %" PRIu64 " message(s) whose channel was lost\n", rep->messages_dropped);
   }

@@ -135,8 +135,42 @@ struct McapWriter::Impl {
       n -= std::size_t(w);
       written += std::uint64_t(w);
     }
+    if (opt.writeback_bytes > 0 && written - writeback_to >= opt.writeback_bytes) {
+      auto wb = write_back(written);
+      if (!wb) return wb;
+    }
     std::lock_guard<std::mutex> lk(mu);
     stats.file_bytes = written;
+    return {};
+  }
+
+  // Streaming write-back (WriterOptions::writeback_bytes): starts writing [writeback_to,
+  // upto) to the disk, waits for the window before it, which was started one call ago and
+  // has had the time since to complete, and drops that window from the page cache.
+  std::uint64_t writeback_to = 0;    // bytes before this offset have been handed to write-back
+  std::uint64_t writeback_prev = 0;  // start of the window handed over last time
+  BagResult<void> write_back(std::uint64_t upto) {
+    auto io_error = [&](const char* what) -> BagResult<void> {
+      std::lock_guard<std::mutex> lk(mu);
+      poisoned = Failure<Error>{Error::kIo, path + ": " + what + " failed at byte " +
+                                                std::to_string(upto) + ": " + std::strerror(errno)};
+      return unexpected(*poisoned);
+    };
+    if (::sync_file_range(fd, off_t(writeback_to), off_t(upto - writeback_to),
+                          SYNC_FILE_RANGE_WRITE) != 0) {
+      return io_error("sync_file_range");
+    }
+    if (writeback_to > writeback_prev) {
+      const off_t from = off_t(writeback_prev), len = off_t(writeback_to - writeback_prev);
+      if (::sync_file_range(fd, from, len,
+                            SYNC_FILE_RANGE_WAIT_BEFORE | SYNC_FILE_RANGE_WRITE |
+                                SYNC_FILE_RANGE_WAIT_AFTER) != 0) {
+        return io_error("sync_file_range");
+      }
+      (void)::posix_fadvise(fd, from, len, POSIX_FADV_DONTNEED);
+    }
+    writeback_prev = writeback_to;
+    writeback_to = upto;
     return {};
   }
 
@@ -643,6 +677,12 @@ BagResult<void> McapWriter::close() {
   r = s.flush_out();
   if (!r) return r;
   s.closed = true;
+  if (s.opt.sync_on_close && ::fdatasync(s.fd) != 0) {
+    const std::string why = std::strerror(errno);
+    ::close(s.fd);
+    s.fd = -1;
+    return fail(Error::kIo, s.path + ": fdatasync failed: " + why);
+  }
   if (::close(s.fd) != 0) {
     return fail(Error::kIo, s.path + ": close failed: " + std::strerror(errno));
   }

@@ -379,10 +379,15 @@ BagResult<PlayReport> Player::run(const std::atomic<bool>* stop,
   int old_policy = SCHED_OTHER;
   sched_param old_param{};
   pthread_getschedparam(pthread_self(), &old_policy, &old_param);
-  if (s.opt.realtime_priority > 0) {
+  if (s.opt.realtime_priority > 0 && !s.opt.lockstep) {
     sched_param sp{};
     sp.sched_priority = s.opt.realtime_priority;
-    rep.realtime = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
+    const int e = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+    rep.realtime = e == 0;
+    if (e != 0) {
+      rep.realtime_refused = "SCHED_FIFO priority " + std::to_string(s.opt.realtime_priority) +
+                             " refused: " + std::strerror(e);
+    }
   }
   struct Restore {
     bool on;

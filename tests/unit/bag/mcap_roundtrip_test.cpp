@@ -124,13 +124,15 @@ TEST(McapCrc, MatchesTheStandardCheckValueAndCombines) {
   const std::span<const std::uint8_t> b(reinterpret_cast<const std::uint8_t*>(s.data()), s.size());
   EXPECT_EQ(mcap::crc32(b), 0xCBF43926u);
   EXPECT_EQ(mcap::crc32(b.subspan(4), mcap::crc32(b.first(4))), 0xCBF43926u);
-  EXPECT_EQ(mcap::crc32_combine(mcap::crc32(b.first(4)), mcap::crc32(b.subspan(4)), 5), 0xCBF43926u);
+  EXPECT_EQ(mcap::crc32_combine(mcap::crc32(b.first(4)), mcap::crc32(b.subspan(4)), 5),
+            0xCBF43926u);
   std::vector<std::uint8_t> big(100003);
   for (std::size_t i = 0; i < big.size(); ++i) big[i] = std::uint8_t(i * 131 + (i >> 7));
   std::uint32_t bytewise = 0xffffffffu;
   for (std::uint8_t x : big) {
     bytewise ^= x;
-    for (int k = 0; k < 8; ++k) bytewise = (bytewise & 1) ? (bytewise >> 1) ^ 0xEDB88320u : bytewise >> 1;
+    for (int k = 0; k < 8; ++k)
+      bytewise = (bytewise & 1) ? (bytewise >> 1) ^ 0xEDB88320u : bytewise >> 1;
   }
   EXPECT_EQ(mcap::crc32(big), ~bytewise);
   // Every length and alignment around the vectorised path's block sizes, and continuation.
@@ -164,6 +166,22 @@ TEST(McapWriter, BackgroundThreadsWriteTheSameBytesAsInline) {
       EXPECT_EQ(inline_bytes, bagtest::read_bytes(pb))
           << compression_name(c) << " with " << threads << " threads";  // byte for byte
     }
+  }
+}
+
+TEST(McapWriter, StreamingWriteBackAndSyncOnCloseWriteTheSameBytes) {
+  TempDir dir;
+  WriterOptions a;
+  a.compression = Compression::kLz4;
+  a.chunk_size_bytes = 1500;
+  const auto plain = bagtest::read_bytes(write_sample(dir, "plain.mcap", a, 300));
+  for (bool thread : {false, true}) {
+    WriterOptions b = a;
+    b.background_thread = thread;
+    b.writeback_bytes = 4096;  // many windows: started, waited for and dropped as it goes
+    b.sync_on_close = true;
+    const auto synced = bagtest::read_bytes(write_sample(dir, "synced.mcap", b, 300));
+    EXPECT_EQ(plain, synced) << (thread ? "background" : "inline");
   }
 }
 

@@ -78,6 +78,14 @@ struct WriterOptions {
   /// Worker threads with background_thread; 0: one per CPU, at most 4
   /// (effective_writer_threads()). In [0, 64].
   int writer_threads = 0;
+  /// Streaming write-back: once this many bytes have been written since the last window,
+  /// the kernel is told to start writing them to the disk (sync_file_range), the window
+  /// before is waited for and dropped from the page cache (posix_fadvise DONTNEED). The
+  /// disk then works while the next chunks are compressed, and a long recording neither
+  /// fills the page cache nor ends in one long flush. 0: leave write-back to the kernel.
+  std::uint64_t writeback_bytes = 0;
+  /// close() returns only once the file's data is on the disk (fdatasync).
+  bool sync_on_close = false;
   /// Append 3 extra bytes to every extensible record (conformance `pad`; tests only).
   bool pad_records = false;
   /// Header fields.

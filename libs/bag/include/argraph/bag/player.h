@@ -62,9 +62,12 @@ struct PlayerOptions {
   /// Before the first message, wait up to this long for every published topic to have at
   /// least one subscriber (0 = do not wait). Useful in lockstep tests and launch files.
   std::chrono::milliseconds wait_for_subscribers{0};
-  /// > 0: run the replay thread SCHED_FIFO at this priority (1..99) for steadier timing on a
-  /// loaded machine; if the system refuses, replay goes on normally (PlayReport::realtime).
-  int realtime_priority = 0;
+  /// Timed mode: run the replay thread SCHED_FIFO at this priority (1..99; 0 = normal
+  /// scheduling), so that busy processes do not delay its wake-ups. Where the system refuses
+  /// (no CAP_SYS_NICE and RLIMIT_RTPRIO too low), replay goes on with normal scheduling and
+  /// PlayReport::realtime_refused says why. Lockstep replay always runs normally: it waits on
+  /// the graph, which a real-time thread would only compete with.
+  int realtime_priority = 10;
   /// Timed mode: sleep until this long before each deadline, then spin to it. Longer absorbs
   /// slower wake-ups but costs CPU (spin_before x message rate: 0.6 % of a core at 30 Hz with
   /// 200 us, 3 % with 1 ms), and on a loaded machine the spin is charged to the player's
@@ -94,8 +97,9 @@ struct PlayReport {
   double lateness_p50_us = 0, lateness_p99_us = 0, lateness_max_us = 0;
   /// Lockstep: mean and max time waiting for the graph per message, microseconds.
   double lockstep_wait_mean_us = 0, lockstep_wait_max_us = 0;
-  /// Whether the replay thread ran SCHED_FIFO.
+  /// Whether the replay thread ran SCHED_FIFO, and if it asked and was refused, why.
   bool realtime = false;
+  std::string realtime_refused;
   /// Wall time of the replay itself (after the publishers were set up), seconds.
   double wall_s = 0;
 };

@@ -41,11 +41,14 @@ struct RecorderOptions {
   /// Topics to record; empty with all = true records every topic of the graph.
   std::vector<std::string> topics;
   bool all = false;
-  /// MCAP options; lz4 by default (fastest for camera frames).
+  /// MCAP options; lz4 by default (fastest for camera frames), streaming write-back every
+  /// 16 MiB and the data on the disk when the recording closes.
   WriterOptions writer = [] {
     WriterOptions w;
     w.compression = Compression::kLz4;
     w.background_thread = true;
+    w.writeback_bytes = 16u << 20;
+    w.sync_on_close = true;
     return w;
   }();
   /// How often `all` looks for new topics.
