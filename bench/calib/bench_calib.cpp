@@ -2,19 +2,22 @@
 // P3P-RANSAC + Ceres; peers in the same run: OpenCV solvePnPRansac with EPnP and SQPnP, each
 // followed by solvePnPRefineLM on its inliers; reference: ml_true_inliers, solvePnPRefineLM
 // started at the true pose on exactly the true inliers -- the maximum-likelihood pose an
-// estimator that finds every inlier reaches, not a method), and marker-tracker frames/s at 640x480 on one
-// core (ours with and without the previous-pose prior, and with one adaptive-threshold pass
+// estimator that finds every inlier reaches, not a method), and marker-tracker frames/s at 640x480
+// on one core (ours with and without the previous-pose prior, and with one adaptive-threshold pass
 // instead of OpenCV's three; peer: cv::aruco detectMarkers +
 // estimatePoseBoard). One JSON object per line on stdout.
 //   bench_calib [--trials N] [--points N] [--frames N] [--only registration|tracker|chessboard]
 // The registration rows are medians over the trials (the same poses and seeds for every
 // impl): with 30 trials the median of two estimators near the maximum-likelihood pose differs
-// by chance by ~10%, hence the default of 200.
+// by chance by ~10%, hence the default of 200. Each cell then prints one registration_paired
+// line per OpenCV peer: the gap between the medians with a 95% bootstrap interval over the
+// same trials, and whether ours is not worse (the interval reaches 0 on both metrics).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -46,7 +49,8 @@ double median(std::vector<double> v) {
 
 scene::Pose pose_of(double rx, double ry, double rz, const Eigen::Vector3d& t) {
   scene::Pose T = scene::Pose::Identity();
-  T.linear() = (Eigen::AngleAxisd(rz, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(ry, Eigen::Vector3d::UnitY()) *
+  T.linear() = (Eigen::AngleAxisd(rz, Eigen::Vector3d::UnitZ()) *
+                Eigen::AngleAxisd(ry, Eigen::Vector3d::UnitY()) *
                 Eigen::AngleAxisd(rx, Eigen::Vector3d::UnitX()))
                    .toRotationMatrix();
   T.translation() = t;
@@ -56,14 +60,79 @@ scene::Pose pose_of(double rx, double ry, double rz, const Eigen::Vector3d& t) {
 struct Stats {
   std::vector<double> rot, tr, ms;
   int failures = 0;
+  // Per trial, in trial order (+inf where the method failed: worse than any estimate).
+  std::vector<double> rot_t, tr_t;
+  void add(double r, double t, double m) {
+    rot.push_back(r), tr.push_back(t), ms.push_back(m), rot_t.push_back(r), tr_t.push_back(t);
+  }
+  void fail() {
+    ++failures;
+    rot_t.push_back(INFINITY), tr_t.push_back(INFINITY);
+  }
 };
+
+// Paired comparison of two methods over the same trials: the difference of their medians
+// (ours - peer) with a 95% bootstrap interval (trials resampled jointly, 2000 times, fixed
+// seed), and the share of trials where ours is at least as close. Ours counts as "not worse"
+// on a metric when the interval reaches 0 or below: the data then give no evidence that it
+// is less accurate (a median gap smaller than the trials can resolve is a tie, not a loss).
+struct Paired {
+  double diff = 0, lo = 0, hi = 0, ours_not_farther = 0;
+};
+Paired compare(const std::vector<double>& ours, const std::vector<double>& peer) {
+  Paired p;
+  const std::size_t n = std::min(ours.size(), peer.size());
+  if (n == 0) return p;
+  auto med = [](std::vector<double>& v) {
+    std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(v.size() / 2), v.end());
+    return v[v.size() / 2];
+  };
+  std::vector<double> a(ours.begin(), ours.begin() + std::ptrdiff_t(n)),
+      b(peer.begin(), peer.begin() + std::ptrdiff_t(n));
+  p.diff = med(a) - med(b);
+  for (std::size_t i = 0; i < n; ++i) p.ours_not_farther += ours[i] <= peer[i] ? 1.0 : 0.0;
+  p.ours_not_farther /= double(n);
+  std::mt19937 rng(1);
+  std::uniform_int_distribution<std::size_t> pick(0, n - 1);
+  std::vector<double> diffs;
+  for (int r = 0; r < 2000; ++r) {
+    for (std::size_t i = 0; i < n; ++i) {
+      const std::size_t k = pick(rng);
+      a[i] = ours[k], b[i] = peer[k];
+    }
+    diffs.push_back(med(a) - med(b));
+  }
+  std::sort(diffs.begin(), diffs.end());
+  p.lo = diffs[std::size_t(0.025 * double(diffs.size()))];
+  p.hi = diffs[std::size_t(0.975 * double(diffs.size())) - 1];
+  return p;
+}
+
+void print_paired(const char* peer, double noise, double outliers, const Stats& ours,
+                  const Stats& other) {
+  const Paired r = compare(ours.rot_t, other.rot_t), t = compare(ours.tr_t, other.tr_t);
+  auto fin = [](double x) { return std::isfinite(x) ? x : 1e9; };
+  std::printf(
+      "{\"bench\":\"registration_paired\",\"ours\":\"argraph\",\"peer\":\"%s\",\"noise_px\":%.2f,"
+      "\"outliers\":%.2f,\"trials\":%zu,\"rot_median_diff_deg\":%.5f,\"rot_diff_ci95\":[%.5f,%.5f],"
+      "\"rot_ours_not_farther\":%.3f,\"trans_median_diff_pct\":%.5f,\"trans_diff_ci95\":[%.5f,%.5f]"
+      ","
+      "\"trans_ours_not_farther\":%.3f,\"ours_not_worse\":%s}\n",
+      peer, noise, outliers, ours.rot_t.size(), fin(r.diff), fin(r.lo), fin(r.hi),
+      r.ours_not_farther, fin(t.diff), fin(t.lo), fin(t.hi), t.ours_not_farther,
+      r.lo <= 0 && t.lo <= 0 ? "true" : "false");
+  std::fflush(stdout);
+}
 
 void print(const char* impl, double noise, double outliers, int points, const Stats& s) {
   std::printf(
-      "{\"bench\":\"registration\",\"impl\":\"%s\",\"noise_px\":%.2f,\"outliers\":%.2f,\"points\":%d,"
-      "\"trials\":%zu,\"failures\":%d,\"rot_err_deg\":%.5f,\"trans_err_pct\":%.5f,\"rot_err_deg_p90\":%.5f,"
+      "{\"bench\":\"registration\",\"impl\":\"%s\",\"noise_px\":%.2f,\"outliers\":%.2f,\"points\":%"
+      "d,"
+      "\"trials\":%zu,\"failures\":%d,\"rot_err_deg\":%.5f,\"trans_err_pct\":%.5f,\"rot_err_deg_"
+      "p90\":%.5f,"
       "\"ms\":%.4f}\n",
-      impl, noise, outliers, points, s.rot.size() + s.failures, s.failures, median(s.rot), median(s.tr),
+      impl, noise, outliers, points, s.rot.size() + s.failures, s.failures, median(s.rot),
+      median(s.tr),
       [&]() -> double {
         auto v = s.rot;
         if (v.empty()) return NAN;
@@ -95,8 +164,10 @@ void bench_registration(int trials, int points) {
       Stats ours, epnp, sqpnp, ml;
       for (int t = 0; t < trials; ++t) {
         const scene::Pose truth =
-            pose_of(0.4 * std::sin(t), 0.5 * std::cos(1.7 * t), 0.3 * t, Eigen::Vector3d(0.05 * std::sin(3.0 * t), 0.03, 1.0 + 0.02 * t));
-        const auto s = calib::make_synthetic_landmarks(points, truth, cam, noise, outliers, 1000 + t);
+            pose_of(0.4 * std::sin(t), 0.5 * std::cos(1.7 * t), 0.3 * t,
+                    Eigen::Vector3d(0.05 * std::sin(3.0 * t), 0.03, 1.0 + 0.02 * t));
+        const auto s =
+            calib::make_synthetic_landmarks(points, truth, cam, noise, outliers, 1000 + t);
         const double dist = truth.translation().norm();
         {
           calib::RegistrationOptions o;
@@ -106,17 +177,17 @@ void bench_registration(int trials, int points) {
           auto r = calib::register_landmarks(s.points_object_m, s.pixels_px, cam, o);
           const double ms = ms_since(t0);
           if (r) {
-            ours.rot.push_back(calib::rotation_error_deg(r->T_camera_object, truth));
-            ours.tr.push_back(100 * calib::translation_error_m(r->T_camera_object, truth) / dist);
-            ours.ms.push_back(ms);
+            ours.add(calib::rotation_error_deg(r->T_camera_object, truth),
+                     100 * calib::translation_error_m(r->T_camera_object, truth) / dist, ms);
           } else {
-            ++ours.failures;
+            ours.fail();
           }
         }
         std::vector<cv::Point3d> obj;
         std::vector<cv::Point2d> img;
         for (size_t i = 0; i < s.pixels_px.size(); ++i) {
-          obj.emplace_back(s.points_object_m[i].x(), s.points_object_m[i].y(), s.points_object_m[i].z());
+          obj.emplace_back(s.points_object_m[i].x(), s.points_object_m[i].y(),
+                           s.points_object_m[i].z());
           img.emplace_back(s.pixels_px[i].x(), s.pixels_px[i].y());
         }
         {
@@ -131,12 +202,12 @@ void bench_registration(int trials, int points) {
             tvec.at<double>(i) = truth.translation()(i);
           }
           cv::Rodrigues(R, rvec);
-          cv::solvePnPRefineLM(oi, ii, K, D, rvec, tvec,
-                               cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-12));
+          cv::solvePnPRefineLM(
+              oi, ii, K, D, rvec, tvec,
+              cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 100, 1e-12));
           const scene::Pose T = from_cv(rvec, tvec);
-          ml.rot.push_back(calib::rotation_error_deg(T, truth));
-          ml.tr.push_back(100 * calib::translation_error_m(T, truth) / dist);
-          ml.ms.push_back(0);
+          ml.add(calib::rotation_error_deg(T, truth),
+                 100 * calib::translation_error_m(T, truth) / dist, 0);
         }
         for (int flag : {cv::SOLVEPNP_EPNP, cv::SOLVEPNP_SQPNP}) {
           Stats& st = flag == cv::SOLVEPNP_EPNP ? epnp : sqpnp;
@@ -144,8 +215,8 @@ void bench_registration(int trials, int points) {
           const auto t0 = Clock::now();
           bool ok = false;
           try {
-            ok = cv::solvePnPRansac(obj, img, K, D, rvec, tvec, false, 500, static_cast<float>(threshold_px), 0.999,
-                                    inl, flag);
+            ok = cv::solvePnPRansac(obj, img, K, D, rvec, tvec, false, 500,
+                                    static_cast<float>(threshold_px), 0.999, inl, flag);
             if (ok && inl.rows >= 4) {
               std::vector<cv::Point3d> o2;
               std::vector<cv::Point2d> i2;
@@ -161,11 +232,10 @@ void bench_registration(int trials, int points) {
           const double ms = ms_since(t0);
           if (ok) {
             const scene::Pose T = from_cv(rvec, tvec);
-            st.rot.push_back(calib::rotation_error_deg(T, truth));
-            st.tr.push_back(100 * calib::translation_error_m(T, truth) / dist);
-            st.ms.push_back(ms);
+            st.add(calib::rotation_error_deg(T, truth),
+                   100 * calib::translation_error_m(T, truth) / dist, ms);
           } else {
-            ++st.failures;
+            st.fail();
           }
         }
       }
@@ -173,6 +243,8 @@ void bench_registration(int trials, int points) {
       print("opencv_epnp", noise, outliers, points, epnp);
       print("opencv_sqpnp", noise, outliers, points, sqpnp);
       print("ml_true_inliers", noise, outliers, points, ml);
+      print_paired("opencv_epnp", noise, outliers, ours, epnp);
+      print_paired("opencv_sqpnp", noise, outliers, ours, sqpnp);
     }
   }
 }
@@ -195,7 +267,8 @@ void bench_tracker(int frames) {
   std::vector<cv::Mat> images;
   std::vector<scene::Pose> truths;
   for (int k = 0; k < 8; ++k) {
-    scene::Pose T_world_camera = pose_of(M_PI + 0.02 * k, 0.015 * k, 0.01 * k, Eigen::Vector3d(0.005 * k, 0, 0.6));
+    scene::Pose T_world_camera =
+        pose_of(M_PI + 0.02 * k, 0.015 * k, 0.01 * k, Eigen::Vector3d(0.005 * k, 0, 0.6));
     truths.push_back(T_world_camera.inverse());
     calib::SyntheticViewOptions so;
     so.noise_sigma = 2.0;
@@ -207,7 +280,8 @@ void bench_tracker(int frames) {
     }
     images.push_back(*img);
   }
-  for (const char* impl : {"argraph", "argraph_no_prior", "argraph_one_threshold", "opencv_aruco"}) {
+  for (const char* impl :
+       {"argraph", "argraph_no_prior", "argraph_one_threshold", "opencv_aruco"}) {
     calib::MarkerTrackerOptions to;
     if (std::strcmp(impl, "argraph_one_threshold") == 0)
       to.threshold_window_min_px = to.threshold_window_max_px = 13;  // one thresholding pass
@@ -232,7 +306,8 @@ void bench_tracker(int frames) {
           ++ok;
           cv::Mat T_board = (cv::Mat_<double>(3, 1) << tvec[0], tvec[1], tvec[2]);
           cv::Mat R_board = (cv::Mat_<double>(3, 1) << rvec[0], rvec[1], rvec[2]);
-          rot.push_back(calib::rotation_error_deg(from_cv(R_board, T_board) * o.T_world_object.inverse(), truths[k]));
+          rot.push_back(calib::rotation_error_deg(
+              from_cv(R_board, T_board) * o.T_world_object.inverse(), truths[k]));
         }
       } else {
         if (std::strcmp(impl, "argraph_no_prior") == 0) tracker->reset();
@@ -245,7 +320,8 @@ void bench_tracker(int frames) {
     }
     const double ms = ms_since(t0);
     std::printf(
-        "{\"bench\":\"tracker\",\"impl\":\"%s\",\"width\":640,\"height\":480,\"markers\":35,\"threads\":1,"
+        "{\"bench\":\"tracker\",\"impl\":\"%s\",\"width\":640,\"height\":480,\"markers\":35,"
+        "\"threads\":1,"
         "\"frames\":%d,\"ok\":%d,\"fps\":%.1f,\"ms_per_frame\":%.3f,\"rot_err_deg\":%.4f}\n",
         impl, frames, ok, 1000.0 * frames / ms, ms / frames, median(rot));
     std::fflush(stdout);
@@ -350,12 +426,19 @@ int main(int argc, char** argv) {
   int trials = 200, points = 50, frames = 100;
   std::string only;
   for (int i = 1; i + 1 < argc; i += 2) {
-    if (!std::strcmp(argv[i], "--trials")) trials = std::atoi(argv[i + 1]);
-    else if (!std::strcmp(argv[i], "--points")) points = std::atoi(argv[i + 1]);
-    else if (!std::strcmp(argv[i], "--frames")) frames = std::atoi(argv[i + 1]);
-    else if (!std::strcmp(argv[i], "--only")) only = argv[i + 1];
+    if (!std::strcmp(argv[i], "--trials"))
+      trials = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--points"))
+      points = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--frames"))
+      frames = std::atoi(argv[i + 1]);
+    else if (!std::strcmp(argv[i], "--only"))
+      only = argv[i + 1];
     else {
-      std::fprintf(stderr, "bench_calib: unknown option %s (expected --trials, --points, --frames, --only)\n", argv[i]);
+      std::fprintf(
+          stderr,
+          "bench_calib: unknown option %s (expected --trials, --points, --frames, --only)\n",
+          argv[i]);
       return 2;
     }
   }
@@ -364,7 +447,8 @@ int main(int argc, char** argv) {
     return 2;
   }
   if (!only.empty() && only != "registration" && only != "tracker" && only != "chessboard") {
-    std::fprintf(stderr, "bench_calib: --only %s: expected registration, tracker or chessboard\n", only.c_str());
+    std::fprintf(stderr, "bench_calib: --only %s: expected registration, tracker or chessboard\n",
+                 only.c_str());
     return 2;
   }
   if (only.empty() || only == "registration") bench_registration(trials, points);

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -17,23 +18,40 @@
 
 namespace argraph::calib {
 
+namespace {
+// A scene's corner_refinement name (empty or unknown: nullopt).
+std::optional<MarkerTrackerOptions::CornerRefinement> refinement_by_name(const std::string& name) {
+  using R = MarkerTrackerOptions::CornerRefinement;
+  static const std::pair<const char*, R> kNames[] = {{"none", R::kNone},
+                                                     {"subpix", R::kSubpix},
+                                                     {"contour", R::kContour},
+                                                     {"apriltag", R::kAprilTag}};
+  for (const auto& [n, r] : kNames) {
+    if (name == n) return r;
+  }
+  return std::nullopt;
+}
+}  // namespace
+
 bool MarkerScene::IsValid(std::string* error) const {
   auto bad = [&](const std::string& m) {
     if (error) *error = m;
     return false;
   };
   int dict = 0;
-  if (!detail::dictionary_by_name(dictionary, &dict)) return bad("unknown dictionary '" + dictionary + "'");
+  if (!detail::dictionary_by_name(dictionary, &dict))
+    return bad("unknown dictionary '" + dictionary + "'");
   const int dict_size = cv::aruco::getPredefinedDictionary(dict)->bytesList.rows;
   if (objects.empty()) return bad("the scene has no marker objects");
-  if (!corner_refinement.empty() && corner_refinement != "none" && corner_refinement != "subpix" &&
-      corner_refinement != "contour" && corner_refinement != "apriltag")
-    return bad("corner_refinement '" + corner_refinement + "': expected none, subpix, contour or apriltag");
+  if (!corner_refinement.empty() && !refinement_by_name(corner_refinement))
+    return bad("corner_refinement '" + corner_refinement +
+               "': expected none, subpix, contour or apriltag");
   std::set<int> ids;
   auto claim = [&](int id, const std::string& name) -> bool {
     if (id < 0 || id >= dict_size)
       return bad(name + ": marker id " + std::to_string(id) + " is outside " + dictionary);
-    if (!ids.insert(id).second) return bad(name + ": marker id " + std::to_string(id) + " is used twice");
+    if (!ids.insert(id).second)
+      return bad(name + ": marker id " + std::to_string(id) + " is used twice");
     return true;
   };
   for (const auto& o : objects) {
@@ -57,13 +75,16 @@ bool MarkerScene::IsValid(std::string* error) const {
         if (!claim(o.id, name)) return false;
         break;
       case MarkerObjectKind::kGridBoard:
-        if (o.markers_x < 1 || o.markers_y < 1) return bad(name + ": markers_x, markers_y must be >= 1");
-        if (!(o.marker_m > 0) || !(o.separation_m >= 0)) return bad(name + ": marker_m > 0, separation_m >= 0");
+        if (o.markers_x < 1 || o.markers_y < 1)
+          return bad(name + ": markers_x, markers_y must be >= 1");
+        if (!(o.marker_m > 0) || !(o.separation_m >= 0))
+          return bad(name + ": marker_m > 0, separation_m >= 0");
         for (int i = 0; i < o.markers_x * o.markers_y; ++i)
           if (!claim(o.first_id + i, name)) return false;
         break;
       case MarkerObjectKind::kCharuco:
-        if (o.squares_x < 2 || o.squares_y < 2) return bad(name + ": squares_x, squares_y must be >= 2");
+        if (o.squares_x < 2 || o.squares_y < 2)
+          return bad(name + ": squares_x, squares_y must be >= 2");
         if (!(o.square_m > 0) || !(o.marker_m > 0) || !(o.marker_m < o.square_m))
           return bad(name + ": need 0 < marker_m < square_m");
         for (int i = 0; i < (o.squares_x * o.squares_y) / 2; ++i)
@@ -78,11 +99,14 @@ CalibResult<MarkerScene> parse_marker_scene(const std::string& text) {
   MarkerScene scene;
   try {
     const YAML::Node root = YAML::Load(text);
-    if (!root.IsMap()) return fail(Error::kParse, "marker scene: expected a YAML map with 'objects'");
+    if (!root.IsMap())
+      return fail(Error::kParse, "marker scene: expected a YAML map with 'objects'");
     if (root["dictionary"]) scene.dictionary = root["dictionary"].as<std::string>();
-    if (root["corner_refinement"]) scene.corner_refinement = root["corner_refinement"].as<std::string>();
+    if (root["corner_refinement"])
+      scene.corner_refinement = root["corner_refinement"].as<std::string>();
     const YAML::Node objs = root["objects"];
-    if (!objs || !objs.IsSequence()) return fail(Error::kParse, "marker scene: 'objects' must be a list");
+    if (!objs || !objs.IsSequence())
+      return fail(Error::kParse, "marker scene: 'objects' must be a list");
     for (size_t i = 0; i < objs.size(); ++i) {
       const YAML::Node n = objs[i];
       MarkerObject o;
@@ -96,11 +120,11 @@ CalibResult<MarkerScene> parse_marker_scene(const std::string& text) {
         if (!n[key]) return fail(Error::kParse, where + ": missing '" + key + "'");
         return n[key];
       };
-#define ARGRAPH_FIELD(dst, key, T)            \
-  {                                           \
-    auto v = need(key);                       \
+#define ARGRAPH_FIELD(dst, key, T)                          \
+  {                                                         \
+    auto v = need(key);                                     \
     if (!v) return fail(v.error().code, v.error().message); \
-    dst = v->as<T>();                         \
+    dst = v->as<T>();                                       \
   }
       if (type == "marker") {
         o.kind = MarkerObjectKind::kMarker;
@@ -215,7 +239,8 @@ void MarkerTracker::reset() {
   for (auto& cb : impl_->chessboards) cb.seen_last = false;
 }
 
-CalibResult<MarkerTracker> MarkerTracker::create(const MarkerScene& scene, const scene::CameraModel& camera,
+CalibResult<MarkerTracker> MarkerTracker::create(const MarkerScene& scene,
+                                                 const scene::CameraModel& camera,
                                                  const MarkerTrackerOptions& options) {
   std::string why;
   if (!scene.IsValid(&why)) return fail(Error::kInvalidInput, "marker scene: " + why);
@@ -231,11 +256,8 @@ CalibResult<MarkerTracker> MarkerTracker::create(const MarkerScene& scene, const
     impl->dictionary = cv::aruco::getPredefinedDictionary(dict);
     impl->params = cv::aruco::DetectorParameters::create();
     using Refinement = MarkerTrackerOptions::CornerRefinement;
-    const Refinement refinement = scene.corner_refinement == "none"       ? Refinement::kNone
-                                  : scene.corner_refinement == "subpix"   ? Refinement::kSubpix
-                                  : scene.corner_refinement == "contour"  ? Refinement::kContour
-                                  : scene.corner_refinement == "apriltag" ? Refinement::kAprilTag
-                                                                          : options.corner_refinement;
+    const Refinement refinement =
+        refinement_by_name(scene.corner_refinement).value_or(options.corner_refinement);
     switch (refinement) {
       case MarkerTrackerOptions::CornerRefinement::kNone:
         impl->params->cornerRefinementMethod = cv::aruco::CORNER_REFINE_NONE;
@@ -272,15 +294,18 @@ CalibResult<MarkerTracker> MarkerTracker::create(const MarkerScene& scene, const
         std::vector<std::pair<int, std::array<Eigen::Vector3d, 4>>> corners;
         if (o.kind == MarkerObjectKind::kMarker) {
           const double h = 0.5 * o.size_m;
-          corners.push_back({o.id, {Eigen::Vector3d(-h, h, 0), Eigen::Vector3d(h, h, 0), Eigen::Vector3d(h, -h, 0),
-                                    Eigen::Vector3d(-h, -h, 0)}});
+          corners.push_back({o.id,
+                             {Eigen::Vector3d(-h, h, 0), Eigen::Vector3d(h, h, 0),
+                              Eigen::Vector3d(h, -h, 0), Eigen::Vector3d(-h, -h, 0)}});
         } else {
           cv::Ptr<cv::aruco::Board> b;
           if (o.kind == MarkerObjectKind::kGridBoard)
-            b = cv::aruco::GridBoard::create(o.markers_x, o.markers_y, static_cast<float>(o.marker_m),
-                                             static_cast<float>(o.separation_m), impl->dictionary, o.first_id);
+            b = cv::aruco::GridBoard::create(
+                o.markers_x, o.markers_y, static_cast<float>(o.marker_m),
+                static_cast<float>(o.separation_m), impl->dictionary, o.first_id);
           else
-            b = cv::aruco::CharucoBoard::create(o.squares_x, o.squares_y, static_cast<float>(o.square_m),
+            b = cv::aruco::CharucoBoard::create(o.squares_x, o.squares_y,
+                                                static_cast<float>(o.square_m),
                                                 static_cast<float>(o.marker_m), impl->dictionary);
           for (size_t m = 0; m < b->ids.size(); ++m) {
             std::array<Eigen::Vector3d, 4> c;
@@ -309,16 +334,19 @@ CalibResult<MarkerTracker> MarkerTracker::create(const MarkerScene& scene, const
         impl->marker_world[o.id] = {T * Eigen::Vector3d(-h, h, 0), T * Eigen::Vector3d(h, h, 0),
                                     T * Eigen::Vector3d(h, -h, 0), T * Eigen::Vector3d(-h, -h, 0)};
       } else if (o.kind == MarkerObjectKind::kGridBoard) {
-        auto b = cv::aruco::GridBoard::create(o.markers_x, o.markers_y, static_cast<float>(o.marker_m),
-                                              static_cast<float>(o.separation_m), impl->dictionary, o.first_id);
+        auto b = cv::aruco::GridBoard::create(
+            o.markers_x, o.markers_y, static_cast<float>(o.marker_m),
+            static_cast<float>(o.separation_m), impl->dictionary, o.first_id);
         add_board(*b, T);
       } else {
-        auto b = cv::aruco::CharucoBoard::create(o.squares_x, o.squares_y, static_cast<float>(o.square_m),
+        auto b = cv::aruco::CharucoBoard::create(o.squares_x, o.squares_y,
+                                                 static_cast<float>(o.square_m),
                                                  static_cast<float>(o.marker_m), impl->dictionary);
         add_board(*b, T);
         Impl::Charuco ch;
         ch.board = b;
-        for (const auto& p : b->chessboardCorners) ch.corners_world.push_back(T * Eigen::Vector3d(p.x, p.y, p.z));
+        for (const auto& p : b->chessboardCorners)
+          ch.corners_world.push_back(T * Eigen::Vector3d(p.x, p.y, p.z));
         ch.marker_ids.insert(b->ids.begin(), b->ids.end());
         impl->charucos.push_back(std::move(ch));
       }
@@ -394,7 +422,8 @@ CalibResult<std::vector<MarkerDetection>> MarkerTracker::detect(const cv::Mat& i
     for (size_t i = 0; i < ids.size(); ++i) {
       MarkerDetection d;
       d.id = ids[i];
-      for (size_t k = 0; k < 4; ++k) d.corners_px[k] = Eigen::Vector2d(corners[i][k].x, corners[i][k].y);
+      for (size_t k = 0; k < 4; ++k)
+        d.corners_px[k] = Eigen::Vector2d(corners[i][k].x, corners[i][k].y);
       out.push_back(d);
     }
   } catch (const cv::Exception& e) {
@@ -450,7 +479,8 @@ CalibResult<CameraPoseEstimate> MarkerTracker::estimate(const cv::Mat& image) {
         for (const auto& m : est.markers) {
           if (!ch.marker_ids.count(m.id)) continue;
           std::vector<cv::Point2f> c;
-          for (const auto& p : m.corners_px) c.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
+          for (const auto& p : m.corners_px)
+            c.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
           mc.push_back(c);
           mid.push_back(m.id);
         }
@@ -490,7 +520,8 @@ CalibResult<CameraPoseEstimate> MarkerTracker::estimate(const cv::Mat& image) {
   bool done = false;
   if (impl_->prior && opt.prior_max_rms_px > 0) {
     auto r = refine_registration(world, px, impl_->camera, *impl_->prior, opt.registration);
-    if (r && r->summary.rms_px <= opt.prior_max_rms_px && r->summary.num_inliers == est.num_points) {
+    if (r && r->summary.rms_px <= opt.prior_max_rms_px &&
+        r->summary.num_inliers == est.num_points) {
       est.registration = std::move(r.value());
       est.from_prior = true;
       done = true;
@@ -511,7 +542,8 @@ CalibResult<CameraPoseEstimate> MarkerTracker::estimate(const cv::Mat& image) {
   impl_->prior = est.T_camera_world;
   // Moving objects, each on its own corners.
   if (!impl_->moving_markers.empty()) {
-    std::map<size_t, std::pair<std::vector<Eigen::Vector3d>, std::vector<Eigen::Vector2d>>> per_object;
+    std::map<size_t, std::pair<std::vector<Eigen::Vector3d>, std::vector<Eigen::Vector2d>>>
+        per_object;
     for (const auto& m : est.markers) {
       auto it = impl_->moving_markers.find(m.id);
       if (it == impl_->moving_markers.end()) continue;
