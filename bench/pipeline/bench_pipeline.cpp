@@ -17,7 +17,7 @@
 //   queues behind earlier frames, wake-ups, and CPU contention between the nodes.
 //
 //   bench_pipeline [--seconds S] [--warmup S] [--rates 5,15,30] [--num-disparities N]
-//                  [--downscale 1|2] [--mode zbuffer] [--log-dir DIR]
+//                  [--downscale 1|2] [--mode zbuffer] [--log-dir DIR] [--source replay|camera]
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -53,7 +53,15 @@ struct Args {
   int downscale = 1;
   std::string mode = "zbuffer";
   std::string log_dir = "/tmp";
+  // "replay": a synthetic:room session recorded first (launch/record.yaml at kRecordHz) is
+  // replayed in real time at `rate` (bag_player rate = rate / kRecordHz), as camera hardware
+  // delivers frames: no CPU spent making them. "camera": camera_grabber renders the synthetic
+  // room live, on the same 2 cores as the pipeline.
+  std::string source = "replay";
+  std::string session;  // set by main for "replay"
 };
+
+constexpr double kRecordHz = 10;
 
 std::optional<Args> parse(int argc, char** argv) {
   Args a;
@@ -81,10 +89,17 @@ std::optional<Args> parse(int argc, char** argv) {
       a.mode = v;
     } else if (k == "--log-dir" && need()) {
       a.log_dir = v;
+    } else if (k == "--source" && need()) {
+      a.source = v;
+      if (a.source != "replay" && a.source != "camera") {
+        std::fprintf(stderr, "bench_pipeline: --source is replay or camera, not '%s'\n", v);
+        return std::nullopt;
+      }
     } else {
       std::fprintf(stderr,
                    "usage: bench_pipeline [--seconds S] [--warmup S] [--rates R1,R2] "
-                   "[--num-disparities N] [--downscale 1|2] [--mode M] [--log-dir DIR]\n");
+                   "[--num-disparities N] [--downscale 1|2] [--mode M] [--log-dir DIR] "
+                   "[--source replay|camera]\n");
       return std::nullopt;
     }
   }
@@ -146,9 +161,10 @@ struct Launcher {
 };
 
 // Topics a frame crosses, in order. Messages per frame come from the counts.
-const std::vector<std::string> kPathTopics = {
-    "/camera/left/image", "/camera/right/image", "/stereo/depth", "/placement/request",
-    "/placement/result",  "/tf",                 "/scenario/image", "/render/composite"};
+const std::vector<std::string> kPathTopics = {"/camera/left/image", "/camera/right/image",
+                                              "/stereo/depth",      "/placement/request",
+                                              "/placement/result",  "/tf",
+                                              "/scenario/image",    "/render/composite"};
 
 struct TopicStats {
   std::vector<double> bus_us;  // publish-to-take, in the window
@@ -158,11 +174,12 @@ struct TopicStats {
 struct NodeStats {
   std::vector<double> busy_ms_per_s;  // mean_callback_ms x callbacks/s, per status in window
   std::vector<double> mean_callback_ms;
-  std::uint64_t input_drops = 0;      // latest lifetime count over its subscriptions
+  std::uint64_t input_drops = 0;  // latest lifetime count over its subscriptions
 };
 
 int run_rate(const Args& a, double rate, int index) {
-  const std::string graph = "bench_pipeline" + std::to_string(getpid()) + "_" + std::to_string(index);
+  const std::string graph =
+      "bench_pipeline" + std::to_string(getpid()) + "_" + std::to_string(index);
   setenv("ARGRAPH_GRAPH", graph.c_str(), 1);
   node::NodeOptions no;
   no.name = "bench_pipeline";
@@ -177,7 +194,9 @@ int run_rate(const Args& a, double rate, int index) {
   node::Node& n = **created;
 
   std::int64_t window_start = 0, window_end = 0;  // wall ns; 0 until the first composite
-  auto in_window = [&](std::int64_t t) { return window_start && t >= window_start && t < window_end; };
+  auto in_window = [&](std::int64_t t) {
+    return window_start && t >= window_start && t < window_end;
+  };
   std::map<std::string, TopicStats> topics;
   std::map<std::int64_t, std::int64_t> left_publish_ns;  // capture stamp -> publish time
   std::vector<double> e2e_ms;
@@ -208,7 +227,8 @@ int run_rate(const Args& a, double rate, int index) {
               last_composite_ns = now;
             }
             auto it = left_publish_ns.find(s.stamp_ns());
-            if (in_window(now) && it != left_publish_ns.end()) e2e_ms.push_back(double(now - it->second) / 1e6);
+            if (in_window(now) && it != left_publish_ns.end())
+              e2e_ms.push_back(double(now - it->second) / 1e6);
           }
           if (in_window(now)) {
             auto& st = topics[t];
@@ -249,10 +269,18 @@ int run_rate(const Args& a, double rate, int index) {
   }
 
   const std::string log = a.log_dir + "/bench_pipeline_" + std::to_string(int(rate)) + "hz.log";
-  Launcher l({std::string(ARGRAPH_SOURCE_DIR) + "/bench/pipeline/stereo_pipeline.yaml",
-              "rate:=" + num(rate, 2), "num_disparities:=" + std::to_string(a.num_disparities),
-              "downscale:=" + std::to_string(a.downscale), "mode:=" + a.mode},
-             log);
+  std::vector<std::string> launch_args = {
+      std::string(ARGRAPH_SOURCE_DIR) + "/bench/pipeline/stereo_pipeline.yaml",
+      "rate:=" + num(rate, 2), "num_disparities:=" + std::to_string(a.num_disparities),
+      "downscale:=" + std::to_string(a.downscale), "mode:=" + a.mode};
+  if (a.source == "replay") {
+    for (const std::string& x :
+         {std::string("camera:=false"), std::string("replay:=true"), "session:=" + a.session,
+          "rate_scale:=" + num(rate / kRecordHz, 4)}) {
+      launch_args.push_back(x);
+    }
+  }
+  Launcher l(launch_args, log);
   const std::int64_t give_up = steady_now_ns() + std::int64_t((120 + a.warmup_s + a.seconds) * 1e9);
   while (steady_now_ns() < give_up && l.running()) {
     (void)n.spin_once(20ms);
@@ -263,15 +291,16 @@ int run_rate(const Args& a, double rate, int index) {
   subs.clear();
   (void)bus::clean_dead_segments(bus::Graph{graph});
   if (!measured) {
-    std::fprintf(stderr, "bench_pipeline: no measurement at %.1f Hz (launcher exit %d); see %s\n", rate,
-                 code, log.c_str());
+    std::fprintf(stderr, "bench_pipeline: no measurement at %.1f Hz (launcher exit %d); see %s\n",
+                 rate, code, log.c_str());
     return 1;
   }
 
   const double composites = double(topics["/render/composite"].in_window);
   // Rate between the first and last composite of the window (not the window's edges).
   const double span_s = double(last_composite_ns - first_composite_ns) / 1e9;
-  const double fps = composites > 1 && span_s > 0 ? (composites - 1) / span_s : composites / a.seconds;
+  const double fps =
+      composites > 1 && span_s > 0 ? (composites - 1) / span_s : composites / a.seconds;
   const double camera_fps = double(topics["/camera/left/image"].in_window) / a.seconds;
   // Bus time of a frame: every message it causes on its path, at that topic's mean latency.
   double bus_ms_per_frame = 0, bus_p50_ms_per_frame = 0;
@@ -281,11 +310,13 @@ int run_rate(const Args& a, double rate, int index) {
     const double per_frame = double(st.in_window) / composites;
     bus_ms_per_frame += mean(st.bus_us) / 1e3 * per_frame;
     bus_p50_ms_per_frame += percentile(st.bus_us, 0.5) / 1e3 * per_frame;
-    std::printf("{\"bench\":\"pipeline_topic\",\"impl\":\"argraph\",\"camera_hz\":%s,\"topic\":\"%s\","
-                "\"messages\":%llu,\"per_frame\":%s,\"bus_mean_us\":%s,\"bus_p50_us\":%s,\"bus_p99_us\":%s}\n",
-                num(rate, 1).c_str(), t.c_str(), (unsigned long long)st.in_window, num(per_frame, 2).c_str(),
-                num(mean(st.bus_us), 1).c_str(), num(percentile(st.bus_us, 0.5), 1).c_str(),
-                num(percentile(st.bus_us, 0.99), 1).c_str());
+    std::printf(
+        "{\"bench\":\"pipeline_topic\",\"impl\":\"argraph\",\"camera_hz\":%s,\"topic\":\"%s\","
+        "\"messages\":%llu,\"per_frame\":%s,\"bus_mean_us\":%s,\"bus_p50_us\":%s,\"bus_p99_us\":%s}"
+        "\n",
+        num(rate, 1).c_str(), t.c_str(), (unsigned long long)st.in_window,
+        num(per_frame, 2).c_str(), num(mean(st.bus_us), 1).c_str(),
+        num(percentile(st.bus_us, 0.5), 1).c_str(), num(percentile(st.bus_us, 0.99), 1).c_str());
   }
   double processing_ms_per_frame = 0;
   std::uint64_t depth_drops = 0;
@@ -294,33 +325,40 @@ int run_rate(const Args& a, double rate, int index) {
     const double ms_per_frame = fps > 0 ? mean(ns.busy_ms_per_s) / fps : NAN;
     if (std::isfinite(ms_per_frame)) processing_ms_per_frame += ms_per_frame;
     if (name == "/depth") depth_drops = ns.input_drops;
-    std::printf("{\"bench\":\"pipeline_node\",\"impl\":\"argraph\",\"camera_hz\":%s,\"node\":\"%s\","
-                "\"mean_callback_ms\":%s,\"busy_ms_per_s\":%s,\"ms_per_frame\":%s,\"input_drops\":%llu}\n",
-                num(rate, 1).c_str(), name.c_str(), num(mean(ns.mean_callback_ms), 2).c_str(),
-                num(mean(ns.busy_ms_per_s), 1).c_str(), num(ms_per_frame, 2).c_str(),
-                (unsigned long long)ns.input_drops);
+    std::printf(
+        "{\"bench\":\"pipeline_node\",\"impl\":\"argraph\",\"camera_hz\":%s,\"node\":\"%s\","
+        "\"mean_callback_ms\":%s,\"busy_ms_per_s\":%s,\"ms_per_frame\":%s,\"input_drops\":%llu}\n",
+        num(rate, 1).c_str(), name.c_str(), num(mean(ns.mean_callback_ms), 2).c_str(),
+        num(mean(ns.busy_ms_per_s), 1).c_str(), num(ms_per_frame, 2).c_str(),
+        (unsigned long long)ns.input_drops);
   }
   const double e2e_mean = mean(e2e_ms);
   const double period_ms = fps > 0 ? 1000.0 / fps : NAN;
   // Means throughout, so that processing + bus + scheduling = the mean latency.
   const double scheduling_ms = e2e_mean - processing_ms_per_frame - bus_ms_per_frame;
   std::printf(
-      "{\"bench\":\"pipeline\",\"impl\":\"argraph\",\"width\":640,\"height\":480,\"camera_hz\":%s,"
+      "{\"bench\":\"pipeline\",\"impl\":\"argraph\",\"source\":\"%s\",\"width\":640,\"height\":480,"
+      "\"camera_hz\":%s,"
       "\"num_disparities\":%d,\"downscale\":%d,\"mode\":\"%s\",\"seconds\":%s,\"frames\":%llu,"
-      "\"fps\":%s,\"camera_fps\":%s,\"depth_input_drops\":%llu,\"e2e_mean_ms\":%s,\"e2e_p50_ms\":%s,"
-      "\"e2e_p99_ms\":%s,\"frame_period_ms\":%s,\"processing_ms_per_frame\":%s,\"bus_ms_per_frame\":%s,"
+      "\"fps\":%s,\"camera_fps\":%s,\"depth_input_drops\":%llu,\"e2e_mean_ms\":%s,\"e2e_p50_ms\":%"
+      "s,"
+      "\"e2e_p99_ms\":%s,\"frame_period_ms\":%s,\"processing_ms_per_frame\":%s,\"bus_ms_per_"
+      "frame\":%s,"
       "\"bus_p50_ms_per_frame\":%s,\"scheduling_ms_per_frame\":%s,\"bus_share_of_latency\":%s,"
       "\"bus_share_of_period\":%s,\"bus_p50_share_of_period\":%s,"
       "\"goal_fps\":15,\"goal_bus_share\":0.02,\"fps_goal_met\":%s,\"bus_goal_met\":%s,"
       "\"launcher_exit\":%d,\"cpus\":%ld}\n",
-      num(rate, 1).c_str(), a.num_disparities, a.downscale, a.mode.c_str(), num(a.seconds, 1).c_str(),
-      (unsigned long long)composites, num(fps, 2).c_str(), num(camera_fps, 2).c_str(),
-      (unsigned long long)depth_drops, num(e2e_mean, 1).c_str(), num(percentile(e2e_ms, 0.5), 1).c_str(),
-      num(percentile(e2e_ms, 0.99), 1).c_str(), num(period_ms, 1).c_str(),
-      num(processing_ms_per_frame, 1).c_str(), num(bus_ms_per_frame, 3).c_str(),
-      num(bus_p50_ms_per_frame, 3).c_str(), num(scheduling_ms, 1).c_str(),
-      num(bus_ms_per_frame / e2e_mean, 5).c_str(), num(bus_ms_per_frame / period_ms, 5).c_str(),
-      num(bus_p50_ms_per_frame / period_ms, 5).c_str(), fps >= 15 ? "true" : "false",
+      a.source.c_str(), num(rate, 1).c_str(), a.num_disparities, a.downscale, a.mode.c_str(),
+      num(a.seconds, 1).c_str(), (unsigned long long)composites, num(fps, 2).c_str(),
+      num(camera_fps, 2).c_str(), (unsigned long long)depth_drops, num(e2e_mean, 1).c_str(),
+      num(percentile(e2e_ms, 0.5), 1).c_str(), num(percentile(e2e_ms, 0.99), 1).c_str(),
+      num(period_ms, 1).c_str(), num(processing_ms_per_frame, 1).c_str(),
+      num(bus_ms_per_frame, 3).c_str(), num(bus_p50_ms_per_frame, 3).c_str(),
+      num(scheduling_ms, 1).c_str(), num(bus_ms_per_frame / e2e_mean, 5).c_str(),
+      num(bus_ms_per_frame / period_ms, 5).c_str(),
+      num(bus_p50_ms_per_frame / period_ms, 5).c_str(),
+      // Every frame through at >= 15 Hz (1% for where the window's first and last land).
+      fps >= 0.99 * 15 && depth_drops == 0 ? "true" : "false",
       bus_ms_per_frame < 0.02 * period_ms ? "true" : "false", code, sysconf(_SC_NPROCESSORS_ONLN));
   std::fflush(stdout);
   return 0;
@@ -331,7 +369,31 @@ int run_rate(const Args& a, double rate, int index) {
 int main(int argc, char** argv) {
   auto args = parse(argc, argv);
   if (!args) return 2;
+  if (args->source == "replay") {
+    // One session long enough for the fastest rate's warm-up, window and start-up.
+    const double fastest = *std::max_element(args->rates.begin(), args->rates.end());
+    const double replay_s = args->warmup_s + args->seconds + 8;
+    const int frames = int(std::ceil(replay_s * fastest));
+    args->session = args->log_dir + "/bench_pipeline_session_" + std::to_string(getpid()) + ".mcap";
+    const std::string log = args->log_dir + "/bench_pipeline_record.log";
+    std::fprintf(stderr, "bench_pipeline: recording %d synthetic:room frames at %.0f Hz into %s\n",
+                 frames, kRecordHz, args->session.c_str());
+    setenv("ARGRAPH_GRAPH", ("bench_pipeline_rec" + std::to_string(getpid())).c_str(), 1);
+    Launcher rec({std::string(ARGRAPH_SOURCE_DIR) + "/launch/record.yaml", "source:=synthetic:room",
+                  "frames:=" + std::to_string(frames), "rate:=" + num(kRecordHz, 1),
+                  "compression:=lz4", "output:=" + args->session},
+                 log);
+    int st = 0;
+    waitpid(rec.pid, &st, 0);
+    rec.pid = -1;
+    if (!WIFEXITED(st) || WEXITSTATUS(st) != 0) {
+      std::fprintf(stderr, "bench_pipeline: recording the session failed; see %s\n", log.c_str());
+      return 1;
+    }
+  }
   int rc = 0;
-  for (std::size_t i = 0; i < args->rates.size(); ++i) rc |= run_rate(*args, args->rates[i], int(i));
+  for (std::size_t i = 0; i < args->rates.size(); ++i)
+    rc |= run_rate(*args, args->rates[i], int(i));
+  if (!args->session.empty()) std::remove(args->session.c_str());
   return rc;
 }

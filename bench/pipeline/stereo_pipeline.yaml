@@ -1,5 +1,7 @@
 # bench_pipeline's graph: the stereo pipeline free-running (no lockstep) at 640x480:
-#   camera_grabber (synthetic:room, left/right/true depth at `rate`) -> stereo_depth ->
+#   camera_grabber (synthetic:room, left/right/true depth at `rate`; or, with replay:=true,
+#   bag_player replaying a recorded synthetic:room session in real time at rate_scale x its
+#   recorded rate, as camera hardware would deliver it: no rendering on the CPU) -> stereo_depth ->
 #   scenario (drops the cubes of room_drop.yaml on every depth map; frame barrier) ->
 #   placement_solver -> scenario -> occlusion_renderer (Z-buffer) -> /render/composite
 graph: $(env ARGRAPH_GRAPH bench_pipeline)
@@ -10,6 +12,10 @@ args:
   mode: {default: zbuffer, doc: "occlusion mode"}
   publish_mesh: {default: false, doc: "stereo_depth also tessellates /stereo/mesh"}
   scene: {default: $(dirname)/room_drop.yaml, doc: "scene with the cubes to drop"}
+  camera: {default: true, doc: "run the synthetic camera (false with replay:=true)"}
+  replay: {default: false, doc: "replay session instead of the camera"}
+  session: {default: "", doc: "recorded session (launch/record.yaml) for replay:=true"}
+  rate_scale: {default: 1, doc: "replay speed over the recorded rate"}
 nodes:
   - name: depth
     exec: stereo_depth
@@ -30,8 +36,20 @@ nodes:
       publish_key: false
     remaps:
       /camera/left/image: /scenario/image
+  - name: player
+    exec: bag_player
+    if: $(arg replay)
+    required: true
+    params:
+      file: $(arg session)
+      rate: $(arg rate_scale)
+      topics: [/camera/left/image, /camera/right/image, /camera/left/calibration,
+               /camera/right/calibration]
+      wait_for_subscribers_s: 30
+      wait_for_nodes: [/depth, /scenario, /placement, /renderer]
   - name: camera
     exec: camera_grabber
+    if: $(arg camera)
     required: true
     params:
       source: synthetic:room
