@@ -177,6 +177,31 @@ inline bool sample(const cv::Mat& img, double x, double y, float* v) {
   return true;
 }
 
+// Keys cubic convolution weights (a = -0.5) of the four taps around a fraction t in [0, 1).
+inline void cubic_weights(double t, double w[4]) {
+  const double a = -0.5, t2 = t * t, t3 = t2 * t;
+  w[0] = a * (t3 - 2 * t2 + t);
+  w[1] = (a + 2) * t3 - (a + 3) * t2 + 1;
+  w[2] = -(a + 2) * t3 + (2 * a + 3) * t2 - a * t;
+  w[3] = -a * (t3 - t2);
+}
+
+// Bicubic sample of a CV_32FC1 image; false where the 4x4 support leaves the image.
+inline bool sample_cubic(const cv::Mat& img, double x, double y, double* v) {
+  if (!(x >= 1 && y >= 1 && x < img.cols - 2 && y < img.rows - 2)) return false;
+  const int x0 = int(x), y0 = int(y);
+  double wx[4], wy[4];
+  cubic_weights(x - x0, wx);
+  cubic_weights(y - y0, wy);
+  double acc = 0;
+  for (int j = 0; j < 4; ++j) {
+    const float* row = img.ptr<float>(y0 - 1 + j) + x0 - 1;
+    acc += wy[j] * (wx[0] * row[0] + wx[1] * row[1] + wx[2] * row[2] + wx[3] * row[3]);
+  }
+  *v = acc;
+  return true;
+}
+
 cv::Mat gray_f32(const cv::Mat& image) {
   cv::Mat g;
   to_gray(image).convertTo(g, CV_32F);
@@ -210,24 +235,56 @@ Result<Correspondences, SelfCalibError> dense_correspondences(const std::vector<
     return fail(SelfCalibError::kInvalidOptions, "dense refinement: " + matcher.error().message);
   const auto& c1 = (*cams)[0];
   const auto& c2 = (*cams)[1];
-  Eigen::Matrix3d R1t, R2t;
-  for (int k = 0; k < 9; ++k) R1t(k % 3, k / 3) = c1.R[k], R2t(k % 3, k / 3) = c2.R[k];
-  const double fx = c1.P[0], fy = c1.P[5], cx1 = c1.P[2], cy = c1.P[6], cx2 = c2.P[2];
+  Eigen::Matrix3d R2t;
+  for (int k = 0; k < 9; ++k) R2t(k % 3, k / 3) = c2.R[k];
+  const double fx = c1.P[0], fy = c1.P[5], cy = c1.P[6], cx2 = c2.P[2];
   const int r = o.block_px / 2, n_px = o.block_px * o.block_px;
   Correspondences out;
   std::vector<double> rms;
-  // Where the rectified images hold image content (rectification turns part of the frame
-  // outside the raw image: black, which must not be matched).
-  cv::Mat valid_l, valid_r;
-  if (!left.empty() && !left[0].empty()) {
-    const cv::Mat white(left[0].size(), CV_8UC1, cv::Scalar(255));
-    cv::Mat ml, mr;
-    auto ok = rect->rectify(white, white, &ml, &mr);
-    if (!ok) return fail(SelfCalibError::kInvalidInput, "dense refinement: " + ok.error().message);
-    valid_l = ml == 255;
-    mr.convertTo(valid_r, CV_32F);
+  if (left.empty() || left[0].empty()) return out;
+  const cv::Size size = left[0].size();
+  // The blocks are cut from the raw left image and compared with the raw right image
+  // sampled bicubically at where the rectified pair says it lies: interpolation pulls a
+  // sub-pixel estimate towards whole pixels of the image it samples, and a rectified image's
+  // pixels are where the current estimate put them, so blocks matched between two resampled
+  // (rectified) images tied each round's vertical parallax to the last round's pose
+  // (measured on perturbed teddy: the dense yaw moved 0.42 mrad per mrad of yaw error in the
+  // pose it started from, and two rounds drifted to -3.5 mrad; now 0.19 per mrad). The
+  // rectified pair is still what SGBM sees: it gives the disparity that pre-shifts each pixel.
+  // fwd_l*: where each raw left pixel lies in the rectified left image; map_r*: where each
+  // rectified right pixel lies in the raw right image (distortion included both ways).
+  cv::Mat fwd_lx(size, CV_32FC1), fwd_ly(size, CV_32FC1), map_rx, map_ry;
+  {
+    auto mat_of = [](const scene::CameraModel& c, cv::Mat* K, cv::Mat* D, cv::Mat* R, cv::Mat* P) {
+      *K = cv::Mat(3, 3, CV_64F, const_cast<double*>(c.K.data()));
+      *R = cv::Mat(3, 3, CV_64F, const_cast<double*>(c.R.data()));
+      *P = (cv::Mat_<double>(3, 3) << c.P[0], c.P[1], c.P[2], c.P[4], c.P[5], c.P[6], c.P[8],
+            c.P[9], c.P[10]);
+      *D = c.D.empty() ? cv::Mat()
+                       : cv::Mat(1, int(c.D.size()), CV_64F, const_cast<double*>(c.D.data()));
+    };
+    cv::Mat K, D, R, P;
+    mat_of(c1, &K, &D, &R, &P);
+    std::vector<cv::Point2f> px, q;
+    px.reserve(std::size_t(size.area()));
+    for (int y = 0; y < size.height; ++y)
+      for (int x = 0; x < size.width; ++x) px.emplace_back(float(x), float(y));
+    cv::undistortPoints(px, q, K, D, R, P);
+    for (int y = 0, k = 0; y < size.height; ++y)
+      for (int x = 0; x < size.width; ++x, ++k)
+        fwd_lx.at<float>(y, x) = q[k].x, fwd_ly.at<float>(y, x) = q[k].y;
+    mat_of(c2, &K, &D, &R, &P);
+    cv::initUndistortRectifyMap(K, D, R, P, size, CV_32FC1, map_rx, map_ry);
   }
+  std::vector<double> base_x(n_px), base_y(n_px);
   for (std::size_t i = 0; i < left.size(); ++i) {
+    if (left[i].size() != size || right[i].size() != size)
+      return fail(SelfCalibError::kInvalidInput,
+                  "dense refinement, pair " + std::to_string(i) + ": images of " +
+                      std::to_string(left[i].cols) + "x" + std::to_string(left[i].rows) + " and " +
+                      std::to_string(right[i].cols) + "x" + std::to_string(right[i].rows) +
+                      ", the first left image is " + std::to_string(size.width) + "x" +
+                      std::to_string(size.height));
     cv::Mat lr, rr;
     auto ok = rect->rectify(left[i], right[i], &lr, &rr);
     if (!ok)
@@ -238,24 +295,33 @@ Result<Correspondences, SelfCalibError> dense_correspondences(const std::vector<
       return fail(SelfCalibError::kSolverFailed,
                   "dense refinement, pair " + std::to_string(i) + ": " + disp.error().message);
     if (disp->summary.all_unknown) continue;
-    const cv::Mat L = gray_f32(lr), R = gray_f32(rr);
+    const cv::Mat L = gray_f32(left[i]), R_raw = gray_f32(right[i]);
     cv::Mat gx, gy;
     cv::Sobel(L, gx, CV_32F, 1, 0, 3, 1.0 / 8);
     cv::Sobel(L, gy, CV_32F, 0, 1, 3, 1.0 / 8);
     const cv::Mat& d = disp->disparity_px;
-    const cv::Mat& raw = disp->raw_disparity_px;
+    const cv::Mat& matched = disp->raw_disparity_px;
     for (int yc = r + 1; yc < L.rows - r - 1; yc += o.step_px)
       for (int xc = r + 1; xc < L.cols - r - 1; xc += o.step_px) {
-        if (!std::isfinite(raw.at<float>(yc, xc))) continue;
-        // Structure tensor of the left block (the template).
+        // Only blocks whose centre SGBM matched (not filled in by the refinement).
+        const float qcx = fwd_lx.at<float>(yc, xc), qcy = fwd_ly.at<float>(yc, xc);
+        const int mx = int(std::lround(qcx)), my = int(std::lround(qcy));
+        if (mx < 0 || my < 0 || mx >= matched.cols || my >= matched.rows ||
+            !std::isfinite(matched.at<float>(my, mx)))
+          continue;
+        // Structure tensor of the left block (the template), and where each of its pixels
+        // lands in the rectified right image by the disparity.
         double hxx = 0, hxy = 0, hyy = 0;
         bool finite = true;
-        for (int y = yc - r; y <= yc + r && finite; ++y)
-          for (int x = xc - r; x <= xc + r; ++x) {
-            if (!std::isfinite(d.at<float>(y, x)) || !valid_l.at<uchar>(y, x)) {
+        for (int y = yc - r, k = 0; y <= yc + r && finite; ++y)
+          for (int x = xc - r; x <= xc + r; ++x, ++k) {
+            const float qx = fwd_lx.at<float>(y, x), qy = fwd_ly.at<float>(y, x);
+            float dq;
+            if (!sample(d, qx, qy, &dq) || !std::isfinite(dq)) {
               finite = false;
               break;
             }
+            base_x[k] = qx - dq, base_y[k] = qy;
             const double a = gx.at<float>(y, x), b = gy.at<float>(y, x);
             hxx += a * a, hxy += a * b, hyy += b * b;
           }
@@ -268,16 +334,17 @@ Result<Correspondences, SelfCalibError> dense_correspondences(const std::vector<
         for (int it = 0; it < o.lk_iterations && inside; ++it) {
           double bx = 0, by = 0;
           sse = 0;
-          int k = 0;
-          for (int y = yc - r; y <= yc + r && inside; ++y)
+          for (int y = yc - r, k = 0; y <= yc + r && inside; ++y)
             for (int x = xc - r; x <= xc + r; ++x, ++k) {
-              float w, m;
-              const double xs = x - d.at<float>(y, x) + u, ys = y + v;
-              if (!sample(R, xs, ys, &w) || !sample(valid_r, xs, ys, &m) || m < 254.5f) {
+              float rx, ry;
+              double w;
+              if (!sample(map_rx, base_x[k] + u, base_y[k] + v, &rx) ||
+                  !sample(map_ry, base_x[k] + u, base_y[k] + v, &ry) ||
+                  !sample_cubic(R_raw, rx, ry, &w)) {
                 inside = false;
                 break;
               }
-              const double err = double(w) - L.at<float>(y, x);
+              const double err = w - L.at<float>(y, x);
               bx += gx.at<float>(y, x) * err, by += gy.at<float>(y, x) * err;
               sse += err * err;
             }
@@ -286,11 +353,11 @@ Result<Correspondences, SelfCalibError> dense_correspondences(const std::vector<
           v -= (hxx * by - hxy * bx) / det;
         }
         if (!inside || !(std::hypot(u, v) <= o.max_correction_px)) continue;
-        const double xr = xc - d.at<float>(yc, xc) + u, yr = yc + v;
-        const Eigen::Vector3d ray_l = R1t * Eigen::Vector3d((xc - cx1) / fx, (yc - cy) / fy, 1.0);
+        const int kc = r * o.block_px + r;  // the centre pixel
+        const double xr = base_x[kc] + u, yr = base_y[kc] + v;
         const Eigen::Vector3d ray_r = R2t * Eigen::Vector3d((xr - cx2) / fx, (yr - cy) / fy, 1.0);
-        if (ray_l.z() <= 0 || ray_r.z() <= 0) continue;
-        out.left_px.push_back(project_ray(model.left, ray_l));
+        if (ray_r.z() <= 0) continue;
+        out.left_px.emplace_back(xc, yc);
         out.right_px.push_back(project_ray(model.right, ray_r));
         rms.push_back(std::sqrt(sse / n_px));
       }
@@ -595,6 +662,32 @@ Result<RelativePose, SelfCalibError> estimate_relative_pose(const Correspondence
         return done(fail(SelfCalibError::kSolverFailed,
                          "estimate_relative_pose: Ceres refinement: " + cs.message));
       }
+      // Standard deviation of the rotation vector from the curvature of the (robust) cost:
+      // Ceres' covariance is for unit-variance residuals, so it is scaled by the residuals'
+      // variance, and doubled because each match gives two almost equal residuals (its
+      // distance in either image) that the solver counts as independent. It is the noise of
+      // the matches only: a bias they share (a scene whose vertical parallax no rigid pose
+      // explains) is not in it.
+      {
+        ceres::Covariance::Options co;
+        co.num_threads = 1;
+        ceres::Covariance cov(co);
+        double c[9];
+        const std::vector<std::pair<const double*, const double*>> blocks{{aa, aa}};
+        if (cov.Compute(blocks, &problem) && cov.GetCovarianceBlock(aa, aa, c)) {
+          double sq = 0;
+          int n = 0;
+          {
+            std::vector<double> res;
+            ceres::Problem::EvaluateOptions eo;
+            eo.apply_loss_function = false;
+            problem.Evaluate(eo, nullptr, &res, nullptr, nullptr);
+            for (double e : res) sq += e * e, ++n;
+          }
+          const double var = n > 6 ? sq / double(n - 6) : 0.0;
+          for (int k = 0; k < 3; ++k) s.rotation_std_rad[k] = std::sqrt(2.0 * var * c[4 * k]);
+        }
+      }
       Eigen::Vector3d w(aa[0], aa[1], aa[2]);
       const double ang = w.norm();
       R_rl = ang > 0 ? Eigen::AngleAxisd(ang, w / ang).toRotationMatrix()
@@ -631,6 +724,23 @@ Result<RelativePose, SelfCalibError> estimate_relative_pose(const Correspondence
   s.termination =
       s.refined ? "converged: RANSAC + Ceres refinement" : "converged: RANSAC (no refinement)";
   return done(Result<RelativePose, SelfCalibError>(std::move(pose)));
+}
+
+Result<Correspondences, SelfCalibError> match_dense(const std::vector<cv::Mat>& left,
+                                                    const std::vector<cv::Mat>& right,
+                                                    const scene::StereoModel& model,
+                                                    const DenseRefineOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) return fail(SelfCalibError::kInvalidOptions, why);
+  if (left.empty() || left.size() != right.size())
+    return fail(SelfCalibError::kInvalidInput, "match_dense: " + std::to_string(left.size()) +
+                                                   " left and " + std::to_string(right.size()) +
+                                                   " right images; one or more pairs expected");
+  for (std::size_t i = 0; i < left.size(); ++i)
+    if (left[i].empty() || right[i].empty())
+      return fail(SelfCalibError::kInvalidInput,
+                  "match_dense: pair " + std::to_string(i) + " has an empty image");
+  return dense_correspondences(left, right, model, options);
 }
 
 Result<scene::StereoModel, SelfCalibError> self_calibrate(const std::vector<cv::Mat>& left,

@@ -3,6 +3,7 @@
 #include <argraph/stereo/self_calibration.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -141,6 +142,95 @@ TEST(SelfCalibration, RenderedPairGivesTheTruePose) {
       EXPECT_GT(s.dense_correspondences, 5000);
     }
   }
+}
+
+// Dense matches of a pair rectified by a pose `yaw_off` away in yaw from the truth, and the
+// yaw error (rad) of the pose estimated from them.
+double dense_yaw_error(const cv::Mat& left, const cv::Mat& right, const scene::StereoModel& intr,
+                       const cv::Matx33d& R, const cv::Vec3d& t, double yaw_off,
+                       const DenseRefineOptions& o, RelativePoseSummary* s) {
+  scene::StereoModel start = intr;
+  const cv::Matx33d R_start = rodrigues({0, yaw_off, 0}) * R;
+  for (int i = 0; i < 9; ++i) start.R_right_left[i] = R_start.val[i];
+  for (int i = 0; i < 3; ++i) start.t_right_left_m[i] = t[i];
+  auto dense = match_dense({left}, {right}, start, o);
+  EXPECT_TRUE(dense) << dense.error().message;
+  if (!dense) return 1.0;
+  EXPECT_GT(dense->left_px.size(), 2000u);
+  auto p = estimate_relative_pose(*dense, intr.left, intr.right, {}, s);
+  EXPECT_TRUE(p) << p.error().message;
+  if (!p) return 1.0;
+  cv::Vec3d w;
+  cv::Rodrigues(cv::Mat(to_matx(p->R_right_left) * R.t()), w);
+  return w[1];
+}
+
+DenseRefineOptions bench_dense_options() {
+  DenseRefineOptions o;
+  o.block_px = 21;
+  o.step_px = 4;
+  o.min_texture = 3;
+  return o;
+}
+
+// On exact renders the dense matches give the true yaw whatever pose rectified the pair,
+// and the covariance-based standard deviation is reported.
+TEST(SelfCalibration, RenderedPairDenseMatchesGiveTheTrueYawFromAnOffStart) {
+  const cv::Size size(640, 480);
+  const double f = 700, B = 0.12;
+  const cv::Matx33d K(f, 0, 319.5, 0, f, 239.5, 0, 0, 1);
+  const cv::Matx33d R = rodrigues({0.004, -0.008, 0.006});
+  const cv::Vec3d t = R * cv::Vec3d(-B, 0, 0);
+  const testing::PlaneScene scene;
+  const cv::Mat left = testing::render(scene, K, cv::Matx33d::eye(), cv::Vec3d(0, 0, 0), size);
+  const cv::Mat right = testing::render(scene, K, R, t, size);
+  scene::StereoModel intr;
+  intr.left = intr.right = scene::CameraModel::pinhole(size.width, size.height, f, f, 319.5, 239.5);
+  for (double yaw_off : {-3e-3, 3e-3}) {
+    RelativePoseSummary s;
+    const double yaw = dense_yaw_error(left, right, intr, R, t, yaw_off, bench_dense_options(), &s);
+    std::printf("rendered, dense from %+.0f mrad off: yaw error %.3f mrad (std %.4f)\n",
+                yaw_off * 1e3, yaw * 1e3, s.rotation_std_rad[1] * 1e3);
+    EXPECT_LT(std::abs(yaw), 0.25e-3) << "start off by " << yaw_off * 1e3 << " mrad";
+    EXPECT_GT(s.rotation_std_rad[1], 0.0);
+    EXPECT_LT(s.rotation_std_rad[1], 0.05e-3);
+  }
+}
+
+// The dense stage must measure the vertical parallax the pair has, not echo the pose that
+// rectified it. Blocks matched between two resampled (rectified) images were pulled towards
+// the whole pixels the rectification put there: on perturbed teddy the dense yaw moved 0.42
+// mrad per mrad of starting yaw error (2.5 mrad between starts 3 mrad either side of the
+// truth), and two rounds drifted to -3.5 mrad. Blocks cut from the raw left image, the raw
+// right one sampled bicubically: 1.1 mrad between those starts.
+TEST(SelfCalibration, DenseYawDoesNotFollowTheStartingPoseOnARealPair) {
+  const char* dir = std::getenv("ARGRAPH_DATA_DIR");
+  if (dir == nullptr || *dir == '\0') GTEST_SKIP() << "ARGRAPH_DATA_DIR unset (Middlebury teddy)";
+  const std::string p = std::string(dir) + "/middlebury-2003/teddy/";
+  const cv::Mat left_full = cv::imread(p + "im2.png", cv::IMREAD_COLOR);
+  const cv::Mat right_full = cv::imread(p + "im6.png", cv::IMREAD_COLOR);
+  if (left_full.empty() || right_full.empty()) GTEST_SKIP() << "no Middlebury teddy in " << p;
+  // bench_selfcal's perturbation: the right camera turned, the pair cropped to where the
+  // warped right image is defined.
+  const double f = 1000, cx = 0.5 * (left_full.cols - 1), cy = 0.5 * (left_full.rows - 1);
+  const cv::Matx33d K(f, 0, cx, 0, f, cy, 0, 0, 1);
+  const cv::Matx33d R = rodrigues({0.006, -0.010, 0.008});
+  cv::Mat warped;
+  cv::warpPerspective(right_full, warped, cv::Mat(K * R * K.inv()), right_full.size(),
+                      cv::INTER_LANCZOS4, cv::BORDER_CONSTANT);
+  const int m = 14;
+  const cv::Rect roi(m, m, left_full.cols - 2 * m, left_full.rows - 2 * m);
+  const cv::Mat left = left_full(roi).clone(), right = warped(roi).clone();
+  scene::StereoModel intr;
+  intr.left = intr.right = scene::CameraModel::pinhole(left.cols, left.rows, f, f, cx - m, cy - m);
+  const cv::Vec3d t = R * cv::Vec3d(-0.16, 0, 0);
+  DenseRefineOptions o = bench_dense_options();
+  o.matcher.num_disparities = 80;
+  const double lo = dense_yaw_error(left, right, intr, R, t, -3e-3, o, nullptr);
+  const double hi = dense_yaw_error(left, right, intr, R, t, 3e-3, o, nullptr);
+  std::printf("teddy, dense from -3 / +3 mrad off: yaw error %.3f / %.3f mrad\n", lo * 1e3,
+              hi * 1e3);
+  EXPECT_LT(std::abs(hi - lo), 2.0e-3);
 }
 
 TEST(SelfCalibration, PureRotationIsReportedAsDegenerate) {

@@ -102,11 +102,13 @@ struct RelativePoseOptions {
 };
 
 // Dense refinement after the feature-based pose: the pair is rectified with the current
-// estimate (left_reference_rectification), SGBM gives a disparity map, and blocks on a
-// grid of the rectified left image are aligned in the right image by Lucas-Kanade with
-// each pixel pre-shifted by its disparity (so slanted surfaces do not shear the block) and
-// a free 2-D correction; every block gives one correspondence, mapped back to the raw
-// images, and the pose is estimated again from these (RANSAC + refinement as above).
+// estimate (left_reference_rectification), SGBM gives a disparity map of the rectified
+// pair, and blocks on a grid of the raw left image are aligned by Lucas-Kanade in the raw
+// right image (sampled bicubically through the rectification maps), each pixel pre-shifted
+// by its disparity (so slanted surfaces do not shear the block) plus a free 2-D correction;
+// every block gives one correspondence and the pose is estimated again from these (RANSAC +
+// refinement as above). Neither image is resampled for the search: matching between
+// rectified images tied each round to the pose that rectified them (match_dense).
 // Why: the yaw of the right camera (its convergence) is seen only through the vertical
 // parallax x*y/f, ~0.03 px per mrad on a 640-px-wide pair, and shifts every disparity by
 // f * yaw (1 px per mrad at f = 1000): a few hundred sparse ORB matches leave 1-5 mrad,
@@ -173,8 +175,13 @@ struct RelativePoseSummary {
   double rms_before_px = -1;      // epipolar (angular, in px) RMS of inliers before refinement
   double rms_after_px = -1;       // ... of the final inliers after refinement
   bool refined = false;
-  int refine_rounds = 0;    // refine / re-select-inliers rounds run
-  int final_inliers = 0;    // inliers of the final pose (what `inliers` lists)
+  int refine_rounds = 0;  // refine / re-select-inliers rounds run
+  int final_inliers = 0;  // inliers of the final pose (what `inliers` lists)
+  // Standard deviation (radians) of the components of R_right_left's rotation vector (x:
+  // pitch, y: yaw, z: roll of the right camera) from the Ceres covariance of the last
+  // refinement, scaled by the residuals' variance; -1 when not refined or not computable.
+  // It measures the matches' noise only, not a bias they share (see bench/stereo/README).
+  std::array<double, 3> rotation_std_rad{-1, -1, -1};
   std::string termination;  // how the run ended, in words
 };
 
@@ -187,6 +194,17 @@ Result<RelativePose, SelfCalibError> estimate_relative_pose(const Correspondence
                                                             const scene::CameraModel& right,
                                                             const RelativePoseOptions& options = {},
                                                             RelativePoseSummary* summary = nullptr);
+
+/// The dense stage alone: one correspondence (raw pixels of left[i] / right[i], pooled over
+/// the pairs) per textured block of the raw left images, found as DenseRefineOptions
+/// describes with the pair rectified by `model` (its R_right_left and t_right_left_m are
+/// the pose to refine; left_reference_rectification). `options.iterations` is not used.
+/// Fails with kInvalidOptions (options or matcher options), kInvalidInput (no pose the
+/// rectification takes, images of different sizes), kSolverFailed (the matcher failed).
+Result<Correspondences, SelfCalibError> match_dense(const std::vector<cv::Mat>& left,
+                                                    const std::vector<cv::Mat>& right,
+                                                    const scene::StereoModel& model,
+                                                    const DenseRefineOptions& options = {});
 
 struct SelfCalibrationSummary {
   MatchSummary matching;            // summed over the pairs
