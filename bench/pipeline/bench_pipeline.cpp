@@ -13,17 +13,23 @@
 //   bus and its wake-up, not a busy node's queue), times the messages per frame on the topic.
 // - processing: each node's mean_callback_ms x callbacks/s from /argraph/status, per frame
 //   (the camera's rendering of the synthetic views is not a callback: it is in camera_fps).
+// - wake-up floor: p50 of a futex wake-up of an idle thread in this process (the platform's
+//   own cost of waking a sleeper), measured before each run; bus_over_floor sums each topic's
+//   p50 less that floor: what the bus adds to it.
 // - scheduling: e2e latency minus the bus and processing on the frame's path: waiting in
 //   queues behind earlier frames, wake-ups, and CPU contention between the nodes.
 //
 //   bench_pipeline [--seconds S] [--warmup S] [--rates 5,15,30] [--num-disparities N]
 //                  [--downscale 1|2] [--mode zbuffer] [--log-dir DIR] [--source replay|camera]
 #include <fcntl.h>
+#include <linux/futex.h>
 #include <signal.h>
+#include <sys/syscall.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -34,6 +40,7 @@
 #include <optional>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <argraph/core/time.h>
@@ -177,7 +184,39 @@ struct NodeStats {
   std::uint64_t input_drops = 0;  // latest lifetime count over its subscriptions
 };
 
+// The platform's wake-up floor, measured in this process just before a run: a thread asleep
+// on a futex for ~33 ms (as an idle node waits for its next frame) is woken by another; p50
+// of the time from the wake call to the sleeper running. On a VM this is mostly the idle
+// vCPU's exit and re-entry; every first message of a burst pays it on the bus too.
+double wakeup_floor_p50_us() {
+  std::atomic<std::uint32_t> word{0};
+  std::atomic<std::int64_t> woke_at{0};
+  std::vector<double> us;
+  std::thread sleeper([&] {
+    for (std::uint32_t k = 1; k <= 60; ++k) {
+      while (word.load() < k) {
+        syscall(SYS_futex, reinterpret_cast<std::uint32_t*>(&word), FUTEX_WAIT_PRIVATE, k - 1,
+                nullptr, nullptr, 0);
+      }
+      woke_at = steady_now_ns();
+    }
+  });
+  for (std::uint32_t k = 1; k <= 60; ++k) {
+    std::this_thread::sleep_for(33ms);
+    woke_at = 0;
+    const std::int64_t t0 = steady_now_ns();
+    word.store(k);
+    syscall(SYS_futex, reinterpret_cast<std::uint32_t*>(&word), FUTEX_WAKE_PRIVATE, 1, nullptr,
+            nullptr, 0);
+    while (woke_at.load() == 0) std::this_thread::yield();
+    us.push_back(double(woke_at.load() - t0) / 1e3);
+  }
+  sleeper.join();
+  return percentile(us, 0.5);
+}
+
 int run_rate(const Args& a, double rate, int index) {
+  const double floor_us = wakeup_floor_p50_us();
   const std::string graph =
       "bench_pipeline" + std::to_string(getpid()) + "_" + std::to_string(index);
   setenv("ARGRAPH_GRAPH", graph.c_str(), 1);
@@ -303,13 +342,17 @@ int run_rate(const Args& a, double rate, int index) {
       composites > 1 && span_s > 0 ? (composites - 1) / span_s : composites / a.seconds;
   const double camera_fps = double(topics["/camera/left/image"].in_window) / a.seconds;
   // Bus time of a frame: every message it causes on its path, at that topic's mean latency.
-  double bus_ms_per_frame = 0, bus_p50_ms_per_frame = 0;
+  // Over the floor: each topic's p50 less the wake-up floor (at least 0), i.e. what the bus
+  // adds to the platform's own wake-up.
+  double bus_ms_per_frame = 0, bus_p50_ms_per_frame = 0, bus_over_floor_ms_per_frame = 0;
   for (const auto& t : kPathTopics) {
     const auto& st = topics[t];
     if (composites <= 0 || st.bus_us.empty()) continue;
     const double per_frame = double(st.in_window) / composites;
     bus_ms_per_frame += mean(st.bus_us) / 1e3 * per_frame;
     bus_p50_ms_per_frame += percentile(st.bus_us, 0.5) / 1e3 * per_frame;
+    bus_over_floor_ms_per_frame +=
+        std::max(0.0, percentile(st.bus_us, 0.5) - floor_us) / 1e3 * per_frame;
     std::printf(
         "{\"bench\":\"pipeline_topic\",\"impl\":\"argraph\",\"camera_hz\":%s,\"topic\":\"%s\","
         "\"messages\":%llu,\"per_frame\":%s,\"bus_mean_us\":%s,\"bus_p50_us\":%s,\"bus_p99_us\":%s}"
@@ -345,7 +388,8 @@ int run_rate(const Args& a, double rate, int index) {
       "\"e2e_p99_ms\":%s,\"frame_period_ms\":%s,\"processing_ms_per_frame\":%s,\"bus_ms_per_"
       "frame\":%s,"
       "\"bus_p50_ms_per_frame\":%s,\"scheduling_ms_per_frame\":%s,\"bus_share_of_latency\":%s,"
-      "\"bus_share_of_period\":%s,\"bus_p50_share_of_period\":%s,"
+      "\"bus_share_of_period\":%s,\"bus_p50_share_of_period\":%s,\"wakeup_floor_p50_us\":%s,"
+      "\"bus_over_floor_ms_per_frame\":%s,\"bus_over_floor_share_of_period\":%s,"
       "\"goal_fps\":15,\"goal_bus_share\":0.02,\"fps_goal_met\":%s,\"bus_goal_met\":%s,"
       "\"launcher_exit\":%d,\"cpus\":%ld}\n",
       a.source.c_str(), num(rate, 1).c_str(), a.num_disparities, a.downscale, a.mode.c_str(),
@@ -356,7 +400,9 @@ int run_rate(const Args& a, double rate, int index) {
       num(bus_ms_per_frame, 3).c_str(), num(bus_p50_ms_per_frame, 3).c_str(),
       num(scheduling_ms, 1).c_str(), num(bus_ms_per_frame / e2e_mean, 5).c_str(),
       num(bus_ms_per_frame / period_ms, 5).c_str(),
-      num(bus_p50_ms_per_frame / period_ms, 5).c_str(),
+      num(bus_p50_ms_per_frame / period_ms, 5).c_str(), num(floor_us, 1).c_str(),
+      num(bus_over_floor_ms_per_frame, 3).c_str(),
+      num(bus_over_floor_ms_per_frame / period_ms, 5).c_str(),
       // Every frame through at >= 15 Hz (1% for where the window's first and last land).
       fps >= 0.99 * 15 && depth_drops == 0 ? "true" : "false",
       bus_ms_per_frame < 0.02 * period_ms ? "true" : "false", code, sysconf(_SC_NPROCESSORS_ONLN));
