@@ -2,9 +2,14 @@
 // `argraph bag` CLI as a process (SIGINT closes cleanly, SIGKILL leaves a recoverable file),
 // and lockstep replay through a 3-process graph of relay nodes (nodes/relay).
 #include <gtest/gtest.h>
+#include <linux/capability.h>
+#include <pthread.h>
+#include <sched.h>
 #include <signal.h>
 #include <spawn.h>
+#include <sys/resource.h>
 #include <sys/stat.h>
+#include <sys/syscall.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -43,8 +48,9 @@ bus::Graph test_graph(const std::string& tag) {
 std::vector<std::byte> clock_msg(std::uint64_t stamp, std::size_t pad = 0) {
   flatbuffers::FlatBufferBuilder fbb(64 + pad);
   fbb.Finish(argraph::CreateClock(fbb, stamp));
-  std::vector<std::byte> out(reinterpret_cast<const std::byte*>(fbb.GetBufferPointer()),
-                             reinterpret_cast<const std::byte*>(fbb.GetBufferPointer()) + fbb.GetSize());
+  std::vector<std::byte> out(
+      reinterpret_cast<const std::byte*>(fbb.GetBufferPointer()),
+      reinterpret_cast<const std::byte*>(fbb.GetBufferPointer()) + fbb.GetSize());
   out.resize(out.size() + pad, std::byte{0});  // trailing bytes are ignored by readers
   return out;
 }
@@ -109,14 +115,17 @@ void write_clock_file(const std::string& path, const std::string& topic, int n,
   char hash[24];
   std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(ti.schema_hash));
   auto c = w->add_channel(topic, "flatbuffer", *sid,
-                          {{"type", std::string(ti.name)}, {"schema_hash", hash}, {"slot_bytes", "4096"},
+                          {{"type", std::string(ti.name)},
+                           {"schema_hash", hash},
+                           {"slot_bytes", "4096"},
                            {"slots", "64"}});
   ASSERT_TRUE(c);
   for (int i = 0; i < n; ++i) {
     const std::uint64_t t = t0 + std::uint64_t(i) * period_ns;
     auto m = clock_msg(t);
-    ASSERT_TRUE(w->write_message(*c, std::uint32_t(i + 1), t, t - 5,
-                                 std::span<const std::uint8_t>(reinterpret_cast<const std::uint8_t*>(m.data()), m.size())));
+    ASSERT_TRUE(w->write_message(
+        *c, std::uint32_t(i + 1), t, t - 5,
+        std::span<const std::uint8_t>(reinterpret_cast<const std::uint8_t*>(m.data()), m.size())));
   }
   ASSERT_TRUE(w->close());
 }
@@ -183,7 +192,7 @@ TEST(Recorder, RecordsEveryMessageOfReliableTopicsWithSchemaAndQosMetadata) {
   ASSERT_EQ(msgs.size(), 500u);
   for (int i = 0; i < 500; ++i) {
     EXPECT_EQ(msgs[i].sequence, std::uint32_t(i + 1));
-    EXPECT_EQ(msgs[i].publish_time_ns, std::uint64_t(1000 + i));  // capture stamp
+    EXPECT_EQ(msgs[i].publish_time_ns, std::uint64_t(1000 + i));   // capture stamp
     EXPECT_GT(msgs[i].log_time_ns, 1'600'000'000'000'000'000ull);  // receive wall time
     auto want = clock_msg(std::uint64_t(i));
     EXPECT_EQ(msgs[i].data.size(), want.size());
@@ -234,10 +243,12 @@ TEST(BagCli, SigkilledRecorderLeavesAFileThatRecoverRewritesWithASummary) {
   ASSERT_TRUE(wait_until([&] { return p->reliable_subscriber_count() >= 1; }, 10000ms));
   for (int i = 0; i < 100; ++i) ASSERT_TRUE(p->publish_copy(clock_msg(std::uint64_t(i), 5000), i));
   // Wait until some chunks are on disk, then kill without warning.
-  ASSERT_TRUE(wait_until([&] {
-    struct stat sb{};
-    return ::stat(out.c_str(), &sb) == 0 && sb.st_size > 100000;
-  }, 10000ms));
+  ASSERT_TRUE(wait_until(
+      [&] {
+        struct stat sb {};
+        return ::stat(out.c_str(), &sb) == 0 && sb.st_size > 100000;
+      },
+      10000ms));
   std::this_thread::sleep_for(100ms);
   rec.signal(SIGKILL);
   rec.wait_exit();
@@ -300,7 +311,8 @@ TEST(Player, RepublishesWithRecordedTimingRemapsAndClock) {
   EXPECT_EQ(rep->messages, 20u);
   ASSERT_EQ(arrivals.size(), 20u);
   // Capture stamps are the recorded publish times.
-  for (int i = 0; i < 20; ++i) EXPECT_EQ(stamps[i], 1'000'000'000'000ull + std::uint64_t(i) * 33'333'333 - 5);
+  for (int i = 0; i < 20; ++i)
+    EXPECT_EQ(stamps[i], 1'000'000'000'000ull + std::uint64_t(i) * 33'333'333 - 5);
   // The whole replay takes the recorded 19 periods (loose bound: this machine is shared).
   const double span_ms = double(arrivals.back() - arrivals.front()) * 1e-6;
   EXPECT_GT(span_ms, 19 * 33.3 * 0.9);
@@ -371,7 +383,8 @@ TEST(Player, LockstepTimeoutNamesTheTopicsStillWaiting) {
   auto rep = player->run();
   ASSERT_FALSE(rep);
   EXPECT_EQ(rep.error().code, bag::Error::kTimeout);
-  EXPECT_NE(rep.error().message.find("/in (sequence 1: 0 of 1 subscribers acked)"), std::string::npos)
+  EXPECT_NE(rep.error().message.find("/in (sequence 1: 0 of 1 subscribers acked)"),
+            std::string::npos)
       << rep.error().message;
 }
 
@@ -402,10 +415,12 @@ TEST(Lockstep, ThreeProcessGraphGivesIdenticalOutputsOnEveryReplay) {
     ASSERT_TRUE(rec) << rec.error().message;
     std::atomic<bool> stop{false};
     std::thread rt([&] { (void)rec->run(&stop); });
-    ASSERT_TRUE(wait_until([&] {
-      return subscribers(g, "/in") >= 1 && subscribers(g, "/a") >= 1 && subscribers(g, "/b") >= 1 &&
-             subscribers(g, "/c") >= 1;
-    }, 20000ms));
+    ASSERT_TRUE(wait_until(
+        [&] {
+          return subscribers(g, "/in") >= 1 && subscribers(g, "/a") >= 1 &&
+                 subscribers(g, "/b") >= 1 && subscribers(g, "/c") >= 1;
+        },
+        20000ms));
     bag::PlayerOptions po;
     po.path = file;
     po.graph = g;
@@ -455,9 +470,12 @@ TEST(Lockstep, ClockIsPublishedAndAckedBySimTimeNodes) {
   ASSERT_TRUE(rec);
   std::atomic<bool> stop{false};
   std::thread rt([&] { (void)rec->run(&stop); });
-  ASSERT_TRUE(wait_until([&] {
-    return subscribers(g, "/in") >= 1 && subscribers(g, "/clock") >= 1 && subscribers(g, "/out") >= 1;
-  }, 20000ms));
+  ASSERT_TRUE(wait_until(
+      [&] {
+        return subscribers(g, "/in") >= 1 && subscribers(g, "/clock") >= 1 &&
+               subscribers(g, "/out") >= 1;
+      },
+      20000ms));
   bag::PlayerOptions po;
   po.path = file;
   po.graph = g;
@@ -512,6 +530,75 @@ TEST(BagRecorderNode, FolderThatCannotBeCreatedIsAnErrorNamingIt) {
             std::string::npos)
       << err;
   EXPECT_FALSE(std::filesystem::exists(out));
+}
+
+// Real-time scheduling by default: taken where permitted, and where the system refuses it
+// (here: CAP_SYS_NICE dropped from this thread's effective set, RLIMIT_RTPRIO 0) the replay
+// goes on and the report says why.
+TEST(Player, RealTimeSchedulingIsTakenWherePermittedAndARefusalIsReported) {
+  TempDir dir;
+  const auto g = test_graph("rt");
+  const auto file = dir.file("rt.mcap");
+  write_clock_file(file, "/a", 20, 5'000'000);
+  auto sub = bus::Subscriber::create(g, "/a", bus::TypeId{}, {bus::Reliability::kReliable});
+  ASSERT_TRUE(sub);
+  bag::PlayerOptions po;
+  po.path = file;
+  po.graph = g;
+  EXPECT_EQ(po.realtime_priority, 10);  // the default
+  {
+    auto player = bag::Player::create(po);
+    ASSERT_TRUE(player);
+    auto rep = player->run();
+    ASSERT_TRUE(rep) << rep.error().message;
+    EXPECT_EQ(rep->messages, 20u);
+    EXPECT_NE(rep->realtime, !rep->realtime_refused.empty());  // one or the other
+    int policy = 0;
+    sched_param sp{};
+    pthread_getschedparam(pthread_self(), &policy, &sp);
+    EXPECT_EQ(policy, SCHED_OTHER);  // restored after the replay
+  }
+  while (auto s = sub->take()) {
+    if (!*s) break;
+  }
+  rlimit old{};
+  ASSERT_EQ(getrlimit(RLIMIT_RTPRIO, &old), 0);
+  bag::BagResult<bag::PlayReport> refused = bag::PlayReport{};
+  std::thread t([&] {
+    __user_cap_header_struct hdr{_LINUX_CAPABILITY_VERSION_3, 0};
+    __user_cap_data_struct caps[2]{};
+    ASSERT_EQ(syscall(SYS_capget, &hdr, caps), 0);
+    caps[0].effective &= ~(1u << CAP_SYS_NICE);
+    ASSERT_EQ(syscall(SYS_capset, &hdr, caps), 0);  // this thread only
+    const rlimit none{0, old.rlim_max};
+    ASSERT_EQ(setrlimit(RLIMIT_RTPRIO, &none), 0);
+    auto player = bag::Player::create(po);
+    ASSERT_TRUE(player);
+    refused = player->run();
+  });
+  t.join();
+  ASSERT_EQ(setrlimit(RLIMIT_RTPRIO, &old), 0);
+  ASSERT_TRUE(refused) << refused.error().message;
+  EXPECT_FALSE(refused->realtime);
+  EXPECT_NE(refused->realtime_refused.find("SCHED_FIFO priority 10 refused"), std::string::npos)
+      << refused->realtime_refused;
+  EXPECT_EQ(refused->messages, 20u);  // the replay went on
+  std::size_t got = 0;
+  while (auto s = sub->take()) {
+    if (!*s) break;
+    ++got;
+  }
+  EXPECT_EQ(got, 20u);
+  // Lockstep never asks (a graph without subscribers: nothing to wait for).
+  po.graph = test_graph("rt_lockstep");
+  po.lockstep = true;
+  po.lockstep_timeout = 5000ms;
+  auto lock = bag::Player::create(po);
+  ASSERT_TRUE(lock);
+  auto rep = lock->run();
+  ASSERT_TRUE(rep) << rep.error().message;
+  EXPECT_FALSE(rep->realtime);
+  EXPECT_TRUE(rep->realtime_refused.empty());
 }
 
 TEST(PlayerOptions, SpinBeforeOutsideZeroToOneSecondIsRefusedWithItsValue) {
