@@ -70,14 +70,33 @@ void cpu_relax() {
 // Sleeps (clock_nanosleep, TIMER_ABSTIME on CLOCK_MONOTONIC: steady_now_ns()'s clock) until
 // `spin_ns` before the deadline, then spins to it: the wake-up latency of the sleep (timer
 // slack, scheduler) is absorbed by the spin instead of showing up as jitter.
-void sleep_until_ns(std::int64_t deadline_ns, std::int64_t spin_ns) {
+// The spin's CPU budget: at most kSpinShare of one core over time (a token bucket holding at
+// most kSpinBurstNs). A dense stream (messages closer than spin_before) would otherwise keep
+// the replay thread spinning all the time, and as SCHED_FIFO it would take a whole core from
+// the graph; over budget, a message just sleeps to its deadline.
+constexpr double kSpinShare = 0.05;
+constexpr std::int64_t kSpinBurstNs = 5'000'000;
+struct SpinBudget {
+  std::int64_t tokens_ns = kSpinBurstNs, last_ns = 0;
+};
+
+void sleep_until_ns(std::int64_t deadline_ns, std::int64_t spin_ns, SpinBudget* budget) {
+  const std::int64_t now = steady_now_ns();
+  if (budget->last_ns) {
+    budget->tokens_ns = std::min(
+        kSpinBurstNs, budget->tokens_ns + std::int64_t(kSpinShare * double(now - budget->last_ns)));
+  }
+  budget->last_ns = now;
+  if (budget->tokens_ns < spin_ns) spin_ns = 0;
   const std::int64_t coarse = deadline_ns - spin_ns;
-  if (steady_now_ns() < coarse) {
+  if (now < coarse) {
     timespec ts{time_t(coarse / 1000000000), long(coarse % 1000000000)};
     while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
     }
   }
+  const std::int64_t spin_from = steady_now_ns();
   while (steady_now_ns() < deadline_ns) cpu_relax();
+  budget->tokens_ns -= std::max<std::int64_t>(0, steady_now_ns() - spin_from);
 }
 
 double percentile(std::vector<double> v, double p) {
@@ -410,6 +429,7 @@ BagResult<PlayReport> Player::run(const std::atomic<bool>* stop,
   const std::int64_t spin_ns =
       std::chrono::duration_cast<std::chrono::nanoseconds>(s.opt.spin_before).count();
   const std::int64_t wall0 = steady_now_ns();
+  SpinBudget spin_budget;
 
   do {
     std::int64_t t0 = 0;
@@ -444,7 +464,7 @@ BagResult<PlayReport> Player::run(const std::atomic<bool>* stop,
       if (!m.data.empty()) std::memcpy(loan->buffer().data(), m.data.data(), m.data.size());
       if (!s.opt.lockstep) {
         const std::int64_t deadline = t0 + std::int64_t(double(m.log_time_ns - l0) / s.opt.rate);
-        sleep_until_ns(deadline, spin_ns);
+        sleep_until_ns(deadline, spin_ns, &spin_budget);
         lateness.push_back(double(steady_now_ns() - deadline) * 1e-3);
       }
       if (s.clock_pub) {

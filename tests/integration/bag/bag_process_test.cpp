@@ -601,6 +601,33 @@ TEST(Player, RealTimeSchedulingIsTakenWherePermittedAndARefusalIsReported) {
   EXPECT_TRUE(rep->realtime_refused.empty());
 }
 
+// A stream denser than spin_before would keep a spinning replay thread busy all the time (and
+// as SCHED_FIFO take a core from the graph): the spin's budget keeps it to a few percent.
+TEST(Player, DenseStreamDoesNotSpinTheReplayThreadAllTheTime) {
+  TempDir dir;
+  const auto g = test_graph("dense");
+  const auto file = dir.file("dense.mcap");
+  write_clock_file(file, "/a", 4000, 100'000);  // 10 kHz for 0.4 s: 100 us apart
+  auto sub = bus::Subscriber::create(g, "/a", bus::TypeId{}, {bus::Reliability::kBestEffort});
+  ASSERT_TRUE(sub);
+  bag::PlayerOptions po;
+  po.path = file;
+  po.graph = g;
+  po.spin_before = 1000us;  // longer than the gaps: without a budget, a spin without end
+  auto player = bag::Player::create(po);
+  ASSERT_TRUE(player);
+  timespec c0{}, c1{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c0);
+  auto rep = player->run();
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &c1);
+  ASSERT_TRUE(rep) << rep.error().message;
+  EXPECT_EQ(rep->messages, 4000u);
+  const double cpu_s = double(c1.tv_sec - c0.tv_sec) + double(c1.tv_nsec - c0.tv_nsec) * 1e-9;
+  EXPECT_GT(rep->wall_s, 0.39);  // the recorded timing was kept
+  EXPECT_LT(cpu_s, 0.6 * rep->wall_s)
+      << "replay thread CPU " << cpu_s << " s in " << rep->wall_s << " s";
+}
+
 TEST(PlayerOptions, SpinBeforeOutsideZeroToOneSecondIsRefusedWithItsValue) {
   bag::PlayerOptions o;
   o.path = "x.mcap";

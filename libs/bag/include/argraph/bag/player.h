@@ -73,7 +73,9 @@ struct PlayerOptions {
   /// 200 us, 3 % with 1 ms), and on a loaded machine the spin is charged to the player's
   /// scheduling group: with 1 ms, subscribers in the same group woke ~2 ms late at p50
   /// (bench_bag), with 200 us they did not. 200 us covers hrtimer wake-ups with 1 ns slack;
-  /// 0 = sleep only. In [0, 1 s].
+  /// 0 = sleep only. In [0, 1 s]. The spin never takes more than 5 % of a core over time (a
+  /// dense stream, messages closer than this, would otherwise spin all the time): over that
+  /// budget a message just sleeps to its deadline.
   std::chrono::microseconds spin_before{200};
   /// The graph to publish into.
   bus::Graph graph = bus::Graph::from_environment();
