@@ -96,6 +96,10 @@ fi
 # models hide what is behind them.
 replay synthetic_room model synthetic_room_models collision:=model \
   "markers:=$here/launch/scenes/synthetic_markers.yaml"
+# The paper's section 6, mixed: the stereo depth of the static background in the Z-buffer plus
+# the registered models as phantoms; the cubes fall onto whichever they meet first.
+replay synthetic_room mixed synthetic_room_models collision:=mixed \
+  "markers:=$here/launch/scenes/synthetic_markers.yaml"
 
 # The experiment of launch/experiments/gt_depth.yaml: the same graph with the session's true
 # depth in place of stereo_depth, so that placement and occlusion are judged apart from
