@@ -56,6 +56,17 @@ double direction_diff_deg(const cv::Vec3d& a, const cv::Vec3d& b) {
   return std::acos(std::clamp(a.dot(b) / (cv::norm(a) * cv::norm(b)), -1.0, 1.0)) * 180.0 / CV_PI;
 }
 
+// A JSON number with 3 decimals, or null when not finite (not computed).
+// A standard deviation in rad (-1: not available) as mrad, NaN when not available.
+double std_mrad(double rad) { return rad >= 0 ? rad * 1e3 : NAN; }
+
+std::string json_num(double v) {
+  if (!std::isfinite(v)) return "null";
+  char b[32];
+  std::snprintf(b, sizeof b, "%.3f", v);
+  return b;
+}
+
 struct Intrinsics {
   double f, cx, cy, B, doffs;
 };
@@ -260,6 +271,46 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
     auto c2 = st::left_reference_rectification(*ms_sparse);
     if (c2) bad_sparse = score_cams(*c2, ds.left, right_p, po, ds, in);
   }
+  // What limits the yaw (see README): the dense stage's answer when it starts at the true
+  // pose (its start does not matter much: 0.19 mrad per mrad), the same from each half of
+  // the image (a rigid scene gives the same yaw from every part, within yaw_std), and the
+  // yaw the unperturbed pair's own vertical parallax gives (calibrated pose: R = I).
+  double yaw_at_truth = NAN, yaw_at_truth_std = NAN, yaw_unperturbed = NAN;
+  double yaw_half[4] = {NAN, NAN, NAN, NAN}, yaw_half_std[4] = {NAN, NAN, NAN, NAN};
+  auto yaw_of = [&](const st::RelativePose& p, const cv::Matx33d& R_true) {
+    cv::Vec3d e;
+    cv::Rodrigues(cv::Mat(to_matx(p.R_right_left) * R_true.t()), e);
+    return e[1] * 1e3;
+  };
+  if (dense_iterations > 0) {
+    auto dt = st::match_dense({ds.left}, {right_p}, truth, so.dense);
+    if (dt) {
+      st::RelativePoseSummary ts;
+      auto p = st::estimate_relative_pose(*dt, intr.left, intr.right, so.pose, &ts);
+      if (p) yaw_at_truth = yaw_of(*p, R_p), yaw_at_truth_std = std_mrad(ts.rotation_std_rad[1]);
+      for (int half = 0; half < 4; ++half) {  // top, bottom, left, right
+        st::Correspondences sub;
+        for (std::size_t k = 0; k < dt->left_px.size(); ++k) {
+          const cv::Point2d& q = dt->left_px[k];
+          const bool in = half == 0   ? q.y < 0.5 * h
+                          : half == 1 ? q.y >= 0.5 * h
+                          : half == 2 ? q.x < 0.5 * w
+                                      : q.x >= 0.5 * w;
+          if (in) sub.left_px.push_back(q), sub.right_px.push_back(dt->right_px[k]);
+        }
+        st::RelativePoseSummary hs;
+        auto ph = st::estimate_relative_pose(sub, intr.left, intr.right, so.pose, &hs);
+        if (ph)
+          yaw_half[half] = yaw_of(*ph, R_p), yaw_half_std[half] = std_mrad(hs.rotation_std_rad[1]);
+      }
+    }
+    auto mu = st::self_calibrate({ds.left}, {ds.right}, intr, in.B, so);
+    if (mu) {
+      cv::Vec3d e;
+      cv::Rodrigues(cv::Mat(to_matx(mu->R_right_left)), e);
+      yaw_unperturbed = e[1] * 1e3;
+    }
+  }
   const double ratio = bad_ref > 0 ? bad_self / bad_ref : -1;
   std::printf(
       "{\"bench\":\"stereo_selfcal\",\"dataset\":\"%s\",\"width\":%d,\"height\":%d,\"crop_px\":%d,"
@@ -268,11 +319,22 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
       "\"yaw_err_mrad\":%.3f,\"baseline_dir_err_deg\":%.4f,\"median_dy_px\":%.3f,"
       "\"bad2_calibrated_pct\":%.2f,\"bad2_selfcal_pct\":%.2f,\"ratio\":%.3f,"
       "\"within_10pct\":%s,\"bad2_perturbation_known_pct\":%.2f,\"bad2_uncorrected_pct\":%.2f,"
-      "\"bad2_sparse_only_pct\":%.2f,\"yaw_err_sparse_mrad\":%.3f,\"selfcal_ms\":%.0f}\n",
+      "\"bad2_sparse_only_pct\":%.2f,\"yaw_err_sparse_mrad\":%.3f,\"yaw_std_mrad\":%s,"
+      "\"yaw_std_sparse_mrad\":%s,\"yaw_err_dense_at_truth_mrad\":%s,"
+      "\"yaw_std_dense_at_truth_mrad\":%s,\"yaw_err_halves_tblr_mrad\":[%s,%s,%s,%s],"
+      "\"yaw_std_halves_tblr_mrad\":[%s,%s,%s,%s],"
+      "\"yaw_unperturbed_mrad\":%s,\"selfcal_ms\":%.0f}\n",
       ds.name.c_str(), w, h, margin, in.f, rvec[0], rvec[1], rvec[2], dense_iterations,
       s.matching.matches, s.dense_correspondences, s.pose.ransac_inliers, rot, werr[1] * 1e3, dir,
       dy, bad_ref, bad_self, ratio, ratio >= 0 && ratio <= 1.1 ? "true" : "false", bad_truth,
-      bad_plain, bad_sparse, yaw_sparse * 1e3, ms);
+      bad_plain, bad_sparse, yaw_sparse * 1e3,
+      json_num(std_mrad(s.pose.rotation_std_rad[1])).c_str(),
+      json_num(std_mrad(s.sparse_pose.rotation_std_rad[1])).c_str(), json_num(yaw_at_truth).c_str(),
+      json_num(yaw_at_truth_std).c_str(), json_num(yaw_half[0]).c_str(),
+      json_num(yaw_half[1]).c_str(), json_num(yaw_half[2]).c_str(), json_num(yaw_half[3]).c_str(),
+      json_num(yaw_half_std[0]).c_str(), json_num(yaw_half_std[1]).c_str(),
+      json_num(yaw_half_std[2]).c_str(), json_num(yaw_half_std[3]).c_str(),
+      json_num(yaw_unperturbed).c_str(), ms);
   std::fflush(stdout);
 }
 
