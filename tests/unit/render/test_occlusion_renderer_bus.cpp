@@ -3,6 +3,7 @@
 
 #include <chrono>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -17,7 +18,6 @@
 
 #include "../../support/graph_process.h"
 
-
 namespace {
 
 using namespace std::chrono_literals;
@@ -25,9 +25,10 @@ using namespace argraph;
 
 using NodeProcess = test_support::GraphProcess;
 
-flatbuffers::Offset<argraph::SceneObject> scene_object(flatbuffers::FlatBufferBuilder& b, const char* id,
-                                                       argraph::ObjectRole role, argraph::Vec3 size,
-                                                       argraph::Vec3 t, const std::vector<float>& color) {
+flatbuffers::Offset<argraph::SceneObject> scene_object(flatbuffers::FlatBufferBuilder& b,
+                                                       const char* id, argraph::ObjectRole role,
+                                                       argraph::Vec3 size, argraph::Vec3 t,
+                                                       const std::vector<float>& color) {
   const argraph::Transform pose(t, 0, 0, 0, 1);
   return argraph::CreateSceneObjectDirect(b, id, role, "", &size, &pose, "camera_left", &color,
                                           argraph::OcclusionMode::DEFAULT);
@@ -61,34 +62,37 @@ TEST(OcclusionRendererBus, RendersSceneObjectsHiddenByTheDepthMapAndFollowsTf) {
   auto dep = n.advertise<foxglove::RawImage>("/stereo/depth", big);
   auto tf = n.advertise<foxglove::FrameTransforms>("/tf");
   ASSERT_TRUE(cal && objects && img && dep && tf);
-  ASSERT_TRUE(cal->build_and_publish(1, [&](auto& b) { return convert::build_calibration(b, cam, 1); }));
+  ASSERT_TRUE(
+      cal->build_and_publish(1, [&](auto& b) { return convert::build_calibration(b, cam, 1); }));
   ASSERT_TRUE(objects->build_and_publish(1, [&](auto& b) {
-    std::vector<flatbuffers::Offset<argraph::SceneObject>> v{
-        scene_object(b, "cube", argraph::ObjectRole::VIRTUAL, {0.4, 0.4, 0.4}, {0.3, 0, 1.5}, {1, 0, 0, 1})};
+    std::vector<flatbuffers::Offset<argraph::SceneObject>> v{scene_object(
+        b, "cube", argraph::ObjectRole::VIRTUAL, {0.4, 0.4, 0.4}, {0.3, 0, 1.5}, {1, 0, 0, 1})};
     return argraph::CreateSceneObjectsDirect(b, 1, &v);
   }));
 
   int masks = 0;
   std::int64_t mask_stamp = 0;
   cv::Mat mask, composite;
-  auto sub_mask = n.subscribe<foxglove::RawImage>("/render/mask", [&](const foxglove::RawImage& m, const bus::Sample& s) {
-    auto v = convert::image_view(m);
-    ASSERT_TRUE(v);
-    EXPECT_EQ(m.encoding()->str(), "mono8");
-    v->copyTo(mask);
-    mask_stamp = s.stamp_ns();
-    ++masks;
-  });
-  auto sub_comp = n.subscribe<foxglove::RawImage>("/render/composite", [&](const foxglove::RawImage& m, const bus::Sample&) {
-    auto v = convert::image_view(m);
-    ASSERT_TRUE(v);
-    EXPECT_EQ(m.encoding()->str(), "bgr8");
-    v->copyTo(composite);
-  });
+  auto sub_mask = n.subscribe<foxglove::RawImage>(
+      "/render/mask", [&](const foxglove::RawImage& m, const bus::Sample& s) {
+        auto v = convert::image_view(m);
+        ASSERT_TRUE(v);
+        EXPECT_EQ(m.encoding()->str(), "mono8");
+        v->copyTo(mask);
+        mask_stamp = s.stamp_ns();
+        ++masks;
+      });
+  auto sub_comp = n.subscribe<foxglove::RawImage>(
+      "/render/composite", [&](const foxglove::RawImage& m, const bus::Sample&) {
+        auto v = convert::image_view(m);
+        ASSERT_TRUE(v);
+        EXPECT_EQ(m.encoding()->str(), "bgr8");
+        v->copyTo(composite);
+      });
   ASSERT_TRUE(sub_mask && sub_comp);
 
-  NodeProcess child({std::string(ARGRAPH_BIN_DIR) + "/occlusion_renderer", "--param", "mode=zbuffer",
-                     "--param", "publish_mask=true"},
+  NodeProcess child({std::string(ARGRAPH_BIN_DIR) + "/occlusion_renderer", "--param",
+                     "mode=zbuffer", "--param", "publish_mask=true"},
                     graph);
   ASSERT_GT(child.pid(), 0);
 
@@ -98,8 +102,12 @@ TEST(OcclusionRendererBus, RendersSceneObjectsHiddenByTheDepthMapAndFollowsTf) {
     const auto deadline = std::chrono::steady_clock::now() + 30s;
     while (mask_stamp <= after && std::chrono::steady_clock::now() < deadline) {
       ++stamp;
-      EXPECT_TRUE(dep->build_and_publish(stamp, [&](auto& b) { return convert::build_image(b, depth, "32FC1", "camera_left", stamp); }));
-      EXPECT_TRUE(img->build_and_publish(stamp, [&](auto& b) { return convert::build_image(b, image, "bgr8", "camera_left", stamp); }));
+      EXPECT_TRUE(dep->build_and_publish(stamp, [&](auto& b) {
+        return convert::build_image(b, depth, "32FC1", "camera_left", stamp);
+      }));
+      EXPECT_TRUE(img->build_and_publish(stamp, [&](auto& b) {
+        return convert::build_image(b, image, "bgr8", "camera_left", stamp);
+      }));
       for (int i = 0; i < 4 && mask_stamp <= after; ++i) (void)n.spin_once(50ms);
     }
     return mask_stamp > after;
@@ -114,7 +122,8 @@ TEST(OcclusionRendererBus, RendersSceneObjectsHiddenByTheDepthMapAndFollowsTf) {
     }
     return !pending();
   };
-  ASSERT_TRUE(render_while([&] { return mask.at<uchar>(60, 135) == 0 || mask.at<uchar>(60, 118) != 0; }));
+  ASSERT_TRUE(
+      render_while([&] { return mask.at<uchar>(60, 135) == 0 || mask.at<uchar>(60, 118) != 0; }));
   // The cube spans x 0.1..0.5 at z 1.3..1.7: hidden behind the 1 m face, visible right of it.
   EXPECT_EQ(mask.at<uchar>(60, 118), 0);
   EXPECT_EQ(mask.at<uchar>(60, 135), 255);
@@ -133,11 +142,94 @@ TEST(OcclusionRendererBus, RendersSceneObjectsHiddenByTheDepthMapAndFollowsTf) {
   // The node may render an image taken before the transform: render until the cube moved.
   ASSERT_TRUE(render_while([&] { return mask.at<uchar>(60, 24) == 0; }));
   EXPECT_EQ(mask.at<uchar>(60, 135), 0);
-  EXPECT_EQ(mask.at<uchar>(60, 41), 0);   // mirror of the hidden part
+  EXPECT_EQ(mask.at<uchar>(60, 41), 0);    // mirror of the hidden part
   EXPECT_EQ(mask.at<uchar>(60, 24), 255);  // mirror of the visible part
   EXPECT_TRUE(child.alive());
   EXPECT_EQ(child.stop(), 0);
 }
+
+// The bus side of the stamp tests: a 160x120 camera (latched), a latched scene with one
+// virtual cube (0.4 m, at x = 0.3, z = 1.5: visible at pixel (135, 60)), image, depth and
+// /tf publishers, /render/mask kept by stamp, and an occlusion_renderer child with `params`.
+struct CubeRig {
+  node::Node& n;
+  scene::CameraModel cam;
+  const cv::Mat near_wall{120, 160, CV_32FC1, cv::Scalar(1.0)};  // hides the cube (z 1.3..1.7)
+  const cv::Mat far_wall{120, 160, CV_32FC1, cv::Scalar(3.0)};   // behind it
+  const cv::Mat image{120, 160, CV_8UC3, cv::Scalar(40, 90, 140)};
+  std::map<std::int64_t, cv::Mat> masks;
+  std::optional<node::Publisher<foxglove::RawImage>> img, dep;
+  std::optional<node::Publisher<foxglove::FrameTransforms>> tf;
+  std::optional<node::Publisher<foxglove::CameraCalibration>> cal;
+  std::optional<node::Publisher<argraph::SceneObjects>> objects;
+  std::optional<node::Subscription> sub_mask;
+  std::optional<NodeProcess> child;
+
+  CubeRig(node::Node& node, const std::string& graph, std::vector<std::string> params)
+      : n(node), cam(scene::CameraModel::pinhole(160, 120, 150, 150, 79.5, 59.5)) {
+    cam.frame_id = "camera_left";
+    bus::TopicOptions latched;
+    latched.history_depth = 1;
+    latched.slot_bytes = 64 << 10;
+    bus::TopicOptions big;
+    big.slot_bytes = 160 * 120 * 4 + (64 << 10);
+    auto c = n.advertise<foxglove::CameraCalibration>("/camera/left/calibration", latched);
+    auto o = n.advertise<argraph::SceneObjects>("/scene/objects", latched);
+    auto i = n.advertise<foxglove::RawImage>("/camera/left/image", big);
+    auto d = n.advertise<foxglove::RawImage>("/stereo/depth", big);
+    auto t = n.advertise<foxglove::FrameTransforms>("/tf");
+    if (!c || !o || !i || !d || !t) return;
+    cal.emplace(std::move(*c)), objects.emplace(std::move(*o)), img.emplace(std::move(*i));
+    dep.emplace(std::move(*d)), tf.emplace(std::move(*t));
+    if (!cal->build_and_publish(1, [&](auto& b) { return convert::build_calibration(b, cam, 1); }))
+      return;
+    if (!objects->build_and_publish(1, [&](auto& b) {
+          std::vector<flatbuffers::Offset<argraph::SceneObject>> v{
+              scene_object(b, "cube", argraph::ObjectRole::VIRTUAL, {0.4, 0.4, 0.4}, {0.3, 0, 1.5},
+                           {1, 0, 0, 1})};
+          return argraph::CreateSceneObjectsDirect(b, 1, &v);
+        })) {
+      return;
+    }
+    auto m = n.subscribe<foxglove::RawImage>(
+        "/render/mask", [this](const foxglove::RawImage& msg, const bus::Sample& smp) {
+          auto v = convert::image_view(msg);
+          ASSERT_TRUE(v);
+          v->copyTo(masks[smp.stamp_ns()]);
+        });
+    if (!m) return;
+    sub_mask.emplace(std::move(*m));
+    std::vector<std::string> argv = {std::string(ARGRAPH_BIN_DIR) + "/occlusion_renderer"};
+    for (const auto& p : params) argv.insert(argv.end(), {"--param", p});
+    child.emplace(argv, graph);
+  }
+  bool ready() const { return sub_mask && child && child->pid() > 0; }
+  bool publish_image(std::int64_t stamp) {
+    return bool(img->build_and_publish(stamp, [&](auto& b) {
+      return convert::build_image(b, image, "bgr8", "camera_left", stamp);
+    }));
+  }
+  bool publish_depth(std::int64_t stamp, const cv::Mat& d) {
+    return bool(dep->build_and_publish(
+        stamp, [&](auto& b) { return convert::build_image(b, d, "32FC1", "camera_left", stamp); }));
+  }
+  bool publish_tf(std::int64_t stamp, double x) {
+    return bool(tf->build_and_publish(stamp, [&](auto& b) {
+      scene::Pose T = scene::Pose::Identity();
+      T.translation() = Eigen::Vector3d(x, 0, 1.5);
+      std::vector<flatbuffers::Offset<foxglove::FrameTransform>> v{
+          convert::build_transform(b, T, "camera_left", "cube", stamp)};
+      return foxglove::CreateFrameTransformsDirect(b, &v);
+    }));
+  }
+  // The mask of `stamp` once it comes (empty after `wait`).
+  cv::Mat wait_mask(std::int64_t stamp, std::chrono::milliseconds wait) {
+    const auto deadline = std::chrono::steady_clock::now() + wait;
+    while (!masks.count(stamp) && std::chrono::steady_clock::now() < deadline)
+      (void)n.spin_once(10ms);
+    return masks.count(stamp) ? masks[stamp] : cv::Mat();
+  }
+};
 
 // Depth maps and /tf published out of order: each image is drawn with the depth map and the
 // poses of its own capture stamp, not with whatever arrived last; without one of its own it
@@ -146,79 +238,29 @@ TEST(OcclusionRendererBus, MatchesDepthAndTfToTheImageStampWhateverTheirArrivalO
   const std::string graph = "render_stamp_" + std::to_string(::getpid());
   auto made = test_support::make_test_node(graph, "render_stamp_test");
   ASSERT_TRUE(made);
-  node::Node& n = *made;
-
-  scene::CameraModel cam = scene::CameraModel::pinhole(160, 120, 150, 150, 79.5, 59.5);
-  cam.frame_id = "camera_left";
-  const cv::Mat near_wall(120, 160, CV_32FC1, cv::Scalar(1.0));  // hides the cube (z 1.3..1.7)
-  const cv::Mat far_wall(120, 160, CV_32FC1, cv::Scalar(3.0));   // behind it
-  const cv::Mat image(120, 160, CV_8UC3, cv::Scalar(40, 90, 140));
-  bus::TopicOptions latched;
-  latched.history_depth = 1;
-  latched.slot_bytes = 64 << 10;
-  bus::TopicOptions big;
-  big.slot_bytes = 160 * 120 * 4 + (64 << 10);
-  auto cal = n.advertise<foxglove::CameraCalibration>("/camera/left/calibration", latched);
-  auto objects = n.advertise<argraph::SceneObjects>("/scene/objects", latched);
-  auto img = n.advertise<foxglove::RawImage>("/camera/left/image", big);
-  auto dep = n.advertise<foxglove::RawImage>("/stereo/depth", big);
-  auto tf = n.advertise<foxglove::FrameTransforms>("/tf");
-  ASSERT_TRUE(cal && objects && img && dep && tf);
-  ASSERT_TRUE(cal->build_and_publish(1, [&](auto& b) { return convert::build_calibration(b, cam, 1); }));
-  ASSERT_TRUE(objects->build_and_publish(1, [&](auto& b) {
-    std::vector<flatbuffers::Offset<argraph::SceneObject>> v{
-        scene_object(b, "cube", argraph::ObjectRole::VIRTUAL, {0.4, 0.4, 0.4}, {0.3, 0, 1.5}, {1, 0, 0, 1})};
-    return argraph::CreateSceneObjectsDirect(b, 1, &v);
-  }));
-  std::map<std::int64_t, cv::Mat> masks;
-  auto sub_mask = n.subscribe<foxglove::RawImage>("/render/mask", [&](const foxglove::RawImage& m, const bus::Sample& s) {
-    auto v = convert::image_view(m);
-    ASSERT_TRUE(v);
-    v->copyTo(masks[s.stamp_ns()]);
-  });
-  ASSERT_TRUE(sub_mask);
-  NodeProcess child({std::string(ARGRAPH_BIN_DIR) + "/occlusion_renderer", "--param", "mode=zbuffer",
-                     "--param", "publish_mask=true", "--param", "max_input_age_ms=10"},
-                    graph);
-  ASSERT_GT(child.pid(), 0);
-  auto publish_image = [&](std::int64_t stamp) {
-    return bool(img->build_and_publish(stamp, [&](auto& b) { return convert::build_image(b, image, "bgr8", "camera_left", stamp); }));
-  };
+  CubeRig rig(*made, graph, {"mode=zbuffer", "publish_mask=true", "max_input_age_ms=10"});
+  ASSERT_TRUE(rig.ready());
   // Renders the image of `stamp` and returns its mask (empty after `wait`).
   auto render = [&](std::int64_t stamp, std::chrono::milliseconds wait = 20s) {
-    EXPECT_TRUE(publish_image(stamp));
-    const auto deadline = std::chrono::steady_clock::now() + wait;
-    while (!masks.count(stamp) && std::chrono::steady_clock::now() < deadline) (void)n.spin_once(20ms);
-    return masks.count(stamp) ? masks[stamp] : cv::Mat();
+    EXPECT_TRUE(rig.publish_image(stamp));
+    return rig.wait_mask(stamp, wait);
   };
   const std::int64_t s1 = 1'000'000'000, s2 = s1 + 40'000'000;
   // Warm-up until the node has the calibration and the scene (the cube at x = 0.3, visible).
   std::int64_t warm = s1 - 900'000'000;
-  for (const auto deadline = std::chrono::steady_clock::now() + 30s; std::chrono::steady_clock::now() < deadline; ++warm) {
+  for (const auto deadline = std::chrono::steady_clock::now() + 30s;
+       std::chrono::steady_clock::now() < deadline; ++warm) {
     const cv::Mat m = render(warm, 200ms);
     if (!m.empty() && m.at<uchar>(60, 135) == 255) break;
   }
   ASSERT_LT(warm, s1 - 800'000'000) << "the node never drew the scene";
 
-  auto publish_tf = [&](std::int64_t stamp, double x) {
-    return bool(tf->build_and_publish(stamp, [&](auto& b) {
-      scene::Pose T = scene::Pose::Identity();
-      T.translation() = Eigen::Vector3d(x, 0, 1.5);
-      std::vector<flatbuffers::Offset<foxglove::FrameTransform>> v{
-          convert::build_transform(b, T, "camera_left", "cube", stamp)};
-      return foxglove::CreateFrameTransformsDirect(b, &v);
-    }));
-  };
-  auto publish_depth = [&](std::int64_t stamp, const cv::Mat& d) {
-    return bool(dep->build_and_publish(stamp, [&](auto& b) { return convert::build_image(b, d, "32FC1", "camera_left", stamp); }));
-  };
   // The later frame's inputs first: s2 hides the cube behind a near wall and moves it left.
-  ASSERT_TRUE(publish_depth(s2, near_wall));
-  ASSERT_TRUE(publish_tf(s2, -0.3));
-  ASSERT_TRUE(publish_depth(s1, far_wall));
-  ASSERT_TRUE(publish_tf(s1, 0.3));
-  for (int i = 0; i < 10; ++i) (void)n.spin_once(20ms);
-
+  ASSERT_TRUE(rig.publish_depth(s2, rig.near_wall));
+  ASSERT_TRUE(rig.publish_tf(s2, -0.3));
+  ASSERT_TRUE(rig.publish_depth(s1, rig.far_wall));
+  ASSERT_TRUE(rig.publish_tf(s1, 0.3));
+  for (int i = 0; i < 10; ++i) (void)rig.n.spin_once(20ms);
   const cv::Mat m1 = render(s1);
   ASSERT_FALSE(m1.empty());
   EXPECT_EQ(m1.at<uchar>(60, 135), 255) << "image s1 must use depth s1 (far) and the pose of s1";
@@ -237,8 +279,8 @@ TEST(OcclusionRendererBus, MatchesDepthAndTfToTheImageStampWhateverTheirArrivalO
   ASSERT_FALSE(m5.empty());
   EXPECT_EQ(m5.at<uchar>(60, 24), 255);
   EXPECT_EQ(m5.at<uchar>(60, 135), 0);
-  EXPECT_TRUE(child.alive());
-  EXPECT_EQ(child.stop(), 0);
+  EXPECT_TRUE(rig.child->alive());
+  EXPECT_EQ(rig.child->stop(), 0);
 }
 
 // input_wait_ms: an image that arrives before its depth map is held until the depth map of
@@ -247,71 +289,30 @@ TEST(OcclusionRendererBus, HoldsAnImageUntilTheDepthMapOfItsStampArrives) {
   const std::string graph = "render_wait_" + std::to_string(::getpid());
   auto made = test_support::make_test_node(graph, "render_wait_test");
   ASSERT_TRUE(made);
-  node::Node& n = *made;
-  scene::CameraModel cam = scene::CameraModel::pinhole(160, 120, 150, 150, 79.5, 59.5);
-  cam.frame_id = "camera_left";
-  const cv::Mat near_wall(120, 160, CV_32FC1, cv::Scalar(1.0));  // hides the cube
-  const cv::Mat far_wall(120, 160, CV_32FC1, cv::Scalar(3.0));
-  const cv::Mat image(120, 160, CV_8UC3, cv::Scalar(40, 90, 140));
-  bus::TopicOptions latched;
-  latched.history_depth = 1;
-  latched.slot_bytes = 64 << 10;
-  bus::TopicOptions big;
-  big.slot_bytes = 160 * 120 * 4 + (64 << 10);
-  auto cal = n.advertise<foxglove::CameraCalibration>("/camera/left/calibration", latched);
-  auto objects = n.advertise<argraph::SceneObjects>("/scene/objects", latched);
-  auto img = n.advertise<foxglove::RawImage>("/camera/left/image", big);
-  auto dep = n.advertise<foxglove::RawImage>("/stereo/depth", big);
-  ASSERT_TRUE(cal && objects && img && dep);
-  ASSERT_TRUE(cal->build_and_publish(1, [&](auto& b) { return convert::build_calibration(b, cam, 1); }));
-  ASSERT_TRUE(objects->build_and_publish(1, [&](auto& b) {
-    std::vector<flatbuffers::Offset<argraph::SceneObject>> v{
-        scene_object(b, "cube", argraph::ObjectRole::VIRTUAL, {0.4, 0.4, 0.4}, {0.3, 0, 1.5}, {1, 0, 0, 1})};
-    return argraph::CreateSceneObjectsDirect(b, 1, &v);
-  }));
-  std::map<std::int64_t, cv::Mat> masks;
-  auto sub_mask = n.subscribe<foxglove::RawImage>("/render/mask", [&](const foxglove::RawImage& m, const bus::Sample& s) {
-    auto v = convert::image_view(m);
-    ASSERT_TRUE(v);
-    v->copyTo(masks[s.stamp_ns()]);
-  });
-  ASSERT_TRUE(sub_mask);
-  NodeProcess child({std::string(ARGRAPH_BIN_DIR) + "/occlusion_renderer", "--param", "mode=zbuffer",
-                     "--param", "publish_mask=true", "--param", "input_wait_ms=3000"},
-                    graph);
-  ASSERT_GT(child.pid(), 0);
-  auto publish_image = [&](std::int64_t stamp) {
-    return bool(img->build_and_publish(stamp, [&](auto& b) { return convert::build_image(b, image, "bgr8", "camera_left", stamp); }));
-  };
-  auto publish_depth = [&](std::int64_t stamp, const cv::Mat& d) {
-    return bool(dep->build_and_publish(stamp, [&](auto& b) { return convert::build_image(b, d, "32FC1", "camera_left", stamp); }));
-  };
-  auto wait_mask = [&](std::int64_t stamp, std::chrono::milliseconds wait) {
-    const auto deadline = std::chrono::steady_clock::now() + wait;
-    while (!masks.count(stamp) && std::chrono::steady_clock::now() < deadline) (void)n.spin_once(10ms);
-    return masks.count(stamp) ? masks[stamp] : cv::Mat();
-  };
+  CubeRig rig(*made, graph, {"mode=zbuffer", "publish_mask=true", "input_wait_ms=3000"});
+  ASSERT_TRUE(rig.ready());
   // Warm-up with image + depth pairs until the node draws the (visible) cube.
   std::int64_t stamp = 1'000'000'000;
   bool drawn = false;
-  for (const auto deadline = std::chrono::steady_clock::now() + 30s; !drawn && std::chrono::steady_clock::now() < deadline;) {
+  for (const auto deadline = std::chrono::steady_clock::now() + 30s;
+       !drawn && std::chrono::steady_clock::now() < deadline;) {
     stamp += 1'000'000;
-    ASSERT_TRUE(publish_depth(stamp, far_wall));
-    ASSERT_TRUE(publish_image(stamp));
-    const cv::Mat m = wait_mask(stamp, 300ms);
+    ASSERT_TRUE(rig.publish_depth(stamp, rig.far_wall));
+    ASSERT_TRUE(rig.publish_image(stamp));
+    const cv::Mat m = rig.wait_mask(stamp, 300ms);
     drawn = !m.empty() && m.at<uchar>(60, 135) == 255;
   }
   ASSERT_TRUE(drawn) << "the node never drew the scene";
   // The next image comes first; its depth map (a near wall) 200 ms later.
   const std::int64_t next = stamp + 40'000'000;
-  ASSERT_TRUE(publish_image(next));
-  EXPECT_TRUE(wait_mask(next, 200ms).empty()) << "the image must be held for its depth map";
-  ASSERT_TRUE(publish_depth(next, near_wall));
-  const cv::Mat m = wait_mask(next, 2500ms);
+  ASSERT_TRUE(rig.publish_image(next));
+  EXPECT_TRUE(rig.wait_mask(next, 200ms).empty()) << "the image must be held for its depth map";
+  ASSERT_TRUE(rig.publish_depth(next, rig.near_wall));
+  const cv::Mat m = rig.wait_mask(next, 2500ms);
   ASSERT_FALSE(m.empty()) << "the image was not drawn once its depth map came";
   EXPECT_EQ(cv::countNonZero(m), 0) << "drawn with an older depth map";
-  EXPECT_TRUE(child.alive());
-  EXPECT_EQ(child.stop(), 0);
+  EXPECT_TRUE(rig.child->alive());
+  EXPECT_EQ(rig.child->stop(), 0);
 }
 
 // A calibration with lens distortion on /camera/left/calibration: by default (intrinsics =
@@ -335,18 +336,21 @@ TEST(OcclusionRendererBus, DrawsInTheGeometryOfADistortedCalibration) {
   auto objects = n.advertise<argraph::SceneObjects>("/scene/objects", latched);
   auto img = n.advertise<foxglove::RawImage>("/camera/left/image", big);
   ASSERT_TRUE(cal && objects && img);
-  ASSERT_TRUE(cal->build_and_publish(1, [&](auto& b) { return convert::build_calibration(b, cam, 1); }));
+  ASSERT_TRUE(
+      cal->build_and_publish(1, [&](auto& b) { return convert::build_calibration(b, cam, 1); }));
   ASSERT_TRUE(objects->build_and_publish(1, [&](auto& b) {
     std::vector<flatbuffers::Offset<argraph::SceneObject>> v{
-        scene_object(b, "cube", argraph::ObjectRole::VIRTUAL, {0.04, 0.04, 0.04}, {0.4, 0.3, 1.0}, {1, 0, 0, 1})};
+        scene_object(b, "cube", argraph::ObjectRole::VIRTUAL, {0.04, 0.04, 0.04}, {0.4, 0.3, 1.0},
+                     {1, 0, 0, 1})};
     return argraph::CreateSceneObjectsDirect(b, 1, &v);
   }));
   cv::Mat mask;
-  auto sub_mask = n.subscribe<foxglove::RawImage>("/render/mask", [&](const foxglove::RawImage& m, const bus::Sample&) {
-    auto v = convert::image_view(m);
-    ASSERT_TRUE(v);
-    v->copyTo(mask);
-  });
+  auto sub_mask = n.subscribe<foxglove::RawImage>(
+      "/render/mask", [&](const foxglove::RawImage& m, const bus::Sample&) {
+        auto v = convert::image_view(m);
+        ASSERT_TRUE(v);
+        v->copyTo(mask);
+      });
   ASSERT_TRUE(sub_mask);
   NodeProcess child({std::string(ARGRAPH_BIN_DIR) + "/occlusion_renderer", "--param", "mode=none",
                      "--param", "publish_mask=true"},
@@ -354,9 +358,12 @@ TEST(OcclusionRendererBus, DrawsInTheGeometryOfADistortedCalibration) {
   ASSERT_GT(child.pid(), 0);
   std::int64_t stamp = 1000;
   const auto deadline = std::chrono::steady_clock::now() + 30s;
-  while ((mask.empty() || cv::countNonZero(mask) == 0) && std::chrono::steady_clock::now() < deadline) {
+  while ((mask.empty() || cv::countNonZero(mask) == 0) &&
+         std::chrono::steady_clock::now() < deadline) {
     ++stamp;
-    ASSERT_TRUE(img->build_and_publish(stamp, [&](auto& b) { return convert::build_image(b, image, "bgr8", "camera_left", stamp); }));
+    ASSERT_TRUE(img->build_and_publish(stamp, [&](auto& b) {
+      return convert::build_image(b, image, "bgr8", "camera_left", stamp);
+    }));
     for (int i = 0; i < 5; ++i) (void)n.spin_once(20ms);
   }
   ASSERT_FALSE(mask.empty());
@@ -367,8 +374,10 @@ TEST(OcclusionRendererBus, DrawsInTheGeometryOfADistortedCalibration) {
   std::vector<cv::Point2d> with, without;
   const std::vector<cv::Point3d> centre{{0.4, 0.3, 1.0}};
   cv::projectPoints(centre, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K, cam.D, with);
-  cv::projectPoints(centre, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K, std::vector<double>(5, 0.0), without);
-  EXPECT_LT(cv::norm(drawn - with[0]), 1.0) << "drawn at " << drawn << ", projectPoints " << with[0];
+  cv::projectPoints(centre, cv::Vec3d(0, 0, 0), cv::Vec3d(0, 0, 0), K, std::vector<double>(5, 0.0),
+                    without);
+  EXPECT_LT(cv::norm(drawn - with[0]), 1.0)
+      << "drawn at " << drawn << ", projectPoints " << with[0];
   EXPECT_GT(cv::norm(without[0] - with[0]), 3.0);
   EXPECT_TRUE(child.alive());
   EXPECT_EQ(child.stop(), 0);
