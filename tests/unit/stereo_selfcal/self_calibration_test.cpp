@@ -281,6 +281,22 @@ TEST(SelfCalibration, BadInputsAndOptionsAreNamed) {
   auto bad_dense = self_calibrate({img}, {img}, m, 0.1, od);
   ASSERT_FALSE(bad_dense);
   EXPECT_EQ(bad_dense.error().code, SelfCalibError::kInvalidOptions);
+  auto no_dense = match_dense({}, {}, m);
+  ASSERT_FALSE(no_dense);
+  EXPECT_EQ(no_dense.error().code, SelfCalibError::kInvalidInput);
+  m.R_right_left = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  m.t_right_left_m = {-0.1, 0, 0};
+  const cv::Mat small(240, 320, CV_8UC1, cv::Scalar(0));
+  auto uneven_dense = match_dense({img}, {small}, m);
+  ASSERT_FALSE(uneven_dense);
+  EXPECT_EQ(uneven_dense.error().code, SelfCalibError::kInvalidInput);
+  EXPECT_NE(uneven_dense.error().message.find("320x240"), std::string::npos)
+      << uneven_dense.error().message;
+  DenseRefineOptions bad_block;
+  bad_block.block_px = 4;
+  auto bad_block_dense = match_dense({img}, {img}, m, bad_block);
+  ASSERT_FALSE(bad_block_dense);
+  EXPECT_EQ(bad_block_dense.error().code, SelfCalibError::kInvalidOptions);
   Correspondences uneven;
   uneven.left_px.resize(3);
   auto un = estimate_relative_pose(uneven, m.left, m.right);

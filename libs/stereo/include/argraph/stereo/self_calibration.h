@@ -117,8 +117,10 @@ struct DenseRefineOptions {
   // Rectify / match / re-estimate rounds; 0 = off (the default): it needs a disparity range
   // that fits the scene, and on scenes with little texture beside a chessboard (opencv-doc
   // left/right01..14) it made the baseline direction worse (0.4 -> 0.8-1.4 deg). Measured
-  // on Motorcycle: yaw error 3-4 mrad (sparse) -> 0.4-1.2 mrad after 2 rounds; on
-  // Middlebury 2001/2003 pairs it was not better than the sparse estimate (bench_selfcal).
+  // (bench_selfcal, 2 rounds): yaw error Motorcycle 3.8 (sparse) -> 0.7 mrad, cones 0.8 ->
+  // 0.7, tsukuba / teddy / aloe 2-3 mrad, where the pairs' own vertical parallax is not
+  // that of one rigid pose (bench/stereo/README.md); the sparse yaw's std is 1-2 mrad there,
+  // the dense one's 0.1-0.3 (RelativePoseSummary::rotation_std_rad).
   int iterations = 0;
   // Disparity for the pre-shift: its range must hold the scene (num_disparities, and
   // min_disparity_px for a pair whose right principal point is shifted, as Middlebury's).
