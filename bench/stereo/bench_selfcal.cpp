@@ -275,7 +275,7 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
   // pose (its start does not matter much: 0.19 mrad per mrad), the same from each half of
   // the image (a rigid scene gives the same yaw from every part, within yaw_std), and the
   // yaw the unperturbed pair's own vertical parallax gives (calibrated pose: R = I).
-  double yaw_at_truth = NAN, yaw_at_truth_std = NAN, yaw_unperturbed = NAN;
+  double yaw_at_truth = NAN, yaw_at_truth_std = NAN, yaw_unperturbed = NAN, yaw_gt_disp = NAN;
   double yaw_half[4] = {NAN, NAN, NAN, NAN}, yaw_half_std[4] = {NAN, NAN, NAN, NAN};
   auto yaw_of = [&](const st::RelativePose& p, const cv::Matx33d& R_true) {
     cv::Vec3d e;
@@ -304,6 +304,16 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
           yaw_half[half] = yaw_of(*ph, R_p), yaw_half_std[half] = std_mrad(hs.rotation_std_rad[1]);
       }
     }
+    // The same with the ground-truth disparity (non-occluded pixels) as the pre-shift
+    // instead of SGBM's: the true pose keeps the left camera, so the rectified left frame is
+    // the left image's. What is left is what the images' vertical parallax says.
+    cv::Mat gt_disp = ds.gt_px.clone();
+    gt_disp.setTo(NAN, ds.eval_mask == 0);
+    auto dg = st::match_dense({ds.left}, {right_p}, truth, so.dense, {gt_disp});
+    if (dg) {
+      auto p = st::estimate_relative_pose(*dg, intr.left, intr.right, so.pose);
+      if (p) yaw_gt_disp = yaw_of(*p, R_p);
+    }
     auto mu = st::self_calibrate({ds.left}, {ds.right}, intr, in.B, so);
     if (mu) {
       cv::Vec3d e;
@@ -321,7 +331,8 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
       "\"within_10pct\":%s,\"bad2_perturbation_known_pct\":%.2f,\"bad2_uncorrected_pct\":%.2f,"
       "\"bad2_sparse_only_pct\":%.2f,\"yaw_err_sparse_mrad\":%.3f,\"yaw_std_mrad\":%s,"
       "\"yaw_std_sparse_mrad\":%s,\"yaw_err_dense_at_truth_mrad\":%s,"
-      "\"yaw_std_dense_at_truth_mrad\":%s,\"yaw_err_halves_tblr_mrad\":[%s,%s,%s,%s],"
+      "\"yaw_std_dense_at_truth_mrad\":%s,\"yaw_err_gt_disparity_at_truth_mrad\":%s,\"yaw_err_"
+      "halves_tblr_mrad\":[%s,%s,%s,%s],"
       "\"yaw_std_halves_tblr_mrad\":[%s,%s,%s,%s],"
       "\"yaw_unperturbed_mrad\":%s,\"selfcal_ms\":%.0f}\n",
       ds.name.c_str(), w, h, margin, in.f, rvec[0], rvec[1], rvec[2], dense_iterations,
@@ -330,11 +341,11 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
       bad_plain, bad_sparse, yaw_sparse * 1e3,
       json_num(std_mrad(s.pose.rotation_std_rad[1])).c_str(),
       json_num(std_mrad(s.sparse_pose.rotation_std_rad[1])).c_str(), json_num(yaw_at_truth).c_str(),
-      json_num(yaw_at_truth_std).c_str(), json_num(yaw_half[0]).c_str(),
-      json_num(yaw_half[1]).c_str(), json_num(yaw_half[2]).c_str(), json_num(yaw_half[3]).c_str(),
-      json_num(yaw_half_std[0]).c_str(), json_num(yaw_half_std[1]).c_str(),
-      json_num(yaw_half_std[2]).c_str(), json_num(yaw_half_std[3]).c_str(),
-      json_num(yaw_unperturbed).c_str(), ms);
+      json_num(yaw_at_truth_std).c_str(), json_num(yaw_gt_disp).c_str(),
+      json_num(yaw_half[0]).c_str(), json_num(yaw_half[1]).c_str(), json_num(yaw_half[2]).c_str(),
+      json_num(yaw_half[3]).c_str(), json_num(yaw_half_std[0]).c_str(),
+      json_num(yaw_half_std[1]).c_str(), json_num(yaw_half_std[2]).c_str(),
+      json_num(yaw_half_std[3]).c_str(), json_num(yaw_unperturbed).c_str(), ms);
   std::fflush(stdout);
 }
 

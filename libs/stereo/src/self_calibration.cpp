@@ -224,7 +224,8 @@ cv::Point2d project_ray(const scene::CameraModel& cam, const Eigen::Vector3d& ra
 Result<Correspondences, SelfCalibError> dense_correspondences(const std::vector<cv::Mat>& left,
                                                               const std::vector<cv::Mat>& right,
                                                               const scene::StereoModel& model,
-                                                              const DenseRefineOptions& o) {
+                                                              const DenseRefineOptions& o,
+                                                              const std::vector<cv::Mat>& known) {
   auto cams = left_reference_rectification(model);
   if (!cams) return fail(cams.error().code, "dense refinement: " + cams.error().message);
   auto rect = Rectifier::create_from_cameras((*cams)[0], (*cams)[1]);
@@ -290,17 +291,21 @@ Result<Correspondences, SelfCalibError> dense_correspondences(const std::vector<
     if (!ok)
       return fail(SelfCalibError::kInvalidInput,
                   "dense refinement, pair " + std::to_string(i) + ": " + ok.error().message);
-    auto disp = matcher->compute(lr, rr);
-    if (!disp)
-      return fail(SelfCalibError::kSolverFailed,
-                  "dense refinement, pair " + std::to_string(i) + ": " + disp.error().message);
-    if (disp->summary.all_unknown) continue;
+    cv::Mat d, matched;  // disparity for the pre-shift; where it was matched (not filled in)
+    if (!known.empty()) {
+      d = matched = known[i];
+    } else {
+      auto disp = matcher->compute(lr, rr);
+      if (!disp)
+        return fail(SelfCalibError::kSolverFailed,
+                    "dense refinement, pair " + std::to_string(i) + ": " + disp.error().message);
+      if (disp->summary.all_unknown) continue;
+      d = disp->disparity_px, matched = disp->raw_disparity_px;
+    }
     const cv::Mat L = gray_f32(left[i]), R_raw = gray_f32(right[i]);
     cv::Mat gx, gy;
     cv::Sobel(L, gx, CV_32F, 1, 0, 3, 1.0 / 8);
     cv::Sobel(L, gy, CV_32F, 0, 1, 3, 1.0 / 8);
-    const cv::Mat& d = disp->disparity_px;
-    const cv::Mat& matched = disp->raw_disparity_px;
     for (int yc = r + 1; yc < L.rows - r - 1; yc += o.step_px)
       for (int xc = r + 1; xc < L.cols - r - 1; xc += o.step_px) {
         // Only blocks whose centre SGBM matched (not filled in by the refinement).
@@ -726,12 +731,17 @@ Result<RelativePose, SelfCalibError> estimate_relative_pose(const Correspondence
   return done(Result<RelativePose, SelfCalibError>(std::move(pose)));
 }
 
-Result<Correspondences, SelfCalibError> match_dense(const std::vector<cv::Mat>& left,
-                                                    const std::vector<cv::Mat>& right,
-                                                    const scene::StereoModel& model,
-                                                    const DenseRefineOptions& options) {
+Result<Correspondences, SelfCalibError> match_dense(
+    const std::vector<cv::Mat>& left, const std::vector<cv::Mat>& right,
+    const scene::StereoModel& model, const DenseRefineOptions& options,
+    const std::vector<cv::Mat>& known_disparity_px) {
   std::string why;
   if (!options.IsValid(&why)) return fail(SelfCalibError::kInvalidOptions, why);
+  if (!known_disparity_px.empty() && known_disparity_px.size() != left.size())
+    return fail(SelfCalibError::kInvalidInput,
+                "match_dense: " + std::to_string(known_disparity_px.size()) +
+                    " known disparity maps for " + std::to_string(left.size()) +
+                    " pairs (one per pair, or none)");
   if (left.empty() || left.size() != right.size())
     return fail(SelfCalibError::kInvalidInput, "match_dense: " + std::to_string(left.size()) +
                                                    " left and " + std::to_string(right.size()) +
@@ -740,7 +750,13 @@ Result<Correspondences, SelfCalibError> match_dense(const std::vector<cv::Mat>& 
     if (left[i].empty() || right[i].empty())
       return fail(SelfCalibError::kInvalidInput,
                   "match_dense: pair " + std::to_string(i) + " has an empty image");
-  return dense_correspondences(left, right, model, options);
+  for (std::size_t i = 0; i < known_disparity_px.size(); ++i)
+    if (known_disparity_px[i].type() != CV_32FC1 || known_disparity_px[i].size() != left[i].size())
+      return fail(SelfCalibError::kInvalidInput,
+                  "match_dense: known disparity " + std::to_string(i) +
+                      " must be CV_32FC1 of the image size (" + std::to_string(left[i].cols) + "x" +
+                      std::to_string(left[i].rows) + ")");
+  return dense_correspondences(left, right, model, options, known_disparity_px);
 }
 
 Result<scene::StereoModel, SelfCalibError> self_calibrate(const std::vector<cv::Mat>& left,
@@ -784,7 +800,7 @@ Result<scene::StereoModel, SelfCalibError> self_calibrate(const std::vector<cv::
   set_pose(*pose);
   const auto t0 = std::chrono::steady_clock::now();
   for (int it = 0; it < options.dense.iterations; ++it) {
-    auto dense = dense_correspondences(left, right, model, options.dense);
+    auto dense = dense_correspondences(left, right, model, options.dense, {});
     if (!dense) return fail(dense.error().code, dense.error().message);
     s.dense_correspondences = int(dense->left_px.size());
     auto p =

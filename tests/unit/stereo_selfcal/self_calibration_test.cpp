@@ -292,6 +292,12 @@ TEST(SelfCalibration, BadInputsAndOptionsAreNamed) {
   EXPECT_EQ(uneven_dense.error().code, SelfCalibError::kInvalidInput);
   EXPECT_NE(uneven_dense.error().message.find("320x240"), std::string::npos)
       << uneven_dense.error().message;
+  auto two_maps = match_dense({img}, {img}, m, {}, {cv::Mat(480, 640, CV_32FC1), cv::Mat()});
+  ASSERT_FALSE(two_maps);
+  EXPECT_EQ(two_maps.error().code, SelfCalibError::kInvalidInput);
+  auto int_map = match_dense({img}, {img}, m, {}, {cv::Mat(480, 640, CV_16SC1)});
+  ASSERT_FALSE(int_map);
+  EXPECT_NE(int_map.error().message.find("CV_32FC1"), std::string::npos) << int_map.error().message;
   DenseRefineOptions bad_block;
   bad_block.block_px = 4;
   auto bad_block_dense = match_dense({img}, {img}, m, bad_block);

@@ -203,10 +203,14 @@ Result<RelativePose, SelfCalibError> estimate_relative_pose(const Correspondence
 /// the pose to refine; left_reference_rectification). `options.iterations` is not used.
 /// Fails with kInvalidOptions (options or matcher options), kInvalidInput (no pose the
 /// rectification takes, images of different sizes), kSolverFailed (the matcher failed).
-Result<Correspondences, SelfCalibError> match_dense(const std::vector<cv::Mat>& left,
-                                                    const std::vector<cv::Mat>& right,
-                                                    const scene::StereoModel& model,
-                                                    const DenseRefineOptions& options = {});
+/// `known_disparity_px` (diagnostics): one CV_32FC1 disparity map per pair in the rectified
+/// left frame of `model` (NaN = unknown), used instead of SGBM's for the pre-shift and the
+/// choice of blocks, e.g. a ground truth, to tell the disparity's share of a yaw error from
+/// the images'; empty = SGBM. Wrong count, type or size is kInvalidInput.
+Result<Correspondences, SelfCalibError> match_dense(
+    const std::vector<cv::Mat>& left, const std::vector<cv::Mat>& right,
+    const scene::StereoModel& model, const DenseRefineOptions& options = {},
+    const std::vector<cv::Mat>& known_disparity_px = {});
 
 struct SelfCalibrationSummary {
   MatchSummary matching;            // summed over the pairs
