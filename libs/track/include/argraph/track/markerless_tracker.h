@@ -66,7 +66,9 @@ struct TrackerOptions {
   bool subpixel_refine = true;
   int subpixel_window_px = 15;
   double subpixel_max_shift_px = 3.0;
-  FeatureIndex index = FeatureIndex::kLsh;
+  // Hierarchical by default: the same poses on every run (with LSH the plane test's RMS
+  // landed above its 1 % bar in 7 of 30 runs at 1100 keypoints; hierarchical: 0.83 %).
+  FeatureIndex index = FeatureIndex::kHierarchical;
   // FLANN LSH: tables, key bits, multi-probe level (as stereo::FeatureOptions).
   int lsh_tables = 6;
   int lsh_key_bits = 12;
