@@ -21,6 +21,8 @@ args:
   num_disparities: {default: 128, doc: "disparities searched by stereo_depth"}
   markers: {default: $(dirname)/scenes/synthetic_markers.yaml, doc: "the tracker's targets (ArUco markers, boards, chessboards; default: the synthetic room's markers)"}
   collision: {default: depth, doc: "what dropped objects hit: depth, model (the scene's real objects), mixed"}
+  tracker_image: {default: /camera/left/image, doc: "the tracker's images (/stereo/left/image_rect: track in the rectified frame the composites are drawn in)"}
+  tracker_calibration: {default: /camera/left/calibration, doc: "the tracker's calibration topic (/stereo/calibration with the rectified image)"}
   wait_for: {default: "[/stereo/mesh]", doc: "topics the scenario's frame barrier also waits for (\"[]\" for a depth node without a mesh)"}
 nodes:
   - name: session_recorder
@@ -48,6 +50,8 @@ nodes:
     exec: tracker
     params:
       markers: $(arg markers)
+      image: $(arg tracker_image)
+      calibration_topic: $(arg tracker_calibration)
   - name: placement
     env: {ARGRAPH_LOCKSTEP: "1"}
     exec: placement_solver

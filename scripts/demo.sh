@@ -90,6 +90,13 @@ for s in motorcycle synthetic_room; do
 done
 if [ -s "$out/sessions/chessboard.mcap" ]; then
   replay chessboard zbuffer chessboard_office "markers:=$here/launch/scenes/chessboard_board.yaml"
+  # The board as a registered real object (the paper's section 6, mixed): the tracker finds
+  # it in the rectified image the composites are drawn on; its model hides what is behind it
+  # and catches falling cubes, the stereo depth does the rest (the person, the desk). The
+  # frame barrier also waits for the tracker (/markers, published after its /tf).
+  replay chessboard mixed chessboard_office "markers:=$here/launch/scenes/chessboard_board.yaml" \
+    tracker_image:=/stereo/left/image_rect tracker_calibration:=/stereo/calibration \
+    collision:=mixed "wait_for:=[/stereo/mesh, /markers]"
 fi
 # The paper's model-based methods: the tracker registers the room from its ArUco markers,
 # the cubes fall onto the registered models of the table and the book (FCL), and those

@@ -4,8 +4,8 @@
 #include <memory>
 #include <string>
 
-#include <opencv2/imgproc.hpp>
 #include <spdlog/spdlog.h>
+#include <opencv2/imgproc.hpp>
 
 #include <argraph/calib/point_files.h>
 
@@ -21,7 +21,8 @@
 namespace argraph::tracker {
 
 void declare_params(node::Params& p) {
-  p.declare_string("markers", "", "marker scene file (YAML: dictionary, objects with poses in world); empty: no "
+  p.declare_string("markers", "",
+                   "marker scene file (YAML: dictionary, objects with poses in world); empty: no "
                    "image tracking");
   p.declare_string(
       "external_poses", "",
@@ -35,12 +36,16 @@ void declare_params(node::Params& p) {
   p.declare_string("calibration_topic", "/camera/left/calibration", "camera calibration topic");
   p.declare_string("world_frame", "world", "parent frame of the published camera pose");
   p.declare_string("camera_frame", "", "child frame; empty: the image's frame_id");
-  p.declare_bool("publish_objects", false, "publish the scene's boards as real objects on /scene/objects");
-  p.declare_int("threshold_window_min_px", 3, "detector adaptive-threshold windows: smallest", {3, 201});
-  p.declare_int("threshold_window_max_px", 23, "largest (one window = one pass, about 3x faster)", {3, 201});
+  p.declare_bool("publish_objects", false,
+                 "publish the scene's boards as real objects on /scene/objects");
+  p.declare_int("threshold_window_min_px", 3, "detector adaptive-threshold windows: smallest",
+                {3, 201});
+  p.declare_int("threshold_window_max_px", 23, "largest (one window = one pass, about 3x faster)",
+                {3, 201});
   p.declare_int("threshold_window_step_px", 10, "step between windows", {1, 200});
   p.declare_double("ransac_threshold_px", 2.0, "RANSAC inlier threshold", {0.1, 100});
-  p.declare_double("prior_max_rms_px", 1.5, "refine from the previous pose while its RMS stays below this; 0: never",
+  p.declare_double("prior_max_rms_px", 1.5,
+                   "refine from the previous pose while its RMS stays below this; 0: never",
                    {0, 100});
   p.declare_bool("features", false,
                  "carry on from natural features (libs/track) when the markers are out of view: "
@@ -99,8 +104,9 @@ struct State {
     if (replay_start_ns < 0) replay_start_ns = now;
     while (next_external < external.size()) {
       const auto& e = external[next_external];
-      const std::int64_t due =
-          n->use_sim_time() ? e.stamp_ns : replay_start_ns + (e.stamp_ns - external.front().stamp_ns);
+      const std::int64_t due = n->use_sim_time()
+                                   ? e.stamp_ns
+                                   : replay_start_ns + (e.stamp_ns - external.front().stamp_ns);
       if (due > now) break;
       auto t = tf_pub.build_and_publish(due, [&](flatbuffers::FlatBufferBuilder& b) {
         std::vector<flatbuffers::Offset<foxglove::FrameTransform>> tfs = {convert::build_transform(
@@ -163,8 +169,8 @@ struct State {
   bool set_camera(const scene::CameraModel& cam) {
     // A latched calibration arrives again on every reconnect: keep the tracker (and its
     // previous pose) when nothing changed.
-    if (tracker && camera && camera->K == cam.K && camera->D == cam.D && camera->width_px == cam.width_px &&
-        camera->height_px == cam.height_px)
+    if (tracker && camera && camera->K == cam.K && camera->D == cam.D &&
+        camera->width_px == cam.width_px && camera->height_px == cam.height_px)
       return true;
     camera = cam;
     auto t = calib::MarkerTracker::create(scene, cam, options);
@@ -193,9 +199,11 @@ struct State {
     if (!view) return n->report_error("image: " + view.error().message);
     cv::Mat img = *view;
     if (img.type() == CV_8UC4) cv::cvtColor(*view, img, cv::COLOR_BGRA2GRAY);
-    if (img.depth() != CV_8U) return n->report_error("image: expected an 8-bit encoding, got " + msg.encoding()->str());
+    if (img.depth() != CV_8U)
+      return n->report_error("image: expected an 8-bit encoding, got " + msg.encoding()->str());
     const std::int64_t stamp = sample.stamp_ns();
-    const std::string frame = camera_frame.empty() && msg.frame_id() ? msg.frame_id()->str() : camera_frame;
+    const std::string frame =
+        camera_frame.empty() && msg.frame_id() ? msg.frame_id()->str() : camera_frame;
     auto est = tracker->estimate(img);
     std::vector<calib::MarkerDetection> seen;
     if (est) {
@@ -243,37 +251,42 @@ struct State {
         while (pending.size() > kKeep) pending.pop_front();
       }
     }
+    // /tf before /markers: a node that waits for the frame's /markers (the scenario's frame
+    // barrier) then also has its camera pose.
+    if (T_world_camera) {
+      auto t = tf_pub.build_and_publish(stamp, [&](flatbuffers::FlatBufferBuilder& b) {
+        std::vector<flatbuffers::Offset<foxglove::FrameTransform>> tfs = {
+            convert::build_transform(b, *T_world_camera, world_frame, frame, stamp)};
+        // Moving objects (the pointer, tracked objects) and pointer tips, seen with the markers.
+        if (est) {
+          for (const auto& o : est->objects) {
+            tfs.push_back(
+                convert::build_transform(b, o.T_world_object, world_frame, o.name, stamp));
+            if (o.p_world_tip_m) {
+              scene::Pose T_world_tip = o.T_world_object;
+              T_world_tip.translation() = *o.p_world_tip_m;
+              tfs.push_back(
+                  convert::build_transform(b, T_world_tip, world_frame, o.name + "_tip", stamp));
+            }
+          }
+        }
+        return foxglove::CreateFrameTransformsDirect(b, &tfs);
+      });
+      if (!t) n->report_error("/tf: " + t.error().message);
+    }
     auto r = markers_pub.build_and_publish(stamp, [&](flatbuffers::FlatBufferBuilder& b) {
       std::vector<argraph::MarkerCorners> corners;
       for (const auto& m : seen) {
         const auto& c = m.corners_px;
-        corners.emplace_back(m.id, float(c[0].x()), float(c[0].y()), float(c[1].x()), float(c[1].y()),
-                             float(c[2].x()), float(c[2].y()), float(c[3].x()), float(c[3].y()));
+        corners.emplace_back(m.id, float(c[0].x()), float(c[0].y()), float(c[1].x()),
+                             float(c[1].y()), float(c[2].x()), float(c[2].y()), float(c[3].x()),
+                             float(c[3].y()));
       }
       return argraph::CreateMarkerDetectionsDirect(
           b, std::uint64_t(stamp), frame.c_str(), scene.dictionary.c_str(), &corners,
           bool(T_world_camera), rms, quality, points, source);
     });
     if (!r) n->report_error("/markers: " + r.error().message);
-    if (!T_world_camera) return;
-    auto t = tf_pub.build_and_publish(stamp, [&](flatbuffers::FlatBufferBuilder& b) {
-      std::vector<flatbuffers::Offset<foxglove::FrameTransform>> tfs = {
-          convert::build_transform(b, *T_world_camera, world_frame, frame, stamp)};
-      // Moving objects (the pointer, tracked objects) and pointer tips, seen with the markers.
-      if (est) {
-        for (const auto& o : est->objects) {
-          tfs.push_back(convert::build_transform(b, o.T_world_object, world_frame, o.name, stamp));
-          if (o.p_world_tip_m) {
-            scene::Pose T_world_tip = o.T_world_object;
-            T_world_tip.translation() = *o.p_world_tip_m;
-            tfs.push_back(
-                convert::build_transform(b, T_world_tip, world_frame, o.name + "_tip", stamp));
-          }
-        }
-      }
-      return foxglove::CreateFrameTransformsDirect(b, &tfs);
-    });
-    if (!t) n->report_error("/tf: " + t.error().message);
   }
 
   void publish_objects() {
@@ -301,8 +314,9 @@ struct State {
         const argraph::Vec3 box(w, h, 0.002);
         const argraph::Transform pose = to_msg(o.T_world_object * centre);
         const std::vector<float> color = {1, 1, 1, 1};
-        objs.push_back(argraph::CreateSceneObjectDirect(b, o.name.c_str(), argraph::ObjectRole::REAL, "", &box, &pose,
-                                                        world_frame.c_str(), &color, argraph::OcclusionMode::DEFAULT));
+        objs.push_back(argraph::CreateSceneObjectDirect(
+            b, o.name.c_str(), argraph::ObjectRole::REAL, "", &box, &pose, world_frame.c_str(),
+            &color, argraph::OcclusionMode::DEFAULT));
       }
       return argraph::CreateSceneObjectsDirect(b, std::uint64_t(n->now_ns()), &objs);
     });
@@ -316,9 +330,11 @@ bool start(node::Node& n) {
   auto st = std::make_shared<State>();
   st->n = &n;
   const auto& p = n.params();
-  const std::string markers_file = p.get_string("markers"), external_file = p.get_string("external_poses");
+  const std::string markers_file = p.get_string("markers"),
+                    external_file = p.get_string("external_poses");
   if (markers_file.empty() && external_file.empty())
-    return n.log().error("set markers (a marker scene file) and/or external_poses (a tracker CSV)"), false;
+    return n.log().error("set markers (a marker scene file) and/or external_poses (a tracker CSV)"),
+           false;
   st->options.registration.ransac_threshold_px = p.get_double("ransac_threshold_px");
   st->options.prior_max_rms_px = p.get_double("prior_max_rms_px");
   st->options.threshold_window_min_px = int(p.get_int("threshold_window_min_px"));
@@ -352,7 +368,8 @@ bool start(node::Node& n) {
     for (const auto& w : ext->warnings) n.log().warn("external_poses {}: {}", external_file, w);
     n.log().info("external_poses {}: {} readings to replay", external_file, ext->poses.size());
     st->external = std::move(ext->poses);
-    if (!st->external.empty()) st->replay_timer = n.create_timer(std::chrono::milliseconds(1), [st] { st->replay_due(); });
+    if (!st->external.empty())
+      st->replay_timer = n.create_timer(std::chrono::milliseconds(1), [st] { st->replay_due(); });
   }
   // The state lives as long as the node's callbacks.
   static std::shared_ptr<State> keep;
@@ -398,7 +415,8 @@ bool start(node::Node& n) {
     st->subs.push_back(std::move(*dsub));
   }
   auto sub = n.subscribe<foxglove::RawImage>(
-      p.get_string("image"), [st](const foxglove::RawImage& m, const bus::Sample& s) { st->on_image(m, s); });
+      p.get_string("image"),
+      [st](const foxglove::RawImage& m, const bus::Sample& s) { st->on_image(m, s); });
   if (!sub) return n.log().error("{}", sub.error().message), false;
   st->subs.push_back(std::move(*sub));
   return true;
