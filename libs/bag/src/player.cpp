@@ -9,6 +9,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <map>
 #include <optional>
 #include <set>
 
@@ -210,6 +211,9 @@ struct Player::Impl {
     return &it->second;
   }
 
+  // Per topic, the last sequence each node acked, once older acks are dropped (diagnostics).
+  std::map<std::string, std::map<std::string, std::uint64_t>> last_acked;
+
   void take_acks() {
     if (!acks) return;
     for (;;) {
@@ -242,15 +246,33 @@ struct Player::Impl {
           continue;  // nothing new on it since the replay started
         }
         std::size_t n = 0;
+        std::string who;  // for the timeout message: who acked it, and who acked only older
+        const std::set<std::string>* acked_last = nullptr;
         if (auto a = acked.find(ti.topic); a != acked.end()) {
-          if (auto s = a->second.find(ti.last_sequence); s != a->second.end()) n = s->second.size();
-          // Keep only what is still needed.
+          if (auto s = a->second.find(ti.last_sequence); s != a->second.end()) {
+            n = s->second.size();
+            acked_last = &s->second;
+            for (const auto& node : s->second) who += (who.empty() ? "" : " ") + node;
+          }
+          // Keep only what is still needed, but remember who acked what last.
+          for (auto it = a->second.begin(); it != a->second.lower_bound(ti.last_sequence); ++it) {
+            for (const auto& node : it->second) last_acked[ti.topic][node] = it->first;
+          }
           a->second.erase(a->second.begin(), a->second.lower_bound(ti.last_sequence));
         }
         if (n < ti.subscribers) {
+          std::string behind;
+          if (auto l = last_acked.find(ti.topic); l != last_acked.end()) {
+            for (const auto& [node, seq] : l->second) {
+              if (!acked_last || !acked_last->count(node))
+                behind += (behind.empty() ? "" : ", ") + node + " at " + std::to_string(seq);
+            }
+          }
           pending += (pending.empty() ? "" : ", ") + ti.topic + " (sequence " +
                      std::to_string(ti.last_sequence) + ": " + std::to_string(n) + " of " +
-                     std::to_string(ti.subscribers) + " subscribers acked)";
+                     std::to_string(ti.subscribers) + " subscribers acked" +
+                     (who.empty() ? "" : ": " + who) +
+                     (behind.empty() ? "" : "; last acks of the others: " + behind) + ")";
         }
       }
       if (pending.empty()) {
