@@ -416,7 +416,9 @@ BagResult<PlayReport> Player::run(const std::atomic<bool>* stop,
   std::int64_t last_progress = 0;
   std::optional<Failure<Error>> failed;
   auto stopped = [&] { return s.stop.load() || (stop && stop->load()); };
-  // Real-time scheduling for the replay, restored afterwards.
+  // Real-time scheduling for the wait and the publish only: reading, decompressing and copying
+  // the next message run with the thread's own policy, so that at SCHED_FIFO they do not hold
+  // back, on their core, the subscribers the last message just woke. Restored afterwards.
   int old_policy = SCHED_OTHER;
   sched_param old_param{};
   pthread_getschedparam(pthread_self(), &old_policy, &old_param);
@@ -438,6 +440,14 @@ BagResult<PlayReport> Player::run(const std::atomic<bool>* stop,
       if (on) pthread_setschedparam(pthread_self(), policy, &param);
     }
   } restore{rep.realtime, old_policy, old_param};
+  sched_param rt_param{};
+  rt_param.sched_priority = s.opt.realtime_priority;
+  auto realtime = [&](bool on) {
+    if (rep.realtime)
+      pthread_setschedparam(pthread_self(), on ? SCHED_FIFO : old_policy,
+                            on ? &rt_param : &old_param);
+  };
+  realtime(false);  // until the first wait
   // 1 ns timer slack for the replay thread (default 50 us), so the coarse sleep ends on time.
   const int old_slack = prctl(PR_GET_TIMERSLACK, 0, 0, 0, 0);
   if (!s.opt.lockstep) prctl(PR_SET_TIMERSLACK, 1UL, 0, 0, 0);
@@ -486,6 +496,7 @@ BagResult<PlayReport> Player::run(const std::atomic<bool>* stop,
       if (!m.data.empty()) std::memcpy(loan->buffer().data(), m.data.data(), m.data.size());
       if (!s.opt.lockstep) {
         const std::int64_t deadline = t0 + std::int64_t(double(m.log_time_ns - l0) / s.opt.rate);
+        realtime(true);
         sleep_until_ns(deadline, spin_ns, &spin_budget);
         lateness.push_back(double(steady_now_ns() - deadline) * 1e-3);
       }
@@ -496,6 +507,7 @@ BagResult<PlayReport> Player::run(const std::atomic<bool>* stop,
         }
       }
       auto pr = (*o)->pub.publish(std::move(*loan), m.data.size(), std::int64_t(m.publish_time_ns));
+      realtime(false);
       if (!pr) {
         failed = Failure<Error>{Error::kBus, (*o)->topic + ": " + pr.error().message};
         return false;
