@@ -104,21 +104,36 @@ TEST(SelfCalibration, NarrowAngleRigYawIsRecovered) {
   }
 }
 
+// The exact pair both rendered tests use: three textured planes, the right camera rotated by
+// (0.004, -0.008, 0.006) rad with a 0.12 m baseline, f = 700 at 640x480.
+struct RenderedPair {
+  cv::Size size{640, 480};
+  double f = 700, B = 0.12;
+  cv::Matx33d K{f, 0, 319.5, 0, f, 239.5, 0, 0, 1};
+  cv::Matx33d R = rodrigues({0.004, -0.008, 0.006});
+  cv::Vec3d t = R * cv::Vec3d(-B, 0, 0);
+  cv::Mat left, right;
+  scene::StereoModel intr;
+  RenderedPair() {
+    const testing::PlaneScene scene;
+    left = testing::render(scene, K, cv::Matx33d::eye(), cv::Vec3d(0, 0, 0), size);
+    right = testing::render(scene, K, R, t, size);
+    intr.left = intr.right =
+        scene::CameraModel::pinhole(size.width, size.height, f, f, 319.5, 239.5);
+  }
+};
+
 // An exact pair rendered by the test (three textured planes, a known rotation and baseline
 // of the right camera): the images carry no calibration error of their own, so what is
 // left is the estimator's. Both the feature-based and the dense estimate must find the yaw
 // to a small fraction of a mrad (0.1 mrad = 0.07 px of disparity at f = 700).
 TEST(SelfCalibration, RenderedPairGivesTheTruePose) {
-  const cv::Size size(640, 480);
-  const double f = 700, B = 0.12;
-  const cv::Matx33d K(f, 0, 319.5, 0, f, 239.5, 0, 0, 1);
-  const cv::Matx33d R = rodrigues({0.004, -0.008, 0.006});
-  const cv::Vec3d t = R * cv::Vec3d(-B, 0, 0);
-  const testing::PlaneScene scene;
-  const cv::Mat left = testing::render(scene, K, cv::Matx33d::eye(), cv::Vec3d(0, 0, 0), size);
-  const cv::Mat right = testing::render(scene, K, R, t, size);
-  scene::StereoModel intr;
-  intr.left = intr.right = scene::CameraModel::pinhole(size.width, size.height, f, f, 319.5, 239.5);
+  const RenderedPair pair;
+  const double B = pair.B;
+  const cv::Matx33d R = pair.R;
+  const cv::Vec3d t = pair.t;
+  const cv::Mat &left = pair.left, &right = pair.right;
+  const scene::StereoModel& intr = pair.intr;
   for (int dense : {0, 1}) {
     SelfCalibrationOptions so;
     so.dense.iterations = dense;
@@ -176,16 +191,11 @@ DenseRefineOptions bench_dense_options() {
 // On exact renders the dense matches give the true yaw whatever pose rectified the pair,
 // and the covariance-based standard deviation is reported.
 TEST(SelfCalibration, RenderedPairDenseMatchesGiveTheTrueYawFromAnOffStart) {
-  const cv::Size size(640, 480);
-  const double f = 700, B = 0.12;
-  const cv::Matx33d K(f, 0, 319.5, 0, f, 239.5, 0, 0, 1);
-  const cv::Matx33d R = rodrigues({0.004, -0.008, 0.006});
-  const cv::Vec3d t = R * cv::Vec3d(-B, 0, 0);
-  const testing::PlaneScene scene;
-  const cv::Mat left = testing::render(scene, K, cv::Matx33d::eye(), cv::Vec3d(0, 0, 0), size);
-  const cv::Mat right = testing::render(scene, K, R, t, size);
-  scene::StereoModel intr;
-  intr.left = intr.right = scene::CameraModel::pinhole(size.width, size.height, f, f, 319.5, 239.5);
+  const RenderedPair pair;
+  const cv::Matx33d R = pair.R;
+  const cv::Vec3d t = pair.t;
+  const cv::Mat &left = pair.left, &right = pair.right;
+  const scene::StereoModel& intr = pair.intr;
   for (double yaw_off : {-3e-3, 3e-3}) {
     RelativePoseSummary s;
     const double yaw = dense_yaw_error(left, right, intr, R, t, yaw_off, bench_dense_options(), &s);
