@@ -9,8 +9,10 @@
 // - e2e latency: time a composite is taken by this process minus the publish time of the left
 //   image with the same capture stamp (wall clock, CLOCK_REALTIME, both ends).
 // - bus: for every topic a frame crosses, publish-to-take latency (bus::Sample::publish_ns vs
-//   the wall time this process's subscriber takes it; an idle extra subscriber, so it is the
-//   bus and its wake-up, not a busy node's queue), times the messages per frame on the topic.
+//   the wall time this process's subscriber takes it; an idle extra subscriber, SCHED_FIFO
+//   where permitted (--probe-normal: not) so that it does not wait for a CPU behind the nodes
+//   the same message woke: the bus and its wake-up, not a busy node's queue), times the
+//   messages per frame on the topic.
 // - processing: each node's mean_callback_ms x callbacks/s from /argraph/status, per frame
 //   (the camera's rendering of the synthetic views is not a callback: it is in camera_fps).
 // - wake-up floor: p50 of a futex wake-up of an idle thread in this process (the platform's
@@ -21,8 +23,10 @@
 //
 //   bench_pipeline [--seconds S] [--warmup S] [--rates 5,15,30] [--num-disparities N]
 //                  [--downscale 1|2] [--mode zbuffer] [--log-dir DIR] [--source replay|camera]
+//                  [--probe-normal]
 #include <fcntl.h>
 #include <linux/futex.h>
+#include <sched.h>
 #include <signal.h>
 #include <sys/syscall.h>
 #include <sys/wait.h>
@@ -65,7 +69,8 @@ struct Args {
   // delivers frames: no CPU spent making them. "camera": camera_grabber renders the synthetic
   // room live, on the same 2 cores as the pipeline.
   std::string source = "replay";
-  std::string session;  // set by main for "replay"
+  std::string session;         // set by main for "replay"
+  bool probe_realtime = true;  // --probe-normal: the probe with normal scheduling (A/B)
 };
 
 constexpr double kRecordHz = 10;
@@ -96,6 +101,8 @@ std::optional<Args> parse(int argc, char** argv) {
       a.mode = v;
     } else if (k == "--log-dir" && need()) {
       a.log_dir = v;
+    } else if (k == "--probe-normal") {
+      a.probe_realtime = false;
     } else if (k == "--source" && need()) {
       a.source = v;
       if (a.source != "replay" && a.source != "camera") {
@@ -231,6 +238,22 @@ int run_rate(const Args& a, double rate, int index) {
     return 1;
   }
   node::Node& n = **created;
+  // The probe (this thread's subscriptions) runs SCHED_FIFO where permitted: woken by a
+  // publish, it gets a CPU at once instead of queueing behind the nodes the same message
+  // woke, so publish-to-take is the bus's delivery (wake-up included), not CPU contention.
+  // Its callbacks take microseconds. SCHED_RESET_ON_FORK: the graph launched below runs with
+  // normal scheduling (without it every node inherited SCHED_FIFO: 12 ms camera latencies).
+  sched_param probe_param{};
+  probe_param.sched_priority = 5;
+  const bool probe_realtime =
+      a.probe_realtime &&
+      sched_setscheduler(0, SCHED_FIFO | SCHED_RESET_ON_FORK, &probe_param) == 0;
+  struct NormalAgain {
+    ~NormalAgain() {
+      sched_param p{};
+      sched_setscheduler(0, SCHED_OTHER, &p);
+    }
+  } normal_again;
 
   std::int64_t window_start = 0, window_end = 0;  // wall ns; 0 until the first composite
   auto in_window = [&](std::int64_t t) {
@@ -388,7 +411,8 @@ int run_rate(const Args& a, double rate, int index) {
       "\"e2e_p99_ms\":%s,\"frame_period_ms\":%s,\"processing_ms_per_frame\":%s,\"bus_ms_per_"
       "frame\":%s,"
       "\"bus_p50_ms_per_frame\":%s,\"scheduling_ms_per_frame\":%s,\"bus_share_of_latency\":%s,"
-      "\"bus_share_of_period\":%s,\"bus_p50_share_of_period\":%s,\"wakeup_floor_p50_us\":%s,"
+      "\"bus_share_of_period\":%s,\"bus_p50_share_of_period\":%s,\"probe_realtime\":%s,"
+      "\"wakeup_floor_p50_us\":%s,"
       "\"bus_over_floor_ms_per_frame\":%s,\"bus_over_floor_share_of_period\":%s,"
       "\"goal_fps\":15,\"goal_bus_share\":0.02,\"fps_goal_met\":%s,\"bus_goal_met\":%s,"
       "\"launcher_exit\":%d,\"cpus\":%ld}\n",
@@ -400,8 +424,8 @@ int run_rate(const Args& a, double rate, int index) {
       num(bus_ms_per_frame, 3).c_str(), num(bus_p50_ms_per_frame, 3).c_str(),
       num(scheduling_ms, 1).c_str(), num(bus_ms_per_frame / e2e_mean, 5).c_str(),
       num(bus_ms_per_frame / period_ms, 5).c_str(),
-      num(bus_p50_ms_per_frame / period_ms, 5).c_str(), num(floor_us, 1).c_str(),
-      num(bus_over_floor_ms_per_frame, 3).c_str(),
+      num(bus_p50_ms_per_frame / period_ms, 5).c_str(), probe_realtime ? "true" : "false",
+      num(floor_us, 1).c_str(), num(bus_over_floor_ms_per_frame, 3).c_str(),
       num(bus_over_floor_ms_per_frame / period_ms, 5).c_str(),
       // Every frame through at >= 15 Hz (1% for where the window's first and last land).
       fps >= 0.99 * 15 && depth_drops == 0 ? "true" : "false",
