@@ -16,9 +16,11 @@
 int main(int argc, char** argv) {
   argraph::node::Params params;
   argraph::tracker::declare_params(params);
-  auto started = argraph::node::start_node(argc, argv, "tracker", std::move(params),
-                                           "Camera pose from markers: /markers, /tf, /scene/objects");
+  auto started =
+      argraph::node::start_node(argc, argv, "tracker", std::move(params),
+                                "Camera pose from markers: /markers, /tf, /scene/objects");
   if (!started.node) return started.exit_code;
-  if (!argraph::tracker::start(*started.node)) return 2;
+  auto tracker = argraph::tracker::start(*started.node);  // destroyed before the node
+  if (!tracker) return 2;
   return started.node->spin() ? 0 : 1;
 }

@@ -326,7 +326,7 @@ struct State {
 
 }  // namespace
 
-bool start(node::Node& n) {
+std::shared_ptr<void> start(node::Node& n) {
   auto st = std::make_shared<State>();
   st->n = &n;
   const auto& p = n.params();
@@ -334,7 +334,7 @@ bool start(node::Node& n) {
                     external_file = p.get_string("external_poses");
   if (markers_file.empty() && external_file.empty())
     return n.log().error("set markers (a marker scene file) and/or external_poses (a tracker CSV)"),
-           false;
+           nullptr;
   st->options.registration.ransac_threshold_px = p.get_double("ransac_threshold_px");
   st->options.prior_max_rms_px = p.get_double("prior_max_rms_px");
   st->options.threshold_window_min_px = int(p.get_int("threshold_window_min_px"));
@@ -350,40 +350,38 @@ bool start(node::Node& n) {
   st->hybrid_options.features.max_keypoints = int(p.get_int("feature_keypoints"));
   const std::string index = p.get_string("feature_index");
   if (index != "hierarchical" && index != "lsh")
-    return n.log().error("feature_index '{}': expected hierarchical or lsh", index), false;
+    return n.log().error("feature_index '{}': expected hierarchical or lsh", index), nullptr;
   st->hybrid_options.features.index =
       index == "lsh" ? track::FeatureIndex::kLsh : track::FeatureIndex::kHierarchical;
   if (std::string why; st->use_features && !st->hybrid_options.IsValid(&why))
-    return n.log().error("features: {}", why), false;
+    return n.log().error("features: {}", why), nullptr;
   st->camera_frame = p.get_string("camera_frame");
 
   auto markers_pub = n.advertise<argraph::MarkerDetections>("/markers");
   auto tf_pub = n.advertise<foxglove::FrameTransforms>("/tf");
-  if (!markers_pub || !tf_pub) return n.log().error("cannot open /markers or /tf"), false;
+  if (!markers_pub || !tf_pub) return n.log().error("cannot open /markers or /tf"), nullptr;
   st->markers_pub = std::move(*markers_pub);
   st->tf_pub = std::move(*tf_pub);
   if (!external_file.empty()) {
     auto ext = read_external_poses(external_file, p.get_string("external_topic"));
-    if (!ext) return n.log().error("external_poses: {}", ext.error().message), false;
+    if (!ext) return n.log().error("external_poses: {}", ext.error().message), nullptr;
     for (const auto& w : ext->warnings) n.log().warn("external_poses {}: {}", external_file, w);
     n.log().info("external_poses {}: {} readings to replay", external_file, ext->poses.size());
     st->external = std::move(ext->poses);
     if (!st->external.empty())
-      st->replay_timer = n.create_timer(std::chrono::milliseconds(1), [st] { st->replay_due(); });
+      st->replay_timer =
+          n.create_timer(std::chrono::milliseconds(1), [self = st.get()] { self->replay_due(); });
   }
-  // The state lives as long as the node's callbacks.
-  static std::shared_ptr<State> keep;
-  keep = st;
-  if (markers_file.empty()) return true;
+  if (markers_file.empty()) return st;  // external poses only
   auto scene = calib::load_marker_scene(markers_file);
-  if (!scene) return n.log().error("markers: {}", scene.error().message), false;
+  if (!scene) return n.log().error("markers: {}", scene.error().message), nullptr;
   st->scene = *scene;
   if (p.get_bool("publish_objects")) {
     bus::TopicOptions latched;
     latched.history_depth = 1;
     latched.slot_bytes = 256 << 10;
     auto op = n.advertise<argraph::SceneObjects>("/scene/objects", latched);
-    if (!op) return n.log().error("cannot open /scene/objects: {}", op.error().message), false;
+    if (!op) return n.log().error("cannot open /scene/objects: {}", op.error().message), nullptr;
     st->objects_pub = std::move(*op);
     st->publish_objects();
   }
@@ -391,35 +389,38 @@ bool start(node::Node& n) {
   const std::string file = p.get_string("calibration");
   if (!file.empty()) {
     auto cam = scene::read_camera_model(file);
-    if (!cam) return n.log().error("{}", cam.error().message), false;
-    if (!st->set_camera(*cam)) return false;
+    if (!cam) return n.log().error("{}", cam.error().message), nullptr;
+    if (!st->set_camera(*cam)) return nullptr;
   } else {
     node::SubscribeOptions latched;
     latched.bus.history = 1;
     auto sub = n.subscribe<foxglove::CameraCalibration>(
         p.get_string("calibration_topic"),
-        [st](const foxglove::CameraCalibration& m, const bus::Sample&) {
+        [self = st.get()](const foxglove::CameraCalibration& m, const bus::Sample&) {
           auto cam = convert::camera_model(m);
-          if (!cam) return st->n->report_error("calibration: " + cam.error().message);
-          st->set_camera(*cam);
+          if (!cam) return self->n->report_error("calibration: " + cam.error().message);
+          self->set_camera(*cam);
         },
         latched);
-    if (!sub) return n.log().error("{}", sub.error().message), false;
+    if (!sub) return n.log().error("{}", sub.error().message), nullptr;
     st->subs.push_back(std::move(*sub));
   }
   if (st->use_features) {
     auto dsub = n.subscribe<foxglove::RawImage>(
         p.get_string("depth_topic"),
-        [st](const foxglove::RawImage& m, const bus::Sample& s) { st->on_depth(m, s); });
-    if (!dsub) return n.log().error("{}", dsub.error().message), false;
+        [self = st.get()](const foxglove::RawImage& m, const bus::Sample& s) {
+          self->on_depth(m, s);
+        });
+    if (!dsub) return n.log().error("{}", dsub.error().message), nullptr;
     st->subs.push_back(std::move(*dsub));
   }
   auto sub = n.subscribe<foxglove::RawImage>(
-      p.get_string("image"),
-      [st](const foxglove::RawImage& m, const bus::Sample& s) { st->on_image(m, s); });
-  if (!sub) return n.log().error("{}", sub.error().message), false;
+      p.get_string("image"), [self = st.get()](const foxglove::RawImage& m, const bus::Sample& s) {
+        self->on_image(m, s);
+      });
+  if (!sub) return n.log().error("{}", sub.error().message), nullptr;
   st->subs.push_back(std::move(*sub));
-  return true;
+  return st;
 }
 
 }  // namespace argraph::tracker

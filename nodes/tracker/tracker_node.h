@@ -7,6 +7,7 @@
 // leave the view (depth maps from depth_topic make the keyframes). Single-threaded (runs on
 // the node's executor).
 
+#include <memory>
 #include <optional>
 
 #include <argraph/calib/markers.h>
@@ -17,7 +18,9 @@ namespace argraph::tracker {
 /// Declares the node's parameters.
 void declare_params(node::Params& params);
 
-/// Subscribes and advertises; returns false (after logging why) on bad parameters or files.
-bool start(node::Node& n);
+/// Subscribes and advertises. Returns the tracker's state: keep it while the node spins and
+/// destroy it before the node, so that its publishers and subscriptions close (and the bus
+/// segments it was the last user of go). Null (after logging why) on bad parameters or files.
+std::shared_ptr<void> start(node::Node& n);
 
 }  // namespace argraph::tracker

@@ -13,6 +13,7 @@
 #include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <argraph/bag/mcap_writer.h>
@@ -30,7 +31,6 @@
 #include "../track/hybrid_sequence.h"
 #include "synthetic_points.h"
 #include "test_data.h"
-
 
 namespace argraph::calib {
 namespace {
@@ -50,11 +50,13 @@ struct Child : test_support::GraphProcess {
 
 TEST(TrackerNode, ImagesOfAKnownBoardGiveItsPoseOnTf) {
   const std::string graph = "calibtrk" + std::to_string(getpid());
-  const auto scene_path = std::filesystem::temp_directory_path() / ("argraph_tracker_" + std::to_string(getpid()) + ".yaml");
+  const auto scene_path = std::filesystem::temp_directory_path() /
+                          ("argraph_tracker_" + std::to_string(getpid()) + ".yaml");
   {
     std::ofstream f(scene_path);
     f << "dictionary: DICT_6X6_250\nobjects:\n"
-         "  - {name: board, type: grid_board, markers_x: 4, markers_y: 3, marker_m: 0.05, separation_m: 0.015,\n"
+         "  - {name: board, type: grid_board, markers_x: 4, markers_y: 3, marker_m: 0.05, "
+         "separation_m: 0.015,\n"
          "     T_world_object: \"-0.12,0.09,0,1,0,0,0\"}\n";
   }
   auto scene = load_marker_scene(scene_path.string());
@@ -64,7 +66,8 @@ TEST(TrackerNode, ImagesOfAKnownBoardGiveItsPoseOnTf) {
   auto img = render_marker_scene(*scene, cam, T_world_camera.inverse());
   ASSERT_TRUE(img) << img.error().message;
 
-  Child tracker(graph, {"--param", "markers=" + scene_path.string(), "--param", "camera_frame=cam"});
+  Child tracker(graph,
+                {"--param", "markers=" + scene_path.string(), "--param", "camera_frame=cam"});
   ASSERT_GT(tracker.pid(), 0);
   auto made = test_support::make_test_node(graph, "tracker_test", "off");
   ASSERT_TRUE(made);
@@ -82,20 +85,22 @@ TEST(TrackerNode, ImagesOfAKnownBoardGiveItsPoseOnTf) {
   float quality = 0;
   scene::Pose got = scene::Pose::Identity();
   std::string parent, child;
-  auto tf_sub = n.subscribe<foxglove::FrameTransforms>("/tf", [&](const foxglove::FrameTransforms& m, const bus::Sample&) {
-    if (!m.transforms() || m.transforms()->size() != 1) return;
-    auto p = convert::pose(*m.transforms()->Get(0));
-    if (!p) return;
-    got = *p;
-    parent = m.transforms()->Get(0)->parent_frame_id()->str();
-    child = m.transforms()->Get(0)->child_frame_id()->str();
-    ++tf_count;
-  });
-  auto mk_sub = n.subscribe<argraph::MarkerDetections>("/markers", [&](const argraph::MarkerDetections& m, const bus::Sample&) {
-    ++marker_msgs;
-    markers = m.markers() ? int(m.markers()->size()) : 0;
-    quality = m.pose_quality();
-  });
+  auto tf_sub = n.subscribe<foxglove::FrameTransforms>(
+      "/tf", [&](const foxglove::FrameTransforms& m, const bus::Sample&) {
+        if (!m.transforms() || m.transforms()->size() != 1) return;
+        auto p = convert::pose(*m.transforms()->Get(0));
+        if (!p) return;
+        got = *p;
+        parent = m.transforms()->Get(0)->parent_frame_id()->str();
+        child = m.transforms()->Get(0)->child_frame_id()->str();
+        ++tf_count;
+      });
+  auto mk_sub = n.subscribe<argraph::MarkerDetections>(
+      "/markers", [&](const argraph::MarkerDetections& m, const bus::Sample&) {
+        ++marker_msgs;
+        markers = m.markers() ? int(m.markers()->size()) : 0;
+        quality = m.pose_quality();
+      });
   ASSERT_TRUE(tf_sub && mk_sub);
   const auto deadline = std::chrono::steady_clock::now() + 30s;
   auto last = std::chrono::steady_clock::now() - 1s;
@@ -103,9 +108,12 @@ TEST(TrackerNode, ImagesOfAKnownBoardGiveItsPoseOnTf) {
   while (std::chrono::steady_clock::now() < deadline && tf_count < 3) {
     if (std::chrono::steady_clock::now() - last > 200ms) {
       last = std::chrono::steady_clock::now();
-      (void)cal_pub->build_and_publish(1, [&](auto& b) { return convert::build_calibration(b, cam, 1); });
+      (void)cal_pub->build_and_publish(
+          1, [&](auto& b) { return convert::build_calibration(b, cam, 1); });
       ++stamp;
-      (void)image_pub->build_and_publish(stamp, [&](auto& b) { return convert::build_image(b, *img, "mono8", "camera_left", stamp); });
+      (void)image_pub->build_and_publish(stamp, [&](auto& b) {
+        return convert::build_image(b, *img, "mono8", "camera_left", stamp);
+      });
     }
     (void)n.spin_once(20ms);
   }
@@ -120,26 +128,61 @@ TEST(TrackerNode, ImagesOfAKnownBoardGiveItsPoseOnTf) {
   EXPECT_LT(translation_error_m(got, T_world_camera), 0.005 * T_world_camera.translation().norm());
 }
 
+// SIGTERM: the tracker closes its publishers and subscriptions before it exits, so the bus
+// segments it was the last user of go with it (its state used to outlive the node, and every
+// run left /markers, /tf and its input topics behind in /dev/shm).
+TEST(TrackerNode, LeavesNoSegmentsBehindWhenStopped) {
+  const std::string graph = "calibtrkclean" + std::to_string(getpid());
+  const auto scene_path = std::filesystem::temp_directory_path() /
+                          ("argraph_tracker_clean_" + std::to_string(getpid()) + ".yaml");
+  {
+    std::ofstream f(scene_path);
+    f << "dictionary: DICT_6X6_250\nobjects:\n  - {name: m, type: marker, id: 3, size_m: 0.05, "
+         "T_world_object: \"0,0,0,0,0,0,1\"}\n";
+  }
+  Child tracker(graph, {"--param", "markers=" + scene_path.string()});
+  ASSERT_GT(tracker.pid(), 0);
+  std::size_t seen = 0;
+  for (int i = 0; i < 300 && seen < 4; ++i) {  // /markers, /tf, the image and calibration
+    auto l = bus::list_topics(bus::Graph{graph});
+    ASSERT_TRUE(l);
+    seen = l->size();
+    std::this_thread::sleep_for(20ms);
+  }
+  ASSERT_GE(seen, 4u) << "the tracker did not open its topics";
+  EXPECT_EQ(tracker.stop(SIGTERM), 0);
+  std::filesystem::remove(scene_path);
+  auto left = bus::list_topics(bus::Graph{graph});
+  ASSERT_TRUE(left);
+  std::string names;
+  for (const auto& t : *left) names += " " + t.topic;
+  EXPECT_TRUE(left->empty()) << "left behind:" << names;
+  (void)bus::clean_dead_segments(bus::Graph{graph});
+}
+
 TEST(TrackerNode, ReplaysAnExternalTrackerRecordingOnTf) {
   const std::string graph = "calibext" + std::to_string(getpid());
-  const auto csv = std::filesystem::temp_directory_path() / ("argraph_external_" + std::to_string(getpid()) + ".csv");
+  const auto csv = std::filesystem::temp_directory_path() /
+                   ("argraph_external_" + std::to_string(getpid()) + ".csv");
   {
     std::ofstream f(csv);
     f << "stamp_ns,child_frame,x,y,z,qx,qy,qz,qw\n";
-    for (int i = 0; i < 10; ++i) f << 1000000000LL + i * 50000000LL << ",pointer," << 0.01 * i << ",0,0.5,0,0,0,1\n";
+    for (int i = 0; i < 10; ++i)
+      f << 1000000000LL + i * 50000000LL << ",pointer," << 0.01 * i << ",0,0.5,0,0,0,1\n";
   }
   auto made = test_support::make_test_node(graph, "tracker_ext_test", "off");
   ASSERT_TRUE(made);
   node::Node& n = *made;
   std::vector<double> xs;
   std::vector<std::int64_t> stamps;
-  auto tf_sub = n.subscribe<foxglove::FrameTransforms>("/tf", [&](const foxglove::FrameTransforms& m, const bus::Sample& s) {
-    if (!m.transforms() || m.transforms()->size() != 1) return;
-    if (m.transforms()->Get(0)->child_frame_id()->str() != "pointer") return;
-    auto p = convert::pose(*m.transforms()->Get(0));
-    if (p) xs.push_back(p->translation().x());
-    stamps.push_back(s.stamp_ns());
-  });
+  auto tf_sub = n.subscribe<foxglove::FrameTransforms>(
+      "/tf", [&](const foxglove::FrameTransforms& m, const bus::Sample& s) {
+        if (!m.transforms() || m.transforms()->size() != 1) return;
+        if (m.transforms()->Get(0)->child_frame_id()->str() != "pointer") return;
+        auto p = convert::pose(*m.transforms()->Get(0));
+        if (p) xs.push_back(p->translation().x());
+        stamps.push_back(s.stamp_ns());
+      });
   ASSERT_TRUE(tf_sub);
   Child tracker(graph, {"--param", "external_poses=" + csv.string()});
   ASSERT_GT(tracker.pid(), 0);
