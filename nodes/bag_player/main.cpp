@@ -33,7 +33,7 @@ int main(int argc, char** argv) {
                      "timed mode: sleep until this long before each message, then spin to it, us",
                      {0, 1000000});
   params.declare_int("realtime_priority", bag::PlayerOptions{}.realtime_priority,
-                     "timed mode: replay thread SCHED_FIFO at this priority (0: normal "
+                     "timed mode: wait and publish SCHED_FIFO at this priority (0: normal "
                      "scheduling; refused by the system: a warning, then normal)",
                      {0, 99});
   auto started = node::start_node(argc, argv, "bag_player", std::move(params),

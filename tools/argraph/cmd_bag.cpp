@@ -125,7 +125,7 @@ int play(const std::vector<std::string>& args_in, const std::string& prog) {
   app.add_option("--wait-for-subscribers-ms", wait_ms,
                  "wait up to this long for a subscriber on every topic before starting");
   app.add_option("--realtime", po.realtime_priority,
-                 "timed replay thread SCHED_FIFO at this priority (1-99; 0 = normal "
+                 "timed replay: wait and publish SCHED_FIFO at this priority (1-99; 0 = normal "
                  "scheduling) for steadier timing")
       ->capture_default_str();
   app.add_option("--spin-us", spin_us,

@@ -62,8 +62,10 @@ struct PlayerOptions {
   /// Before the first message, wait up to this long for every published topic to have at
   /// least one subscriber (0 = do not wait). Useful in lockstep tests and launch files.
   std::chrono::milliseconds wait_for_subscribers{0};
-  /// Timed mode: run the replay thread SCHED_FIFO at this priority (1..99; 0 = normal
-  /// scheduling), so that busy processes do not delay its wake-ups. Where the system refuses
+  /// Timed mode: the replay thread waits for each deadline and publishes SCHED_FIFO at this
+  /// priority (1..99; 0 = normal scheduling), so that busy processes do not delay its
+  /// wake-ups; it reads, decompresses and copies the next message with its own policy, so as
+  /// not to hold back the subscribers it just woke. Where the system refuses
   /// (no CAP_SYS_NICE and RLIMIT_RTPRIO too low), replay goes on with normal scheduling and
   /// PlayReport::realtime_refused says why. Lockstep replay always runs normally: it waits on
   /// the graph, which a real-time thread would only compete with.
