@@ -1,6 +1,7 @@
 // occlusion_renderer in bus mode: calibration, scene, depth, /tf and images in; composite,
 // key and mask out.
 
+#include <array>
 #include <chrono>
 #include <map>
 #include <optional>
@@ -148,9 +149,16 @@ TEST(OcclusionRendererBus, RendersSceneObjectsHiddenByTheDepthMapAndFollowsTf) {
   EXPECT_EQ(child.stop(), 0);
 }
 
-// The bus side of the stamp tests: a 160x120 camera (latched), a latched scene with one
-// virtual cube (0.4 m, at x = 0.3, z = 1.5: visible at pixel (135, 60)), image, depth and
-// /tf publishers, /render/mask kept by stamp, and an occlusion_renderer child with `params`.
+// A virtual cube of the rig's scene: edge length and centre in the camera frame, metres.
+struct Cube {
+  double size_m = 0.4;
+  std::array<double, 3> centre_m{0.3, 0, 1.5};
+};
+
+// The bus side of the renderer tests: a 160x120 camera (latched; distortion D), a latched
+// scene with one virtual cube (by default 0.4 m at x = 0.3, z = 1.5: visible at pixel
+// (135, 60)), image, depth and /tf publishers, /render/mask kept by stamp, and an
+// occlusion_renderer child with `params`.
 struct CubeRig {
   node::Node& n;
   scene::CameraModel cam;
@@ -165,9 +173,11 @@ struct CubeRig {
   std::optional<node::Subscription> sub_mask;
   std::optional<NodeProcess> child;
 
-  CubeRig(node::Node& node, const std::string& graph, std::vector<std::string> params)
+  CubeRig(node::Node& node, const std::string& graph, std::vector<std::string> params,
+          Cube cube = {}, std::vector<double> D = {})
       : n(node), cam(scene::CameraModel::pinhole(160, 120, 150, 150, 79.5, 59.5)) {
     cam.frame_id = "camera_left";
+    cam.D = std::move(D);
     bus::TopicOptions latched;
     latched.history_depth = 1;
     latched.slot_bytes = 64 << 10;
@@ -184,8 +194,10 @@ struct CubeRig {
     if (!cal->build_and_publish(1, [&](auto& b) { return convert::build_calibration(b, cam, 1); }))
       return;
     if (!objects->build_and_publish(1, [&](auto& b) {
+          const double e = cube.size_m;
+          const auto& c = cube.centre_m;
           std::vector<flatbuffers::Offset<argraph::SceneObject>> v{
-              scene_object(b, "cube", argraph::ObjectRole::VIRTUAL, {0.4, 0.4, 0.4}, {0.3, 0, 1.5},
+              scene_object(b, "cube", argraph::ObjectRole::VIRTUAL, {e, e, e}, {c[0], c[1], c[2]},
                            {1, 0, 0, 1})};
           return argraph::CreateSceneObjectsDirect(b, 1, &v);
         })) {
@@ -322,49 +334,18 @@ TEST(OcclusionRendererBus, DrawsInTheGeometryOfADistortedCalibration) {
   const std::string graph = "render_dist_" + std::to_string(::getpid());
   auto made = test_support::make_test_node(graph, "render_dist_test");
   ASSERT_TRUE(made);
-  node::Node& n = *made;
-  scene::CameraModel cam = scene::CameraModel::pinhole(160, 120, 150, 150, 79.5, 59.5);
-  cam.frame_id = "camera_left";
-  cam.D = {-0.27, 0.05, 0, 0, 0};
-  const cv::Mat image(120, 160, CV_8UC3, cv::Scalar(40, 90, 140));
-  bus::TopicOptions latched;
-  latched.history_depth = 1;
-  latched.slot_bytes = 64 << 10;
-  bus::TopicOptions big;
-  big.slot_bytes = 160 * 120 * 4 + (64 << 10);
-  auto cal = n.advertise<foxglove::CameraCalibration>("/camera/left/calibration", latched);
-  auto objects = n.advertise<argraph::SceneObjects>("/scene/objects", latched);
-  auto img = n.advertise<foxglove::RawImage>("/camera/left/image", big);
-  ASSERT_TRUE(cal && objects && img);
-  ASSERT_TRUE(
-      cal->build_and_publish(1, [&](auto& b) { return convert::build_calibration(b, cam, 1); }));
-  ASSERT_TRUE(objects->build_and_publish(1, [&](auto& b) {
-    std::vector<flatbuffers::Offset<argraph::SceneObject>> v{
-        scene_object(b, "cube", argraph::ObjectRole::VIRTUAL, {0.04, 0.04, 0.04}, {0.4, 0.3, 1.0},
-                     {1, 0, 0, 1})};
-    return argraph::CreateSceneObjectsDirect(b, 1, &v);
-  }));
-  cv::Mat mask;
-  auto sub_mask = n.subscribe<foxglove::RawImage>(
-      "/render/mask", [&](const foxglove::RawImage& m, const bus::Sample&) {
-        auto v = convert::image_view(m);
-        ASSERT_TRUE(v);
-        v->copyTo(mask);
-      });
-  ASSERT_TRUE(sub_mask);
-  NodeProcess child({std::string(ARGRAPH_BIN_DIR) + "/occlusion_renderer", "--param", "mode=none",
-                     "--param", "publish_mask=true"},
-                    graph);
-  ASSERT_GT(child.pid(), 0);
+  CubeRig rig(*made, graph, {"mode=none", "publish_mask=true"}, {0.04, {0.4, 0.3, 1.0}},
+              {-0.27, 0.05, 0, 0, 0});
+  ASSERT_TRUE(rig.ready());
+  const scene::CameraModel& cam = rig.cam;
   std::int64_t stamp = 1000;
+  cv::Mat mask;
   const auto deadline = std::chrono::steady_clock::now() + 30s;
   while ((mask.empty() || cv::countNonZero(mask) == 0) &&
          std::chrono::steady_clock::now() < deadline) {
     ++stamp;
-    ASSERT_TRUE(img->build_and_publish(stamp, [&](auto& b) {
-      return convert::build_image(b, image, "bgr8", "camera_left", stamp);
-    }));
-    for (int i = 0; i < 5; ++i) (void)n.spin_once(20ms);
+    ASSERT_TRUE(rig.publish_image(stamp));
+    mask = rig.wait_mask(stamp, 100ms);
   }
   ASSERT_FALSE(mask.empty());
   ASSERT_GT(cv::countNonZero(mask), 10) << "the cube was never drawn";
@@ -379,8 +360,8 @@ TEST(OcclusionRendererBus, DrawsInTheGeometryOfADistortedCalibration) {
   EXPECT_LT(cv::norm(drawn - with[0]), 1.0)
       << "drawn at " << drawn << ", projectPoints " << with[0];
   EXPECT_GT(cv::norm(without[0] - with[0]), 3.0);
-  EXPECT_TRUE(child.alive());
-  EXPECT_EQ(child.stop(), 0);
+  EXPECT_TRUE(rig.child->alive());
+  EXPECT_EQ(rig.child->stop(), 0);
 }
 
 }  // namespace
