@@ -21,7 +21,10 @@
 #include <argraph/bus/bus.h>
 #include <argraph/node/node.h>
 
+#include <gtest/gtest.h>
+
 #include "../../support/graph_process.h"
+#include "../launch/launcher_process.h"
 
 extern char** environ;
 
@@ -62,7 +65,8 @@ struct Child {
     posix_spawn_file_actions_t fa;
     posix_spawn_file_actions_init(&fa);
     if (!log_path.empty()) {
-      posix_spawn_file_actions_addopen(&fa, 1, log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      posix_spawn_file_actions_addopen(&fa, 1, log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC,
+                                       0644);
       posix_spawn_file_actions_adddup2(&fa, 1, 2);
     }
     if (posix_spawnp(&pid, argv[0], &fa, nullptr, argv.data(), environ) != 0) pid = -1;
@@ -101,8 +105,8 @@ inline std::vector<std::string> segments_of(const std::string& graph) {
 
 /// Waits until no segment of `graph` is left (cleaning dead ones meanwhile); the leftovers.
 inline std::vector<std::string> leftover_segments(const std::string& graph, double timeout_s = 10) {
-  const auto deadline = std::chrono::steady_clock::now() +
-                        std::chrono::milliseconds(std::int64_t(timeout_s * 1000));
+  const auto deadline =
+      std::chrono::steady_clock::now() + std::chrono::milliseconds(std::int64_t(timeout_s * 1000));
   for (;;) {
     auto left = segments_of(graph);
     if (left.empty() || std::chrono::steady_clock::now() > deadline) return left;
@@ -114,6 +118,22 @@ inline std::string join(const std::vector<std::string>& v) {
   std::string s;
   for (const auto& x : v) s += x + " ";
   return s;
+}
+
+/// The end of a graph run: no node exited with an error, and SIGTERM stops `argraph launch`
+/// with exit code 0.
+inline void expect_clean_stop(launch::testing::LauncherProcess& l) {
+  EXPECT_TRUE(l.matching("exited with code [1-9]").empty()) << l.output();
+  kill(l.pid(), SIGTERM);
+  const auto code = l.wait_exit(60);
+  ASSERT_TRUE(code.has_value()) << l.output();
+  EXPECT_EQ(*code, 0) << l.output();
+}
+
+/// Once the test's own nodes have closed: nothing of `graph` is left in /dev/shm.
+inline void expect_no_segments_left(const std::string& graph) {
+  (void)bus::clean_dead_segments(bus::Graph{graph});
+  EXPECT_TRUE(leftover_segments(graph).empty()) << join(segments_of(graph));
 }
 
 inline std::string read_file(const std::string& path) {

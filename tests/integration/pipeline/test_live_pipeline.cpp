@@ -59,15 +59,9 @@ TEST(LivePipeline, FakeGigECameraFramesComeOutCompositedAndSigtermStopsCleanly) 
     EXPECT_GE(got.composites, 20) << l.output();
     EXPECT_TRUE(got.sizes_ok);
     EXPECT_GE(got.keys_with_objects, 1) << "the scene's cubes were never drawn";
-    EXPECT_TRUE(l.matching("exited with code [1-9]").empty()) << l.output();
-
-    kill(l.pid(), SIGTERM);
-    const auto code = l.wait_exit(60);
-    ASSERT_TRUE(code.has_value()) << l.output();
-    EXPECT_EQ(*code, 0) << l.output();
+    expect_clean_stop(l);
   }  // the probe node closes its segments here
-  (void)bus::clean_dead_segments(bus::Graph{graph});
-  EXPECT_TRUE(leftover_segments(graph).empty()) << join(segments_of(graph));
+  expect_no_segments_left(graph);
 }
 
 // launch/live_stereo.yaml with two cameras: each camera_grabber opens Aravis's in-process
@@ -98,14 +92,9 @@ TEST(LivePipeline, StereoLaunchFileWithTwoFakeCamerasCompositesTheRectifiedLeftI
     }
     EXPECT_GE(depths, 10) << l.output();
     EXPECT_GE(composites, 10) << l.output();
-    EXPECT_TRUE(l.matching("exited with code [1-9]").empty()) << l.output();
-    kill(l.pid(), SIGTERM);
-    const auto code = l.wait_exit(60);
-    ASSERT_TRUE(code.has_value()) << l.output();
-    EXPECT_EQ(*code, 0) << l.output();
+    expect_clean_stop(l);
   }
-  (void)bus::clean_dead_segments(bus::Graph{graph});
-  EXPECT_TRUE(leftover_segments(graph).empty()) << join(segments_of(graph));
+  expect_no_segments_left(graph);
 }
 
 }  // namespace

@@ -61,27 +61,27 @@ std::vector<fs::path> files_of(const std::string& dir, const std::string& prefix
 /// (reports on /argraph/status), plays `session` with `argraph bag play --lockstep`, stops the
 /// graph with SIGTERM. Expects clean exits and no leftover segments.
 void replay(const std::string& session, const std::string& out_dir, const std::string& depth_exec,
-            const std::string& tag, bool delay_images = true,
-            const std::string& mode = "zbuffer") {
+            const std::string& tag, bool delay_images = true, const std::string& mode = "zbuffer") {
   const std::string graph = unique_graph("ls" + tag);
   GraphEnv env(graph);
   {
     auto probe = make_node(graph, "replay_probe");
     ASSERT_TRUE(probe);
-    std::set<std::string> waiting = {"/depth", "/scenario", "/placement", "/renderer", "/writer",
-                                     "/image_delay"};
+    std::set<std::string> waiting = {"/depth",    "/scenario", "/placement",
+                                     "/renderer", "/writer",   "/image_delay"};
     auto status = probe->subscribe<argraph::NodeStatus>(
         "/argraph/status", [&](const argraph::NodeStatus& s, const bus::Sample&) {
           if (s.node()) waiting.erase(s.node()->str());
         });
     ASSERT_TRUE(status);
-    LauncherProcess l({source_path("tests/integration/pipeline/graphs/lockstep_pipeline.yaml"),
-                       "scene:=" + source_path("launch/scenes/synthetic_room.yaml"),
-                       "out:=" + out_dir, "depth_exec:=" + depth_exec, "mode:=" + mode,
-                       // truth_depth publishes no mesh for the frame barrier to wait for
-                       std::string("wait_for:=") + (depth_exec == "truth_depth" ? "[]" : "[/stereo/mesh]"),
-                       std::string("renderer_image:=") +
-                           (delay_images ? "/scenario/image_delayed" : "/scenario/image")});
+    LauncherProcess l(
+        {source_path("tests/integration/pipeline/graphs/lockstep_pipeline.yaml"),
+         "scene:=" + source_path("launch/scenes/synthetic_room.yaml"), "out:=" + out_dir,
+         "depth_exec:=" + depth_exec, "mode:=" + mode,
+         // truth_depth publishes no mesh for the frame barrier to wait for
+         std::string("wait_for:=") + (depth_exec == "truth_depth" ? "[]" : "[/stereo/mesh]"),
+         std::string("renderer_image:=") +
+             (delay_images ? "/scenario/image_delayed" : "/scenario/image")});
     const auto deadline = std::chrono::steady_clock::now() + 90s;
     while (!waiting.empty() && std::chrono::steady_clock::now() < deadline) {
       (void)probe->spin_once(50ms);
@@ -96,23 +96,20 @@ void replay(const std::string& session, const std::string& out_dir, const std::s
       ASSERT_GT(play.pid, 0);
       int st = 0;
       const auto play_deadline = std::chrono::steady_clock::now() + 300s;
-      while (waitpid(play.pid, &st, WNOHANG) == 0 && std::chrono::steady_clock::now() < play_deadline) {
+      while (waitpid(play.pid, &st, WNOHANG) == 0 &&
+             std::chrono::steady_clock::now() < play_deadline) {
         (void)probe->spin_once(50ms);
         l.wait_for("$^", 0.02);
       }
       const bool exited = WIFEXITED(st) && std::chrono::steady_clock::now() < play_deadline;
       if (exited) play.pid = -1;
       ASSERT_TRUE(exited && WEXITSTATUS(st) == 0)
-          << "argraph bag play: " << read_file(out_dir + ".play.log") << "\n" << l.output();
+          << "argraph bag play: " << read_file(out_dir + ".play.log") << "\n"
+          << l.output();
     }
-    EXPECT_TRUE(l.matching("exited with code [1-9]").empty()) << l.output();
-    kill(l.pid(), SIGTERM);
-    const auto code = l.wait_exit(60);
-    ASSERT_TRUE(code.has_value()) << l.output();
-    EXPECT_EQ(*code, 0) << l.output();
+    expect_clean_stop(l);
   }
-  (void)bus::clean_dead_segments(bus::Graph{graph});
-  EXPECT_TRUE(leftover_segments(graph).empty()) << join(segments_of(graph));
+  expect_no_segments_left(graph);
 }
 
 class LockstepReplay : public ::testing::Test {
@@ -135,8 +132,9 @@ std::string LockstepReplay::session_;
 ::testing::AssertionResult LockstepReplay::recorded_ = ::testing::AssertionFailure();
 
 /// Replays twice and expects the same composites and masks, file by file.
-void expect_identical_replays(const std::string& session, const std::string& a, const std::string& b,
-                              bool delay_images, const std::string& mode = "zbuffer") {
+void expect_identical_replays(const std::string& session, const std::string& a,
+                              const std::string& b, bool delay_images,
+                              const std::string& mode = "zbuffer") {
   replay(session, a, "stereo_depth", (delay_images ? "a" : "na") + mode, delay_images, mode);
   replay(session, b, "stereo_depth", (delay_images ? "b" : "nb") + mode, delay_images, mode);
   for (const std::string prefix : {"render_composite_", "render_mask_", "stereo_depth_"}) {
@@ -189,8 +187,10 @@ TEST_F(LockstepReplay, TrueDepthNodeReplacesStereoDepthWithCompleteMaps) {
     for (int r = 0; r < z->rows; ++r) {
       for (int c = 0; c < z->cols; ++c) {
         const float v = z->at<float>(r, c);
-        if (!std::isfinite(v)) ++unknown;
-        else near_m = std::min(near_m, v);
+        if (!std::isfinite(v))
+          ++unknown;
+        else
+          near_m = std::min(near_m, v);
       }
     }
     EXPECT_EQ(unknown, 0) << f;
@@ -207,7 +207,8 @@ TEST_F(LockstepReplay, GtDepthLaunchFileDropsTheCubesOnTheTrueDepth) {
   {
     GraphEnv env(graph);
     LauncherProcess l({source_path("launch/experiments/gt_depth.yaml"), "session:=" + session_,
-                       "scene:=" + source_path("launch/scenes/synthetic_room.yaml"), "out:=" + out});
+                       "scene:=" + source_path("launch/scenes/synthetic_room.yaml"),
+                       "out:=" + out});
     const auto code = l.wait_exit(300);
     ASSERT_TRUE(code.has_value()) << l.output();
     EXPECT_EQ(*code, 0) << l.output();
@@ -215,8 +216,7 @@ TEST_F(LockstepReplay, GtDepthLaunchFileDropsTheCubesOnTheTrueDepth) {
   EXPECT_EQ(files_of(out, "render_composite_").size(), std::size_t(kFrames)) << out;
   EXPECT_EQ(files_of(out, "stereo_depth_").size(), std::size_t(kFrames)) << out;
   EXPECT_TRUE(fs::exists(out + "/session.mcap"));
-  (void)bus::clean_dead_segments(bus::Graph{graph});
-  EXPECT_TRUE(leftover_segments(graph).empty()) << join(segments_of(graph));
+  expect_no_segments_left(graph);
 }
 
 // The paper's model-based placement through launch/demo.yaml: the tracker registers the room
@@ -251,19 +251,23 @@ TEST_F(LockstepReplay, DemoGraphDropsTheCubesOntoTheRegisteredModels) {
     scene::Pose T_camera_object;
   };
   std::vector<Rest> rests;
-  auto read = reader->read_messages({}, [&](const bag::mcap::Channel& c, const bag::mcap::Message& m) {
+  auto read = reader->read_messages({}, [&](const bag::mcap::Channel& c,
+                                            const bag::mcap::Message& m) {
     const auto* bytes = reinterpret_cast<const std::uint8_t*>(m.data.data());
     if (c.topic == "/truth/tf" || c.topic == "/tf") {
       for (const auto* t : *flatbuffers::GetRoot<foxglove::FrameTransforms>(bytes)->transforms()) {
-        if (t->child_frame_id()->str() != "camera_left" || t->parent_frame_id()->str() != "world") continue;
-        if (auto T = convert::pose(*t)) (c.topic == "/tf" ? tracked : truth)[convert::from_time(t->timestamp())] = *T;
+        if (t->child_frame_id()->str() != "camera_left" || t->parent_frame_id()->str() != "world")
+          continue;
+        if (auto T = convert::pose(*t))
+          (c.topic == "/tf" ? tracked : truth)[convert::from_time(t->timestamp())] = *T;
       }
     } else if (c.topic == "/placement/result") {
       const auto* r = flatbuffers::GetRoot<argraph::PlacementResult>(bytes);
-      Rest x{r->object_id()->str(), std::int64_t(r->stamp_ns()), r->status(), scene::Pose::Identity()};
+      Rest x{r->object_id()->str(), std::int64_t(r->stamp_ns()), r->status(),
+             scene::Pose::Identity()};
       if (const auto* p = r->pose()) {
-        x.T_camera_object.translation() = Eigen::Vector3d(p->translation().x(), p->translation().y(),
-                                                          p->translation().z());
+        x.T_camera_object.translation() =
+            Eigen::Vector3d(p->translation().x(), p->translation().y(), p->translation().z());
         x.T_camera_object.linear() =
             Eigen::Quaterniond(p->qw(), p->qx(), p->qy(), p->qz()).normalized().toRotationMatrix();
       }
@@ -273,15 +277,17 @@ TEST_F(LockstepReplay, DemoGraphDropsTheCubesOntoTheRegisteredModels) {
   });
   ASSERT_TRUE(read) << read.error().message;
   ASSERT_EQ(rests.size(), std::size_t(3 * kFrames));
-  const std::map<std::string, double> size_m = {{"cube_center", 0.1}, {"cube_right", 0.08}, {"cube_near", 0.07}};
+  const std::map<std::string, double> size_m = {
+      {"cube_center", 0.1}, {"cube_right", 0.08}, {"cube_near", 0.07}};
   for (const Rest& r : rests) {
     EXPECT_EQ(r.status, argraph::PlacementStatus::RESTED) << r.id << " @" << r.stamp;
     ASSERT_TRUE(truth.count(r.stamp)) << "no true camera pose for stamp " << r.stamp;
     ASSERT_TRUE(tracked.count(r.stamp)) << "no tracked camera pose for stamp " << r.stamp;
     // The tracker's registration from the room's markers is good to millimetres (1.6 m away).
     EXPECT_LT((tracked[r.stamp].translation() - truth[r.stamp].translation()).norm(), 0.01)
-        << "stamp " << r.stamp << ": tracked camera at " << tracked[r.stamp].translation().transpose()
-        << ", true " << truth[r.stamp].translation().transpose();
+        << "stamp " << r.stamp << ": tracked camera at "
+        << tracked[r.stamp].translation().transpose() << ", true "
+        << truth[r.stamp].translation().transpose();
     const double h = size_m.at(r.id) / 2;
     double lowest = 1e9;
     for (int k = 0; k < 8; ++k) {
@@ -292,8 +298,7 @@ TEST_F(LockstepReplay, DemoGraphDropsTheCubesOntoTheRegisteredModels) {
     const double gap = std::min(std::abs(lowest - 0.76), std::abs(lowest - 0.80));
     EXPECT_LT(gap, 0.012) << r.id << " @" << r.stamp << ": lowest corner at z " << lowest << " m";
   }
-  (void)bus::clean_dead_segments(bus::Graph{graph});
-  EXPECT_TRUE(leftover_segments(graph).empty()) << join(segments_of(graph));
+  expect_no_segments_left(graph);
 }
 
 }  // namespace
