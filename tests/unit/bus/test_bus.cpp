@@ -38,6 +38,19 @@ TopicOptions small(std::uint32_t slots = 4, std::uint32_t depth = 0) {
 std::span<const std::byte> bytes_of(const std::string& s) {
   return std::as_bytes(std::span<const char>(s.data(), s.size()));
 }
+
+// Publishes "0", "1", ... (stamp i) until a publish is refused or `n` went out: how many went
+// out; the refusal's code in *refused (left as it was when none was refused).
+int publish_until_refused(Publisher& pub, int n, Error* refused) {
+  for (int i = 0; i < n; ++i) {
+    auto r = pub.publish_copy(bytes_of(std::to_string(i)), i);
+    if (!r) {
+      *refused = r.error().code;
+      return i;
+    }
+  }
+  return n;
+}
 std::string text_of(const Sample& s) {
   return std::string(reinterpret_cast<const char*>(s.data().data()), s.data().size());
 }
@@ -204,16 +217,8 @@ TEST(BusQos, ReliablePublisherTimesOutWhenReliableSubscriberDoesNotRead) {
   auto sub = Subscriber::create(g, "/rel", raw(), so);
   ASSERT_TRUE(sub);
   EXPECT_EQ(pub->reliable_subscriber_count(), 1u);
-  int published = 0;
   Error last = Error::kInvalidArgument;
-  for (int i = 0; i < 10; ++i) {
-    auto r = pub->publish_copy(bytes_of(std::to_string(i)), i);
-    if (!r) {
-      last = r.error().code;
-      break;
-    }
-    ++published;
-  }
+  const int published = publish_until_refused(*pub, 10, &last);
   EXPECT_EQ(published, 4);  // the ring holds 4 unread messages, the 5th waits and times out
   EXPECT_EQ(last, Error::kNoSlot);
   // Every message published is delivered, in order, none dropped.
@@ -460,16 +465,8 @@ TEST(BusReplacement, ReliableSubscriberFirstHoldsPublisherBackBeforeItFollows) {
   po.reliable_timeout = 50ms;
   auto pub = Publisher::create(g, "/rel_idle", raw(), replacing_options(), po);
   ASSERT_TRUE(pub) << pub.error().message;
-  int published = 0;
   Error last = Error::kInvalidArgument;
-  for (int i = 0; i < 10; ++i) {
-    auto r = pub->publish_copy(bytes_of(std::to_string(i)), i);
-    if (!r) {
-      last = r.error().code;
-      break;
-    }
-    ++published;
-  }
+  const int published = publish_until_refused(*pub, 10, &last);
   EXPECT_EQ(published, 4);  // every slot unread by the subscriber that has not followed yet
   EXPECT_EQ(last, Error::kNoSlot);
   for (int i = 0; i < published; ++i) {
@@ -833,8 +830,10 @@ TEST(BusStress, ConcurrentPublishersAndSubscribersNeverSeeTornMessages) {
         if (last_round) break;
         continue;
       }
-      if (check_pattern((*s)->data())) ++good;
-      else ++bad;
+      if (check_pattern((*s)->data()))
+        ++good;
+      else
+        ++bad;
     }
   };
   std::thread r1(reader, std::ref(*s1)), r2(reader, std::ref(*s2));
