@@ -4,6 +4,8 @@ if(NOT TARGET argraph::bus)
   return()
 endif()
 find_package(OpenCV REQUIRED COMPONENTS core imgproc videoio)
+find_package(zstd CONFIG REQUIRED)
 argraph_executable(bench_bag SOURCES bench_bag.cpp LIBS argraph::bag argraph::msgs Threads::Threads
+                   PkgConfig::LZ4 zstd::libzstd_shared
                    ${OpenCV_LIBS})
 target_compile_definitions(bench_bag PRIVATE ARGRAPH_BIN_DIR="${CMAKE_BINARY_DIR}/bin")

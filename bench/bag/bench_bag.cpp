@@ -43,6 +43,8 @@
 #include <vector>
 
 #include <flatbuffers/flatbuffers.h>
+#include <lz4frame.h>
+#include <zstd.h>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
@@ -209,6 +211,56 @@ RecordResult mcap_write(const std::string& path,
               ? double(st.uncompressed_chunk_bytes) / double(st.compressed_chunk_bytes)
               : 0,
           cpu > 0 ? mb / cpu : 0};
+}
+
+// The codec's own ceiling: the same frames, in the writer's 4 MiB chunks, compressed in
+// memory with the writer's settings (lz4: one LZ4F frame of independent 4 MiB blocks, no
+// checksums; zstd level 1) by `threads` threads at once, each on its own chunks. No copies,
+// no CRCs, no I/O: compressed recording cannot be faster than this on these cores.
+double codec_ceiling_mb_s(const std::vector<std::vector<std::uint8_t>>& frames, int n,
+                          bag::Compression c, int threads) {
+  const std::size_t chunk_bytes = 4u << 20;
+  const std::size_t per_chunk = std::max<std::size_t>(1, chunk_bytes / kFrameBytes);
+  std::vector<std::vector<std::uint8_t>> chunks;
+  for (int i = 0; i < n;) {
+    std::vector<std::uint8_t> ch;
+    for (std::size_t k = 0; k < per_chunk && i < n; ++k, ++i) {
+      const auto& f = frames[std::size_t(i) % frames.size()];
+      ch.insert(ch.end(), f.begin(), f.end());
+    }
+    chunks.push_back(std::move(ch));
+  }
+  std::size_t total = 0;
+  for (const auto& ch : chunks) total += ch.size();
+  auto work = [&](int t) {
+    LZ4F_preferences_t prefs;
+    std::memset(&prefs, 0, sizeof prefs);
+    prefs.frameInfo.blockSizeID = LZ4F_max4MB;
+    prefs.frameInfo.blockMode = LZ4F_blockIndependent;
+    ZSTD_CCtx* z = c == bag::Compression::kZstd ? ZSTD_createCCtx() : nullptr;
+    std::vector<std::uint8_t> out;
+    for (std::size_t i = std::size_t(t); i < chunks.size(); i += std::size_t(threads)) {
+      const auto& in = chunks[i];
+      if (z) {
+        out.resize(ZSTD_compressBound(in.size()));
+        (void)ZSTD_compressCCtx(z, out.data(), out.size(), in.data(), in.size(), 1);
+      } else {
+        prefs.frameInfo.contentSize = in.size();
+        out.resize(LZ4F_compressFrameBound(in.size(), &prefs));
+        (void)LZ4F_compressFrame(out.data(), out.size(), in.data(), in.size(), &prefs);
+      }
+    }
+    if (z) ZSTD_freeCCtx(z);
+  };
+  work(0);  // warm up: the output buffer, the caches
+  const std::int64_t t0 = steady_now_ns();
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(work, t);
+  work(0);
+  for (auto& th : pool) th.join();
+  // Thread 0 ran its share twice; time only the parallel pass.
+  const double s = double(steady_now_ns() - t0) * 1e-9;
+  return s > 0 ? double(total) / 1e6 / s : 0;
 }
 
 double record_over_bus(const std::string& path,
@@ -550,6 +602,28 @@ int main(int argc, char** argv) {
         row.thread ? bag::effective_writer_threads(g_writer_threads) : 0, g_frames_from,
         kFrameBytes, frames, r.mb_s, raw, raw > 0 ? r.mb_s / raw : 0, r.ratio, r.mb_per_cpu_s);
     std::fflush(stdout);
+  }
+  if (want("record")) {
+    // What the codec alone reaches on these cores, next to the disk's raw speed in this run:
+    // "ceiling_of_raw" bounds what a compressed "of_raw" above can be on this machine.
+    const int threads = bag::effective_writer_threads(g_writer_threads);
+    for (auto c : {bag::Compression::kLz4, bag::Compression::kZstd}) {
+      for (int t : {1, threads}) {
+        double best = 0, raw = 0;
+        for (int rep = 0; rep < 3; ++rep) {
+          raw = std::max(raw, raw_disk_mb_s(raw_path, pool, frames));
+          best = std::max(best, codec_ceiling_mb_s(pool, frames, c, t));
+        }
+        std::printf(
+            "{\"bench\":\"bag_codec_ceiling\",\"compression\":\"%s\",\"threads\":%d,"
+            "\"frames_from\":\"%s\",\"frames\":%d,\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,"
+            "\"ceiling_of_raw\":%.2f,\"best_of\":3}\n",
+            c == bag::Compression::kLz4 ? "lz4" : "zstd", t, g_frames_from, frames, best, raw,
+            raw > 0 ? best / raw : 0);
+        std::fflush(stdout);
+        if (t == threads) break;
+      }
+    }
   }
   if (want("bus")) {
     const double raw = raw_disk_mb_s(raw_path, pool, frames);
