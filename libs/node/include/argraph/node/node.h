@@ -170,8 +170,16 @@ class Subscription {
   const std::string& topic() const;
   std::uint64_t messages() const;  // taken, including malformed ones
   std::uint64_t errors() const;    // malformed, skipped
-  std::uint64_t drops() const;     // lost by the bus (too slow)
+  std::uint64_t drops() const;     // lost by the bus (too slow) + count_dropped()
   bus::TypeId type() const;        // type recorded in the segment
+  /// Counts `n` messages that the node took but dropped unprocessed (e.g. stale frames a
+  /// node skips because newer ones are waiting): added to drops() and to the topic's drops
+  /// in /argraph/status. No-op on an empty handle.
+  void count_dropped(std::uint64_t n = 1);
+  /// Whether a message is waiting to be taken (the executor dispatches it on its next pass):
+  /// lets a callback see that newer input is queued behind the message it is handling.
+  /// Never blocks; false on an empty handle or when the bus fails.
+  bool has_pending() const;
 
  private:
   friend class Node;
