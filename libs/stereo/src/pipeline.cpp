@@ -5,8 +5,7 @@
 namespace argraph::stereo {
 namespace {
 double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
-      .count();
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 }  // namespace
 
@@ -63,26 +62,39 @@ Result<StereoPipeline, StereoError> StereoPipeline::create(const StereoGeometry&
   if (!m) return fail(m.error().code, m.error().message);
   StereoPipeline p(options, std::move(*m));
   p.geometry_ = g;
-  p.camera_ = scene::CameraModel::pinhole(g.width_px, g.height_px, g.focal_px, g.focal_px,
-                                          g.cx_px, g.cy_px);
+  p.camera_ = scene::CameraModel::pinhole(g.width_px, g.height_px, g.focal_px, g.focal_px, g.cx_px,
+                                          g.cy_px);
   return p;
 }
 
 Result<StereoFrame, StereoError> StereoPipeline::process(const cv::Mat& left,
                                                          const cv::Mat& right) {
+  return process(left, right, PipelineOutputs{});
+}
+
+Result<StereoFrame, StereoError> StereoPipeline::process(const cv::Mat& left, const cv::Mat& right,
+                                                         const PipelineOutputs& into) {
   const auto t0 = std::chrono::steady_clock::now();
   StereoFrame f;
+  const cv::Size size(geometry_.width_px, geometry_.height_px);
+  const bool rect_in_place = !into.left_rect.empty() && into.left_rect.size() == size &&
+                             into.left_rect.type() == left.type();
+  if (rect_in_place) f.left_rect = into.left_rect;  // remap / copyTo keep its memory
   cv::Mat right_rect;
   if (rectifier_) {
-    auto r = rectifier_->rectify(left, right, &f.left_rect, &right_rect);
+    auto r = rectifier_->rectify(left, right, &f.left_rect, &right_rect_);
     if (!r) return fail(r.error().code, r.error().message);
+    right_rect = right_rect_;
   } else {
     if (left.cols != geometry_.width_px || left.rows != geometry_.height_px)
       return fail(StereoError::kSizeMismatch,
                   "stereo pair: calibration is for " + std::to_string(geometry_.width_px) + "x" +
                       std::to_string(geometry_.height_px) + " but the left image is " +
                       std::to_string(left.cols) + "x" + std::to_string(left.rows));
-    f.left_rect = left;
+    if (rect_in_place)
+      left.copyTo(f.left_rect);
+    else
+      f.left_rect = left;
     right_rect = right;
   }
   f.summary.rectify_ms = ms_since(t0);
@@ -93,7 +105,13 @@ Result<StereoFrame, StereoError> StereoPipeline::process(const cv::Mat& left,
   const auto t1 = std::chrono::steady_clock::now();
   auto z = disparity_to_depth(f.disparity.disparity_px, geometry_);
   if (!z) return fail(z.error().code, z.error().message);
-  f.depth_m = std::move(*z);
+  if (!into.depth_m.empty() && into.depth_m.size() == z->size() &&
+      into.depth_m.type() == z->type()) {
+    f.depth_m = into.depth_m;
+    z->copyTo(f.depth_m);
+  } else {
+    f.depth_m = std::move(*z);
+  }
   f.summary.depth_ms = ms_since(t1);
   if (options_.build_mesh) {
     const auto t2 = std::chrono::steady_clock::now();

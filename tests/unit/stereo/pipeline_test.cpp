@@ -1,6 +1,8 @@
 #include <argraph/stereo/pipeline.h>
 
 #include <cmath>
+#include <cstring>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -37,6 +39,42 @@ TEST(StereoPipeline, RectifiedPairGivesMetricDepthAndAMesh) {
   EXPECT_LE(f->mesh->triangle_count(), 500u);
   EXPECT_GT(f->mesh->triangle_count(), 0u);
   EXPECT_EQ(pl->camera().width_px, 320);
+}
+
+TEST(StereoPipeline, OutputsLandInTheCallersBuffersWhenTheyFit) {
+  const auto p = testing::layered_pair({320, 240}, cv::Rect(120, 70, 100, 90), 6, 18);
+  PipelineOptions o;
+  o.matcher.num_disparities = 32;
+  auto reference = StereoPipeline::create(geometry(320, 240), o);
+  auto pl = StereoPipeline::create(geometry(320, 240), o);
+  ASSERT_TRUE(reference && pl);
+  auto want = reference->process(p.left, p.right);
+  ASSERT_TRUE(want) << want.error().message;
+
+  std::vector<std::uint8_t> rect_mem(320 * 240 * 3, 0);
+  std::vector<float> depth_mem(320 * 240, 0.f);
+  const PipelineOutputs into{cv::Mat(240, 320, CV_8UC3, rect_mem.data()),
+                             cv::Mat(240, 320, CV_32FC1, depth_mem.data())};
+  for (int frame = 0; frame < 2; ++frame) {  // the second call reuses the pipeline's buffers
+    auto f = pl->process(p.left, p.right, into);
+    ASSERT_TRUE(f) << f.error().message;
+    EXPECT_EQ(f->left_rect.data, rect_mem.data());
+    EXPECT_EQ(f->depth_m.data, reinterpret_cast<std::uint8_t*>(depth_mem.data()));
+    EXPECT_EQ(cv::norm(into.left_rect, p.left, cv::NORM_INF), 0.0);
+    ASSERT_TRUE(want->depth_m.isContinuous());
+    EXPECT_EQ(std::memcmp(depth_mem.data(), want->depth_m.data, depth_mem.size() * sizeof(float)),
+              0);
+  }
+
+  // A buffer of another size or type is not used: the output is allocated as usual.
+  std::vector<float> small(10 * 10, 0.f);
+  auto f = pl->process(p.left, p.right,
+                       PipelineOutputs{cv::Mat(240, 320, CV_8UC1, rect_mem.data()),
+                                       cv::Mat(10, 10, CV_32FC1, small.data())});
+  ASSERT_TRUE(f) << f.error().message;
+  EXPECT_NE(f->left_rect.data, rect_mem.data());
+  EXPECT_NE(f->depth_m.data, reinterpret_cast<std::uint8_t*>(small.data()));
+  EXPECT_EQ(f->depth_m.size(), cv::Size(320, 240));
 }
 
 TEST(StereoPipeline, PairOfAnotherSizeThanTheCalibrationIsAnError) {

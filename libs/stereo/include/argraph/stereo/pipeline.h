@@ -40,12 +40,22 @@ struct PipelineSummary {
 };
 
 struct StereoFrame {
-  cv::Mat left_rect;       // rectified left image (shares the input's pixels when the pair
-                           // was already rectified)
+  cv::Mat left_rect;  // rectified left image (shares the input's pixels when the pair
+                      // was already rectified)
   DisparityResult disparity;
-  cv::Mat depth_m;         // CV_32FC1, metres, NaN = unknown
+  cv::Mat depth_m;  // CV_32FC1, metres, NaN = unknown
   std::optional<DepthMesh> mesh;
   PipelineSummary summary;
+};
+
+/// Where process() writes its image outputs when the caller wants them in its own memory
+/// (e.g. the pixel vector of a message being built in a loaned bus slot). Each is a header
+/// over memory the caller owns and keeps alive during process(); an empty one, or one of
+/// another size or type, is not used (the output is then allocated as usual). Compare the
+/// output's .data with the buffer's to see whether it landed in place.
+struct PipelineOutputs {
+  cv::Mat left_rect;  // geometry() size, the left input's type
+  cv::Mat depth_m;    // geometry() size, CV_32FC1
 };
 
 class StereoPipeline {
@@ -65,6 +75,11 @@ class StereoPipeline {
   /// Processes one synchronised pair. Errors as Rectifier::rectify / StereoMatcher::compute;
   /// textureless input is not an error (all-NaN depth, summary.matcher.all_unknown).
   Result<StereoFrame, StereoError> process(const cv::Mat& left, const cv::Mat& right);
+  /// As above, with the rectified left image and the depth map written into `into`'s
+  /// buffers where they fit (the frame's left_rect / depth_m then share them). The pipeline
+  /// keeps its own intermediate buffers (the rectified right image) between calls.
+  Result<StereoFrame, StereoError> process(const cv::Mat& left, const cv::Mat& right,
+                                           const PipelineOutputs& into);
 
   const StereoGeometry& geometry() const { return geometry_; }
   /// The rectified left camera (distortion-free) that depth_m and the mesh belong to.
@@ -73,11 +88,12 @@ class StereoPipeline {
 
  private:
   StereoPipeline(PipelineOptions o, StereoMatcher m) : options_(o), matcher_(std::move(m)) {}
-  static Result<StereoPipeline, StereoError> with_rectifier(
-      Result<Rectifier, StereoError> rect, const PipelineOptions& options);
+  static Result<StereoPipeline, StereoError> with_rectifier(Result<Rectifier, StereoError> rect,
+                                                            const PipelineOptions& options);
   PipelineOptions options_;
   StereoMatcher matcher_;
   std::optional<Rectifier> rectifier_;
+  cv::Mat right_rect_;  // reused between frames
   StereoGeometry geometry_;
   scene::CameraModel camera_;
 };
