@@ -1,12 +1,16 @@
 #include "bus_mode.h"
 
+#include <malloc.h>
+
 #include <cstdlib>
 #include <deque>
 #include <optional>
 #include <string>
+#include <string_view>
+#include <vector>
 
-#include <opencv2/imgproc.hpp>
 #include <spdlog/spdlog.h>
+#include <opencv2/imgproc.hpp>
 
 #include <argraph/convert/convert.h>
 #include <argraph/msgs/DepthMesh_generated.h>
@@ -18,7 +22,7 @@ namespace argraph::stereo_depth {
 namespace {
 
 struct Frame {
-  cv::Mat image;  // own copy, 8-bit, 1 or 3 channels
+  cv::Mat image;  // own copy, 8-bit, 1 or 3 channels (a pooled buffer, see Side::spare)
   std::int64_t stamp_ns = -1;
   std::string frame_id;
   std::string encoding;  // of the message (the channel order of image)
@@ -28,23 +32,61 @@ struct Frame {
 // pair's two halves may arrive several messages apart).
 struct Side {
   std::deque<Frame> pending;
+  // Pixel buffers of frames done with, reused for the next images (no allocation per image).
+  std::vector<cv::Mat> spare;
   std::optional<scene::CameraModel> calibration;
+  node::Subscription images;
 };
 constexpr std::size_t kMaxPending = 8;
 
-// Copies a RawImage into an 8-bit image SGBM takes (colour order does not matter to it).
-Result<cv::Mat, std::string> to_matchable(const foxglove::RawImage& msg) {
+// Copies a RawImage into `out` (reusing its buffer when the size and type match) as an 8-bit
+// image SGBM takes (colour order does not matter to it).
+Result<void, std::string> to_matchable(const foxglove::RawImage& msg, cv::Mat* out) {
   auto view = convert::image_view(msg);
   if (!view) return fail(std::string("image"), view.error().message);
-  cv::Mat out;
   if (view->type() == CV_8UC4) {
-    cv::cvtColor(*view, out, cv::COLOR_BGRA2BGR);
+    cv::cvtColor(*view, *out, cv::COLOR_BGRA2BGR);
   } else if (view->type() == CV_8UC3 || view->type() == CV_8UC1) {
-    out = view->clone();
+    view->copyTo(*out);
   } else {
     return fail(std::string("image"), "encoding '" + msg.encoding()->str() +
                                           "' is not an 8-bit image (mono8, bgr8, rgb8, ...)");
   }
+  return {};
+}
+
+// A RawImage being built in a loaned slot: header, strings and table written, pixels not
+// yet. `pixels` is a cv::Mat header over the message's data vector, inside the slot.
+struct SlotImage {
+  node::MessageLoan loan;
+  flatbuffers::Offset<foxglove::RawImage> root;
+  cv::Mat pixels;
+};
+
+Result<SlotImage, std::string> loan_image(node::Publisher<foxglove::RawImage>& pub, cv::Size size,
+                                          int type, std::string_view encoding,
+                                          std::string_view frame_id, std::int64_t stamp_ns) {
+  const std::size_t row = std::size_t(size.width) * CV_ELEM_SIZE(type);
+  const std::size_t bytes = row * std::size_t(size.height);
+  // Strings and table take well under 64 KiB; with that headroom the builder never leaves
+  // the slot, so the pixel pointer stays valid until publish.
+  if (bytes + (64 << 10) > pub.slot_bytes())
+    return fail(pub.topic(), "slots of " + std::to_string(pub.slot_bytes()) +
+                                 " bytes are too small for a " + std::to_string(size.width) + "x" +
+                                 std::to_string(size.height) + " " + std::string(encoding) +
+                                 " image (" + std::to_string(bytes) + " bytes + 64 KiB)");
+  auto l = pub.loan();
+  if (!l) return fail(pub.topic(), l.error().message);
+  SlotImage out{std::move(*l), {}, {}};
+  auto& b = out.loan.builder();
+  auto frame = b.CreateString(frame_id.data(), frame_id.size());
+  auto enc = b.CreateString(encoding.data(), encoding.size());
+  std::uint8_t* dst = nullptr;
+  auto data = b.CreateUninitializedVector<std::uint8_t>(bytes, &dst);
+  const foxglove::Time t = convert::to_time(stamp_ns);
+  out.root = foxglove::CreateRawImage(b, &t, frame, std::uint32_t(size.width),
+                                      std::uint32_t(size.height), enc, std::uint32_t(row), data);
+  out.pixels = cv::Mat(size, type, dst, row);
   return out;
 }
 
@@ -91,6 +133,7 @@ class StereoDepthNode {
             on_image(s, m, sample);
           });
       if (!sub) return n_.log().error("{}", sub.error().message), false;
+      side_[s].images = std::move(*sub);
     }
     bus::TopicOptions latched;
     latched.history_depth = 1;
@@ -129,89 +172,158 @@ class StereoDepthNode {
     set_pipeline(std::move(*p));
   }
 
+  void recycle(Side& side, Frame& f) {
+    if (!f.image.empty() && side.spare.size() < kMaxPending + 2)
+      side.spare.push_back(std::move(f.image));
+    f.image = cv::Mat();
+  }
+
+  // Drops side.pending[0, n) unprocessed, counted in the topic's drops.
+  void drop_oldest(Side& side, std::size_t n) {
+    for (std::size_t i = 0; i < n; ++i) {
+      recycle(side, side.pending.front());
+      side.pending.pop_front();
+    }
+    side.images.count_dropped(n);
+  }
+
   void on_image(int s, const foxglove::RawImage& m, const bus::Sample& sample) {
-    auto img = to_matchable(m);
-    if (!img) return n_.report_error((s == 0 ? "left " : "right ") + img.error().message);
-    auto& mine = side_[s].pending;
+    Side& side = side_[s];
+    Frame f;
+    if (!side.spare.empty()) {
+      f.image = std::move(side.spare.back());
+      side.spare.pop_back();
+    }
+    if (auto ok = to_matchable(m, &f.image); !ok) {
+      recycle(side, f);
+      return n_.report_error((s == 0 ? "left " : "right ") + ok.error().message);
+    }
     std::string encoding = m.encoding() ? m.encoding()->str() : "";
     if (encoding == "rgba8") encoding = "rgb8";  // the alpha channel was dropped
     if (encoding == "bgra8") encoding = "bgr8";
-    if (img->channels() == 3 && encoding != "rgb8") encoding = "bgr8";
-    if (img->channels() == 1) encoding = "mono8";
-    mine.push_back({std::move(*img), sample.stamp_ns(), m.frame_id() ? m.frame_id()->str() : "",
-                    std::move(encoding)});
-    if (mine.size() > kMaxPending) mine.pop_front();
-    // The partner: the other side's pending image nearest in stamp, within the tolerance.
-    auto& other = side_[1 - s].pending;
-    const std::int64_t t = mine.back().stamp_ns;
-    auto best = other.end();
-    for (auto it = other.begin(); it != other.end(); ++it)
-      if (std::llabs(it->stamp_ns - t) <= tolerance_ns_ &&
-          (best == other.end() || std::llabs(it->stamp_ns - t) < std::llabs(best->stamp_ns - t)))
-        best = it;
-    if (best == other.end()) return;  // wait for the partner
-    Frame a = std::move(mine.back()), b = std::move(*best);
-    // Everything up to the pair is older than it: drop it.
-    mine.clear();
-    other.erase(other.begin(), best + 1);
-    const Frame& l = s == 0 ? a : b;
-    const Frame& r = s == 0 ? b : a;
-    if (l.stamp_ns <= last_stamp_ns_) return;
-    last_stamp_ns_ = l.stamp_ns;
-    if (!pipeline_) {
+    if (f.image.channels() == 3 && encoding != "rgb8") encoding = "bgr8";
+    if (f.image.channels() == 1) encoding = "mono8";
+    f.stamp_ns = sample.stamp_ns();
+    f.frame_id = m.frame_id() ? m.frame_id()->str() : "";
+    f.encoding = std::move(encoding);
+    side.pending.push_back(std::move(f));
+    if (side.pending.size() > kMaxPending) drop_oldest(side, 1);
+    // Free-running, a node that fell behind matches only the newest complete pair: while
+    // more images wait in the bus, this one is not the newest, so match after taking them
+    // (latency stays one processing time instead of a queue). In lockstep replay the player
+    // waits for this callback's ack before it publishes more, so no image is ever waiting
+    // and every pair is matched, in order.
+    if (!n_.lockstep() && (side_[0].images.has_pending() || side_[1].images.has_pending())) return;
+    process_newest_pair();
+  }
+
+  // Matches the newest left image that has a right partner (the right image nearest in
+  // stamp, within the tolerance); the images older than the pair are dropped, counted.
+  void process_newest_pair() {
+    auto& lefts = side_[0].pending;
+    auto& rights = side_[1].pending;
+    std::size_t li = lefts.size(), ri = rights.size();
+    while (li > 0 && ri == rights.size()) {
+      --li;
+      const std::int64_t t = lefts[li].stamp_ns;
+      for (std::size_t j = 0; j < rights.size(); ++j) {
+        const std::int64_t gap = std::llabs(rights[j].stamp_ns - t);
+        if (gap <= tolerance_ns_ &&
+            (ri == rights.size() || gap < std::llabs(rights[ri].stamp_ns - t)))
+          ri = j;
+      }
+    }
+    if (ri == rights.size()) return;  // wait for a partner
+    drop_oldest(side_[0], li);
+    drop_oldest(side_[1], ri);
+    Frame l = std::move(lefts.front()), r = std::move(rights.front());
+    lefts.pop_front();
+    rights.pop_front();
+    if (l.stamp_ns <= last_stamp_ns_) {
+      // Not newer than the pair last matched (a stamp replayed or sent twice).
+      side_[0].images.count_dropped();
+      side_[1].images.count_dropped();
+    } else if (!pipeline_) {
       if (!warned_no_calibration_)
         n_.report_error("no calibration yet: waiting for /camera/{left,right}/calibration");
       warned_no_calibration_ = true;
-      return;
+      side_[0].images.count_dropped();
+      side_[1].images.count_dropped();
+    } else {
+      last_stamp_ns_ = l.stamp_ns;
+      process(l, r);
     }
-    left_frame_id_ = l.frame_id;
-    left_encoding_ = l.encoding;
-    process(l.image, r.image, l.stamp_ns);
+    recycle(side_[0], l);
+    recycle(side_[1], r);
   }
 
-  void process(const cv::Mat& left, const cv::Mat& right, std::int64_t stamp_ns) {
-    auto f = pipeline_->process(left, right);
+  // Opens /stereo/depth and /stereo/left/image_rect for images of the rectified size.
+  bool open_outputs(const Frame& left) {
+    const auto& g = pipeline_->geometry();
+    const std::size_t pixels = std::size_t(g.width_px) * std::size_t(g.height_px);
+    if (!depth_pub_.valid()) {
+      bus::TopicOptions t;
+      t.slot_bytes = pixels * sizeof(float) + (64 << 10);
+      t.slots = 8;
+      auto pub = n_.advertise<foxglove::RawImage>("/stereo/depth", t);
+      if (!pub) return n_.report_error(pub.error().message), false;
+      depth_pub_ = std::move(*pub);
+    }
+    if (publish_rectified_ && !rect_pub_.valid()) {
+      bus::TopicOptions t;
+      t.slot_bytes = pixels * left.image.elemSize() + (64 << 10);
+      t.slots = 8;
+      auto pub = n_.advertise<foxglove::RawImage>("/stereo/left/image_rect", t);
+      if (!pub) return n_.report_error(pub.error().message), false;
+      rect_pub_ = std::move(*pub);
+    }
+    return true;
+  }
+
+  void process(const Frame& l, const Frame& r) {
+    if (!open_outputs(l)) return;
+    const std::string& frame =
+        pipeline_->camera().frame_id.empty() ? l.frame_id : pipeline_->camera().frame_id;
+    const auto& g = pipeline_->geometry();
+    const cv::Size size(g.width_px, g.height_px);
+    // The pipeline writes the rectified left image and the depth map straight into the
+    // pixel vectors of their messages, in the loaned slots.
+    std::optional<SlotImage> rect;
+    if (publish_rectified_) {
+      auto s = loan_image(rect_pub_, size, l.image.type(), l.encoding, frame, l.stamp_ns);
+      if (!s) return n_.report_error(s.error().message);
+      rect.emplace(std::move(*s));
+    }
+    auto depth = loan_image(depth_pub_, size, CV_32FC1, "32FC1", frame, l.stamp_ns);
+    if (!depth) return n_.report_error(depth.error().message);
+    const stereo::PipelineOutputs into{rect ? rect->pixels : cv::Mat(), depth->pixels};
+    auto f = pipeline_->process(l.image, r.image, into);
     if (!f) return n_.report_error(f.error().message);
     if (f->summary.matcher.all_unknown)
       n_.log().warn("all depth unknown: {}", f->summary.matcher.reason);
-    const std::string& frame = pipeline_->camera().frame_id.empty()
-                                   ? left_frame_id_
-                                   : pipeline_->camera().frame_id;
     // The rectified left image first: the depth map is what triggers the rest of the graph
     // (placements, the scenario's frame barrier), and it belongs to this image.
-    if (publish_rectified_) publish_rectified(f->left_rect, frame, stamp_ns);
-    if (!depth_pub_.valid()) {
-      bus::TopicOptions t;
-      t.slot_bytes = f->depth_m.total() * sizeof(float) + (64 << 10);
-      t.slots = 8;
-      auto pub = n_.advertise<foxglove::RawImage>("/stereo/depth", t);
-      if (!pub) return n_.report_error(pub.error().message);
-      depth_pub_ = std::move(*pub);
-    }
-    auto r = depth_pub_.build_and_publish(stamp_ns, [&](auto& b) {
-      return convert::build_image(b, f->depth_m, "32FC1", frame, stamp_ns);
-    });
-    if (!r) n_.report_error(r.error().message);
-    if (f->mesh) publish_mesh(*f, frame, stamp_ns);
+    if (rect && !publish_image(rect_pub_, *rect, f->left_rect, l.stamp_ns)) return;
+    if (!publish_image(depth_pub_, *depth, f->depth_m, l.stamp_ns)) return;
+    if (f->mesh) publish_mesh(*f, frame, l.stamp_ns);
   }
 
-  void publish_rectified(const cv::Mat& image, const std::string& frame, std::int64_t stamp_ns) {
-    if (!rect_pub_.valid()) {
-      bus::TopicOptions t;
-      t.slot_bytes = image.total() * image.elemSize() + (64 << 10);
-      t.slots = 8;
-      auto pub = n_.advertise<foxglove::RawImage>("/stereo/left/image_rect", t);
-      if (!pub) return n_.report_error(pub.error().message);
-      rect_pub_ = std::move(*pub);
+  // Publishes `slot` once its pixels hold `image` (copied only when the pipeline could not
+  // write in place).
+  bool publish_image(node::Publisher<foxglove::RawImage>& pub, SlotImage& slot,
+                     const cv::Mat& image, std::int64_t stamp_ns) {
+    if (image.data != slot.pixels.data) {
+      if (image.size() != slot.pixels.size() || image.type() != slot.pixels.type())
+        return n_.report_error(pub.topic() + ": the pipeline's image does not match the " +
+                               "rectified geometry"),
+               false;
+      image.copyTo(slot.pixels);
     }
-    auto r = rect_pub_.build_and_publish(stamp_ns, [&](auto& b) {
-      return convert::build_image(b, image, left_encoding_, frame, stamp_ns);
-    });
-    if (!r) n_.report_error(r.error().message);
+    auto r = pub.publish(std::move(slot.loan), slot.root, stamp_ns);
+    if (!r) return n_.report_error(r.error().message), false;
+    return true;
   }
-
-  void publish_mesh(const stereo::StereoFrame& f, const std::string& frame,
-                    std::int64_t stamp_ns) {
+  void publish_mesh(const stereo::StereoFrame& f, const std::string& frame, std::int64_t stamp_ns) {
     if (!mesh_pub_.valid()) {
       bus::TopicOptions t;
       // Vertices <= 3 per triangle (12 B each) + 12 B of indices per triangle.
@@ -221,13 +333,12 @@ class StereoDepthNode {
       if (!pub) return n_.report_error(pub.error().message);
       mesh_pub_ = std::move(*pub);
     }
-    const auto err = stereo::measure_mesh_depth_error(*f.mesh, f.depth_m,
-                                                      stereo::DepthIntrinsics::from(pipeline_->geometry()));
+    const auto err = stereo::measure_mesh_depth_error(
+        *f.mesh, f.depth_m, stereo::DepthIntrinsics::from(pipeline_->geometry()));
     auto r = mesh_pub_.build_and_publish(stamp_ns, [&](auto& b) {
-      return argraph::CreateDepthMeshDirect(b, std::uint64_t(stamp_ns), frame.c_str(),
-                                            &f.mesh->vertices_m, &f.mesh->indices,
-                                            std::uint32_t(f.summary.mesh.triangles_before),
-                                            float(err.max_error_m));
+      return argraph::CreateDepthMeshDirect(
+          b, std::uint64_t(stamp_ns), frame.c_str(), &f.mesh->vertices_m, &f.mesh->indices,
+          std::uint32_t(f.summary.mesh.triangles_before), float(err.max_error_m));
     });
     if (!r) n_.report_error(r.error().message);
   }
@@ -239,18 +350,22 @@ class StereoDepthNode {
   Side side_[2];
   std::int64_t last_stamp_ns_ = -1;
   bool warned_no_calibration_ = false;
-  std::string left_frame_id_;
   node::Publisher<foxglove::RawImage> depth_pub_;
   node::Publisher<foxglove::CameraCalibration> calibration_pub_;
   node::Publisher<argraph::DepthMesh> mesh_pub_;
   node::Publisher<foxglove::RawImage> rect_pub_;
   bool publish_rectified_ = true;
-  std::string left_encoding_;
 };
 
 }  // namespace
 
 int run_bus(int argc, char** argv) {
+  // A frame allocates and frees many image-sized buffers (OpenCV's SGBM and smoother, the
+  // disparity and depth maps). glibc's defaults hand freed heap tops back to the OS and
+  // serve large blocks with mmap, so every frame faulted the same memory in again (~10 % of
+  // the node's CPU in page faults at 640x480). Keep it: the working set is a few tens of MB.
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);
   node::Params p;
   p.declare_string("calibration", "",
                    "stereo calibration file; empty: use /camera/{left,right}/calibration")
@@ -258,8 +373,9 @@ int run_bus(int argc, char** argv) {
       .declare_int("downscale", 1, "match at 1/downscale resolution (1 or 2)", {1, 2})
       .declare_double("stamp_tolerance_ms", 1.0, "largest left/right capture-stamp gap", {0, 1e3})
       .declare_bool("publish_mesh", true, "publish /stereo/mesh")
-      .declare_bool("publish_rectified", true,
-                    "publish the rectified left image (the depth map's pixels) on /stereo/left/image_rect")
+      .declare_bool(
+          "publish_rectified", true,
+          "publish the rectified left image (the depth map's pixels) on /stereo/left/image_rect")
       .declare_int("mesh_triangles", 10000, "triangles of the decimated mesh", {1, 1e7})
       .declare_int("mesh_grid_step_px", 2, "tessellation grid step, pixels", {1, 64});
   auto started = node::start_node(argc, argv, "stereo_depth", std::move(p),

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <set>
 #include <string>
 #include <vector>
@@ -10,12 +11,12 @@
 
 #include <argraph/convert/convert.h>
 #include <argraph/msgs/DepthMesh_generated.h>
+#include <argraph/msgs/NodeStatus_generated.h>
 #include <argraph/node/node.h>
 
 #include "../../support/graph_process.h"
 
 #include "synthetic.h"
-
 
 namespace argraph::stereo {
 namespace {
@@ -49,9 +50,8 @@ TEST(StereoDepthBus, PairsBecomeDepthAndMeshWithTheCaptureStamp) {
   ASSERT_TRUE(cal_l && cal_r && img_l && img_r);
   for (int s = 0; s < 2; ++s) {
     auto& pub = s == 0 ? *cal_l : *cal_r;
-    ASSERT_TRUE(pub.build_and_publish(1, [&](auto& b) {
-      return convert::build_calibration(b, rectified(s == 1), 1);
-    }));
+    ASSERT_TRUE(pub.build_and_publish(
+        1, [&](auto& b) { return convert::build_calibration(b, rectified(s == 1), 1); }));
   }
 
   int depths = 0, meshes = 0;
@@ -99,12 +99,10 @@ TEST(StereoDepthBus, PairsBecomeDepthAndMeshWithTheCaptureStamp) {
 
   const auto p = testing::layered_pair({320, 240}, cv::Rect(120, 70, 100, 90), 6, 18);
   auto publish_pair = [&](std::int64_t stamp, const cv::Mat& l, const cv::Mat& r) {
-    EXPECT_TRUE(img_l->build_and_publish(stamp, [&](auto& b) {
-      return convert::build_image(b, l, "bgr8", "camera_left", stamp);
-    }));
-    EXPECT_TRUE(img_r->build_and_publish(stamp, [&](auto& b) {
-      return convert::build_image(b, r, "bgr8", "camera_right", stamp);
-    }));
+    EXPECT_TRUE(img_l->build_and_publish(
+        stamp, [&](auto& b) { return convert::build_image(b, l, "bgr8", "camera_left", stamp); }));
+    EXPECT_TRUE(img_r->build_and_publish(
+        stamp, [&](auto& b) { return convert::build_image(b, r, "bgr8", "camera_right", stamp); }));
   };
   std::int64_t stamp = 1000;
   auto deadline = std::chrono::steady_clock::now() + 30s;
@@ -143,6 +141,137 @@ TEST(StereoDepthBus, PairsBecomeDepthAndMeshWithTheCaptureStamp) {
   EXPECT_GT(depth_stamp, bad_stamp);
   EXPECT_TRUE(child.alive());
   EXPECT_EQ(child.stop(), 0);
+}
+
+// What a burst of pairs published faster than stereo_depth matches them became.
+struct Burst {
+  std::vector<std::int64_t> stamps;        // of the pairs, in publishing order
+  std::vector<std::int64_t> depth_stamps;  // of the /stereo/depth maps, in arrival order
+  std::uint64_t left_taken = 0, right_taken = 0;
+  std::uint64_t left_drops = 0, right_drops = 0;  // from the node's /argraph/status
+  bool settled = false;  // every pair taken, and each one either matched or dropped
+};
+
+// Starts stereo_depth (lockstep: with ARGRAPH_LOCKSTEP=1, as under `bag play --lockstep`),
+// waits until it has its calibration and subscribes to the images, publishes `pairs`
+// 640x480 pairs back to back (each takes it tens of ms to match; publishing all takes a few),
+// and collects the depth maps and the node's status until every pair is accounted for.
+Burst publish_burst(const std::string& graph, bool lockstep, int pairs) {
+  Burst out;
+  auto made = test_support::make_test_node(graph, "stereo_depth_test");
+  if (!made) return out;
+  node::Node& n = *made;
+  bus::TopicOptions latched;
+  latched.history_depth = 1;
+  latched.slot_bytes = 64 << 10;
+  bus::TopicOptions images;
+  images.slot_bytes = 640 * 480 * 3 + (64 << 10);
+  images.slots = 16;  // the whole burst fits: the bus itself drops nothing
+  auto cal_l = n.advertise<foxglove::CameraCalibration>("/camera/left/calibration", latched);
+  auto cal_r = n.advertise<foxglove::CameraCalibration>("/camera/right/calibration", latched);
+  auto img_l = n.advertise<foxglove::RawImage>("/camera/left/image", images);
+  auto img_r = n.advertise<foxglove::RawImage>("/camera/right/image", images);
+  EXPECT_TRUE(cal_l && cal_r && img_l && img_r);
+  if (!cal_l || !cal_r || !img_l || !img_r) return out;
+  for (int s = 0; s < 2; ++s) {
+    scene::CameraModel c = scene::CameraModel::pinhole(640, 480, 500, 500, 320, 240);
+    c.frame_id = s == 1 ? "camera_right" : "camera_left";
+    c.P = {500, 0, 320, s == 1 ? -500 * 0.1 : 0.0, 0, 500, 240, 0, 0, 0, 1, 0};
+    EXPECT_TRUE((s == 0 ? *cal_l : *cal_r).build_and_publish(1, [&](auto& b) {
+      return convert::build_calibration(b, c, 1);
+    }));
+  }
+  bool calibrated = false;
+  auto sub_cal = n.subscribe<foxglove::CameraCalibration>(
+      "/stereo/calibration",
+      [&](const foxglove::CameraCalibration&, const bus::Sample&) { calibrated = true; },
+      [] {
+        node::SubscribeOptions o;
+        o.bus.history = 1;
+        return o;
+      }());
+  auto sub_d = n.subscribe<foxglove::RawImage>(
+      "/stereo/depth", [&](const foxglove::RawImage&, const bus::Sample& s) {
+        out.depth_stamps.push_back(s.stamp_ns());
+      });
+  auto sub_status = n.subscribe<argraph::NodeStatus>(
+      "/argraph/status", [&](const argraph::NodeStatus& st, const bus::Sample&) {
+        if (!st.node() || st.node()->str() != "/stereo_depth" || !st.topics()) return;
+        for (const auto* t : *st.topics()) {
+          if (t->direction() != argraph::TopicDirection::SUBSCRIBE || !t->topic()) continue;
+          if (t->topic()->str() == "/camera/left/image") {
+            out.left_taken = t->messages();
+            out.left_drops = t->drops();
+          } else if (t->topic()->str() == "/camera/right/image") {
+            out.right_taken = t->messages();
+            out.right_drops = t->drops();
+          }
+        }
+      });
+  EXPECT_TRUE(sub_cal && sub_d && sub_status);
+  if (!sub_cal || !sub_d || !sub_status) return out;
+
+  if (lockstep) setenv("ARGRAPH_LOCKSTEP", "1", 1);
+  Child child({std::string(ARGRAPH_BIN_DIR) + "/stereo_depth", "--param", "num_disparities=128",
+               "--param", "publish_mesh=false"},
+              graph);
+  if (lockstep) unsetenv("ARGRAPH_LOCKSTEP");
+  EXPECT_GT(child.pid(), 0);
+  auto deadline = std::chrono::steady_clock::now() + 30s;
+  while (!(calibrated && img_l->subscriber_count() > 0 && img_r->subscriber_count() > 0) &&
+         std::chrono::steady_clock::now() < deadline)
+    (void)n.spin_once(20ms);
+  EXPECT_TRUE(calibrated) << "no /stereo/calibration within 30 s";
+  if (!calibrated) return out;
+
+  const auto p = testing::layered_pair({640, 480}, cv::Rect(240, 140, 200, 180), 6, 18);
+  for (int i = 0; i < pairs; ++i) {
+    const std::int64_t stamp = 1'000'000'000 + i * 100'000'000;  // 10 Hz capture stamps
+    out.stamps.push_back(stamp);
+    EXPECT_TRUE(img_l->build_and_publish(stamp, [&](auto& b) {
+      return convert::build_image(b, p.left, "bgr8", "camera_left", stamp);
+    }));
+    EXPECT_TRUE(img_r->build_and_publish(stamp, [&](auto& b) {
+      return convert::build_image(b, p.right, "bgr8", "camera_right", stamp);
+    }));
+  }
+  const std::uint64_t all = std::uint64_t(pairs);
+  deadline = std::chrono::steady_clock::now() + 60s;
+  while (!out.settled && std::chrono::steady_clock::now() < deadline) {
+    (void)n.spin_once(20ms);
+    out.settled = out.left_taken == all && out.right_taken == all &&
+                  out.depth_stamps.size() + out.left_drops == all &&
+                  out.depth_stamps.size() + out.right_drops == all;
+  }
+  EXPECT_TRUE(child.alive());
+  EXPECT_EQ(child.stop(), 0);
+  return out;
+}
+
+TEST(StereoDepthBus, BusyNodeMatchesTheNewestPairAndCountsTheStaleOnesAsDrops) {
+  const Burst b = publish_burst("stereo_busy_" + std::to_string(::getpid()), false, 6);
+  ASSERT_EQ(b.stamps.size(), 6u);
+  EXPECT_TRUE(b.settled) << "taken " << b.left_taken << "/" << b.right_taken << ", depth maps "
+                         << b.depth_stamps.size() << ", drops " << b.left_drops << "/"
+                         << b.right_drops;
+  // Behind by several pairs, it skips to the newest: fewer maps than pairs, the last pair
+  // always matched, each skipped pair counted once per image topic.
+  ASSERT_FALSE(b.depth_stamps.empty());
+  EXPECT_LT(b.depth_stamps.size(), b.stamps.size()) << "every stale pair was matched";
+  EXPECT_EQ(b.depth_stamps.back(), b.stamps.back());
+  EXPECT_EQ(b.left_drops, b.stamps.size() - b.depth_stamps.size());
+  EXPECT_EQ(b.right_drops, b.left_drops);
+  for (std::size_t i = 1; i < b.depth_stamps.size(); ++i)
+    EXPECT_LT(b.depth_stamps[i - 1], b.depth_stamps[i]);
+}
+
+TEST(StereoDepthBus, LockstepNodeMatchesEveryPairEvenWithABacklog) {
+  const Burst b = publish_burst("stereo_lockstep_" + std::to_string(::getpid()), true, 6);
+  ASSERT_EQ(b.stamps.size(), 6u);
+  EXPECT_TRUE(b.settled);
+  EXPECT_EQ(b.depth_stamps, b.stamps);
+  EXPECT_EQ(b.left_drops, 0u);
+  EXPECT_EQ(b.right_drops, 0u);
 }
 
 }  // namespace
