@@ -85,6 +85,27 @@ std::array<float, 4> to_bgra(const std::array<float, 4>& rgba) {
   return {rgba[2], rgba[1], rgba[0], rgba[3]};
 }
 
+// Where a virtual object can show this frame.
+struct ObjectView {
+  bool in_view = false;           // some part between near and far and on the canvas
+  cv::Rect rect;                  // canvas pixels it may cover (conservative)
+  float z_min_m = 1e30f;          // its nearest possible depth, metres along z
+  bool behind_depth_map = false;  // every pixel of rect has known depth nearer than z_min_m
+};
+
+// True when the depth map is known and nearer than z_m at every pixel of rect, so that every
+// fragment of an object no nearer than z_m fails the depth map's test (window depth is
+// monotonic in z; the 1e-4 relative margin covers the shader's float arithmetic).
+bool entirely_behind(const cv::Mat& depth_m, const cv::Rect& rect, float z_m) {
+  const float limit = z_m * (1.0f - 1e-4f);
+  for (int v = rect.y; v < rect.y + rect.height; ++v) {
+    const float* z = depth_m.ptr<float>(v);
+    for (int u = rect.x; u < rect.x + rect.width; ++u)
+      if (!(z[u] > 0.0f && z[u] < limit)) return false;  // unknown (NaN, <= 0) or not nearer
+  }
+  return !rect.empty();
+}
+
 bool uses_depth_map(OcclusionMode m) {
   return m == OcclusionMode::kZBuffer || m == OcclusionMode::kMixed;
 }
@@ -104,7 +125,14 @@ struct OcclusionRenderer::Impl {
   PinholeProjection canvas;
   std::optional<DistortionWarp> warp;
   glm::mat4 clip_from_camera{1.0f};  // of `canvas`
-  gl::ShaderProgram shaded;
+  // The shaded program in its variants, indexed [textured][depth test] (shaders.h), with
+  // their uniform locations.
+  struct Shaded {
+    gl::ShaderProgram program;
+    GLint clip = -1, cam = -1, color = -1, light = -1, ad = -1, depth_ab = -1;
+  };
+  Shaded shaded[2][2];
+  const Shaded* shaded_current = nullptr;  // in use during a group's shaded pass
   gl::ShaderProgram depth_only;
   gl::ShaderProgram depth_pass;  // depth map -> depth buffer
   GLint dp_ab = -1;
@@ -112,10 +140,22 @@ struct OcclusionRenderer::Impl {
   // The virtual layer: one RGBA8 attachment holding B, G, R and, as alpha, the mask (255
   // where a virtual object is visible, cleared to 0); composite, key and mask are made on the
   // CPU from it and the camera image. (One attachment: llvmpipe pays per fragment output.)
-  gl::Texture2D depth_m_tex, depth_tex, key_tex;
+  // A frame draws into a framebuffer that covers only the canvas region its visible objects
+  // can reach (whole 64 px tiles); the depth map is uploaded and the layer read back for that
+  // region only. Framebuffers are kept per size, the least recently used dropped beyond
+  // kMaxTargets.
+  struct Target {
+    int width_px = 0, height_px = 0;
+    gl::Texture2D depth_m_tex, depth_tex, key_tex;
+    gl::Framebuffer fbo;  // after the textures it refers to: destroyed first
+    std::uint64_t last_used = 0;
+  };
+  static constexpr std::size_t kMaxTargets = 8;
+  std::vector<std::unique_ptr<Target>> targets;
+  std::uint64_t target_clock = 0;
   RendererOptions::DepthUpload depth_path = RendererOptions::DepthUpload::kFragmentTest;
-  cv::Mat window_depth;    // this frame's depth map as window depth (kCpu)
-  gl::Framebuffer fbo;  // canvas size
+  cv::Mat window_depth;    // this frame's depth map as window depth (kCpu), framebuffer region
+  std::vector<ObjectView> object_views;  // per virtual object, this frame
   cv::Mat depth_canvas;  // this frame's depth map moved onto the canvas (distortion)
   cv::Mat key_bgra;     // the virtual layer in the camera's geometry (B, G, R, mask)
   cv::Mat canvas_layer;  // distortion: the layer read back from the canvas
@@ -123,9 +163,6 @@ struct OcclusionRenderer::Impl {
   std::vector<GpuModel> models;
   std::vector<glm::mat4> camera_from_object;  // per virtual object, this frame
 
-  // Uniform locations.
-  GLint sh_clip = -1, sh_cam = -1, sh_textured = -1, sh_color = -1, sh_light = -1, sh_ad = -1;
-  GLint sh_depth_test = -1, sh_depth_ab = -1;
   GLint do_clip = -1, do_cam = -1;
 
   explicit Impl(EglContext c) : context(std::move(c)) {}
@@ -133,14 +170,78 @@ struct OcclusionRenderer::Impl {
     if (empty_vao) glDeleteVertexArrays(1, &empty_vao);
   }
 
+  // The canvas changed size: framebuffers are made again on demand.
   RenderResult<void> resize(int w, int h) {
-    depth_m_tex = gl::Texture2D(GL_R32F, w, h);
-    depth_tex = gl::Texture2D(GL_DEPTH_COMPONENT32F, w, h);
-    key_tex = gl::Texture2D(GL_RGBA8, w, h);
-    auto fb = gl::Framebuffer::create({&key_tex}, &depth_tex);
-    if (!fb) return unexpected(fb.error());
-    fbo = std::move(*fb);
+    targets.clear();
+    auto t = target(w, h);  // fails early when GL cannot make one
+    if (!t) return unexpected(t.error());
     return {};
+  }
+
+  // The framebuffer of w x h pixels, made when missing.
+  RenderResult<Target*> target(int w, int h) {
+    ++target_clock;
+    for (auto& t : targets) {
+      if (t->width_px == w && t->height_px == h) {
+        t->last_used = target_clock;
+        return t.get();
+      }
+    }
+    auto t = std::make_unique<Target>();
+    t->width_px = w;
+    t->height_px = h;
+    t->depth_m_tex = gl::Texture2D(GL_R32F, w, h);
+    t->depth_tex = gl::Texture2D(GL_DEPTH_COMPONENT32F, w, h);
+    t->key_tex = gl::Texture2D(GL_RGBA8, w, h);
+    auto fb = gl::Framebuffer::create({&t->key_tex}, &t->depth_tex);
+    if (!fb) return unexpected(fb.error());
+    t->fbo = std::move(*fb);
+    t->last_used = target_clock;
+    if (targets.size() >= kMaxTargets) {
+      auto oldest = std::min_element(targets.begin(), targets.end(), [](const auto& a, const auto& b) {
+        return a->last_used < b->last_used;
+      });
+      targets.erase(oldest);
+    }
+    targets.push_back(std::move(t));
+    return targets.back().get();
+  }
+
+  // Where an object can show on the canvas, from its parts' bounding spheres: the pixels whose
+  // centres the projection of the camera-aligned cube around each sphere can reach, plus a
+  // 1 px margin (the projection of a convex body in front of the camera is the hull of its
+  // vertices' projections). A part reaching the near plane may cover any pixel; parts
+  // entirely before near or beyond far show nothing.
+  ObjectView view_of(const GpuModel& m, const glm::mat4& T_camera_object) const {
+    ObjectView view;
+    const double near = canvas.near_m, far = canvas.far_m;
+    const cv::Rect whole(0, 0, canvas.width_px, canvas.height_px);
+    for (const auto& part : m.parts) {
+      const glm::vec3 c = glm::vec3(T_camera_object * glm::vec4(part.centre, 1.0f));
+      const double r = double(part.radius) * 1.0001 + 1e-6;  // float rounding of centre/radius
+      if (c.z + r <= near || c.z - r >= far) continue;
+      view.z_min_m = std::min(view.z_min_m, float(c.z - r));
+      cv::Rect rect = whole;
+      if (c.z - r > near) {
+        double u0 = 1e300, u1 = -1e300, v0 = 1e300, v1 = -1e300;
+        for (int k = 0; k < 8; ++k) {
+          const double x = c.x + ((k & 1) ? r : -r), y = c.y + ((k & 2) ? r : -r);
+          const double z = c.z + ((k & 4) ? r : -r);
+          const double u = canvas.fx * x / z + canvas.cx, v = canvas.fy * y / z + canvas.cy;
+          u0 = std::min(u0, u), u1 = std::max(u1, u), v0 = std::min(v0, v), v1 = std::max(v1, v);
+        }
+        auto clamp_px = [](double p, int hi) { return int(std::clamp(p, -1.0, double(hi))); };
+        const int x0 = clamp_px(std::floor(u0) - 1, whole.width);
+        const int x1 = clamp_px(std::ceil(u1) + 2, whole.width);
+        const int y0 = clamp_px(std::floor(v0) - 1, whole.height);
+        const int y1 = clamp_px(std::ceil(v1) + 2, whole.height);
+        rect = cv::Rect(x0, y0, x1 - x0, y1 - y0) & whole;
+      }
+      if (rect.empty()) continue;
+      view.rect |= rect;
+      view.in_view = true;
+    }
+    return view;
   }
 
   FrameStats* stats = nullptr;  // of the frame being drawn
@@ -173,17 +274,26 @@ struct OcclusionRenderer::Impl {
     for (const auto& part : m.parts) draw_part(part, T_camera_object);
   }
 
+  // Draws with the variant of the group's depth test (`depth_test`) that fits each part;
+  // per-frame uniforms of the variants are set by the caller.
   void draw_object_shaded(const GpuModel& m, const glm::mat4& T_camera_object,
-                          const std::optional<std::array<float, 4>>& color_rgba) {
+                          const std::optional<std::array<float, 4>>& color_rgba, bool depth_test) {
     const glm::mat4 clip = clip_from_camera * T_camera_object;
-    glUniformMatrix4fv(sh_clip, 1, GL_FALSE, glm::value_ptr(clip));
-    glUniformMatrix4fv(sh_cam, 1, GL_FALSE, glm::value_ptr(T_camera_object));
     for (const auto& part : m.parts) {
       const bool textured = part.textured && !color_rgba;
-      const auto c = color_rgba ? to_bgra(*color_rgba) : part.color_bgra;
-      glUniform4f(sh_color, c[0], c[1], c[2], c[3]);
-      glUniform1i(sh_textured, textured ? 1 : 0);
-      if (textured) part.texture.bind(0);
+      const Shaded& sh = shaded[textured][depth_test];
+      if (shaded_current != &sh) {
+        sh.program.use();
+        shaded_current = &sh;
+      }
+      glUniformMatrix4fv(sh.clip, 1, GL_FALSE, glm::value_ptr(clip));
+      glUniformMatrix4fv(sh.cam, 1, GL_FALSE, glm::value_ptr(T_camera_object));
+      if (textured) {
+        part.texture.bind(0);
+      } else {
+        const auto c = color_rgba ? to_bgra(*color_rgba) : part.color_bgra;
+        glUniform4f(sh.color, c[0], c[1], c[2], c[3]);
+      }
       draw_part(part, T_camera_object);
     }
   }
@@ -211,11 +321,13 @@ void to_window_depth(const cv::Mat& depth_m, const PinholeProjection& p, cv::Mat
 }
 
 // From the layer (B, G, R premultiplied by the mask, mask as alpha: 0 or 255 as drawn,
-// in between where the distortion warp interpolated an edge): the virtual layer is visible
-// where alpha >= 128, in colour B G R * 255 / alpha. composite = image (BGR, grey or BGRA;
-// black when empty) with the visible layer over it; key = the visible layer on black;
-// mask = 255 where visible. Any may be null. Rows split over OpenCV's threads.
-void compose(const cv::Mat& image, cv::Mat& layer, cv::Mat* composite, cv::Mat* key, cv::Mat* mask) {
+// in between where the distortion warp interpolated an edge), read only inside `valid` (empty
+// outside it): the virtual layer is visible where alpha >= 128, in colour B G R * 255 / alpha.
+// composite = image (BGR, grey or BGRA; black when empty) with the visible layer over it;
+// key = the visible layer on black; mask = 255 where visible. Any may be null. Rows split over
+// OpenCV's threads.
+void compose(const cv::Mat& image, cv::Mat& layer, const cv::Rect& valid, cv::Mat* composite,
+             cv::Mat* key, cv::Mat* mask) {
   if (composite) composite->create(layer.size(), CV_8UC3);
   if (key) key->create(layer.size(), CV_8UC3);
   if (mask) mask->create(layer.size(), CV_8UC1);
@@ -223,18 +335,20 @@ void compose(const cv::Mat& image, cv::Mat& layer, cv::Mat* composite, cv::Mat* 
   const int W = layer.cols;
   cv::parallel_for_(cv::Range(0, layer.rows), [&](const cv::Range& rows) {
     for (int v = rows.start; v < rows.end; ++v) {
+      const bool in_rows = v >= valid.y && v < valid.y + valid.height;
+      const int u0 = in_rows ? valid.x : 0, u1 = in_rows ? valid.x + valid.width : 0;
       uchar* k = layer.ptr<uchar>(v);
       // Interpolated alphas (distortion): visible from 128, un-premultiplied in place.
-      uchar* w = k;
-      for (int u = 0; u < W; ++u) {
-        const unsigned a = w[4 * u + 3];
+      for (int u = u0; u < u1; ++u) {
+        uchar* w = k + 4 * u;
+        const unsigned a = w[3];
         if (a == 0 || a == 255) continue;
         if (a < 128) {
-          w[4 * u] = w[4 * u + 1] = w[4 * u + 2] = w[4 * u + 3] = 0;
+          w[0] = w[1] = w[2] = w[3] = 0;
           continue;
         }
-        for (int c = 0; c < 3; ++c) w[4 * u + c] = uchar(std::min(255u, (w[4 * u + c] * 255u + a / 2) / a));
-        w[4 * u + 3] = 255;
+        for (int c = 0; c < 3; ++c) w[c] = uchar(std::min(255u, (w[c] * 255u + a / 2) / a));
+        w[3] = 255;
       }
       if (composite) {
         uchar* c = composite->ptr<uchar>(v);
@@ -249,16 +363,18 @@ void compose(const cv::Mat& image, cv::Mat& layer, cv::Mat* composite, cv::Mat* 
         } else {
           std::memset(c, 0, size_t(W) * 3);
         }
-        for (int u = 0; u < W; ++u)
+        for (int u = u0; u < u1; ++u)
           if (k[4 * u + 3]) c[3 * u] = k[4 * u], c[3 * u + 1] = k[4 * u + 1], c[3 * u + 2] = k[4 * u + 2];
       }
       if (key) {
         uchar* o = key->ptr<uchar>(v);
-        for (int u = 0; u < W; ++u) o[3 * u] = k[4 * u], o[3 * u + 1] = k[4 * u + 1], o[3 * u + 2] = k[4 * u + 2];
+        std::memset(o, 0, size_t(W) * 3);
+        for (int u = u0; u < u1; ++u) o[3 * u] = k[4 * u], o[3 * u + 1] = k[4 * u + 1], o[3 * u + 2] = k[4 * u + 2];
       }
       if (mask) {
         uchar* m = mask->ptr<uchar>(v);
-        for (int u = 0; u < W; ++u) m[u] = k[4 * u + 3];
+        std::memset(m, 0, size_t(W));
+        for (int u = u0; u < u1; ++u) m[u] = k[4 * u + 3];
       }
     }
   });
@@ -289,8 +405,23 @@ RenderResult<OcclusionRenderer> OcclusionRenderer::create(const scene::CameraMod
   auto impl = std::make_unique<Impl>(std::move(*ctx));
   impl->options = options;
 
-  auto sh = gl::ShaderProgram::create("shaded", shaders::kObjectVertex, shaders::kObjectFragment);
-  if (!sh) return unexpected(sh.error());
+  for (int textured = 0; textured < 2; ++textured) {
+    for (int depth_test = 0; depth_test < 2; ++depth_test) {
+      const std::string fs = shaders::object_fragment_source(textured, depth_test);
+      auto sh = gl::ShaderProgram::create(std::string("shaded") + (textured ? ", textured" : "") +
+                                              (depth_test ? ", depth test" : ""),
+                                          shaders::kObjectVertex, fs.c_str());
+      if (!sh) return unexpected(sh.error());
+      auto& v = impl->shaded[textured][depth_test];
+      v.program = std::move(*sh);
+      v.clip = v.program.uniform("u_clip_from_object");
+      v.cam = v.program.uniform("u_camera_from_object");
+      v.color = v.program.uniform("u_color_bgra");
+      v.light = v.program.uniform("u_light_c");
+      v.ad = v.program.uniform("u_ambient_diffuse");
+      v.depth_ab = v.program.uniform("u_depth_ab");
+    }
+  }
   auto zp = gl::ShaderProgram::create("depth pass", shaders::kDepthPassVertex,
                                       shaders::kDepthPassFragment);
   if (!zp) return unexpected(zp.error());
@@ -302,17 +433,8 @@ RenderResult<OcclusionRenderer> OcclusionRenderer::create(const scene::CameraMod
                          : options.depth_upload;
   auto dp = gl::ShaderProgram::create("depth-only", shaders::kObjectVertex, nullptr);
   if (!dp) return unexpected(dp.error());
-  impl->shaded = std::move(*sh);
   impl->depth_only = std::move(*dp);
   Impl& I = *impl;
-  I.sh_clip = I.shaded.uniform("u_clip_from_object");
-  I.sh_cam = I.shaded.uniform("u_camera_from_object");
-  I.sh_textured = I.shaded.uniform("u_textured");
-  I.sh_color = I.shaded.uniform("u_color_bgra");
-  I.sh_light = I.shaded.uniform("u_light_c");
-  I.sh_ad = I.shaded.uniform("u_ambient_diffuse");
-  I.sh_depth_test = I.shaded.uniform("u_depth_test");
-  I.sh_depth_ab = I.shaded.uniform("u_depth_ab");
   I.do_clip = I.depth_only.uniform("u_clip_from_object");
   I.do_cam = I.depth_only.uniform("u_camera_from_object");
   glClipControl(GL_LOWER_LEFT, GL_ZERO_TO_ONE);
@@ -475,42 +597,89 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
       return fail(RenderError::kInvalidArgument, "phantom: unknown model id " + std::to_string(p.model));
   if (out == nullptr) return fail(RenderError::kInvalidArgument, "no FrameOutputs given");
 
-  // --- group virtual objects by occlusion mode ---------------------------------------------
+  // --- where each virtual object can be seen; grouping by occlusion mode -------------------
   const glm::mat4 T_camera_world = to_glm(frame.T_camera_world);
   auto camera_pose = [&](const scene::Pose& T, ParentFrame parent) {
     const glm::mat4 m = to_glm(T);
     return parent == ParentFrame::kWorld ? T_camera_world * m : m;
   };
+  const bool have_depth = !frame.depth_m.empty();
+  const cv::Rect whole(0, 0, CW, CH);
   I.camera_from_object.resize(frame.objects.size());
-  bool present[5] = {false, false, false, false, false};
+  I.object_views.resize(frame.objects.size());
+  bool any_in_view = false, depth_map_objects = false;
   for (size_t i = 0; i < frame.objects.size(); ++i) {
     const auto& o = frame.objects[i];
     I.camera_from_object[i] = camera_pose(o.T_parent_object, o.parent);
-    present[int(o.occlusion.value_or(I.options.mode))] = true;
+    ObjectView& view = I.object_views[i];
+    view = I.view_of(I.models[o.model], I.camera_from_object[i]);
+    if (!I.options.cull_objects) view.in_view = true, view.rect = whole;
+    any_in_view |= view.in_view;
+    depth_map_objects |= view.in_view && uses_depth_map(o.occlusion.value_or(I.options.mode));
   }
+
+  // The depth map on the canvas (distortion: moved there from the camera's geometry).
+  using DepthUpload = RendererOptions::DepthUpload;
+  const cv::Mat* depth_m = &frame.depth_m;
+  const bool need_depth = have_depth && depth_map_objects;
+  if (need_depth && I.warp) {
+    cv::remap(frame.depth_m, I.depth_canvas, I.warp->image_from_canvas, cv::noArray(),
+              cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(std::nan("")));
+    depth_m = &I.depth_canvas;
+  }
+  // Objects of depth-map modes entirely behind the real surface; the region to draw.
+  out->stats = FrameStats{};
+  cv::Rect region;
+  bool present[5] = {false, false, false, false, false};
+  for (size_t i = 0; i < frame.objects.size(); ++i) {
+    const auto& o = frame.objects[i];
+    ObjectView& view = I.object_views[i];
+    const OcclusionMode m = o.occlusion.value_or(I.options.mode);
+    if (view.in_view && need_depth && uses_depth_map(m) && I.options.cull_objects)
+      view.behind_depth_map = entirely_behind(*depth_m, view.rect, view.z_min_m);
+    if (!view.in_view || view.behind_depth_map) {
+      ++out->stats.objects_culled;
+      continue;
+    }
+    present[int(m)] = true;
+    region |= view.rect;
+  }
+  if (!I.options.crop_to_objects) region = whole;
   std::vector<OcclusionMode> groups;
   for (int m = 0; m < 5; ++m)
     if (present[m]) groups.push_back(OcclusionMode(m));
-  const bool have_depth = !frame.depth_m.empty();
-  bool need_depth = false, need_mesh = false;
-  for (auto g : groups) {
-    need_depth |= uses_depth_map(g) && have_depth;
-    need_mesh |= g == OcclusionMode::kMesh && !mesh.indices.empty();
+  bool need_mesh = false;
+  for (auto g : groups) need_mesh |= g == OcclusionMode::kMesh && !mesh.indices.empty();
+  const bool draw = !groups.empty() || !I.options.crop_to_objects;
+
+  // The framebuffer: the region rounded up to whole 64 px tiles (llvmpipe's), placed inside
+  // the canvas; the viewport keeps canvas coordinates, so every pixel is drawn as on a
+  // canvas-sized framebuffer.
+  cv::Rect fb_rect;
+  Impl::Target* target = nullptr;
+  if (draw) {
+    auto round_up = [](int v, int limit) { return std::min(limit, (v + 63) / 64 * 64); };
+    fb_rect.width = round_up(region.width, CW);
+    fb_rect.height = round_up(region.height, CH);
+    fb_rect.x = std::min(region.x, CW - fb_rect.width);
+    fb_rect.y = std::min(region.y, CH - fb_rect.height);
+    auto t = I.target(fb_rect.width, fb_rect.height);
+    if (!t) return unexpected(t.error());
+    target = *t;
+    out->stats.region_px = std::size_t(fb_rect.area());
   }
 
-  // --- uploads: the depth map (metres, R32F) for the fragment test or the depth pass, or as
-  // window depth for the depth texture (kCpu); the camera image is never uploaded ----------
-  using DepthUpload = RendererOptions::DepthUpload;
-  const cv::Mat* depth_m = &frame.depth_m;
-  if (need_depth && I.warp) {  // the depth map lives in the camera's geometry: onto the canvas
-    cv::remap(frame.depth_m, I.depth_canvas, I.warp->image_from_canvas, cv::noArray(), cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(std::nan("")));
-    depth_m = &I.depth_canvas;
-  }
-  if (need_depth && I.depth_path == DepthUpload::kCpu) {
-    to_window_depth(*depth_m, I.canvas, &I.window_depth);
-  } else if (need_depth) {
-    const cv::Mat d = depth_m->isContinuous() ? *depth_m : depth_m->clone();
-    I.depth_m_tex.upload(GL_RED, GL_FLOAT, d.data);
+  // --- uploads: the depth map's part under the framebuffer (metres, R32F) for the fragment
+  // test or the depth pass, or as window depth for the depth texture (kCpu); the camera image
+  // is never uploaded -------------------------------------------------------------------
+  const bool upload_depth = draw && need_depth && !groups.empty();
+  if (upload_depth) {
+    const cv::Mat d = (*depth_m)(fb_rect);
+    if (I.depth_path == DepthUpload::kCpu) {
+      to_window_depth(d, I.canvas, &I.window_depth);
+    } else {
+      target->depth_m_tex.upload(GL_RED, GL_FLOAT, d.data, int(d.step1()));
+    }
   }
   if (need_mesh) {
     if (!I.depth_mesh) I.depth_mesh = std::make_unique<gl::MeshBuffer>();
@@ -518,18 +687,25 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
   }
 
   // --- draw ------------------------------------------------------------------------------
-  out->stats = FrameStats{};
   out->stats.passes = int(groups.size());
   I.stats = &out->stats;
-  // The layer (B, G, R, mask as alpha), cleared to 0: black, nothing visible.
-  I.fbo.bind();
-  glViewport(0, 0, CW, CH);
-  glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
-  glDepthMask(GL_TRUE);
-  glDisable(GL_SCISSOR_TEST);
-  const float zero[4] = {0, 0, 0, 0};
-  glClearBufferfv(GL_COLOR, 0, zero);
-  if (I.options.cull_back_faces) glEnable(GL_CULL_FACE);
+  if (draw) {
+    // The layer (B, G, R, mask as alpha), cleared to 0: black, nothing visible.
+    target->fbo.bind();
+    glViewport(-fb_rect.x, -fb_rect.y, CW, CH);
+    glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
+    glDepthMask(GL_TRUE);
+    glDisable(GL_SCISSOR_TEST);
+    const float zero[4] = {0, 0, 0, 0};
+    glClearBufferfv(GL_COLOR, 0, zero);
+    if (I.options.cull_back_faces) glEnable(GL_CULL_FACE);
+  }
+  // Whether object i is drawn in the pass of group g (culled objects are not; one entirely
+  // behind the depth map still hides other objects in passes without the depth map).
+  auto drawn_in = [&](size_t i, OcclusionMode g) {
+    const ObjectView& view = I.object_views[i];
+    return view.in_view && !(view.behind_depth_map && uses_depth_map(g));
+  };
 
   const glm::vec3 light = glm::normalize(glm::make_vec3(I.options.light_direction_camera.data()));
   for (size_t gi = 0; gi < groups.size(); ++gi) {
@@ -538,13 +714,13 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
     const bool depth_map = uses_depth_map(g) && have_depth;
     const bool fragment_test = depth_map && I.depth_path == DepthUpload::kFragmentTest;
     if (depth_map && I.depth_path == DepthUpload::kCpu) {
-      I.depth_tex.upload(GL_DEPTH_COMPONENT, GL_FLOAT, I.window_depth.data);
+      target->depth_tex.upload(GL_DEPTH_COMPONENT, GL_FLOAT, I.window_depth.data);
     } else if (depth_map && I.depth_path == DepthUpload::kGpuPass) {
       // Every pixel is written: no clear needed.
       const float a = float(I.projection.far_m / (I.projection.far_m - I.projection.near_m));
       I.depth_pass.use();
       glUniform2f(I.dp_ab, a, a * float(I.projection.near_m));
-      I.depth_m_tex.bind(1);
+      target->depth_m_tex.bind(1);
       glDisable(GL_CULL_FACE);
       glEnable(GL_DEPTH_TEST);
       glDepthFunc(GL_ALWAYS);
@@ -574,46 +750,58 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
       out->stats.triangles_full += I.depth_mesh->index_count() / 3;
       if (I.options.cull_back_faces) glEnable(GL_CULL_FACE);
     }
-    if (groups.size() > 1) {
-      for (size_t i = 0; i < frame.objects.size(); ++i) {
-        if (frame.objects[i].occlusion.value_or(I.options.mode) == g) continue;
-        I.draw_object_depth(I.models[frame.objects[i].model], I.camera_from_object[i]);
-      }
+    for (size_t i = 0; i < frame.objects.size(); ++i) {
+      if (frame.objects[i].occlusion.value_or(I.options.mode) == g || !drawn_in(i, g)) continue;
+      I.draw_object_depth(I.models[frame.objects[i].model], I.camera_from_object[i]);
     }
     glColorMask(GL_TRUE, GL_TRUE, GL_TRUE, GL_TRUE);
     // This group's virtual objects, shaded.
     glDepthFunc(GL_LEQUAL);
-    I.shaded.use();
-    glUniform3f(I.sh_light, light.x, light.y, light.z);
-    glUniform2f(I.sh_ad, I.options.ambient, I.options.diffuse);
-    glUniform1i(I.sh_depth_test, fragment_test ? 1 : 0);
-    if (fragment_test) {
-      const float a = float(I.canvas.far_m / (I.canvas.far_m - I.canvas.near_m));
-      glUniform2f(I.sh_depth_ab, a, a * float(I.canvas.near_m));
-      I.depth_m_tex.bind(1);
+    const float a = float(I.canvas.far_m / (I.canvas.far_m - I.canvas.near_m));
+    for (auto& by_texture : I.shaded) {
+      const Impl::Shaded& sh = by_texture[fragment_test];
+      const GLuint id = sh.program.id();
+      glProgramUniform3f(id, sh.light, light.x, light.y, light.z);
+      glProgramUniform2f(id, sh.ad, I.options.ambient, I.options.diffuse);
+      if (fragment_test) glProgramUniform2f(id, sh.depth_ab, a, a * float(I.canvas.near_m));
     }
+    if (fragment_test) target->depth_m_tex.bind(1);
+    I.shaded_current = nullptr;
     for (size_t i = 0; i < frame.objects.size(); ++i) {
       const auto& o = frame.objects[i];
-      if (o.occlusion.value_or(I.options.mode) != g) continue;
-      I.draw_object_shaded(I.models[o.model], I.camera_from_object[i], o.color_rgba);
+      if (o.occlusion.value_or(I.options.mode) != g || !drawn_in(i, g)) continue;
+      I.draw_object_shaded(I.models[o.model], I.camera_from_object[i], o.color_rgba,
+                           fragment_test);
     }
   }
 
   glDisable(GL_CULL_FACE);
   I.stats = nullptr;
-  // --- read back the layer (distortion: warped into the camera's geometry, bilinearly);
-  // composite, key and mask on the CPU --------------------------------------------------
+  // --- read back the framebuffer into its place in the layer (distortion: the canvas layer,
+  // then warped into the camera's geometry, bilinearly); composite, key and mask on the CPU,
+  // the layer taken as empty outside what was read back -------------------------------------
   if (select.composite || select.key || select.mask) {
+    cv::Rect valid;  // of key_bgra
     if (I.warp) {
       I.canvas_layer.create(CH, CW, CV_8UC4);
-      I.fbo.read(0, GL_RGBA, GL_UNSIGNED_BYTE, I.canvas_layer.data);
-      cv::remap(I.canvas_layer, I.key_bgra, I.warp->canvas_from_image_fixed, I.warp->canvas_from_image_frac,
-                cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(0));
+      I.canvas_layer.setTo(cv::Scalar::all(0));
+      if (draw) {
+        cv::Mat dst = I.canvas_layer(fb_rect);
+        target->fbo.read(0, GL_RGBA, GL_UNSIGNED_BYTE, dst.data, int(dst.step1() / 4));
+      }
+      cv::remap(I.canvas_layer, I.key_bgra, I.warp->canvas_from_image_fixed,
+                I.warp->canvas_from_image_frac, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+                cv::Scalar::all(0));
+      valid = cv::Rect(0, 0, W, H);
     } else {
       I.key_bgra.create(H, W, CV_8UC4);
-      I.fbo.read(0, GL_RGBA, GL_UNSIGNED_BYTE, I.key_bgra.data);
+      if (draw) {
+        cv::Mat dst = I.key_bgra(fb_rect);
+        target->fbo.read(0, GL_RGBA, GL_UNSIGNED_BYTE, dst.data, int(dst.step1() / 4));
+        valid = fb_rect;
+      }
     }
-    compose(frame.image, I.key_bgra, select.composite ? &out->composite : nullptr,
+    compose(frame.image, I.key_bgra, valid, select.composite ? &out->composite : nullptr,
             select.key ? &out->key : nullptr, select.mask ? &out->mask : nullptr);
   }
   const GLenum err = glGetError();

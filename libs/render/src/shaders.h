@@ -3,6 +3,8 @@
 // throughout (the layer is RGBA8 holding B, G, R and the mask as alpha), so readback needs
 // no swizzle. Object fragments write the layer at location 0.
 
+#include <string>
+
 namespace argraph::render::shaders {
 
 // Full-screen triangle writing the depth map into the depth buffer (colour writes off):
@@ -52,26 +54,44 @@ void main() {
 // pixel (window depth d = a - b / z of the metric depth map; unknown never occludes) is
 // discarded, as the LEQUAL depth test against the depth map would; only the objects' own
 // pixels pay for it, not a full-screen pass.
-inline constexpr const char* kObjectFragment = R"(#version 450 core
-layout(binding = 0) uniform sampler2D u_texture;
+// The source has no #version line: object_fragment_source() puts it first, then the
+// variant's defines. Variants instead of uniform branches because llvmpipe runs both sides
+// of a uniform `? :` (the texture was sampled for untextured parts too): bench zbuffer
+// 640x480, 10 objects, the shader's share fell from ~0.33 to ~0.2 ms.
+//   TEXTURED    albedo from u_texture at v_uv (else u_color_bgra)
+//   DEPTH_TEST  the depth map test above
+inline constexpr const char* kObjectFragmentBody = R"(
+#if DEPTH_TEST
 layout(binding = 1) uniform sampler2D u_depth;
-uniform int u_textured;
-uniform vec4 u_color_bgra;
-uniform int u_depth_test;
 uniform vec2 u_depth_ab;
+#endif
+#if TEXTURED
+layout(binding = 0) uniform sampler2D u_texture;
+#else
+uniform vec4 u_color_bgra;
+#endif
 in float v_intensity;
 in vec2 v_uv;
 layout(location = 0) out vec4 o_layer;  // B, G, R, mask
 void main() {
-  if (u_depth_test != 0) {
-    float z = texelFetch(u_depth, ivec2(gl_FragCoord.xy), 0).r;
-    float d = (z > 0.0 && !isinf(z)) ? clamp(u_depth_ab.x - u_depth_ab.y / z, 0.0, 1.0) : 1.0;
-    if (gl_FragCoord.z > d) discard;
-  }
-  vec4 albedo = u_textured != 0 ? texture(u_texture, v_uv) : u_color_bgra;
-  vec3 c = albedo.rgb * v_intensity;
-  o_layer = vec4(c, 1.0);
+#if DEPTH_TEST
+  float z = texelFetch(u_depth, ivec2(gl_FragCoord.xy), 0).r;
+  float d = (z > 0.0 && !isinf(z)) ? clamp(u_depth_ab.x - u_depth_ab.y / z, 0.0, 1.0) : 1.0;
+  if (gl_FragCoord.z > d) discard;
+#endif
+#if TEXTURED
+  vec3 albedo = texture(u_texture, v_uv).rgb;
+#else
+  vec3 albedo = u_color_bgra.rgb;
+#endif
+  o_layer = vec4(albedo * v_intensity, 1.0);
 }
 )";
+
+/// The object fragment shader of one variant (see kObjectFragmentBody).
+inline std::string object_fragment_source(bool textured, bool depth_test) {
+  return std::string("#version 450 core\n#define TEXTURED ") + (textured ? "1" : "0") +
+         "\n#define DEPTH_TEST " + (depth_test ? "1" : "0") + "\n" + kObjectFragmentBody;
+}
 
 }  // namespace argraph::render::shaders

@@ -63,11 +63,14 @@ void Framebuffer::set_draw_buffers(unsigned mask) {
   glNamedFramebufferDrawBuffers(id_, GLsizei(draw.size()), draw.data());
 }
 
-void Framebuffer::read(int index, GLenum format, GLenum type, void* pixels) const {
+void Framebuffer::read(int index, GLenum format, GLenum type, void* pixels,
+                       int row_length_px) const {
   glBindFramebuffer(GL_READ_FRAMEBUFFER, id_);
   glNamedFramebufferReadBuffer(id_, GL_COLOR_ATTACHMENT0 + GLenum(index));
   glPixelStorei(GL_PACK_ALIGNMENT, 1);
+  glPixelStorei(GL_PACK_ROW_LENGTH, row_length_px);
   glReadPixels(0, 0, width_, height_, format, type, pixels);
+  glPixelStorei(GL_PACK_ROW_LENGTH, 0);
 }
 
 }  // namespace argraph::render::gl

@@ -31,8 +31,11 @@ class Framebuffer {
   /// fragment outputs to them cost nothing).
   void set_draw_buffers(unsigned mask);
   /// Reads attachment `index` (rows bottom-up in GL = image rows top-down as the renderer
-  /// draws them) into tightly packed memory.
-  void read(int index, GLenum format, GLenum type, void* pixels) const;
+  /// draws them) into memory whose rows are `row_length_px` pixels apart (0: tightly packed),
+  /// so that it can land in a sub-rectangle of a larger image.
+  void read(int index, GLenum format, GLenum type, void* pixels, int row_length_px = 0) const;
+  int width_px() const { return width_; }
+  int height_px() const { return height_; }
   GLuint id() const { return id_; }
 
  private:

@@ -27,9 +27,11 @@ Texture2D::~Texture2D() {
   if (id_) glDeleteTextures(1, &id_);
 }
 
-void Texture2D::upload(GLenum format, GLenum type, const void* pixels) {
+void Texture2D::upload(GLenum format, GLenum type, const void* pixels, int row_length_px) {
   glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  glPixelStorei(GL_UNPACK_ROW_LENGTH, row_length_px);
   glTextureSubImage2D(id_, 0, 0, 0, width_, height_, format, type, pixels);
+  glPixelStorei(GL_UNPACK_ROW_LENGTH, 0);
 }
 
 }  // namespace argraph::render::gl

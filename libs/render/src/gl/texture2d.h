@@ -17,8 +17,9 @@ class Texture2D {
   Texture2D& operator=(const Texture2D&) = delete;
   ~Texture2D();
 
-  /// Replaces the whole image; rows tightly packed, first row = texture row 0.
-  void upload(GLenum format, GLenum type, const void* pixels);
+  /// Replaces the whole image; first row = texture row 0. Rows are `row_length_px` pixels
+  /// apart in `pixels` (0: tightly packed), so a sub-rectangle of a larger image can be given.
+  void upload(GLenum format, GLenum type, const void* pixels, int row_length_px = 0);
   void bind(GLuint unit) const { glBindTextureUnit(unit, id_); }
   GLuint id() const { return id_; }
   int width_px() const { return width_; }

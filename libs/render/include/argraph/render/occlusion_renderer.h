@@ -100,6 +100,17 @@ struct RendererOptions {
   // depth texture (llvmpipe's depth-texture upload alone costs ~1.1 ms at 640x480).
   enum class DepthUpload { kAuto, kFragmentTest, kGpuPass, kCpu };
   DepthUpload depth_upload = DepthUpload::kAuto;
+  // Skip virtual objects that cannot show: outside the view (bounding spheres against the
+  // canvas and near/far) or, in zbuffer/mixed, entirely behind the depth map (known depth
+  // nearer than the object's nearest point at every pixel it may cover). Such an object is
+  // still drawn depth-only where it can hide objects of other modes. Off: every object is
+  // drawn (for comparison; the outputs are the same).
+  bool cull_objects = true;
+  // Draw, upload the depth map for and read back only the part of the canvas the visible
+  // objects may cover (conservative bounds, whole 64 px tiles); the rest of the outputs is
+  // the image. No visible object: no GL work at all. Off: the whole canvas every frame (for
+  // comparison; the outputs are the same).
+  bool crop_to_objects = true;
   // EGL platform choice (GPU device when present, else Mesa surfaceless).
   EglOptions egl;
   bool IsValid(std::string* error) const;
@@ -155,6 +166,8 @@ struct FrameStats {
   std::size_t triangles_drawn = 0;  // all passes (phantoms, depth mesh, virtual objects)
   std::size_t triangles_full = 0;   // the same at full detail (without level of detail)
   int passes = 0;                   // occlusion-mode groups drawn
+  std::size_t objects_culled = 0;   // virtual objects not drawn (RendererOptions::cull_objects)
+  std::size_t region_px = 0;        // pixels of the framebuffer drawn and read back (0: none)
 };
 
 /// Outputs; Mats are reallocated only when the size changes (reuse one across frames).
