@@ -290,9 +290,12 @@ class StereoDepthNode {
     // pixel vectors of their messages, in the loaned slots.
     std::optional<SlotImage> rect;
     if (publish_rectified_) {
+      // Without a slot for it (reported) the depth map is still published.
       auto s = loan_image(rect_pub_, size, l.image.type(), l.encoding, frame, l.stamp_ns);
-      if (!s) return n_.report_error(s.error().message);
-      rect.emplace(std::move(*s));
+      if (s)
+        rect.emplace(std::move(*s));
+      else
+        n_.report_error(s.error().message);
     }
     auto depth = loan_image(depth_pub_, size, CV_32FC1, "32FC1", frame, l.stamp_ns);
     if (!depth) return n_.report_error(depth.error().message);
@@ -303,26 +306,25 @@ class StereoDepthNode {
       n_.log().warn("all depth unknown: {}", f->summary.matcher.reason);
     // The rectified left image first: the depth map is what triggers the rest of the graph
     // (placements, the scenario's frame barrier), and it belongs to this image.
-    if (rect && !publish_image(rect_pub_, *rect, f->left_rect, l.stamp_ns)) return;
-    if (!publish_image(depth_pub_, *depth, f->depth_m, l.stamp_ns)) return;
+    if (rect) publish_image(rect_pub_, *rect, f->left_rect, l.stamp_ns);
+    publish_image(depth_pub_, *depth, f->depth_m, l.stamp_ns);
     if (f->mesh) publish_mesh(*f, frame, l.stamp_ns);
   }
 
   // Publishes `slot` once its pixels hold `image` (copied only when the pipeline could not
-  // write in place).
-  bool publish_image(node::Publisher<foxglove::RawImage>& pub, SlotImage& slot,
+  // write in place); failures are reported.
+  void publish_image(node::Publisher<foxglove::RawImage>& pub, SlotImage& slot,
                      const cv::Mat& image, std::int64_t stamp_ns) {
     if (image.data != slot.pixels.data) {
       if (image.size() != slot.pixels.size() || image.type() != slot.pixels.type())
         return n_.report_error(pub.topic() + ": the pipeline's image does not match the " +
-                               "rectified geometry"),
-               false;
+                               "rectified geometry");
       image.copyTo(slot.pixels);
     }
     auto r = pub.publish(std::move(slot.loan), slot.root, stamp_ns);
-    if (!r) return n_.report_error(r.error().message), false;
-    return true;
+    if (!r) n_.report_error(r.error().message);
   }
+
   void publish_mesh(const stereo::StereoFrame& f, const std::string& frame, std::int64_t stamp_ns) {
     if (!mesh_pub_.valid()) {
       bus::TopicOptions t;

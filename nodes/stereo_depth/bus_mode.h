@@ -9,6 +9,11 @@
 //        in the rectified left frame, with the capture stamp of the left input)
 //        /stereo/calibration (foxglove.CameraCalibration of the rectified left camera, latched)
 //        /stereo/mesh (argraph.DepthMesh) when publish_mesh is true
+// Timing: free-running, a node that fell behind matches only the newest complete pair once
+// it has taken every waiting image; the older images are dropped unprocessed and counted in
+// /argraph/status as the drops of their topic (so latency stays about one matching time
+// instead of a queue). In lockstep replay (ARGRAPH_LOCKSTEP=1) every pair is matched, in
+// order, and nothing is dropped.
 // Bad input (mismatched sizes, missing calibration, undecodable images) is reported in
 // /argraph/status and the log, counted, and skipped; an all-unknown depth map is published
 // as such (all NaN) with a warning.
