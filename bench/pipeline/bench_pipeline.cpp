@@ -5,7 +5,11 @@
 //
 // How it measures (one `argraph launch` per camera rate, after a warm-up):
 // - fps: /render/composite messages per second (first to last in the window); camera_fps:
-//   /camera/left/image per second.
+//   /camera/left/image per second. fps_own_depth: only the composites whose capture stamp had
+//   a /stereo/depth map (the scenario releases an image without its depth once max_held newer
+//   ones wait: those composites use an older depth map and placement).
+// - depth_input_drops: images stereo_depth lost or skipped (its /argraph/status drops), since
+//   it started; _in_window: during the window. fps_goal_met needs none in the window.
 // - e2e latency: time a composite is taken by this process minus the publish time of the left
 //   image with the same capture stamp (wall clock, CLOCK_REALTIME, both ends).
 // - bus: for every topic a frame crosses, publish-to-take latency (bus::Sample::publish_ns vs
@@ -23,7 +27,7 @@
 //
 //   bench_pipeline [--seconds S] [--warmup S] [--rates 5,15,30] [--num-disparities N]
 //                  [--downscale 1|2] [--mode zbuffer] [--log-dir DIR] [--source replay|camera]
-//                  [--probe-normal]
+//                  [--probe-normal] [--session FILE] [--keep-session]
 #include <fcntl.h>
 #include <linux/futex.h>
 #include <sched.h>
@@ -34,6 +38,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -42,6 +47,7 @@
 #include <map>
 #include <numeric>
 #include <optional>
+#include <set>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -69,7 +75,9 @@ struct Args {
   // delivers frames: no CPU spent making them. "camera": camera_grabber renders the synthetic
   // room live, on the same 2 cores as the pipeline.
   std::string source = "replay";
-  std::string session;         // set by main for "replay"
+  std::string session;         // set by main for "replay", or --session
+  bool session_given = false;  // --session: replay it, record nothing, keep it
+  bool keep_session = false;   // --keep-session: leave the recorded session in log_dir
   bool probe_realtime = true;  // --probe-normal: the probe with normal scheduling (A/B)
 };
 
@@ -103,6 +111,11 @@ std::optional<Args> parse(int argc, char** argv) {
       a.log_dir = v;
     } else if (k == "--probe-normal") {
       a.probe_realtime = false;
+    } else if (k == "--session" && need()) {
+      a.session = v;
+      a.session_given = true;
+    } else if (k == "--keep-session") {
+      a.keep_session = true;
     } else if (k == "--source" && need()) {
       a.source = v;
       if (a.source != "replay" && a.source != "camera") {
@@ -113,11 +126,21 @@ std::optional<Args> parse(int argc, char** argv) {
       std::fprintf(stderr,
                    "usage: bench_pipeline [--seconds S] [--warmup S] [--rates R1,R2] "
                    "[--num-disparities N] [--downscale 1|2] [--mode M] [--log-dir DIR] "
-                   "[--source replay|camera]\n");
+                   "[--source replay|camera] [--probe-normal] [--session FILE] "
+                   "[--keep-session]\n");
       return std::nullopt;
     }
   }
   if (a.seconds <= 0 || a.rates.empty()) return std::nullopt;
+  if (a.session_given && a.source != "replay") {
+    std::fprintf(stderr, "bench_pipeline: --session needs --source replay\n");
+    return std::nullopt;
+  }
+  if (a.session_given && access(a.session.c_str(), R_OK) != 0) {
+    std::fprintf(stderr, "bench_pipeline: --session '%s' cannot be read: %s\n", a.session.c_str(),
+                 std::strerror(errno));
+    return std::nullopt;
+  }
   return a;
 }
 
@@ -188,7 +211,9 @@ struct TopicStats {
 struct NodeStats {
   std::vector<double> busy_ms_per_s;  // mean_callback_ms x callbacks/s, per status in window
   std::vector<double> mean_callback_ms;
-  std::uint64_t input_drops = 0;  // latest lifetime count over its subscriptions
+  std::uint64_t input_drops = 0;          // latest lifetime count over its subscriptions
+  std::uint64_t drops_before_window = 0;  // the count in the last status before the window
+  std::uint64_t drops_in_window_end = 0;  // the count in the last status in the window
 };
 
 // The platform's wake-up floor, measured in this process just before a run: a thread asleep
@@ -261,6 +286,8 @@ int run_rate(const Args& a, double rate, int index) {
   };
   std::map<std::string, TopicStats> topics;
   std::map<std::int64_t, std::int64_t> left_publish_ns;  // capture stamp -> publish time
+  std::set<std::int64_t> depth_stamps;                   // of the last /stereo/depth maps
+  std::uint64_t composites_own_depth = 0;                // in the window
   std::vector<double> e2e_ms;
   std::int64_t first_composite_ns = 0, last_composite_ns = 0;  // in the window
   std::uint64_t composites_total = 0;
@@ -279,6 +306,10 @@ int run_rate(const Args& a, double rate, int index) {
             left_publish_ns[s.stamp_ns()] = s.publish_ns();
             while (left_publish_ns.size() > 256) left_publish_ns.erase(left_publish_ns.begin());
           }
+          if (t == "/stereo/depth") {
+            depth_stamps.insert(s.stamp_ns());
+            while (depth_stamps.size() > 256) depth_stamps.erase(depth_stamps.begin());
+          }
           if (t == "/render/composite") {
             if (!composites_total++) {
               window_start = now + warmup_ns;
@@ -291,6 +322,7 @@ int run_rate(const Args& a, double rate, int index) {
             auto it = left_publish_ns.find(s.stamp_ns());
             if (in_window(now) && it != left_publish_ns.end())
               e2e_ms.push_back(double(now - it->second) / 1e6);
+            if (in_window(now) && depth_stamps.count(s.stamp_ns())) ++composites_own_depth;
           }
           if (in_window(now)) {
             auto& st = topics[t];
@@ -320,7 +352,10 @@ int run_rate(const Args& a, double rate, int index) {
           }
         }
         ns.input_drops = drops;
-        if (in_window(wall_now_ns())) {
+        const std::int64_t now = wall_now_ns();
+        if (!window_start || now < window_start) ns.drops_before_window = drops;
+        if (in_window(now)) ns.drops_in_window_end = drops;
+        if (in_window(now)) {
           ns.busy_ms_per_s.push_back(st.mean_callback_ms() * callbacks_hz);
           ns.mean_callback_ms.push_back(st.mean_callback_ms());
         }
@@ -364,6 +399,7 @@ int run_rate(const Args& a, double rate, int index) {
   const double fps =
       composites > 1 && span_s > 0 ? (composites - 1) / span_s : composites / a.seconds;
   const double camera_fps = double(topics["/camera/left/image"].in_window) / a.seconds;
+  const double fps_own_depth = composites > 0 ? fps * double(composites_own_depth) / composites : 0;
   // Bus time of a frame: every message it causes on its path, at that topic's mean latency.
   // Over the floor: each topic's p50 less the wake-up floor (at least 0), i.e. what the bus
   // adds to the platform's own wake-up.
@@ -385,12 +421,17 @@ int run_rate(const Args& a, double rate, int index) {
         num(percentile(st.bus_us, 0.5), 1).c_str(), num(percentile(st.bus_us, 0.99), 1).c_str());
   }
   double processing_ms_per_frame = 0;
-  std::uint64_t depth_drops = 0;
+  std::uint64_t depth_drops = 0, depth_drops_in_window = 0;
   for (const auto& [name, ns] : nodes) {
     if (name == n.fully_qualified_name()) continue;
     const double ms_per_frame = fps > 0 ? mean(ns.busy_ms_per_s) / fps : NAN;
     if (std::isfinite(ms_per_frame)) processing_ms_per_frame += ms_per_frame;
-    if (name == "/depth") depth_drops = ns.input_drops;
+    if (name == "/depth") {
+      depth_drops = ns.input_drops;
+      depth_drops_in_window = ns.drops_in_window_end >= ns.drops_before_window
+                                  ? ns.drops_in_window_end - ns.drops_before_window
+                                  : 0;
+    }
     std::printf(
         "{\"bench\":\"pipeline_node\",\"impl\":\"argraph\",\"camera_hz\":%s,\"node\":\"%s\","
         "\"mean_callback_ms\":%s,\"busy_ms_per_s\":%s,\"ms_per_frame\":%s,\"input_drops\":%llu}\n",
@@ -406,7 +447,9 @@ int run_rate(const Args& a, double rate, int index) {
       "{\"bench\":\"pipeline\",\"impl\":\"argraph\",\"source\":\"%s\",\"width\":640,\"height\":480,"
       "\"camera_hz\":%s,"
       "\"num_disparities\":%d,\"downscale\":%d,\"mode\":\"%s\",\"seconds\":%s,\"frames\":%llu,"
-      "\"fps\":%s,\"camera_fps\":%s,\"depth_input_drops\":%llu,\"e2e_mean_ms\":%s,\"e2e_p50_ms\":%"
+      "\"fps\":%s,\"camera_fps\":%s,\"composites_own_depth\":%llu,\"fps_own_depth\":%s,"
+      "\"depth_input_drops\":%llu,\"depth_input_drops_in_window\":%llu,\"e2e_mean_ms\":%s,\"e2e_"
+      "p50_ms\":%"
       "s,"
       "\"e2e_p99_ms\":%s,\"frame_period_ms\":%s,\"processing_ms_per_frame\":%s,\"bus_ms_per_"
       "frame\":%s,"
@@ -418,7 +461,9 @@ int run_rate(const Args& a, double rate, int index) {
       "\"launcher_exit\":%d,\"cpus\":%ld}\n",
       a.source.c_str(), num(rate, 1).c_str(), a.num_disparities, a.downscale, a.mode.c_str(),
       num(a.seconds, 1).c_str(), (unsigned long long)composites, num(fps, 2).c_str(),
-      num(camera_fps, 2).c_str(), (unsigned long long)depth_drops, num(e2e_mean, 1).c_str(),
+      num(camera_fps, 2).c_str(), (unsigned long long)composites_own_depth,
+      num(fps_own_depth, 2).c_str(), (unsigned long long)depth_drops,
+      (unsigned long long)depth_drops_in_window, num(e2e_mean, 1).c_str(),
       num(percentile(e2e_ms, 0.5), 1).c_str(), num(percentile(e2e_ms, 0.99), 1).c_str(),
       num(period_ms, 1).c_str(), num(processing_ms_per_frame, 1).c_str(),
       num(bus_ms_per_frame, 3).c_str(), num(bus_p50_ms_per_frame, 3).c_str(),
@@ -427,8 +472,9 @@ int run_rate(const Args& a, double rate, int index) {
       num(bus_p50_ms_per_frame / period_ms, 5).c_str(), probe_realtime ? "true" : "false",
       num(floor_us, 1).c_str(), num(bus_over_floor_ms_per_frame, 3).c_str(),
       num(bus_over_floor_ms_per_frame / period_ms, 5).c_str(),
-      // Every frame through at >= 15 Hz (1% for where the window's first and last land).
-      fps >= 0.99 * 15 && depth_drops == 0 ? "true" : "false",
+      // Every frame through with its own depth at >= 15 Hz (1% for where the window's first
+      // and last land), no image skipped.
+      fps_own_depth >= 0.99 * 15 && depth_drops_in_window == 0 ? "true" : "false",
       bus_ms_per_frame < 0.02 * period_ms ? "true" : "false", code, sysconf(_SC_NPROCESSORS_ONLN));
   std::fflush(stdout);
   return 0;
@@ -439,7 +485,7 @@ int run_rate(const Args& a, double rate, int index) {
 int main(int argc, char** argv) {
   auto args = parse(argc, argv);
   if (!args) return 2;
-  if (args->source == "replay") {
+  if (args->source == "replay" && !args->session_given) {
     // One session long enough for the fastest rate's warm-up, window and start-up.
     const double fastest = *std::max_element(args->rates.begin(), args->rates.end());
     const double replay_s = args->warmup_s + args->seconds + 8;
@@ -464,6 +510,11 @@ int main(int argc, char** argv) {
   int rc = 0;
   for (std::size_t i = 0; i < args->rates.size(); ++i)
     rc |= run_rate(*args, args->rates[i], int(i));
-  if (!args->session.empty()) std::remove(args->session.c_str());
+  if (!args->session.empty() && !args->session_given) {
+    if (args->keep_session)
+      std::fprintf(stderr, "bench_pipeline: kept the session %s\n", args->session.c_str());
+    else
+      std::remove(args->session.c_str());
+  }
   return rc;
 }
