@@ -3,10 +3,20 @@
 // the transfer floor in the same process: upload the RGB image (as BGRA) and the R32F depth,
 // read back RGBA8, draw nothing. One JSON line per configuration on stdout.
 //
-// Rows: "objects":0 (zbuffer only) is the renderer's fixed cost: image in, depth map up,
-// virtual layer back, composite made, nothing drawn. "lod_px" is the renderer's level-of-detail budget (0 = full detail; one zbuffer row
-// at 640x480 / 10 objects is repeated at full detail), "triangles_drawn" what it drew,
-// "ms" the median wall time, "cpu_ms" the mean process CPU time (all llvmpipe threads).
+// Rows: "objects":0 (zbuffer only) is the renderer's fixed cost with nothing to draw.
+// "lod_px" is the renderer's level-of-detail budget (0 = full detail; one zbuffer row at
+// 640x480 / 10 objects is repeated at full detail), "crop":false the same frame drawn without
+// culling and cropping (every object, whole canvas: RendererOptions cull_objects and
+// crop_to_objects off), "triangles_drawn" what it drew, "objects_culled" and "region_px" what
+// culling and cropping left out, "ms" the median wall time, "cpu_ms" the mean process CPU
+// time (all llvmpipe threads), "of_floor" ms / floor_ms.
+//
+// The goal line ("bench":"render_goal", issue 7): zbuffer at 640x480 with 10 objects at
+// >= 60 frames/s and within 2x of the floor, measured in 8 interleaved rounds of floor and
+// frame (medians of the per-round medians), with the triangle cost it implies: ns per
+// triangle (the 10-object row minus the 1-object row over their triangles), "other_ms" the
+// frame less its triangles at that cost, and "triangles_within_2x" how many triangles the 2x
+// budget leaves after other_ms.
 //
 // Usage: bench_render [--quick | --loop SECONDS]   (LP_NUM_THREADS defaults to 2 here: the
 // CI machine has 2 cores; set it to override.) --loop renders only zbuffer at 640x480 with
@@ -152,8 +162,17 @@ int main(int argc, char** argv) {
     auto full = render::OcclusionRenderer::create(cam, full_options);
     if (!full) return 1;
     const auto full_sphere = *full->add_model(render::make_sphere(0.07, 51, 100));
+    // A third without culling and cropping (every object drawn on the whole canvas).
+    render::RendererOptions whole_options;
+    whole_options.cull_objects = false;
+    whole_options.crop_to_objects = false;
+    auto whole = render::OcclusionRenderer::create(cam, whole_options);
+    if (!whole) return 1;
+    const auto whole_sphere = *whole->add_model(render::make_sphere(0.07, 51, 100));
     if (!r->make_current()) return 1;
     const Timing fl = transfer_floor(W, H, bgra, depth, budget_ms);
+    Timing zb1{}, zb10{};  // zbuffer with 1 and 10 objects: the goal line's triangle cost
+    std::size_t zb1_triangles = 0, zb10_triangles = 0;
     const double floor_ms = fl.ms;
     std::printf("{\"bench\":\"render_floor\",\"width\":%d,\"height\":%d,\"floor_ms\":%.3f,"
                 "\"floor_cpu_ms\":%.3f,\"renderer\":\"%s\",\"platform\":\"%s\",\"lp_num_threads\":\"%s\"}\n",
@@ -184,13 +203,13 @@ int main(int argc, char** argv) {
         if (mode == render::OcclusionMode::kZBuffer || mode == render::OcclusionMode::kMixed) in.depth_m = depth;
         if (mode == render::OcclusionMode::kModel || mode == render::OcclusionMode::kMixed) in.phantoms = phantoms;
         if (mode == render::OcclusionMode::kMesh) in.depth_mesh = {mesh_v, mesh_i};
-        for (auto* rr : {&*r, full ? &*full : nullptr}) {
-          if (rr == nullptr || (rr == &*full && !(mode == render::OcclusionMode::kZBuffer && n == 10))) continue;
+        for (auto* rr : {&*r, &*full, &*whole}) {
+          if (rr != &*r && !(mode == render::OcclusionMode::kZBuffer && n == 10)) continue;
           if (!rr->make_current()) return 1;
           rr->set_mode(mode);
           render::FrameInput fin = in;
-          if (rr == &*full) {  // the same scene, model ids of the full-detail renderer
-            for (auto& o : objects_full) o.model = full_sphere;
+          if (rr == &*full || rr == &*whole) {  // the same scene, model ids of that renderer
+            for (auto& o : objects_full) o.model = rr == &*full ? full_sphere : whole_sphere;
             fin.objects = objects_full;
             fin.phantoms = {};
           }
@@ -199,8 +218,12 @@ int main(int argc, char** argv) {
           if (loop_s > 0) {
             if (rr != &*r) continue;
             int frames = 0;
-            for (const auto t0 = Clock::now(); ms_since(t0) < loop_s * 1e3; ++frames) ok = ok && bool(rr->render(fin, {}, &out));
-            std::printf("{\"bench\":\"render_loop\",\"frames\":%d,\"ms\":%.3f}\n", frames, loop_s * 1e3 / frames);
+            for (const auto t0 = Clock::now(); ms_since(t0) < 500; ++frames) ok = ok && bool(rr->render(fin, {}, &out));  // warm-up
+            const double cpu0 = process_cpu_ms();
+            const auto t0 = Clock::now();
+            for (frames = 0; ms_since(t0) < loop_s * 1e3; ++frames) ok = ok && bool(rr->render(fin, {}, &out));
+            std::printf("{\"bench\":\"render_loop\",\"frames\":%d,\"ms\":%.3f,\"cpu_ms\":%.3f}\n", frames,
+                        ms_since(t0) / frames, (process_cpu_ms() - cpu0) / frames);
             return ok ? 0 : 1;
           }
           const Timing t = time_frames([&] { ok = ok && bool(rr->render(fin, {}, &out)); }, 5, budget_ms);
@@ -208,12 +231,20 @@ int main(int argc, char** argv) {
             std::fprintf(stderr, "bench_render: render failed\n");
             return 1;
           }
+          if (mode == render::OcclusionMode::kZBuffer && (n == 1 || n == 10) && rr == &*r) {
+            (n == 1 ? zb1 : zb10) = t;
+            (n == 1 ? zb1_triangles : zb10_triangles) = out.stats.triangles_drawn;
+          }
           std::printf("{\"bench\":\"render\",\"mode\":\"%s\",\"width\":%d,\"height\":%d,\"objects\":%d,"
-                      "\"triangles\":%zu,\"triangles_drawn\":%zu,\"lod_px\":%.2f,\"ms\":%.3f,\"fps\":%.1f,"
-                      "\"cpu_ms\":%.3f,\"floor_ms\":%.3f,\"floor_cpu_ms\":%.3f,\"renderer\":\"%s\"}\n",
+                      "\"triangles\":%zu,\"triangles_drawn\":%zu,\"lod_px\":%.2f,\"crop\":%s,"
+                      "\"objects_culled\":%zu,\"region_px\":%zu,\"ms\":%.3f,\"fps\":%.1f,"
+                      "\"cpu_ms\":%.3f,\"floor_ms\":%.3f,\"floor_cpu_ms\":%.3f,\"of_floor\":%.2f,"
+                      "\"renderer\":\"%s\"}\n",
                       render::to_string(mode), W, H, n, size_t(n) * 10000, out.stats.triangles_drawn,
-                      double(rr->options().lod_max_error_px), t.ms, 1000.0 / t.ms, t.cpu_ms, floor_ms,
-                      fl.cpu_ms, info.gl_renderer.c_str());
+                      double(rr->options().lod_max_error_px),
+                      rr->options().crop_to_objects ? "true" : "false", out.stats.objects_culled,
+                      out.stats.region_px, t.ms, 1000.0 / t.ms, t.cpu_ms, floor_ms, fl.cpu_ms,
+                      t.ms / floor_ms, info.gl_renderer.c_str());
           std::fflush(stdout);
         }
         if (!r->make_current()) return 1;
@@ -248,6 +279,49 @@ int main(int argc, char** argv) {
                     W, H, n, out.stats.triangles_drawn, t.ms, 1000.0 / t.ms, t.cpu_ms, floor_ms);
         std::fflush(stdout);
         if (!r->make_current()) return 1;
+      }
+      // The goal line: floor and frame in interleaved rounds, on the renderer's context.
+      if (n == 10 && W == 640 && loop_s == 0) {
+        if (!r->make_current()) return 1;  // the distortion renderer's destructor took it
+        r->set_mode(render::OcclusionMode::kZBuffer);
+        render::FrameInput in;
+        in.image = image;
+        in.depth_m = depth;
+        in.objects = objects;
+        render::FrameOutputs out;
+        bool ok = true;
+        std::vector<double> f_ms, f_cpu, z_ms, z_cpu;
+        for (int round = 0; round < 8; ++round) {
+          const Timing a = transfer_floor(W, H, bgra, depth, budget_ms / 4);
+          const Timing b = time_frames([&] { ok = ok && bool(r->render(in, {}, &out)); }, 5, budget_ms / 4);
+          f_ms.push_back(a.ms), f_cpu.push_back(a.cpu_ms), z_ms.push_back(b.ms), z_cpu.push_back(b.cpu_ms);
+        }
+        if (!ok) return 1;
+        auto median = [](std::vector<double> v) {
+          std::nth_element(v.begin(), v.begin() + long(v.size() / 2), v.end());
+          return v[v.size() / 2];
+        };
+        const double fm = median(f_ms), fc = median(f_cpu), zm = median(z_ms), zc = median(z_cpu);
+        // Cost of a triangle as these objects have them (LOD'd to ~2 px each): the 10-object
+        // row minus the 1-object row over their triangle difference (the larger region and
+        // the 9 draw calls more are charged to the triangles, so this errs high); the rest of
+        // the frame is what fewer triangles cannot remove.
+        const double extra = double(zb10_triangles) - double(zb1_triangles);
+        const double ns_per_triangle = extra > 0 ? (zb10.ms - zb1.ms) * 1e6 / extra : 0.0;
+        const double other_ms = zm - double(zb10_triangles) * ns_per_triangle * 1e-6;
+        const double budget_triangles =
+            ns_per_triangle > 0 ? (2 * fm - other_ms) * 1e6 / ns_per_triangle : 0.0;
+        const bool fps_met = 1000.0 / zm >= 60.0, floor_met = zm <= 2 * fm;
+        std::printf("{\"bench\":\"render_goal\",\"goal\":\"zbuffer 640x480 10 objects >= 60 fps and <= 2x floor\","
+                    "\"rounds\":8,\"ms\":%.3f,\"floor_ms\":%.3f,\"of_floor\":%.2f,\"cpu_ms\":%.3f,"
+                    "\"floor_cpu_ms\":%.3f,\"cpu_of_floor\":%.2f,\"fps\":%.1f,\"triangles_drawn\":%zu,"
+                    "\"objects_culled\":%zu,\"region_px\":%zu,\"ns_per_triangle\":%.0f,\"other_ms\":%.3f,"
+                    "\"triangles_within_2x\":%.0f,\"fps_met\":%s,\"floor_2x_met\":%s,\"goal_met\":%s}\n",
+                    zm, fm, zm / fm, zc, fc, zc / fc, 1000.0 / zm, out.stats.triangles_drawn,
+                    out.stats.objects_culled, out.stats.region_px, ns_per_triangle, other_ms,
+                    std::max(0.0, budget_triangles), fps_met ? "true" : "false",
+                    floor_met ? "true" : "false", fps_met && floor_met ? "true" : "false");
+        std::fflush(stdout);
       }
     }
   }
