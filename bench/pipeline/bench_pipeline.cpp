@@ -44,6 +44,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <fstream>
 #include <map>
 #include <numeric>
 #include <optional>
@@ -211,10 +212,31 @@ struct TopicStats {
 struct NodeStats {
   std::vector<double> busy_ms_per_s;  // mean_callback_ms x callbacks/s, per status in window
   std::vector<double> mean_callback_ms;
-  std::uint64_t input_drops = 0;          // latest lifetime count over its subscriptions
-  std::uint64_t drops_before_window = 0;  // the count in the last status before the window
-  std::uint64_t drops_in_window_end = 0;  // the count in the last status in the window
+  std::uint64_t input_drops = 0;            // latest lifetime count over its subscriptions
+  std::uint64_t drops_before_window = 0;    // the count in the last status before the window
+  std::uint64_t drops_in_window_end = 0;    // the count in the last status in the window
+  int pid = 0;                              // from its status
+  double cpu_s_start = -1, cpu_s_end = -1;  // its CPU time (all threads) at the window's ends
 };
+
+/// User + system CPU time of process `pid` and all its threads, seconds (/proc/PID/stat);
+/// -1 when it cannot be read.
+double process_cpu_s(int pid) {
+  if (pid <= 0) return -1;
+  std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+  std::string line;
+  if (!std::getline(in, line)) return -1;
+  const auto close = line.rfind(')');  // the command name may hold spaces
+  if (close == std::string::npos) return -1;
+  std::istringstream rest(line.substr(close + 2));
+  std::string field;
+  unsigned long long utime = 0, stime = 0;
+  for (int i = 3; i <= 15 && rest >> field; ++i) {  // fields 14 and 15: utime, stime
+    if (i == 14) utime = std::strtoull(field.c_str(), nullptr, 10);
+    if (i == 15) stime = std::strtoull(field.c_str(), nullptr, 10);
+  }
+  return double(utime + stime) / double(sysconf(_SC_CLK_TCK));
+}
 
 // The platform's wake-up floor, measured in this process just before a run: a thread asleep
 // on a futex for ~33 ms (as an idle node waits for its next frame) is woken by another; p50
@@ -342,6 +364,7 @@ int run_rate(const Args& a, double rate, int index) {
       "/argraph/status", [&](const argraph::NodeStatus& st, const bus::Sample&) {
         if (!st.node()) return;
         auto& ns = nodes[st.node()->str()];
+        ns.pid = st.pid();
         double callbacks_hz = 0;
         std::uint64_t drops = 0;
         if (st.topics()) {
@@ -379,9 +402,17 @@ int run_rate(const Args& a, double rate, int index) {
   }
   Launcher l(launch_args, log);
   const std::int64_t give_up = steady_now_ns() + std::int64_t((120 + a.warmup_s + a.seconds) * 1e9);
+  bool cpu_started = false;
   while (steady_now_ns() < give_up && l.running()) {
     (void)n.spin_once(20ms);
-    if (window_end && wall_now_ns() > window_end) break;
+    if (!cpu_started && window_start && wall_now_ns() >= window_start) {
+      cpu_started = true;
+      for (auto& [name, ns] : nodes) ns.cpu_s_start = process_cpu_s(ns.pid);
+    }
+    if (window_end && wall_now_ns() > window_end) {
+      for (auto& [name, ns] : nodes) ns.cpu_s_end = process_cpu_s(ns.pid);
+      break;
+    }
   }
   const bool measured = window_end && wall_now_ns() > window_end;
   const int code = l.stop();
@@ -422,9 +453,20 @@ int run_rate(const Args& a, double rate, int index) {
   }
   double processing_ms_per_frame = 0;
   std::uint64_t depth_drops = 0, depth_drops_in_window = 0;
+  const double depth_maps = double(topics["/stereo/depth"].in_window);
+  double depth_cpu_ms_per_map = NAN, cpu_ms_per_frame_sum = 0;
   for (const auto& [name, ns] : nodes) {
     if (name == n.fully_qualified_name()) continue;
     const double ms_per_frame = fps > 0 ? mean(ns.busy_ms_per_s) / fps : NAN;
+    // CPU time of the whole process (all threads) over the window: unlike busy_ms it counts
+    // work outside callbacks and worker threads, and not the time spent waiting for a CPU.
+    const double cpu_ms = ns.cpu_s_start >= 0 && ns.cpu_s_end >= ns.cpu_s_start
+                              ? (ns.cpu_s_end - ns.cpu_s_start) * 1e3
+                              : NAN;
+    const double cpu_ms_per_s = cpu_ms / a.seconds;
+    const double cpu_ms_per_frame = composites > 0 ? cpu_ms / composites : NAN;
+    if (std::isfinite(cpu_ms_per_frame)) cpu_ms_per_frame_sum += cpu_ms_per_frame;
+    if (name == "/depth" && depth_maps > 0) depth_cpu_ms_per_map = cpu_ms / depth_maps;
     if (std::isfinite(ms_per_frame)) processing_ms_per_frame += ms_per_frame;
     if (name == "/depth") {
       depth_drops = ns.input_drops;
@@ -434,9 +476,11 @@ int run_rate(const Args& a, double rate, int index) {
     }
     std::printf(
         "{\"bench\":\"pipeline_node\",\"impl\":\"argraph\",\"camera_hz\":%s,\"node\":\"%s\","
-        "\"mean_callback_ms\":%s,\"busy_ms_per_s\":%s,\"ms_per_frame\":%s,\"input_drops\":%llu}\n",
+        "\"mean_callback_ms\":%s,\"busy_ms_per_s\":%s,\"ms_per_frame\":%s,\"cpu_ms_per_s\":%s,"
+        "\"cpu_ms_per_frame\":%s,\"input_drops\":%llu}\n",
         num(rate, 1).c_str(), name.c_str(), num(mean(ns.mean_callback_ms), 2).c_str(),
         num(mean(ns.busy_ms_per_s), 1).c_str(), num(ms_per_frame, 2).c_str(),
+        num(cpu_ms_per_s, 1).c_str(), num(cpu_ms_per_frame, 2).c_str(),
         (unsigned long long)ns.input_drops);
   }
   const double e2e_mean = mean(e2e_ms);
@@ -448,6 +492,7 @@ int run_rate(const Args& a, double rate, int index) {
       "\"camera_hz\":%s,"
       "\"num_disparities\":%d,\"downscale\":%d,\"mode\":\"%s\",\"seconds\":%s,\"frames\":%llu,"
       "\"fps\":%s,\"camera_fps\":%s,\"composites_own_depth\":%llu,\"fps_own_depth\":%s,"
+      "\"depth_maps\":%llu,\"depth_cpu_ms_per_map\":%s,\"cpu_ms_per_frame\":%s,"
       "\"depth_input_drops\":%llu,\"depth_input_drops_in_window\":%llu,\"e2e_mean_ms\":%s,\"e2e_"
       "p50_ms\":%"
       "s,"
@@ -462,13 +507,14 @@ int run_rate(const Args& a, double rate, int index) {
       a.source.c_str(), num(rate, 1).c_str(), a.num_disparities, a.downscale, a.mode.c_str(),
       num(a.seconds, 1).c_str(), (unsigned long long)composites, num(fps, 2).c_str(),
       num(camera_fps, 2).c_str(), (unsigned long long)composites_own_depth,
-      num(fps_own_depth, 2).c_str(), (unsigned long long)depth_drops,
-      (unsigned long long)depth_drops_in_window, num(e2e_mean, 1).c_str(),
-      num(percentile(e2e_ms, 0.5), 1).c_str(), num(percentile(e2e_ms, 0.99), 1).c_str(),
-      num(period_ms, 1).c_str(), num(processing_ms_per_frame, 1).c_str(),
-      num(bus_ms_per_frame, 3).c_str(), num(bus_p50_ms_per_frame, 3).c_str(),
-      num(scheduling_ms, 1).c_str(), num(bus_ms_per_frame / e2e_mean, 5).c_str(),
-      num(bus_ms_per_frame / period_ms, 5).c_str(),
+      num(fps_own_depth, 2).c_str(), (unsigned long long)depth_maps,
+      num(depth_cpu_ms_per_map, 1).c_str(), num(cpu_ms_per_frame_sum, 1).c_str(),
+      (unsigned long long)depth_drops, (unsigned long long)depth_drops_in_window,
+      num(e2e_mean, 1).c_str(), num(percentile(e2e_ms, 0.5), 1).c_str(),
+      num(percentile(e2e_ms, 0.99), 1).c_str(), num(period_ms, 1).c_str(),
+      num(processing_ms_per_frame, 1).c_str(), num(bus_ms_per_frame, 3).c_str(),
+      num(bus_p50_ms_per_frame, 3).c_str(), num(scheduling_ms, 1).c_str(),
+      num(bus_ms_per_frame / e2e_mean, 5).c_str(), num(bus_ms_per_frame / period_ms, 5).c_str(),
       num(bus_p50_ms_per_frame / period_ms, 5).c_str(), probe_realtime ? "true" : "false",
       num(floor_us, 1).c_str(), num(bus_over_floor_ms_per_frame, 3).c_str(),
       num(bus_over_floor_ms_per_frame / period_ms, 5).c_str(),
