@@ -156,6 +156,7 @@ struct OcclusionRenderer::Impl {
   RendererOptions::DepthUpload depth_path = RendererOptions::DepthUpload::kFragmentTest;
   cv::Mat window_depth;    // this frame's depth map as window depth (kCpu), framebuffer region
   std::vector<ObjectView> object_views;  // per virtual object, this frame
+  std::vector<cv::Rect> rects;  // this frame: canvas rectangles the visible objects may cover
   cv::Mat depth_canvas;  // this frame's depth map moved onto the canvas (distortion)
   cv::Mat key_bgra;     // the virtual layer in the camera's geometry (B, G, R, mask)
   cv::Mat canvas_layer;  // distortion: the layer read back from the canvas
@@ -321,13 +322,14 @@ void to_window_depth(const cv::Mat& depth_m, const PinholeProjection& p, cv::Mat
 }
 
 // From the layer (B, G, R premultiplied by the mask, mask as alpha: 0 or 255 as drawn,
-// in between where the distortion warp interpolated an edge), read only inside `valid` (empty
-// outside it): the virtual layer is visible where alpha >= 128, in colour B G R * 255 / alpha.
+// in between where the distortion warp interpolated an edge), read only inside the `valid`
+// rectangles (empty outside them; they do not overlap): the virtual layer is visible where
+// alpha >= 128, in colour B G R * 255 / alpha.
 // composite = image (BGR, grey or BGRA; black when empty) with the visible layer over it;
 // key = the visible layer on black; mask = 255 where visible. Any may be null. Rows split over
 // OpenCV's threads.
-void compose(const cv::Mat& image, cv::Mat& layer, const cv::Rect& valid, cv::Mat* composite,
-             cv::Mat* key, cv::Mat* mask) {
+void compose(const cv::Mat& image, cv::Mat& layer, std::span<const cv::Rect> valid,
+             cv::Mat* composite, cv::Mat* key, cv::Mat* mask) {
   if (composite) composite->create(layer.size(), CV_8UC3);
   if (key) key->create(layer.size(), CV_8UC3);
   if (mask) mask->create(layer.size(), CV_8UC1);
@@ -335,23 +337,11 @@ void compose(const cv::Mat& image, cv::Mat& layer, const cv::Rect& valid, cv::Ma
   const int W = layer.cols;
   cv::parallel_for_(cv::Range(0, layer.rows), [&](const cv::Range& rows) {
     for (int v = rows.start; v < rows.end; ++v) {
-      const bool in_rows = v >= valid.y && v < valid.y + valid.height;
-      const int u0 = in_rows ? valid.x : 0, u1 = in_rows ? valid.x + valid.width : 0;
       uchar* k = layer.ptr<uchar>(v);
-      // Interpolated alphas (distortion): visible from 128, un-premultiplied in place.
-      for (int u = u0; u < u1; ++u) {
-        uchar* w = k + 4 * u;
-        const unsigned a = w[3];
-        if (a == 0 || a == 255) continue;
-        if (a < 128) {
-          w[0] = w[1] = w[2] = w[3] = 0;
-          continue;
-        }
-        for (int c = 0; c < 3; ++c) w[c] = uchar(std::min(255u, (w[c] * 255u + a / 2) / a));
-        w[3] = 255;
-      }
-      if (composite) {
-        uchar* c = composite->ptr<uchar>(v);
+      uchar* c = composite ? composite->ptr<uchar>(v) : nullptr;
+      uchar* o = key ? key->ptr<uchar>(v) : nullptr;
+      uchar* m = mask ? mask->ptr<uchar>(v) : nullptr;
+      if (c) {
         if (channels == 3) {
           std::memcpy(c, image.ptr<uchar>(v), size_t(W) * 3);
         } else if (channels == 4) {
@@ -363,21 +353,48 @@ void compose(const cv::Mat& image, cv::Mat& layer, const cv::Rect& valid, cv::Ma
         } else {
           std::memset(c, 0, size_t(W) * 3);
         }
-        for (int u = u0; u < u1; ++u)
-          if (k[4 * u + 3]) c[3 * u] = k[4 * u], c[3 * u + 1] = k[4 * u + 1], c[3 * u + 2] = k[4 * u + 2];
       }
-      if (key) {
-        uchar* o = key->ptr<uchar>(v);
-        std::memset(o, 0, size_t(W) * 3);
-        for (int u = u0; u < u1; ++u) o[3 * u] = k[4 * u], o[3 * u + 1] = k[4 * u + 1], o[3 * u + 2] = k[4 * u + 2];
-      }
-      if (mask) {
-        uchar* m = mask->ptr<uchar>(v);
-        std::memset(m, 0, size_t(W));
-        for (int u = u0; u < u1; ++u) m[u] = k[4 * u + 3];
+      if (o) std::memset(o, 0, size_t(W) * 3);
+      if (m) std::memset(m, 0, size_t(W));
+      for (const cv::Rect& r : valid) {
+        if (v < r.y || v >= r.y + r.height) continue;
+        for (int u = r.x; u < r.x + r.width; ++u) {
+          uchar* w = k + 4 * u;
+          unsigned a = w[3];
+          if (a == 0) continue;
+          if (a != 255) {  // interpolated (distortion): visible from 128, un-premultiplied
+            if (a < 128) continue;
+            for (int ch = 0; ch < 3; ++ch) w[ch] = uchar(std::min(255u, (w[ch] * 255u + a / 2) / a));
+            w[3] = 255;
+          }
+          if (c) c[3 * u] = w[0], c[3 * u + 1] = w[1], c[3 * u + 2] = w[2];
+          if (o) o[3 * u] = w[0], o[3 * u + 1] = w[1], o[3 * u + 2] = w[2];
+          if (m) m[u] = 255;
+        }
       }
     }
   });
+}
+
+// Replaces overlapping rectangles by their bounding box until none overlap; more than
+// kMaxRects become their one bounding box (few large reads beat many small ones).
+void merge_overlapping(std::vector<cv::Rect>* rects) {
+  constexpr std::size_t kMaxRects = 32;
+  for (bool merged = true; merged;) {
+    merged = false;
+    for (size_t i = 0; i < rects->size() && !merged; ++i)
+      for (size_t j = i + 1; j < rects->size() && !merged; ++j)
+        if (((*rects)[i] & (*rects)[j]).area() > 0) {
+          (*rects)[i] |= (*rects)[j];
+          rects->erase(rects->begin() + long(j));
+          merged = true;
+        }
+  }
+  if (rects->size() > kMaxRects) {
+    cv::Rect all;
+    for (const auto& r : *rects) all |= r;
+    *rects = {all};
+  }
 }
 
 glm::mat4 to_glm(const scene::Pose& T) {
@@ -630,6 +647,7 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
   // Objects of depth-map modes entirely behind the real surface; the region to draw.
   out->stats = FrameStats{};
   cv::Rect region;
+  I.rects.clear();
   bool present[5] = {false, false, false, false, false};
   for (size_t i = 0; i < frame.objects.size(); ++i) {
     const auto& o = frame.objects[i];
@@ -643,8 +661,14 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
     }
     present[int(m)] = true;
     region |= view.rect;
+    I.rects.push_back(view.rect);
   }
-  if (!I.options.crop_to_objects) region = whole;
+  if (I.options.crop_to_objects) {
+    merge_overlapping(&I.rects);
+  } else {
+    region = whole;
+    I.rects = {whole};
+  }
   std::vector<OcclusionMode> groups;
   for (int m = 0; m < 5; ++m)
     if (present[m]) groups.push_back(OcclusionMode(m));
@@ -669,17 +693,18 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
     out->stats.region_px = std::size_t(fb_rect.area());
   }
 
-  // --- uploads: the depth map's part under the framebuffer (metres, R32F) for the fragment
-  // test or the depth pass, or as window depth for the depth texture (kCpu); the camera image
-  // is never uploaded -------------------------------------------------------------------
+  // --- uploads: the depth map (metres, R32F) for the fragment test or the depth pass, under
+  // the objects' rectangles only (no object fragment lands elsewhere), or as window depth for
+  // the depth texture (kCpu), under the whole framebuffer; the camera image is never
+  // uploaded --------------------------------------------------------------------------
   const bool upload_depth = draw && need_depth && !groups.empty();
-  if (upload_depth) {
-    const cv::Mat d = (*depth_m)(fb_rect);
-    if (I.depth_path == DepthUpload::kCpu) {
-      to_window_depth(d, I.canvas, &I.window_depth);
-    } else {
-      target->depth_m_tex.upload(GL_RED, GL_FLOAT, d.data, int(d.step1()));
-    }
+  if (upload_depth && I.depth_path == DepthUpload::kCpu) {
+    to_window_depth((*depth_m)(fb_rect), I.canvas, &I.window_depth);
+  } else if (upload_depth) {
+    for (const cv::Rect& r : I.rects)
+      target->depth_m_tex.upload_rect(r.x - fb_rect.x, r.y - fb_rect.y, r.width, r.height, GL_RED,
+                                      GL_FLOAT, depth_m->ptr<float>(r.y) + r.x,
+                                      int(depth_m->step1()));
   }
   if (need_mesh) {
     if (!I.depth_mesh) I.depth_mesh = std::make_unique<gl::MeshBuffer>();
@@ -781,25 +806,27 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
   // then warped into the camera's geometry, bilinearly); composite, key and mask on the CPU,
   // the layer taken as empty outside what was read back -------------------------------------
   if (select.composite || select.key || select.mask) {
-    cv::Rect valid;  // of key_bgra
+    // The objects' rectangles of the framebuffer into their places in the layer.
+    auto read_rects = [&](cv::Mat& layer) {
+      if (!draw) return;
+      for (const cv::Rect& r : I.rects)
+        target->fbo.read_rect(0, r.x - fb_rect.x, r.y - fb_rect.y, r.width, r.height, GL_RGBA,
+                              GL_UNSIGNED_BYTE, layer.ptr(r.y, r.x), int(layer.step1() / 4));
+    };
+    std::span<const cv::Rect> valid;  // of key_bgra
+    const cv::Rect image_rect(0, 0, W, H);
     if (I.warp) {
       I.canvas_layer.create(CH, CW, CV_8UC4);
       I.canvas_layer.setTo(cv::Scalar::all(0));
-      if (draw) {
-        cv::Mat dst = I.canvas_layer(fb_rect);
-        target->fbo.read(0, GL_RGBA, GL_UNSIGNED_BYTE, dst.data, int(dst.step1() / 4));
-      }
+      read_rects(I.canvas_layer);
       cv::remap(I.canvas_layer, I.key_bgra, I.warp->canvas_from_image_fixed,
                 I.warp->canvas_from_image_frac, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
                 cv::Scalar::all(0));
-      valid = cv::Rect(0, 0, W, H);
+      valid = std::span<const cv::Rect>(&image_rect, 1);
     } else {
       I.key_bgra.create(H, W, CV_8UC4);
-      if (draw) {
-        cv::Mat dst = I.key_bgra(fb_rect);
-        target->fbo.read(0, GL_RGBA, GL_UNSIGNED_BYTE, dst.data, int(dst.step1() / 4));
-        valid = fb_rect;
-      }
+      read_rects(I.key_bgra);
+      if (draw) valid = I.rects;
     }
     compose(frame.image, I.key_bgra, valid, select.composite ? &out->composite : nullptr,
             select.key ? &out->key : nullptr, select.mask ? &out->mask : nullptr);

@@ -65,11 +65,16 @@ void Framebuffer::set_draw_buffers(unsigned mask) {
 
 void Framebuffer::read(int index, GLenum format, GLenum type, void* pixels,
                        int row_length_px) const {
+  read_rect(index, 0, 0, width_, height_, format, type, pixels, row_length_px);
+}
+
+void Framebuffer::read_rect(int index, int x, int y, int w, int h, GLenum format, GLenum type,
+                            void* pixels, int row_length_px) const {
   glBindFramebuffer(GL_READ_FRAMEBUFFER, id_);
   glNamedFramebufferReadBuffer(id_, GL_COLOR_ATTACHMENT0 + GLenum(index));
   glPixelStorei(GL_PACK_ALIGNMENT, 1);
   glPixelStorei(GL_PACK_ROW_LENGTH, row_length_px);
-  glReadPixels(0, 0, width_, height_, format, type, pixels);
+  glReadPixels(x, y, w, h, format, type, pixels);
   glPixelStorei(GL_PACK_ROW_LENGTH, 0);
 }
 

@@ -34,6 +34,9 @@ class Framebuffer {
   /// draws them) into memory whose rows are `row_length_px` pixels apart (0: tightly packed),
   /// so that it can land in a sub-rectangle of a larger image.
   void read(int index, GLenum format, GLenum type, void* pixels, int row_length_px = 0) const;
+  /// The same for the w x h pixels at (x, y) only.
+  void read_rect(int index, int x, int y, int w, int h, GLenum format, GLenum type, void* pixels,
+                 int row_length_px = 0) const;
   int width_px() const { return width_; }
   int height_px() const { return height_; }
   GLuint id() const { return id_; }

@@ -34,4 +34,12 @@ void Texture2D::upload(GLenum format, GLenum type, const void* pixels, int row_l
   glPixelStorei(GL_UNPACK_ROW_LENGTH, 0);
 }
 
+void Texture2D::upload_rect(int x, int y, int w, int h, GLenum format, GLenum type,
+                            const void* pixels, int row_length_px) {
+  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
+  glPixelStorei(GL_UNPACK_ROW_LENGTH, row_length_px);
+  glTextureSubImage2D(id_, 0, x, y, w, h, format, type, pixels);
+  glPixelStorei(GL_UNPACK_ROW_LENGTH, 0);
+}
+
 }  // namespace argraph::render::gl

@@ -20,6 +20,10 @@ class Texture2D {
   /// Replaces the whole image; first row = texture row 0. Rows are `row_length_px` pixels
   /// apart in `pixels` (0: tightly packed), so a sub-rectangle of a larger image can be given.
   void upload(GLenum format, GLenum type, const void* pixels, int row_length_px = 0);
+  /// Replaces the w x h pixels at (x, y) (texture row y first); rows `row_length_px` pixels
+  /// apart in `pixels` (0: w).
+  void upload_rect(int x, int y, int w, int h, GLenum format, GLenum type, const void* pixels,
+                   int row_length_px = 0);
   void bind(GLuint unit) const { glBindTextureUnit(unit, id_); }
   GLuint id() const { return id_; }
   int width_px() const { return width_; }
