@@ -519,7 +519,8 @@ RenderResult<ModelId> OcclusionRenderer::add_model(const Model& model) {
     }
     GpuPart gp;
     const bool textured = !part.texture_bgr.empty() && !part.uvs.empty();
-    std::vector<std::uint32_t> indices = part.indices;
+    std::vector<std::uint32_t> indices(part.indices.size());
+    meshopt_optimizeVertexCache(indices.data(), part.indices.data(), indices.size(), nv);
     gp.lods.push_back({0, indices.size(), 0.0});
     glm::vec3 lo(1e30f), hi(-1e30f);
     for (size_t v = 0; v < nv; ++v) {
@@ -542,6 +543,7 @@ RenderResult<ModelId> OcclusionRenderer::add_model(const Model& model) {
                                           0.05f, 0, &error);
         if (n == 0 || n > previous * 9 / 10) break;
         gp.lods.push_back({indices.size(), n, double(error) * scale});
+        meshopt_optimizeVertexCache(level.data(), level.data(), n, nv);
         indices.insert(indices.end(), level.begin(), level.begin() + long(n));
         previous = n;
       }
