@@ -56,8 +56,9 @@ void main() {
 // pixels pay for it, not a full-screen pass.
 // The source has no #version line: object_fragment_source() puts it first, then the
 // variant's defines. Variants instead of uniform branches because llvmpipe runs both sides
-// of a uniform `? :` (the texture was sampled for untextured parts too): bench zbuffer
-// 640x480, 10 objects, the shader's share fell from ~0.33 to ~0.2 ms.
+// of a uniform `? :` (the texture was sampled for untextured parts too): the bench's zbuffer
+// 640x480 / 10 objects frame redone in raw GL, 1.60 -> 1.47 ms (a constant-colour shader,
+// the floor of shading cost, 1.27 ms).
 //   TEXTURED    albedo from u_texture at v_uv (else u_color_bgra)
 //   DEPTH_TEST  the depth map test above
 inline constexpr const char* kObjectFragmentBody = R"(
