@@ -18,7 +18,8 @@
 // Frames: 16 consecutive frames of opencv-doc's vtest.avi (a real street camera video),
 // resized to 640 x 480 RGB8 ("frames_from":"vtest.avi"); without opencv-doc, synthetic
 // gradient frames with sensor noise ("frames_from":"synthetic", said in every row).
-// Usage: bench_bag [--dir DIR] [--frames N] [--quick] [--only record,bus,jitter,lockstep]
+// Usage: bench_bag [--dir DIR] [--frames N] [--jitter-messages N] [--quick]
+//                  [--only record,bus,jitter,lockstep]
 //        [--writer-threads N] [--writeback-mib N] [--spin-us 200,1000]
 //        (--writeback-mib: the disk rows' WriterOptions::writeback_bytes, 0 = the kernel's)   (DIR
 //        default: /tmp)
@@ -355,8 +356,11 @@ void timer_floor(int n, int rt_priority) {
 }
 
 // rt_priority: the player's (PlayerOptions::realtime_priority); sub_rt: the subscriber
-// thread's too.
-void replay_jitter(const std::string& dir, int n, int rt_priority, int spin_us, bool sub_rt) {
+// thread's too. sub_poll: the subscriber busy-polls take() instead of sleeping in wait(), so
+// that its own wake-up (a futex wake of an idle vCPU here) is not in the figure: what is left
+// is the player's timing plus the bus.
+void replay_jitter(const std::string& dir, int n, int rt_priority, int spin_us, bool sub_rt,
+                   bool sub_poll = false) {
   const std::string path = dir + "/bench_bag_30hz.mcap";
   write_clock_file(path, "/cam", n, 33'333'333);
   const bus::Graph g{"benchbagj_" + std::to_string(::getpid())};
@@ -376,6 +380,17 @@ void replay_jitter(const std::string& dir, int n, int rt_priority, int spin_us, 
       sched_param sp{};
       sp.sched_priority = rt_priority;
       pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+    }
+    if (sub_poll) {
+      std::int64_t give_up = steady_now_ns() + 5'000'000'000;  // first message: start-up
+      while (int(at.size()) < n && steady_now_ns() < give_up) {
+        auto s = sub->take();
+        if (s && *s) {
+          at.push_back(steady_now_ns());
+          give_up = at.back() + 2'000'000'000;
+        }
+      }
+      return;
     }
     while (int(at.size()) < n) {
       auto w = sub->wait(std::chrono::seconds(2));
@@ -398,11 +413,13 @@ void replay_jitter(const std::string& dir, int n, int rt_priority, int spin_us, 
   }
   std::printf(
       "{\"bench\":\"bag_replay_jitter\",\"rate_hz\":30,\"realtime_priority\":%d,"
-      "\"realtime\":%s,\"subscriber_realtime\":%s,\"spin_before_us\":%d,\"messages\":%zu,\"p50_"
+      "\"realtime\":%s,\"subscriber_realtime\":%s,\"subscriber\":\"%s\",\"spin_before_us\":%d,"
+      "\"messages\":%zu,\"p50_"
       "us\":%.1f,\"p99_us\":%.1f,\"max_us\":%.1f,"
       "\"publish_lateness_p50_us\":%.1f,\"publish_lateness_p99_us\":%.1f,\"player_cpu_pct\":%.1f}"
       "\n",
-      rt_priority, rep && rep->realtime ? "true" : "false", sub_rt ? "true" : "false", spin_us,
+      rt_priority, rep && rep->realtime ? "true" : "false", sub_rt ? "true" : "false",
+      sub_poll ? "poll" : "wait", spin_us,
       at.size(), pct(err_us, 0.5), pct(err_us, 0.99),
       err_us.empty() ? 0.0 : *std::max_element(err_us.begin(), err_us.end()),
       rep ? rep->lateness_p50_us : -1.0, rep ? rep->lateness_p99_us : -1.0,
@@ -512,6 +529,9 @@ void lockstep(const std::string& dir, int n) {
 int main(int argc, char** argv) {
   std::string dir = "/tmp";
   int frames = 300;
+  // 30 s at 30 Hz: a p99 over 900 inter-arrivals is the 1 % tail, not one hiccup (with 150,
+  // a single late wake-up gives the two largest errors, late then early).
+  int jitter_messages = 900;
   bool quick = false;
   std::string only = "record,bus,jitter,lockstep";
   std::vector<int> spins = {200, 1000};  // jitter rows: spin_before, us (the last also SCHED_FIFO)
@@ -521,6 +541,8 @@ int main(int argc, char** argv) {
       dir = argv[++i];
     else if (a == "--frames" && i + 1 < argc)
       frames = std::atoi(argv[++i]);
+    else if (a == "--jitter-messages" && i + 1 < argc)
+      jitter_messages = std::max(10, std::atoi(argv[++i]));
     else if (a == "--quick")
       quick = true;
     else if (a == "--only" && i + 1 < argc)
@@ -641,12 +663,14 @@ int main(int argc, char** argv) {
   if (want("jitter")) {
     // The timer floor; the player's defaults (SCHED_FIFO where permitted) for each spin
     // (200 us is the default); normal scheduling; both player and subscriber SCHED_FIFO.
-    const int n = quick ? 60 : 150, rt = bag::PlayerOptions{}.realtime_priority;
+    const int n = quick ? 60 : jitter_messages, rt = bag::PlayerOptions{}.realtime_priority;
     timer_floor(n, 0);
     timer_floor(n, rt);
     for (int spin : spins) replay_jitter(dir, n, rt, spin, false);
     replay_jitter(dir, n, 0, spins.front(), false);
     replay_jitter(dir, n, rt, spins.front(), true);
+    // The player's timing seen by a subscriber that does not sleep (no wake-up in it).
+    replay_jitter(dir, n, rt, spins.front(), false, true);
   }
   if (want("lockstep")) lockstep(dir, quick ? 100 : 300);
   return 0;

@@ -214,18 +214,42 @@ struct Player::Impl {
   // Per topic, the last sequence each node acked, once older acks are dropped (diagnostics).
   std::map<std::string, std::map<std::string, std::uint64_t>> last_acked;
 
+  // What went wrong on the ack topic itself (for the timeout message): acks the bus lost
+  // (sequence gaps on a reliable subscription), failed takes, acks that failed verification.
+  std::uint64_t last_ack_seq = 0, acks_lost = 0, acks_malformed = 0;
+  std::string ack_take_error;
+
   void take_acks() {
     if (!acks) return;
     for (;;) {
       auto s = acks->take();
-      if (!s || !*s) return;
+      if (!s) {
+        ack_take_error = s.error().message;
+        return;
+      }
+      if (!*s) return;
+      const std::uint64_t seq = (*s)->sequence();
+      if (last_ack_seq != 0 && seq > last_ack_seq + 1) acks_lost += seq - last_ack_seq - 1;
+      last_ack_seq = seq;
       const auto d = (*s)->data();
       flatbuffers::Verifier v(reinterpret_cast<const std::uint8_t*>(d.data()), d.size());
-      if (!v.VerifyBuffer<argraph::LockstepAck>(nullptr)) continue;
-      const auto* ack = flatbuffers::GetRoot<argraph::LockstepAck>(d.data());
-      if (!ack->topic() || !ack->node()) continue;
+      const argraph::LockstepAck* ack = nullptr;
+      if (v.VerifyBuffer<argraph::LockstepAck>(nullptr))
+        ack = flatbuffers::GetRoot<argraph::LockstepAck>(d.data());
+      if (!ack || !ack->topic() || !ack->node()) {
+        ++acks_malformed;
+        continue;
+      }
       acked[ack->topic()->str()][ack->sequence()].insert(ack->node()->str());
     }
+  }
+
+  std::string ack_trouble() const {
+    std::string t;
+    if (acks_lost) t += "; " + std::to_string(acks_lost) + " acks lost on " + std::string(kLockstepTopic);
+    if (acks_malformed) t += "; " + std::to_string(acks_malformed) + " malformed acks skipped";
+    if (!ack_take_error.empty()) t += "; taking acks failed: " + ack_take_error;
+    return t;
   }
 
   BagResult<void> wait_quiescent(std::vector<double>* waits) {
@@ -283,7 +307,8 @@ struct Player::Impl {
         return fail(Error::kTimeout, "lockstep: the graph was not quiescent " +
                                          std::to_string(opt.lockstep_timeout.count()) +
                                          " ms after the last message; still waiting on " + pending +
-                                         " (do those nodes run with ARGRAPH_LOCKSTEP=1?)");
+                                         " (do those nodes run with ARGRAPH_LOCKSTEP=1?)" +
+                                         ack_trouble());
       }
       if (acks) (void)acks->wait(std::chrono::microseconds(500));
     }

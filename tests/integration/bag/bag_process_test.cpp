@@ -388,6 +388,52 @@ TEST(Player, LockstepTimeoutNamesTheTopicsStillWaiting) {
       << rep.error().message;
 }
 
+// What arrives on the ack topic that the player cannot use is named in the timeout, so that a
+// hang says whether an ack went missing or came malformed.
+TEST(Player, LockstepTimeoutCountsMalformedAcks) {
+  TempDir dir;
+  const auto g = test_graph("lstm");
+  const auto file = dir.file("l.mcap");
+  write_clock_file(file, "/in", 3, 1'000'000);
+  bus::TopicOptions to;
+  to.slot_bytes = 4096;
+  to.slots = 64;
+  auto owner = bus::Publisher::create(g, "/in", bus::type_id<argraph::Clock>(), to);
+  ASSERT_TRUE(owner) << owner.error().message;
+  auto sub = bus::Subscriber::create(g, "/in", bus::TypeId{});
+  ASSERT_TRUE(sub);
+  bag::PlayerOptions po;
+  po.path = file;
+  po.graph = g;
+  po.lockstep = true;
+  po.lockstep_timeout = 1500ms;  // the rogue below publishes 100 ms into run()
+  auto player = bag::Player::create(po);
+  ASSERT_TRUE(player) << player.error().message;
+  // While the player waits for acks: two messages on /argraph/lockstep that are no
+  // LockstepAck (the player subscribes to it when run() starts).
+  std::atomic<bool> published{false};
+  std::thread rogue_thread([&] {
+    std::this_thread::sleep_for(100ms);
+    bus::TopicOptions lo;
+    lo.slot_bytes = 4096;
+    lo.slots = 256;
+    auto rogue = bus::Publisher::create(g, "/argraph/lockstep", bus::TypeId{}, lo);
+    if (!rogue) return;
+    const std::byte junk[7] = {std::byte{1}, std::byte{2}, std::byte{3}, std::byte{4},
+                               std::byte{5}, std::byte{6}, std::byte{7}};
+    published = rogue->publish_copy(junk, 0) && rogue->publish_copy(junk, 0);
+    std::this_thread::sleep_for(200ms);  // the player reads them before the rogue closes
+  });
+  auto rep = player->run();
+  rogue_thread.join();
+  ASSERT_TRUE(published);
+  ASSERT_FALSE(rep);
+  EXPECT_EQ(rep.error().code, bag::Error::kTimeout);
+  EXPECT_NE(rep.error().message.find("2 malformed acks skipped"), std::string::npos)
+      << rep.error().message;
+  EXPECT_EQ(rep.error().message.find("acks lost"), std::string::npos) << rep.error().message;
+}
+
 // Player -> /in -> relay1 -> /a -> relay2 (slow) -> /b -> relay3 -> /c -> recorder (acks).
 TEST(Lockstep, ThreeProcessGraphGivesIdenticalOutputsOnEveryReplay) {
   if (::access(bin("relay").c_str(), X_OK) != 0) GTEST_SKIP() << "nodes/relay not built";
