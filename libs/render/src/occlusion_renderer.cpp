@@ -141,9 +141,9 @@ struct OcclusionRenderer::Impl {
   // where a virtual object is visible, cleared to 0); composite, key and mask are made on the
   // CPU from it and the camera image. (One attachment: llvmpipe pays per fragment output.)
   // A frame draws into a framebuffer that covers only the canvas region its visible objects
-  // can reach (whole 64 px tiles); the depth map is uploaded and the layer read back for that
-  // region only. Framebuffers are kept per size, the least recently used dropped beyond
-  // kMaxTargets.
+  // can reach (whole 64 px tiles); the depth map is uploaded and the layer read back under
+  // the objects' rectangles only (`rects`). Framebuffers are kept per size, the least
+  // recently used dropped beyond kMaxTargets.
   struct Target {
     int width_px = 0, height_px = 0;
     gl::Texture2D depth_m_tex, depth_tex, key_tex;

@@ -106,10 +106,11 @@ struct RendererOptions {
   // still drawn depth-only where it can hide objects of other modes. Off: every object is
   // drawn (for comparison; the outputs are the same).
   bool cull_objects = true;
-  // Draw, upload the depth map for and read back only the part of the canvas the visible
-  // objects may cover (conservative bounds, whole 64 px tiles); the rest of the outputs is
-  // the image. No visible object: no GL work at all. Off: the whole canvas every frame (for
-  // comparison; the outputs are the same).
+  // Draw only the part of the canvas the visible objects may cover (the union of their
+  // conservative bounds, in whole 64 px tiles), and upload the depth map and read back the
+  // layer only under each object's bounds; the rest of the outputs is the image. No visible
+  // object: no GL work at all. Off: the whole canvas every frame (for comparison; the
+  // outputs are the same up to rasterisation rounding, see test_culling.cpp).
   bool crop_to_objects = true;
   // EGL platform choice (GPU device when present, else Mesa surfaceless).
   EglOptions egl;
@@ -167,7 +168,8 @@ struct FrameStats {
   std::size_t triangles_full = 0;   // the same at full detail (without level of detail)
   int passes = 0;                   // occlusion-mode groups drawn
   std::size_t objects_culled = 0;   // virtual objects not drawn (RendererOptions::cull_objects)
-  std::size_t region_px = 0;        // pixels of the framebuffer drawn and read back (0: none)
+  std::size_t region_px = 0;        // pixels of the framebuffer drawn (0: none drawn); only
+                                    // the objects' rectangles of it are read back
 };
 
 /// Outputs; Mats are reallocated only when the size changes (reuse one across frames).
