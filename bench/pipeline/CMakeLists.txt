@@ -7,3 +7,12 @@ if(TARGET argraph::node AND TARGET argraph)
   add_dependencies(bench_pipeline argraph camera_grabber stereo_depth scenario placement_solver
     occlusion_renderer)
 endif()
+
+# bench_pipeline_alloc: CPU and page faults per frame of stereo_depth's per-pair work with
+# glibc's default allocator settings vs the node's (nodes/stereo_depth/malloc_tuning.h).
+if(TARGET argraph::stereo)
+  find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs)
+  argraph_executable(bench_pipeline_alloc SOURCES bench_pipeline_alloc.cpp
+    LIBS argraph::stereo argraph::scene opencv_imgproc opencv_imgcodecs)
+  target_include_directories(bench_pipeline_alloc PRIVATE ${CMAKE_SOURCE_DIR}/nodes/stereo_depth)
+endif()

@@ -1,6 +1,5 @@
 #include "bus_mode.h"
-
-#include <malloc.h>
+#include "malloc_tuning.h"
 
 #include <cstdlib>
 #include <deque>
@@ -362,12 +361,7 @@ class StereoDepthNode {
 }  // namespace
 
 int run_bus(int argc, char** argv) {
-  // A frame allocates and frees many image-sized buffers (OpenCV's SGBM and smoother, the
-  // disparity and depth maps). glibc's defaults hand freed heap tops back to the OS and
-  // serve large blocks with mmap, so every frame faulted the same memory in again (~10 % of
-  // the node's CPU in page faults at 640x480). Keep it: the working set is a few tens of MB.
-  mallopt(M_MMAP_THRESHOLD, 32 << 20);
-  mallopt(M_TRIM_THRESHOLD, 256 << 20);
+  const bool malloc_tuned = keep_freed_memory();  // malloc_tuning.h: no page faults per frame
   node::Params p;
   p.declare_string("calibration", "",
                    "stereo calibration file; empty: use /camera/{left,right}/calibration")
@@ -387,6 +381,8 @@ int run_bus(int argc, char** argv) {
                                   "Z.pfm] [--mesh-out M.ply] [--json] (--left L --help: all "
                                   "offline flags)");
   if (!started.node) return started.exit_code;
+  if (!malloc_tuned)
+    started.node->log().warn("mallopt refused the thresholds: large buffers fault in per frame");
   StereoDepthNode node(*started.node);
   if (!node.start()) return 1;
   return started.node->spin() ? 0 : 1;
