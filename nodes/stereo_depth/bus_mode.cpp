@@ -211,8 +211,10 @@ class StereoDepthNode {
     // more images wait in the bus, this one is not the newest, so match after taking them
     // (latency stays one processing time instead of a queue). In lockstep replay the player
     // waits for this callback's ack before it publishes more, so no image is ever waiting
-    // and every pair is matched, in order.
-    if (!n_.lockstep() && (side_[0].images.has_pending() || side_[1].images.has_pending())) return;
+    // and every pair is matched, in order. A full queue is matched anyway, so that images
+    // arriving faster than they are taken cannot hold the matching off for ever.
+    const bool more_waiting = side_[0].images.has_pending() || side_[1].images.has_pending();
+    if (!n_.lockstep() && more_waiting && side.pending.size() < kMaxPending) return;
     process_newest_pair();
   }
 
