@@ -77,6 +77,30 @@ TEST(StereoPipeline, OutputsLandInTheCallersBuffersWhenTheyFit) {
   EXPECT_EQ(f->depth_m.size(), cv::Size(320, 240));
 }
 
+TEST(StereoPipeline, RectifiedLeftImageIsRemappedStraightIntoTheCallersBuffer) {
+  const auto p = testing::layered_pair({320, 240}, cv::Rect(120, 70, 100, 90), 6, 18);
+  scene::CameraModel l = scene::CameraModel::pinhole(320, 240, 500, 500, 160, 120);
+  scene::CameraModel r = l;
+  l.P = {500, 0, 160, 0, 0, 500, 120, 0, 0, 0, 1, 0};
+  r.P = {500, 0, 160, -500 * 0.1, 0, 500, 120, 0, 0, 0, 1, 0};
+  PipelineOptions o;
+  o.matcher.num_disparities = 32;
+  auto reference = StereoPipeline::create(l, r, o);
+  auto pl = StereoPipeline::create(l, r, o);
+  ASSERT_TRUE(reference && pl) << (reference ? pl.error().message : reference.error().message);
+  auto want = reference->process(p.left, p.right);
+  ASSERT_TRUE(want) << want.error().message;
+
+  std::vector<std::uint8_t> rect_mem(320 * 240 * 3, 0);
+  const PipelineOutputs into{cv::Mat(240, 320, CV_8UC3, rect_mem.data()), cv::Mat()};
+  auto f = pl->process(p.left, p.right, into);
+  ASSERT_TRUE(f) << f.error().message;
+  EXPECT_EQ(f->left_rect.data, rect_mem.data());
+  EXPECT_EQ(cv::norm(into.left_rect, want->left_rect, cv::NORM_INF), 0.0);
+  EXPECT_NE(f->depth_m.data, nullptr);  // no buffer given: allocated as usual
+  EXPECT_EQ(f->depth_m.size(), cv::Size(320, 240));
+}
+
 TEST(StereoPipeline, PairOfAnotherSizeThanTheCalibrationIsAnError) {
   const auto p = testing::layered_pair({320, 240}, cv::Rect(120, 70, 100, 90), 6, 18);
   PipelineOptions o;
