@@ -148,6 +148,16 @@ struct Publisher::Impl {
       std::uint32_t zero = 0;
       if (!s.owner.compare_exchange_strong(zero, att->index + 1, std::memory_order_seq_cst))
         continue;
+      // The scan may be stale: between it and the claim another publisher can have claimed
+      // this slot, committed a new message into it and released it (owner is 0 again, so the
+      // CAS succeeds). While we own the slot no one else writes its seq: judge that one again,
+      // before hiding it. (A message committed after the snapshots above has a seq above
+      // `head` and at least `min_read`, so the same tests protect it.)
+      const std::uint64_t now_seq = s.seq.load(std::memory_order_seq_cst);
+      if (now_seq != 0 && ((depth > 0 && now_seq + depth > head) || now_seq >= min_read)) {
+        s.owner.store(0, std::memory_order_release);
+        continue;
+      }
       std::uint64_t old = s.seq.exchange(0, std::memory_order_seq_cst);
       if (s.lease_mask.load(std::memory_order_seq_cst) != 0) {
         // A reader leased it between our scan and the claim: give it back untouched.

@@ -9,6 +9,7 @@
 #include <cstring>
 #include <optional>
 #include <thread>
+#include <vector>
 
 #include "argraph/bus/bus.h"
 
@@ -853,6 +854,74 @@ TEST(BusStress, ConcurrentPublishersAndSubscribersNeverSeeTornMessages) {
   r2.join();
   EXPECT_EQ(bad.load(), 0);
   EXPECT_GT(good.load(), 0);
+}
+
+// Several publishers racing for slots must never reuse one that holds a message a reliable
+// subscriber has not read. (A claim judged on a stale scan once did: another publisher had
+// committed into the slot and released it between the scan and the owner CAS, and that
+// message was overwritten: a lockstep ack lost now and then.)
+TEST(BusStress, ReliableSubscriberGetsEveryMessageOfSeveralRacingPublishers) {
+  for (std::uint32_t slots : {256u, 16u}) {
+    SCOPED_TRACE("slots " + std::to_string(slots));
+    Graph g = unique_graph();
+    TopicOptions o;
+    o.slot_bytes = 256;
+    o.slots = slots;
+    SubscriberOptions so;
+    so.reliability = Reliability::kReliable;
+    auto sub = Subscriber::create(g, "/acks", raw(), so);
+    ASSERT_TRUE(sub) << sub.error().message;
+    constexpr int kPublishers = 4, kEach = 20000;
+    std::vector<Publisher> pubs;
+    for (int i = 0; i < kPublishers; ++i) {
+      auto p = Publisher::create(g, "/acks", raw(), o);
+      ASSERT_TRUE(p) << p.error().message;
+      pubs.push_back(std::move(*p));
+    }
+    std::atomic<int> failed{0};
+    std::vector<std::thread> writers;
+    for (int i = 0; i < kPublishers; ++i) {
+      writers.emplace_back([&, i] {
+        for (std::uint32_t k = 0; k < kEach; ++k) {
+          const std::uint64_t v = (std::uint64_t(i) << 32) | k;
+          if (!pubs[i].publish_copy(std::as_bytes(std::span(&v, 1)), 0)) ++failed;
+        }
+      });
+    }
+    std::vector<std::uint32_t> next(kPublishers, 0);
+    std::uint64_t last_seq = 0, gaps = 0, out_of_order = 0, got = 0;
+    int idle = 0;
+    while (got < std::uint64_t(kPublishers) * kEach && idle < 20) {
+      auto w = sub->wait(100ms);
+      ASSERT_TRUE(w);
+      if (!*w) {
+        ++idle;
+        continue;
+      }
+      idle = 0;
+      while (auto s = sub->take()) {
+        ASSERT_TRUE(s);
+        if (!*s) break;
+        const std::uint64_t seq = (*s)->sequence();
+        if (last_seq != 0 && seq != last_seq + 1) gaps += seq - last_seq - 1;
+        last_seq = seq;
+        std::uint64_t v = 0;
+        ASSERT_EQ((*s)->data().size(), sizeof v);
+        std::memcpy(&v, (*s)->data().data(), sizeof v);
+        const auto i = std::size_t(v >> 32);
+        ASSERT_LT(i, next.size());
+        if (std::uint32_t(v) != next[i]) ++out_of_order;
+        next[i] = std::uint32_t(v) + 1;
+        ++got;
+      }
+    }
+    for (auto& t : writers) t.join();
+    EXPECT_EQ(failed.load(), 0);
+    EXPECT_EQ(got, std::uint64_t(kPublishers) * kEach);
+    EXPECT_EQ(gaps, 0u);
+    EXPECT_EQ(out_of_order, 0u);
+    EXPECT_EQ(sub->drops(), 0u);
+  }
 }
 
 TEST(BusQos, DestroyedReliableSubscriberWithHeldSampleStopsBlockingPublisher) {
