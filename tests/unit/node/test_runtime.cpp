@@ -116,6 +116,44 @@ TEST(NodeRuntime, RemappedAndNamespacedTopicsMeetOnTheBus) {
   EXPECT_TRUE(spin_until(*consumer, [&] { return got == 1; }));
 }
 
+// has_pending() sees the message queued behind the one a callback handles; count_dropped()
+// adds what a callback skips to drops().
+TEST(NodeRuntime, CallbackSeesQueuedMessagesAndCountsWhatItSkips) {
+  auto node = make(options(unique_graph()));
+  ASSERT_TRUE(node);
+  auto pub = node->advertise<argraph::Clock>("/frames");
+  ASSERT_TRUE(pub);
+  Subscription handle;
+  std::vector<std::uint64_t> handled;
+  std::vector<bool> pending_then;
+  auto sub = node->subscribe<argraph::Clock>(
+      "/frames", [&](const argraph::Clock& c, const bus::Sample&) {
+        const bool newer = handle.has_pending();
+        pending_then.push_back(newer);
+        if (newer) {
+          handle.count_dropped();  // stale: a newer frame waits
+          return;
+        }
+        handled.push_back(c.stamp_ns());
+      });
+  ASSERT_TRUE(sub);
+  handle = *sub;
+  EXPECT_FALSE(handle.has_pending());
+  for (std::uint64_t t = 1; t <= 3; ++t)
+    ASSERT_TRUE(pub->build_and_publish(std::int64_t(t), [t](auto& fbb) { return argraph::CreateClock(fbb, t); }));
+  EXPECT_TRUE(handle.has_pending());
+  EXPECT_TRUE(spin_until(*node, [&] { return pending_then.size() == 3; }));
+  EXPECT_EQ(pending_then, (std::vector<bool>{true, true, false}));
+  EXPECT_EQ(handled, (std::vector<std::uint64_t>{3}));
+  EXPECT_EQ(handle.messages(), 3u);
+  EXPECT_EQ(handle.drops(), 2u);
+  EXPECT_FALSE(handle.has_pending());
+  Subscription empty;
+  EXPECT_FALSE(empty.has_pending());
+  empty.count_dropped(5);  // no-op
+  EXPECT_EQ(empty.drops(), 0u);
+}
+
 TEST(NodeRuntime, MessageLargerThanTheSlotFailsWithTooLarge) {
   auto node = make(options(unique_graph()));
   bus::TopicOptions small;
