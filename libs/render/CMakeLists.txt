@@ -15,6 +15,8 @@ argraph_library(render
     src/model.cpp
     src/model_loader.cpp
     src/distortion_warp.cpp
+    src/mesh_distance.cpp
+    src/level_of_detail.cpp
     src/occlusion_renderer.cpp
   PUBLIC_LIBS argraph::core argraph::scene opencv_core
   PRIVATE_LIBS PkgConfig::EPOXY glm::glm assimp::assimp meshoptimizer::meshoptimizer opencv_imgproc opencv_imgcodecs opencv_calib3d)

@@ -56,12 +56,17 @@ Model make_box(double size_x_m, double size_y_m, double size_z_m,
 Model make_sphere(double radius_m, int stacks, int slices, std::array<float, 4> color_rgba) {
   ModelPart part;
   part.color_rgba = color_rgba;
+  // The seam's two copies (j = 0 and j = slices) and each pole's copies get bit-identical
+  // positions (sin(2 pi) and sin(pi) are not 0 in floating point), so that the mesh is closed
+  // by position and the simplifier keeps its levels of detail closed (no cracks).
   for (int i = 0; i <= stacks; ++i) {
     const double theta = M_PI * i / stacks;
+    const double sin_theta = (i == 0 || i == stacks) ? 0.0 : std::sin(theta);
+    const double cos_theta = i == 0 ? 1.0 : i == stacks ? -1.0 : std::cos(theta);
     for (int j = 0; j <= slices; ++j) {
-      const double phi = 2 * M_PI * j / slices;
-      const float n[3] = {float(std::sin(theta) * std::cos(phi)), float(std::cos(theta)),
-                          float(std::sin(theta) * std::sin(phi))};
+      const double phi = j == slices ? 0.0 : 2 * M_PI * j / slices;
+      const float n[3] = {float(sin_theta * std::cos(phi)), float(cos_theta),
+                          float(sin_theta * std::sin(phi))};
       part.normals.insert(part.normals.end(), n, n + 3);
       for (float c : n) part.positions_m.push_back(float(radius_m) * c);
       part.uvs.push_back(float(j) / float(slices));

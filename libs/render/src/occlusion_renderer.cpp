@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <vector>
 
@@ -14,7 +15,7 @@
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include <meshoptimizer.h>
+#include <argraph/render/level_of_detail.h>
 
 #include "gl/framebuffer.h"
 #include "gl/mesh_buffer.h"
@@ -247,13 +248,22 @@ struct OcclusionRenderer::Impl {
 
   FrameStats* stats = nullptr;  // of the frame being drawn
 
-  // The coarsest level whose error projects below lod_max_error_px at the part's nearest point.
+  // The coarsest level whose error projects below lod_max_error_px. A level's error_m
+  // bounds how far any point of its surface is from the full surface and back (metres), so
+  // it bounds how far silhouettes and depths move. A displacement e at camera point
+  // (x, y, z) moves the image point by at most f e sqrt(1 + (x/z)^2 + (y/z)^2) / z px (the
+  // largest singular value of the projection's Jacobian, times max(fx, fy)); the segment
+  // between the two points lies in the part's bounding sphere, so z >= its nearest depth and
+  // |x/z|, |y/z| are at most those of the sphere's box at that depth.
   const Lod& pick_lod(const GpuPart& part, const glm::mat4& T_camera_object) const {
     const float max_px = options.lod_max_error_px;
     if (max_px <= 0 || part.lods.size() == 1) return part.lods[0];
-    const float z = (T_camera_object * glm::vec4(part.centre, 1.0f)).z - part.radius;
-    if (z <= float(projection.near_m)) return part.lods[0];
-    const double px_per_m = std::max(canvas.fx, canvas.fy) / z;
+    const glm::vec3 c = glm::vec3(T_camera_object * glm::vec4(part.centre, 1.0f));
+    const double z = double(c.z) - double(part.radius);
+    if (z <= projection.near_m) return part.lods[0];
+    const double tx = (std::abs(double(c.x)) + double(part.radius)) / z;
+    const double ty = (std::abs(double(c.y)) + double(part.radius)) / z;
+    const double px_per_m = std::max(canvas.fx, canvas.fy) * std::sqrt(1 + tx * tx + ty * ty) / z;
     size_t best = 0;
     for (size_t i = 1; i < part.lods.size(); ++i)
       if (part.lods[i].error_m * px_per_m <= max_px) best = i;
@@ -519,9 +529,13 @@ RenderResult<ModelId> OcclusionRenderer::add_model(const Model& model) {
     }
     GpuPart gp;
     const bool textured = !part.texture_bgr.empty() && !part.uvs.empty();
-    std::vector<std::uint32_t> indices(part.indices.size());
-    meshopt_optimizeVertexCache(indices.data(), part.indices.data(), indices.size(), nv);
-    gp.lods.push_back({0, indices.size(), 0.0});
+    // Levels of detail with their measured error (none when LOD is off).
+    LodOptions lod_options;
+    if (!(impl_->options.lod_max_error_px > 0)) lod_options.min_source_triangles = SIZE_MAX;
+    auto lods = build_levels_of_detail(part.positions_m, part.indices, lod_options);
+    if (!lods) return fail(RenderError::kModel, "model '" + model.name + "': " + lods.error().message);
+    for (const LodLevel& l : lods->levels) gp.lods.push_back({l.first_index, l.index_count, l.error_m});
+    const std::vector<std::uint32_t>& indices = lods->indices;
     glm::vec3 lo(1e30f), hi(-1e30f);
     for (size_t v = 0; v < nv; ++v) {
       const glm::vec3 p = glm::make_vec3(&part.positions_m[3 * v]);
@@ -530,24 +544,6 @@ RenderResult<ModelId> OcclusionRenderer::add_model(const Model& model) {
     }
     gp.centre = (lo + hi) * 0.5f;
     gp.radius = glm::length(hi - lo) * 0.5f;
-    // Levels of detail: 70 % of the triangles of the level before, while meshoptimizer
-    // manages to (finer steps than halving let farther parts drop detail sooner).
-    if (impl_->options.lod_max_error_px > 0 && part.triangle_count() >= 512) {
-      const float scale = meshopt_simplifyScale(part.positions_m.data(), nv, 3 * sizeof(float));
-      std::vector<std::uint32_t> level(part.indices.size());
-      size_t previous = part.indices.size();
-      for (size_t target = previous * 7 / 10 / 3 * 3; target >= 3 * 128; target = target * 7 / 10 / 3 * 3) {
-        float error = 0;
-        const size_t n = meshopt_simplify(level.data(), part.indices.data(), part.indices.size(),
-                                          part.positions_m.data(), nv, 3 * sizeof(float), target,
-                                          0.05f, 0, &error);
-        if (n == 0 || n > previous * 9 / 10) break;
-        gp.lods.push_back({indices.size(), n, double(error) * scale});
-        meshopt_optimizeVertexCache(level.data(), level.data(), n, nv);
-        indices.insert(indices.end(), level.begin(), level.begin() + long(n));
-        previous = n;
-      }
-    }
     gp.mesh.upload(part.positions_m, part.normals, textured ? std::span<const float>(part.uvs)
                                                             : std::span<const float>(),
                    indices, false);
