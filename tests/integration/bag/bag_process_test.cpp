@@ -18,6 +18,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <thread>
 
 #include <flatbuffers/flatbuffers.h>
@@ -360,25 +361,34 @@ TEST(Player, RateStartDurationAndTopicFiltersSelectTheRange) {
   EXPECT_EQ(rep2->messages, 0u);
 }
 
-TEST(Player, LockstepTimeoutNamesTheTopicsStillWaiting) {
+// A lockstep replay of 3 messages on /in, whose one subscriber never acks.
+struct StalledLockstep {
   TempDir dir;
-  const auto g = test_graph("lsto");
-  const auto file = dir.file("l.mcap");
-  write_clock_file(file, "/in", 3, 1'000'000);
-  // A topic (same options as the file's) with a subscriber that never acks.
-  bus::TopicOptions to;
-  to.slot_bytes = 4096;
-  to.slots = 64;
-  auto owner = bus::Publisher::create(g, "/in", bus::type_id<argraph::Clock>(), to);
-  ASSERT_TRUE(owner) << owner.error().message;
-  auto sub = bus::Subscriber::create(g, "/in", bus::TypeId{});
-  ASSERT_TRUE(sub);
+  std::optional<bus::Publisher> owner;
+  std::optional<bus::Subscriber> sub;
   bag::PlayerOptions po;
-  po.path = file;
-  po.graph = g;
-  po.lockstep = true;
-  po.lockstep_timeout = 300ms;
-  auto player = bag::Player::create(po);
+  explicit StalledLockstep(const std::string& graph_stem) {
+    po.graph = test_graph(graph_stem);
+    po.path = dir.file("l.mcap");
+    write_clock_file(po.path, "/in", 3, 1'000'000);
+    bus::TopicOptions to;  // the file's options
+    to.slot_bytes = 4096;
+    to.slots = 64;
+    auto p = bus::Publisher::create(po.graph, "/in", bus::type_id<argraph::Clock>(), to);
+    EXPECT_TRUE(p) << p.error().message;
+    if (p) owner.emplace(std::move(*p));
+    auto s = bus::Subscriber::create(po.graph, "/in", bus::TypeId{});
+    EXPECT_TRUE(s);
+    if (s) sub.emplace(std::move(*s));
+    po.lockstep = true;
+  }
+};
+
+TEST(Player, LockstepTimeoutNamesTheTopicsStillWaiting) {
+  StalledLockstep st("lsto");
+  ASSERT_TRUE(st.owner && st.sub);
+  st.po.lockstep_timeout = 300ms;
+  auto player = bag::Player::create(st.po);
   ASSERT_TRUE(player);
   auto rep = player->run();
   ASSERT_FALSE(rep);
@@ -391,23 +401,11 @@ TEST(Player, LockstepTimeoutNamesTheTopicsStillWaiting) {
 // What arrives on the ack topic that the player cannot use is named in the timeout, so that a
 // hang says whether an ack went missing or came malformed.
 TEST(Player, LockstepTimeoutCountsMalformedAcks) {
-  TempDir dir;
-  const auto g = test_graph("lstm");
-  const auto file = dir.file("l.mcap");
-  write_clock_file(file, "/in", 3, 1'000'000);
-  bus::TopicOptions to;
-  to.slot_bytes = 4096;
-  to.slots = 64;
-  auto owner = bus::Publisher::create(g, "/in", bus::type_id<argraph::Clock>(), to);
-  ASSERT_TRUE(owner) << owner.error().message;
-  auto sub = bus::Subscriber::create(g, "/in", bus::TypeId{});
-  ASSERT_TRUE(sub);
-  bag::PlayerOptions po;
-  po.path = file;
-  po.graph = g;
-  po.lockstep = true;
-  po.lockstep_timeout = 1500ms;  // the rogue below publishes 100 ms into run()
-  auto player = bag::Player::create(po);
+  StalledLockstep st("lstm");
+  ASSERT_TRUE(st.owner && st.sub);
+  const auto g = st.po.graph;
+  st.po.lockstep_timeout = 1500ms;  // the rogue below publishes 100 ms into run()
+  auto player = bag::Player::create(st.po);
   ASSERT_TRUE(player) << player.error().message;
   // While the player waits for acks: two messages on /argraph/lockstep that are no
   // LockstepAck (the player subscribes to it when run() starts).
