@@ -25,11 +25,47 @@ using namespace std::chrono_literals;
 
 using Child = test_support::GraphProcess;
 
-scene::CameraModel rectified(bool right) {
-  scene::CameraModel c = scene::CameraModel::pinhole(320, 240, 500, 500, 160, 120);
+// A rectified pair's camera (f 500 px, baseline 0.1 m) of width x height.
+scene::CameraModel rectified(bool right, int width = 320, int height = 240) {
+  const double cx = width / 2.0, cy = height / 2.0;
+  scene::CameraModel c = scene::CameraModel::pinhole(width, height, 500, 500, cx, cy);
   c.frame_id = right ? "camera_right" : "camera_left";
-  c.P = {500, 0, 160, right ? -500 * 0.1 : 0.0, 0, 500, 120, 0, 0, 0, 1, 0};
+  c.P = {500, 0, cx, right ? -500 * 0.1 : 0.0, 0, 500, cy, 0, 0, 0, 1, 0};
   return c;
+}
+
+// stereo_depth's inputs, advertised by the test's node: both calibrations (latched, already
+// published, of a rectified width x height pair) and both image topics.
+struct StereoInputs {
+  std::optional<node::Publisher<foxglove::CameraCalibration>> cal_l, cal_r;
+  std::optional<node::Publisher<foxglove::RawImage>> img_l, img_r;
+  bool ok() const { return cal_l && cal_r && img_l && img_r; }
+};
+
+StereoInputs advertise_inputs(node::Node& n, int width, int height, std::uint32_t image_slots) {
+  StereoInputs in;
+  bus::TopicOptions latched;
+  latched.history_depth = 1;
+  latched.slot_bytes = 64 << 10;
+  bus::TopicOptions images;
+  images.slot_bytes = std::size_t(width) * height * 3 + (64 << 10);
+  if (image_slots) images.slots = image_slots;
+  using Cal = foxglove::CameraCalibration;
+  if (auto p = n.advertise<Cal>("/camera/left/calibration", latched)) in.cal_l.emplace(std::move(*p));
+  if (auto p = n.advertise<Cal>("/camera/right/calibration", latched)) in.cal_r.emplace(std::move(*p));
+  if (auto p = n.advertise<foxglove::RawImage>("/camera/left/image", images))
+    in.img_l.emplace(std::move(*p));
+  if (auto p = n.advertise<foxglove::RawImage>("/camera/right/image", images))
+    in.img_r.emplace(std::move(*p));
+  if (!in.ok()) return in;
+  for (int s = 0; s < 2; ++s) {
+    const scene::CameraModel c = rectified(s == 1, width, height);
+    if (!(s == 0 ? *in.cal_l : *in.cal_r).build_and_publish(1, [&](auto& b) {
+          return convert::build_calibration(b, c, 1);
+        }))
+      in.cal_l.reset();  // not ok()
+  }
+  return in;
 }
 
 TEST(StereoDepthBus, PairsBecomeDepthAndMeshWithTheCaptureStamp) {
@@ -38,21 +74,10 @@ TEST(StereoDepthBus, PairsBecomeDepthAndMeshWithTheCaptureStamp) {
   ASSERT_TRUE(made);
   node::Node& n = *made;
 
-  bus::TopicOptions latched;
-  latched.history_depth = 1;
-  latched.slot_bytes = 64 << 10;
-  bus::TopicOptions images;
-  images.slot_bytes = 320 * 240 * 3 + (64 << 10);
-  auto cal_l = n.advertise<foxglove::CameraCalibration>("/camera/left/calibration", latched);
-  auto cal_r = n.advertise<foxglove::CameraCalibration>("/camera/right/calibration", latched);
-  auto img_l = n.advertise<foxglove::RawImage>("/camera/left/image", images);
-  auto img_r = n.advertise<foxglove::RawImage>("/camera/right/image", images);
-  ASSERT_TRUE(cal_l && cal_r && img_l && img_r);
-  for (int s = 0; s < 2; ++s) {
-    auto& pub = s == 0 ? *cal_l : *cal_r;
-    ASSERT_TRUE(pub.build_and_publish(
-        1, [&](auto& b) { return convert::build_calibration(b, rectified(s == 1), 1); }));
-  }
+  StereoInputs in = advertise_inputs(n, 320, 240, 0);
+  ASSERT_TRUE(in.ok());
+  auto& img_l = in.img_l;
+  auto& img_r = in.img_r;
 
   int depths = 0, meshes = 0;
   std::int64_t depth_stamp = 0;
@@ -161,26 +186,12 @@ Burst publish_burst(const std::string& graph, bool lockstep, int pairs) {
   auto made = test_support::make_test_node(graph, "stereo_depth_test");
   if (!made) return out;
   node::Node& n = *made;
-  bus::TopicOptions latched;
-  latched.history_depth = 1;
-  latched.slot_bytes = 64 << 10;
-  bus::TopicOptions images;
-  images.slot_bytes = 640 * 480 * 3 + (64 << 10);
-  images.slots = 16;  // the whole burst fits: the bus itself drops nothing
-  auto cal_l = n.advertise<foxglove::CameraCalibration>("/camera/left/calibration", latched);
-  auto cal_r = n.advertise<foxglove::CameraCalibration>("/camera/right/calibration", latched);
-  auto img_l = n.advertise<foxglove::RawImage>("/camera/left/image", images);
-  auto img_r = n.advertise<foxglove::RawImage>("/camera/right/image", images);
-  EXPECT_TRUE(cal_l && cal_r && img_l && img_r);
-  if (!cal_l || !cal_r || !img_l || !img_r) return out;
-  for (int s = 0; s < 2; ++s) {
-    scene::CameraModel c = scene::CameraModel::pinhole(640, 480, 500, 500, 320, 240);
-    c.frame_id = s == 1 ? "camera_right" : "camera_left";
-    c.P = {500, 0, 320, s == 1 ? -500 * 0.1 : 0.0, 0, 500, 240, 0, 0, 0, 1, 0};
-    EXPECT_TRUE((s == 0 ? *cal_l : *cal_r).build_and_publish(1, [&](auto& b) {
-      return convert::build_calibration(b, c, 1);
-    }));
-  }
+  // 16 image slots: the whole burst fits, the bus itself drops nothing.
+  StereoInputs in = advertise_inputs(n, 640, 480, 16);
+  EXPECT_TRUE(in.ok());
+  if (!in.ok()) return out;
+  auto& img_l = in.img_l;
+  auto& img_r = in.img_r;
   bool calibrated = false;
   auto sub_cal = n.subscribe<foxglove::CameraCalibration>(
       "/stereo/calibration",
