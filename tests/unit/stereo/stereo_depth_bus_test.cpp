@@ -51,8 +51,10 @@ StereoInputs advertise_inputs(node::Node& n, int width, int height, std::uint32_
   images.slot_bytes = std::size_t(width) * height * 3 + (64 << 10);
   if (image_slots) images.slots = image_slots;
   using Cal = foxglove::CameraCalibration;
-  if (auto p = n.advertise<Cal>("/camera/left/calibration", latched)) in.cal_l.emplace(std::move(*p));
-  if (auto p = n.advertise<Cal>("/camera/right/calibration", latched)) in.cal_r.emplace(std::move(*p));
+  if (auto p = n.advertise<Cal>("/camera/left/calibration", latched))
+    in.cal_l.emplace(std::move(*p));
+  if (auto p = n.advertise<Cal>("/camera/right/calibration", latched))
+    in.cal_r.emplace(std::move(*p));
   if (auto p = n.advertise<foxglove::RawImage>("/camera/left/image", images))
     in.img_l.emplace(std::move(*p));
   if (auto p = n.advertise<foxglove::RawImage>("/camera/right/image", images))
