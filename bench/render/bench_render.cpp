@@ -18,6 +18,10 @@
 // frame less its triangles at that cost, and "triangles_within_2x" how many triangles the 2x
 // budget leaves after other_ms.
 //
+// "render_upload" rows: a sphere of 10k, 50k and 100k triangles: build_levels_of_detail
+// (simplification and the measured error of every level; wall and CPU ms, one core), and
+// add_model with and without LOD (wall ms, incl. the GL upload).
+//
 // Usage: bench_render [--quick | --loop SECONDS]   (LP_NUM_THREADS defaults to 2 here: the
 // CI machine has 2 cores; set it to override.) --loop renders only zbuffer at 640x480 with
 // 10 objects for SECONDS, for a profiler (perf record -g bench_render --loop 10).
@@ -35,6 +39,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <argraph/render/level_of_detail.h>
 #include <argraph/render/occlusion_renderer.h>
 
 namespace {
@@ -112,6 +117,42 @@ int main(int argc, char** argv) {
   const char* lp = std::getenv("LP_NUM_THREADS");
   const double budget_ms = quick ? 150 : 600;
   const int sizes[2][2] = {{640, 480}, {1280, 720}};
+  // Upload: levels of detail and their measured error (build_levels_of_detail, one core),
+  // and add_model with and without LOD, per sphere size.
+  if (loop_s == 0) {
+    const auto small = scene::CameraModel::pinhole(64, 48, 60, 60, 31.5, 23.5);
+    render::RendererOptions no_lod;
+    no_lod.lod_max_error_px = 0;
+    auto r = render::OcclusionRenderer::create(small);
+    auto r0 = render::OcclusionRenderer::create(small, no_lod);
+    if (!r || !r0) return 1;
+    for (const int stacks : {51, 112, 158}) {
+      const render::Model m = render::make_sphere(0.07, stacks, 2 * stacks - 2);
+      const auto& part = m.parts[0];
+      const double cpu0 = process_cpu_ms();
+      auto t0 = Clock::now();
+      auto lods = render::build_levels_of_detail(part.positions_m, part.indices);
+      const double build_ms = ms_since(t0), build_cpu_ms = process_cpu_ms() - cpu0;
+      if (!lods) return 1;
+      if (!r->make_current()) return 1;
+      t0 = Clock::now();
+      if (!r->add_model(m)) return 1;
+      const double lod_ms = ms_since(t0);
+      if (!r0->make_current()) return 1;
+      t0 = Clock::now();
+      if (!r0->add_model(m)) return 1;
+      const double no_lod_ms = ms_since(t0);
+      const auto& lv = lods->levels;
+      std::printf("{\"bench\":\"render_upload\",\"triangles\":%zu,\"levels\":%zu,"
+                  "\"build_lod_ms\":%.1f,\"build_lod_cpu_ms\":%.1f,\"add_model_ms\":%.1f,"
+                  "\"add_model_no_lod_ms\":%.1f,\"coarsest_triangles\":%zu,"
+                  "\"coarsest_error_mm\":%.3f,\"coarsest_simplifier_error_mm\":%.3f}\n",
+                  m.triangle_count(), lv.size(), build_ms, build_cpu_ms, lod_ms, no_lod_ms,
+                  lv.back().triangle_count(), lv.back().error_m * 1e3,
+                  lv.back().simplifier_error_m * 1e3);
+      std::fflush(stdout);
+    }
+  }
   for (const auto& sz : sizes) {
     const int W = sz[0], H = sz[1];
     if (loop_s > 0 && W != 640) break;

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 
+#include <meshoptimizer.h>
+
 namespace argraph::render::detail {
 namespace {
 
@@ -59,16 +61,57 @@ glm::dvec3 closest_point_on_triangle(const glm::dvec3& p, const glm::dvec3& a, c
   return a + ab * (vb * denom) + ac * (vc * denom);
 }
 
+glm::dvec3 triangle_normal(const glm::dvec3& a, const glm::dvec3& b, const glm::dvec3& c) {
+  const glm::dvec3 ab = b - a, ac = c - a, n = glm::cross(ab, ac);
+  const double len2 = glm::dot(n, n);
+  if (!(len2 > 1e-24 * glm::dot(ab, ab) * glm::dot(ac, ac)) || !(len2 > 0)) return glm::dvec3(0.0);
+  return n / std::sqrt(len2);
+}
+
 TriangleGrid::TriangleGrid(std::span<const float> positions,
                            std::span<const std::uint32_t> indices) {
   const size_t n = indices.size() / 3;
   tri_.resize(n);
+  // Edges by position (vertices with equal positions are one), to find open and
+  // non-manifold edges: their triangles get no normal (max_sine_to answers 1 near them).
+  const size_t nv = positions.size() / 3;
+  same_.resize(nv);
+  meshopt_generateVertexRemap(same_.data(), nullptr, nv, positions.data(), nv, 3 * sizeof(float));
+  const std::vector<std::uint32_t>& same = same_;
+  keys_.resize(n);
+  for (size_t t = 0; t < n; ++t) {
+    keys_[t] = {same_[indices[3 * t]], same_[indices[3 * t + 1]], same_[indices[3 * t + 2]]};
+    std::sort(keys_[t].begin(), keys_[t].end());
+  }
+  std::sort(keys_.begin(), keys_.end());
+  std::vector<std::uint64_t> edges;
+  edges.reserve(indices.size());
+  auto edge_key = [&](std::uint32_t a, std::uint32_t b) {
+    a = same[a], b = same[b];
+    if (a > b) std::swap(a, b);
+    return (std::uint64_t(a) << 32) | b;
+  };
+  for (size_t t = 0; t < n; ++t)
+    for (size_t e = 0; e < 3; ++e)
+      edges.push_back(edge_key(indices[3 * t + e], indices[3 * t + (e + 1) % 3]));
+  std::vector<std::uint64_t> sorted = edges;
+  std::sort(sorted.begin(), sorted.end());
+  auto shared_by_two = [&](std::uint64_t k) {
+    const auto r = std::equal_range(sorted.begin(), sorted.end(), k);
+    return r.second - r.first == 2 && (k >> 32) != (k & 0xffffffffu);
+  };
   glm::dvec3 lo(std::numeric_limits<double>::max()), hi(-std::numeric_limits<double>::max());
   double edge_sum = 0;
   for (size_t t = 0; t < n; ++t) {
     Tri& tr = tri_[t];
-    tr = {vertex(positions, indices[3 * t]), vertex(positions, indices[3 * t + 1]),
-          vertex(positions, indices[3 * t + 2])};
+    tr.a = vertex(positions, indices[3 * t]);
+    tr.b = vertex(positions, indices[3 * t + 1]);
+    tr.c = vertex(positions, indices[3 * t + 2]);
+    tr.lo = glm::min(tr.a, glm::min(tr.b, tr.c));
+    tr.hi = glm::max(tr.a, glm::max(tr.b, tr.c));
+    const bool closed = shared_by_two(edges[3 * t]) && shared_by_two(edges[3 * t + 1]) &&
+                        shared_by_two(edges[3 * t + 2]);
+    tr.normal = closed ? triangle_normal(tr.a, tr.b, tr.c) : glm::dvec3(0.0);
     lo = glm::min(lo, glm::min(tr.a, glm::min(tr.b, tr.c)));
     hi = glm::max(hi, glm::max(tr.a, glm::max(tr.b, tr.c)));
     edge_sum += glm::length(tr.b - tr.a) + glm::length(tr.c - tr.b) + glm::length(tr.a - tr.c);
@@ -124,6 +167,40 @@ TriangleGrid::TriangleGrid(std::span<const float> positions,
 double TriangleGrid::distance_to(const glm::dvec3& p, std::uint32_t triangle) const {
   const Tri& t = tri_[triangle];
   return std::sqrt(distance2(p, closest_point_on_triangle(p, t.a, t.b, t.c)));
+}
+
+bool TriangleGrid::has_triangle(std::uint32_t i0, std::uint32_t i1, std::uint32_t i2) const {
+  std::array<std::uint32_t, 3> k{same_[i0], same_[i1], same_[i2]};
+  std::sort(k.begin(), k.end());
+  return std::binary_search(keys_.begin(), keys_.end(), k);
+}
+
+double TriangleGrid::max_sine_to(const glm::dvec3& n, const glm::dvec3& lo, const glm::dvec3& hi) {
+  if (++query_ == 0) {
+    std::fill(stamp_.begin(), stamp_.end(), 0);
+    query_ = 1;
+  }
+  const glm::ivec3 c0 =
+      glm::clamp(glm::ivec3(glm::floor((lo - origin_) / cell_)), glm::ivec3(0), dims_ - 1);
+  const glm::ivec3 c1 =
+      glm::clamp(glm::ivec3(glm::floor((hi - origin_) / cell_)), glm::ivec3(0), dims_ - 1);
+  double min_cos = 1;
+  for (int z = c0.z; z <= c1.z; ++z)
+    for (int y = c0.y; y <= c1.y; ++y)
+      for (int x = c0.x; x <= c1.x; ++x) {
+        const size_t k = (size_t(z) * size_t(dims_.y) + size_t(y)) * size_t(dims_.x) + size_t(x);
+        for (std::uint32_t i = cell_start_[k]; i < cell_start_[k + 1]; ++i) {
+          const std::uint32_t t = cell_tris_[i];
+          if (stamp_[t] == query_) continue;
+          stamp_[t] = query_;
+          const Tri& tr = tri_[t];
+          if (glm::any(glm::lessThan(tr.hi, lo)) || glm::any(glm::greaterThan(tr.lo, hi))) continue;
+          const double cs = glm::dot(tr.normal, n);  // 0 for triangles without a normal
+          if (!(cs > 0)) return 1.0;
+          min_cos = std::min(min_cos, cs);
+        }
+      }
+  return std::sqrt(std::max(0.0, 1 - min_cos * min_cos));
 }
 
 Nearest TriangleGrid::nearest(const glm::dvec3& p, std::uint32_t hint) {
@@ -187,7 +264,9 @@ struct Bounder {
   double& running;  // the bound so far: every part of the surface seen has distance <= it
   double& lower;    // the largest distance measured at a point: a lower bound of the truth
 
-  void refine(const glm::dvec3 (&p)[3], const Nearest (&h)[3], int depth) {
+  // slope: an upper bound on the distance's slope along this triangle known from a
+  // triangle containing it (its reach covers this one's), or < 0: not known yet.
+  void refine(const glm::dvec3 (&p)[3], const Nearest (&h)[3], int depth, double slope = -1) {
     const double lb = std::max({h[0].distance, h[1].distance, h[2].distance});
     lower = std::max(lower, lb);
     running = std::max(running, lb);
@@ -195,7 +274,9 @@ struct Bounder {
     // / sqrt 3: the circumradius of an acute triangle, half the longest edge otherwise).
     const double longest =
         std::sqrt(std::max({distance2(p[0], p[1]), distance2(p[1], p[2]), distance2(p[2], p[0])}));
-    double ub = lb + longest / std::sqrt(3.0);
+    const double cover = longest / std::sqrt(3.0);
+    double ub = lb + cover;
+    if (ub <= running) return;
     // Convexity: the distance to one triangle t is convex, so its largest value over this
     // triangle is at a corner; the distance to the surface is at most that.
     for (int j = 0; j < 3; ++j) {
@@ -207,6 +288,23 @@ struct Bounder {
       ub = std::min(ub, m);
     }
     if (ub <= running) return;
+    // Slope: along this triangle the distance changes at most by the sine of the angle
+    // between its normal and the direction to the nearest point, which lies in the normal
+    // cone of the other surface there: within the normals of its triangles in reach (every
+    // nearest point is within ub of its point), when those are closed and face the same
+    // way.
+    if (slope >= 0) ub = std::min(ub, lb + slope * cover);
+    if (ub <= running) return;
+    // This triangle's own slope (a smaller reach than its parent's: fewer normals).
+    const glm::dvec3 n = triangle_normal(p[0], p[1], p[2]);
+    if (n != glm::dvec3(0.0)) {
+      const glm::dvec3 lo = glm::min(p[0], glm::min(p[1], p[2])) - ub;
+      const glm::dvec3 hi = glm::max(p[0], glm::max(p[1], p[2])) + ub;
+      const double own = to.max_sine_to(n, lo, hi);
+      slope = slope >= 0 ? std::min(slope, own) : own;
+      ub = std::min(ub, lb + slope * cover);
+    }
+    if (ub <= running) return;
     if (depth >= options.max_depth ||
         ub <= (1 + options.tolerance) * lower + options.absolute_tolerance) {
       running = ub;
@@ -215,10 +313,11 @@ struct Bounder {
     const glm::dvec3 q[3] = {(p[0] + p[1]) * 0.5, (p[1] + p[2]) * 0.5, (p[2] + p[0]) * 0.5};
     const Nearest g[3] = {to.nearest(q[0], h[0].triangle), to.nearest(q[1], h[1].triangle),
                           to.nearest(q[2], h[2].triangle)};
-    refine({q[0], q[1], q[2]}, {g[0], g[1], g[2]}, depth + 1);  // the middle first: farthest
-    refine({p[0], q[0], q[2]}, {h[0], g[0], g[2]}, depth + 1);
-    refine({q[0], p[1], q[1]}, {g[0], h[1], g[1]}, depth + 1);
-    refine({q[2], q[1], p[2]}, {g[2], g[1], h[2]}, depth + 1);
+    // The parts lie in this triangle and within its reach: its slope holds for them.
+    refine({q[0], q[1], q[2]}, {g[0], g[1], g[2]}, depth + 1, slope);  // the middle first
+    refine({p[0], q[0], q[2]}, {h[0], g[0], g[2]}, depth + 1, slope);
+    refine({q[0], p[1], q[1]}, {g[0], h[1], g[1]}, depth + 1, slope);
+    refine({q[2], q[1], p[2]}, {g[2], g[1], h[2]}, depth + 1, slope);
   }
 };
 
@@ -243,6 +342,7 @@ void directed_hausdorff_bound(std::span<const float> positions, std::span<const 
   }
   state.bound = std::max(state.bound, state.lower);
   for (size_t t = 0; t + 2 < from.size(); t += 3) {
+    if (to.has_triangle(from[t], from[t + 1], from[t + 2])) continue;  // the same surface
     const Nearest h[3] = {hit[from[t]], hit[from[t + 1]], hit[from[t + 2]]};
     const glm::dvec3 p[3] = {vertex(positions, from[t]), vertex(positions, from[t + 1]),
                              vertex(positions, from[t + 2])};

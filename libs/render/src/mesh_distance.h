@@ -7,6 +7,7 @@
 // triangle; both are borrowed and must outlive the objects that hold them. Every position must
 // be finite (the caller checks). Not thread-safe: a query stamps the triangles it visits.
 
+#include <array>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -39,11 +40,23 @@ class TriangleGrid {
   /// Distance from p to one triangle.
   double distance_to(const glm::dvec3& p, std::uint32_t triangle) const;
 
+  /// The sine of the largest angle between unit vector n and the normals of the triangles
+  /// whose boxes overlap [lo, hi]; 1 when one of them is degenerate, faces away from n, or
+  /// has an edge not shared by exactly two triangles (by position): there the nearest-point
+  /// directions are not within the face normals' cone.
+  double max_sine_to(const glm::dvec3& n, const glm::dvec3& lo, const glm::dvec3& hi);
+
+  /// Whether the gridded mesh has a triangle on the positions of vertices (i0, i1, i2) (in
+  /// any order; vertices with equal positions are one): its distance is 0 everywhere.
+  bool has_triangle(std::uint32_t i0, std::uint32_t i1, std::uint32_t i2) const;
+
   std::size_t triangle_count() const { return tri_.size(); }
 
  private:
   struct Tri {
     glm::dvec3 a, b, c;
+    glm::dvec3 lo, hi;       // bounding box
+    glm::dvec3 normal{0.0};  // unit; 0 when degenerate or on an open/non-manifold edge
   };
   std::vector<Tri> tri_;
   glm::dvec3 origin_{0.0};                 // lower corner of cell (0, 0, 0)
@@ -51,7 +64,9 @@ class TriangleGrid {
   glm::ivec3 dims_{1};                     // cells per axis
   std::vector<std::uint32_t> cell_start_;  // CSR: triangles of cell k at [start[k], start[k+1])
   std::vector<std::uint32_t> cell_tris_;
-  std::vector<std::uint32_t> stamp_;  // per triangle: the query that last tested it
+  std::vector<std::uint32_t> same_;  // per vertex: the first vertex with its position
+  std::vector<std::array<std::uint32_t, 3>> keys_;  // triangles as sorted same_ ids, sorted
+  std::vector<std::uint32_t> stamp_;                // per triangle: the query that last tested it
   std::uint32_t query_ = 0;
 };
 
@@ -86,6 +101,9 @@ struct HausdorffState {
   double bound = 0;  // upper bound so far (never lowered; may start at a hint)
   double lower = 0;  // largest distance measured at a point: a lower bound of the truth
 };
+
+/// Unit normal of triangle (a, b, c) (counter-clockwise), or 0 when degenerate.
+glm::dvec3 triangle_normal(const glm::dvec3& a, const glm::dvec3& b, const glm::dvec3& c);
 
 /// The directed part: raises state.bound to an upper bound on the largest distance from a
 /// point of the surface of `from` to the surface gridded in `to`.

@@ -87,10 +87,12 @@ struct RendererOptions {
   // depth mesh is never culled.
   bool cull_back_faces = true;
   // Level of detail: a model part is drawn at the coarsest simplification (meshoptimizer,
-  // built on upload) whose geometric error projects below this many pixels at the part's
-  // nearest point. llvmpipe pays per triangle (~50 ns), and a 10k-triangle model 40 px wide
-  // has 8 triangles per pixel; 0.25 px keeps silhouettes within the 0.5 px alignment budget.
-  // 0 always draws full detail.
+  // built on upload, level_of_detail.h) whose measured error (an upper bound on the distance
+  // between its surface and the full one, both ways) projects below this many pixels at the
+  // part's nearest point, off-axis magnification included: silhouettes and depths of the
+  // level are then within this of the full model's. llvmpipe pays per triangle (~50 ns), and
+  // a 10k-triangle model 40 px wide has 8 triangles per pixel; 0.25 px keeps silhouettes
+  // within the 0.5 px alignment budget. 0 always draws full detail (and builds no levels).
   float lod_max_error_px = 0.25f;
   // How the depth map occludes. kFragmentTest (kAuto): uploaded as metres (R32F) and
   // tested in the virtual objects' fragment shader (a fragment behind the real surface is
@@ -190,8 +192,10 @@ class OcclusionRenderer {
   OcclusionRenderer& operator=(OcclusionRenderer&&) noexcept;
   ~OcclusionRenderer();
 
-  /// Uploads a model (GPU copy; the Model may be dropped afterwards). Fails with kModel for
-  /// an empty model or out-of-range indices.
+  /// Uploads a model (GPU copy; the Model may be dropped afterwards), building the levels of
+  /// detail of parts with >= 512 triangles (see bench_render's render_upload rows for the
+  /// time). Fails with kModel for an empty model, out-of-range indices or non-finite
+  /// positions.
   RenderResult<ModelId> add_model(const Model& model);
   /// Changes the camera (and the framebuffer size when the image size changes).
   RenderResult<void> set_camera(const scene::CameraModel& camera);
