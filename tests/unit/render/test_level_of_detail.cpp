@@ -279,6 +279,36 @@ void expect_silhouette_within_band(const Model& model, const std::vector<Eigen::
   }
 }
 
+// A sphere's silhouette is known exactly: every pixel where the LOD mask differs from the
+// true sphere lies within the budget of the true silhouette. The ray through the pixel
+// passes the centre at rho; a level within e (3D) of the sphere's surface covers it only if
+// rho <= r + e and misses it only if rho >= r - e (the level is closed), and e projects to at
+// most the budget: f e / t <= budget for the ray's distance t to the tangent point. The full
+// tessellation's own error (~0.03 mm) is ~0.01 px here.
+TEST(LevelOfDetail, SphereSilhouetteOfCoarseLevelsIsWithinTheBudgetOfTheTrueOne) {
+  const double radius_m = 0.07;
+  const Model sphere = make_sphere(radius_m, 51, 100);
+  const auto cam = scene::CameraModel::pinhole(640, 480, 500, 500, 319.5, 239.5);
+  for (const float budget : {0.25f, 0.5f, 1.0f})
+    for (const V3& c : {V3(0.0, 0.0, 1.2), V3(0.3, -0.2, 1.6), V3(-0.6, 0.4, 2.5)}) {
+      SCOPED_TRACE(::testing::Message() << "centre " << c.transpose() << ", budget " << budget);
+      const MaskPair m = render_pair(cam, sphere, budget, testing::pose(c.x(), c.y(), c.z()));
+      ASSERT_FALSE(m.lod.empty());
+      EXPECT_LT(m.lod_stats.triangles_drawn, m.lod_stats.triangles_full);
+      double worst_px = 0;
+      int flips = 0;
+      for (int v = 0; v < m.lod.rows; ++v)
+        for (int u = 0; u < m.lod.cols; ++u) {
+          const V3 d = testing::pixel_ray(cam, u, v).normalized();
+          const double t = c.dot(d), rho = (c - t * d).norm();
+          if ((m.lod.at<uchar>(v, u) != 0) == (rho < radius_m)) continue;
+          ++flips;
+          worst_px = std::max(worst_px, cam.fx() * std::abs(rho - radius_m) / t);
+        }
+      EXPECT_LE(worst_px, budget + 0.02) << flips << " pixels differ from the true sphere";
+    }
+}
+
 TEST(LevelOfDetail, SilhouettesOfCoarseLevelsStayWithinTheBudget) {
   const Model sphere = make_sphere(0.07, 51, 100);
   Model torus;
