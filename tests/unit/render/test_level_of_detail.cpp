@@ -4,9 +4,11 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <map>
 #include <random>
 #include <vector>
 
@@ -191,6 +193,40 @@ TEST(LevelOfDetail, ErrorsOfTheFullMeshAndOfIdenticalLevelsAreZero) {
   for (size_t k = 1; k < lods->levels.size(); ++k) {
     EXPECT_LT(lods->levels[k].index_count, lods->levels[k - 1].index_count);
     EXPECT_GT(lods->levels[k].error_m, 0.0);
+  }
+}
+
+// Edges (by position: seam copies are one vertex) used by other than two triangles.
+int open_edges(const std::vector<float>& positions, std::span<const std::uint32_t> indices) {
+  std::map<std::pair<std::array<float, 3>, std::array<float, 3>>, int> uses;
+  auto at = [&](std::uint32_t v) {
+    return std::array<float, 3>{positions[3 * v], positions[3 * v + 1], positions[3 * v + 2]};
+  };
+  for (size_t t = 0; t < indices.size(); t += 3)
+    for (size_t e = 0; e < 3; ++e) {
+      auto a = at(indices[t + e]), b = at(indices[t + (e + 1) % 3]);
+      if (b < a) std::swap(a, b);
+      ++uses[{a, b}];
+    }
+  int open = 0;
+  for (const auto& [edge, n] : uses) open += n != 2;
+  return open;
+}
+
+TEST(LevelOfDetail, LevelsOfAClosedMeshAreClosed) {
+  const ModelPart sphere = make_sphere(0.07, 51, 100).parts[0];
+  const ModelPart torus = make_bumpy_torus(0.06, 0.025, 0.004, 48, 24);
+  for (const ModelPart* part : {&sphere, &torus}) {
+    ASSERT_EQ(open_edges(part->positions_m, part->indices), 0);
+    auto lods = build_levels_of_detail(part->positions_m, part->indices);
+    ASSERT_TRUE(lods) << lods.error().message;
+    ASSERT_GT(lods->levels.size(), 3u);
+    for (const LodLevel& l : lods->levels)
+      EXPECT_EQ(
+          open_edges(part->positions_m, std::span<const std::uint32_t>(
+                                            lods->indices.data() + l.first_index, l.index_count)),
+          0)
+          << l.triangle_count() << " triangles";
   }
 }
 
