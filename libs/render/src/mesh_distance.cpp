@@ -118,7 +118,7 @@ TriangleGrid::TriangleGrid(std::span<const float> positions,
   }
   const glm::dvec3 extent = hi - lo;
   const double size = std::max({extent.x, extent.y, extent.z});
-  cell_ = 1.5 * edge_sum / double(3 * std::max<size_t>(n, 1));
+  cell_ = 0.8 * edge_sum / double(3 * std::max<size_t>(n, 1));
   if (!(cell_ > 1e-9 * size) || !(cell_ > 0)) cell_ = size > 0 ? size / 16 : 1.0;
   // At most ~8 cells per triangle (thin models, mixed triangle sizes).
   const double max_cells = 8.0 * double(n) + 64;
