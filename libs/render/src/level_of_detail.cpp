@@ -65,8 +65,8 @@ RenderResult<LevelsOfDetail> build_levels_of_detail(std::span<const float> posit
     const size_t target = size_t(double(previous / 3) * options.triangle_ratio) * 3;
     if (target < 3 * options.min_triangles) break;
     float error = 0;
-    // Always from the full mesh (a chain of simplifications drifts further); no error limit
-    // beyond 5 % of the mesh size (the measurement says what it came to).
+    // Always from the full mesh, as before the error was measured; the simplifier stops at
+    // 5 % of the mesh size (relative error), the measurement says what it came to.
     const size_t n =
         meshopt_simplify(level.data(), indices.data(), indices.size(), positions_m.data(), nv,
                          3 * sizeof(float), target, 0.05f, 0, &error);

@@ -56,8 +56,8 @@ struct LevelsOfDetail {
 /// the full mesh) and measures each one's error against the full mesh. positions_m: x y z
 /// per vertex; indices: 3 per triangle. Fails with kInvalidArgument for invalid options and
 /// kModel for indices not a multiple of 3, out of range, or non-finite positions (naming
-/// the first bad one). Takes ~0.1 s for 100k triangles on one core (bench_render's
-/// render_upload rows).
+/// the first bad one). Slow for large meshes: ~0.4 s for 10k triangles, ~2 s for 50k,
+/// ~4 s for 100k on one core of the 2-core CI VM (bench_render's render_upload rows).
 RenderResult<LevelsOfDetail> build_levels_of_detail(std::span<const float> positions_m,
                                                     std::span<const std::uint32_t> indices,
                                                     const LodOptions& options = {});
