@@ -67,7 +67,11 @@ struct Recorder::Impl {
   BagResult<void> subscribe(const std::string& topic, const bus::TopicInfo* info) {
     bus::SubscriberOptions so;
     so.reliability = bus::Reliability::kReliable;
-    so.history = info ? info->history_depth : 0;
+    // Listing and subscribing are two steps: messages published between them would be
+    // missed (and, in lockstep, never acked: the player counts us as a subscriber from the
+    // moment we join). So ask for everything still in the ring and skip, in drain(), what
+    // came before the listing (the topic's latched history excepted).
+    so.history = info ? std::max(info->history_depth, info->slots) : 0;
     auto s = bus::Subscriber::create(opt.graph, topic, bus::TypeId{}, so);
     if (!s) return fail(Error::kBus, "subscribing " + topic + ": " + s.error().message);
     auto t = std::make_unique<TopicSub>();
@@ -157,6 +161,13 @@ struct Recorder::Impl {
         if (!r) return unexpected(r.error());
       }
       const std::uint64_t seq = sample.sequence();
+      if (seq < t.expected_next) {  // older than the listing we subscribed from: not ours
+        if (acks) {
+          auto a = ack(t.topic, seq, sample.stamp_ns());
+          if (!a) return unexpected(a.error());
+        }
+        continue;
+      }
       if (seq > t.expected_next) {
         t.stats.dropped += seq - t.expected_next;
         stats.dropped += seq - t.expected_next;

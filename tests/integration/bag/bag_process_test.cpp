@@ -200,6 +200,55 @@ TEST(Recorder, RecordsEveryMessageOfReliableTopicsWithSchemaAndQosMetadata) {
   }
 }
 
+// A topic found by discovery while its publisher keeps publishing: listing the topics and
+// subscribing are two steps, and what is published between them is recorded too (from the
+// ring), so the recording of it has no gap and nothing counts as dropped. (It once started
+// after the messages of that window: lost, and in lockstep never acked.)
+TEST(Recorder, TopicDiscoveredWhilePublishingIsRecordedWithoutAGap) {
+  TempDir dir;
+  const auto g = test_graph("recdisc");
+  bus::TopicOptions to;
+  to.slot_bytes = 4096;
+  to.slots = 256;
+  auto pub = bus::Publisher::create(g, "/fast", bus::type_id<argraph::Clock>(), to);
+  ASSERT_TRUE(pub) << pub.error().message;
+  std::atomic<bool> done{false};
+  std::atomic<int> published{0};
+  std::thread writer([&] {
+    for (int i = 0; i < 4000; ++i) {
+      auto m = clock_msg(std::uint64_t(i));
+      if (!pub->publish_copy(m, i)) break;
+      ++published;
+      const auto until = std::chrono::steady_clock::now() + 50us;
+      while (std::chrono::steady_clock::now() < until) {
+      }
+    }
+    done = true;
+  });
+  ASSERT_TRUE(wait_until([&] { return published.load() >= 200; }, 5000ms));
+  bag::RecorderOptions ro;
+  ro.output_path = dir.file("disc.mcap");
+  ro.all = true;
+  ro.graph = g;
+  ro.discovery_period = 1ms;
+  auto rec = bag::Recorder::create(ro);
+  ASSERT_TRUE(rec) << rec.error().message;
+  std::atomic<bool> stop{false};
+  std::thread t([&] { (void)rec->run(&stop); });
+  writer.join();
+  EXPECT_EQ(published.load(), 4000);
+  ASSERT_TRUE(wait_until([&] { return rec->stats().messages > 0; }, 5000ms));
+  std::this_thread::sleep_for(200ms);  // the rest drained
+  stop = true;
+  t.join();
+  EXPECT_EQ(rec->stats().dropped, 0u);
+  const auto msgs = messages_of(ro.output_path, "/fast");
+  ASSERT_FALSE(msgs.empty());
+  EXPECT_EQ(msgs.back().sequence, 4000u);
+  for (std::size_t i = 1; i < msgs.size(); ++i)
+    ASSERT_EQ(msgs[i].sequence, msgs[i - 1].sequence + 1) << "gap after " << msgs[i - 1].sequence;
+}
+
 TEST(BagCli, RecordAllPicksUpNewTopicsAndClosesCleanlyOnSigint) {
   TempDir dir;
   const auto g = test_graph("cli");

@@ -13,7 +13,8 @@
 // reliable timeout, a subscriber created after messages were published) is counted per topic
 // in RecorderStats::dropped from the bus sequence numbers (gaps), plus Subscriber::drops().
 // With `all`, new topics are discovered every discovery_period (bus::list_topics) and their
-// history (latched messages) is recorded too. Topics under /argraph/lockstep are never recorded.
+// history (latched messages) is recorded too, and so is what was published between the
+// listing and the subscription (caught up from the ring). Topics under /argraph/lockstep are never recorded.
 //
 // Lockstep: with `lockstep`, after writing each message the recorder publishes an
 // argraph.LockstepAck{node_name, topic, sequence, stamp_ns} on /argraph/lockstep, like a node
