@@ -150,6 +150,11 @@ NodeResult<std::uint64_t> RawPublisher::publish(MessageLoan&& loan, flatbuffers:
   if (!core_) return fail(Error::kInvalidArgument, "publisher not opened");
   auto state = loan.release();
   if (!state) return fail(Error::kInvalidArgument, "publish of an empty MessageLoan");
+  // The builder's end is 8-aligned in the slot; a size that is a multiple of 8 makes the
+  // message start 8-aligned too, so subscribers read it in place instead of copying it to an
+  // aligned buffer first (a RawImage alone needs only 4: a 1.2 MB depth map was copied by
+  // every subscriber).
+  state->builder.TrackMinAlign(alignof(std::uint64_t));
   state->builder.Finish(flatbuffers::Offset<void>(root));
   const std::uint8_t* p = state->builder.GetBufferPointer();
   std::size_t size = state->builder.GetSize();

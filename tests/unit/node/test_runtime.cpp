@@ -116,6 +116,31 @@ TEST(NodeRuntime, RemappedAndNamespacedTopicsMeetOnTheBus) {
   EXPECT_TRUE(spin_until(*consumer, [&] { return got == 1; }));
 }
 
+// Every message a node publishes starts 8-aligned in its slot, whatever its size and its
+// own alignment needs (a RawImage needs only 4), so subscribers read it in place: no copy
+// to an aligned buffer first.
+TEST(NodeRuntime, PublishedMessagesStartEightAlignedInTheSlot) {
+  auto node = make(options(unique_graph()));
+  ASSERT_TRUE(node);
+  auto pub = node->advertise<foxglove::RawImage>("/aligned");
+  ASSERT_TRUE(pub);
+  std::vector<std::uintptr_t> starts;
+  node::SubscribeOptions raw;
+  raw.verify = false;
+  auto sub = node->subscribe_raw(
+      "/aligned", bus::TypeId{},
+      [&](const bus::Sample& s) {
+        starts.push_back(reinterpret_cast<std::uintptr_t>(s.data().data()));
+      },
+      raw);
+  ASSERT_TRUE(sub);
+  for (std::uint32_t width = 1; width <= 8; ++width)
+    ASSERT_TRUE(pub->build_and_publish(1, [&](auto& fbb) { return image(fbb, width, width); }));
+  EXPECT_TRUE(spin_until(*node, [&] { return starts.size() == 8; }));
+  for (std::size_t i = 0; i < starts.size(); ++i)
+    EXPECT_EQ(starts[i] % 8, 0u) << "width " << i + 1;
+}
+
 // has_pending() sees the message queued behind the one a callback handles; count_dropped()
 // adds what a callback skips to drops().
 TEST(NodeRuntime, CallbackSeesQueuedMessagesAndCountsWhatItSkips) {
