@@ -112,8 +112,8 @@ TriangleGrid::TriangleGrid(std::span<const float> positions,
     const bool closed = shared_by_two(edges[3 * t]) && shared_by_two(edges[3 * t + 1]) &&
                         shared_by_two(edges[3 * t + 2]);
     tr.normal = closed ? triangle_normal(tr.a, tr.b, tr.c) : glm::dvec3(0.0);
-    lo = glm::min(lo, glm::min(tr.a, glm::min(tr.b, tr.c)));
-    hi = glm::max(hi, glm::max(tr.a, glm::max(tr.b, tr.c)));
+    lo = glm::min(lo, tr.lo);
+    hi = glm::max(hi, tr.hi);
     edge_sum += glm::length(tr.b - tr.a) + glm::length(tr.c - tr.b) + glm::length(tr.a - tr.c);
   }
   const glm::dvec3 extent = hi - lo;
@@ -128,20 +128,14 @@ TriangleGrid::TriangleGrid(std::span<const float> positions,
     cell_ *= 1.26;
   }
   origin_ = lo;
-  auto cell_of = [&](const glm::dvec3& p) {
-    return glm::clamp(glm::ivec3(glm::floor((p - origin_) / cell_)), glm::ivec3(0), dims_ - 1);
-  };
-  auto linear = [&](int x, int y, int z) {
-    return (size_t(z) * size_t(dims_.y) + size_t(y)) * size_t(dims_.x) + size_t(x);
-  };
   const size_t cells = size_t(dims_.x) * size_t(dims_.y) * size_t(dims_.z);
   cell_start_.assign(cells + 1, 0);
   // Two passes over each triangle's box of cells: count, then fill.
   for (int pass = 0; pass < 2; ++pass) {
     for (size_t t = 0; t < n; ++t) {
       const Tri& tr = tri_[t];
-      const glm::ivec3 c0 = cell_of(glm::min(tr.a, glm::min(tr.b, tr.c)));
-      const glm::ivec3 c1 = cell_of(glm::max(tr.a, glm::max(tr.b, tr.c)));
+      const glm::ivec3 c0 = cell_of(tr.lo);
+      const glm::ivec3 c1 = cell_of(tr.hi);
       for (int z = c0.z; z <= c1.z; ++z)
         for (int y = c0.y; y <= c1.y; ++y)
           for (int x = c0.x; x <= c1.x; ++x) {
@@ -164,6 +158,21 @@ TriangleGrid::TriangleGrid(std::span<const float> positions,
   stamp_.assign(n, 0);
 }
 
+glm::ivec3 TriangleGrid::cell_of(const glm::dvec3& p) const {
+  return glm::clamp(glm::ivec3(glm::floor((p - origin_) / cell_)), glm::ivec3(0), dims_ - 1);
+}
+
+size_t TriangleGrid::linear(int x, int y, int z) const {
+  return (size_t(z) * size_t(dims_.y) + size_t(y)) * size_t(dims_.x) + size_t(x);
+}
+
+void TriangleGrid::begin_query() {
+  if (++query_ == 0) {  // wrapped: forget old stamps
+    std::fill(stamp_.begin(), stamp_.end(), 0);
+    query_ = 1;
+  }
+}
+
 double TriangleGrid::distance_to(const glm::dvec3& p, std::uint32_t triangle) const {
   const Tri& t = tri_[triangle];
   return std::sqrt(distance2(p, closest_point_on_triangle(p, t.a, t.b, t.c)));
@@ -176,19 +185,13 @@ bool TriangleGrid::has_triangle(std::uint32_t i0, std::uint32_t i1, std::uint32_
 }
 
 double TriangleGrid::max_sine_to(const glm::dvec3& n, const glm::dvec3& lo, const glm::dvec3& hi) {
-  if (++query_ == 0) {
-    std::fill(stamp_.begin(), stamp_.end(), 0);
-    query_ = 1;
-  }
-  const glm::ivec3 c0 =
-      glm::clamp(glm::ivec3(glm::floor((lo - origin_) / cell_)), glm::ivec3(0), dims_ - 1);
-  const glm::ivec3 c1 =
-      glm::clamp(glm::ivec3(glm::floor((hi - origin_) / cell_)), glm::ivec3(0), dims_ - 1);
+  begin_query();
+  const glm::ivec3 c0 = cell_of(lo), c1 = cell_of(hi);
   double min_cos = 1;
   for (int z = c0.z; z <= c1.z; ++z)
     for (int y = c0.y; y <= c1.y; ++y)
       for (int x = c0.x; x <= c1.x; ++x) {
-        const size_t k = (size_t(z) * size_t(dims_.y) + size_t(y)) * size_t(dims_.x) + size_t(x);
+        const size_t k = linear(x, y, z);
         for (std::uint32_t i = cell_start_[k]; i < cell_start_[k + 1]; ++i) {
           const std::uint32_t t = cell_tris_[i];
           if (stamp_[t] == query_) continue;
@@ -204,10 +207,7 @@ double TriangleGrid::max_sine_to(const glm::dvec3& n, const glm::dvec3& lo, cons
 }
 
 Nearest TriangleGrid::nearest(const glm::dvec3& p, std::uint32_t hint) {
-  if (++query_ == 0) {  // wrapped: forget old stamps
-    std::fill(stamp_.begin(), stamp_.end(), 0);
-    query_ = 1;
-  }
+  begin_query();
   double best2 = std::numeric_limits<double>::infinity();
   std::uint32_t best_t = 0;
   if (hint != kNoHint && hint < tri_.size()) {
@@ -216,8 +216,7 @@ Nearest TriangleGrid::nearest(const glm::dvec3& p, std::uint32_t hint) {
     best_t = hint;
     stamp_[hint] = query_;
   }
-  const glm::ivec3 c =
-      glm::clamp(glm::ivec3(glm::floor((p - origin_) / cell_)), glm::ivec3(0), dims_ - 1);
+  const glm::ivec3 c = cell_of(p);
   const int max_ring =
       std::max({c.x, dims_.x - 1 - c.x, c.y, dims_.y - 1 - c.y, c.z, dims_.z - 1 - c.z});
   auto visit = [&](int x, int y, int z) {
@@ -225,7 +224,7 @@ Nearest TriangleGrid::nearest(const glm::dvec3& p, std::uint32_t hint) {
     const glm::dvec3 lo = origin_ + glm::dvec3(x, y, z) * cell_;
     const glm::dvec3 d = glm::max(glm::max(lo - p, p - (lo + cell_)), glm::dvec3(0.0));
     if (glm::dot(d, d) >= best2) return;
-    const size_t k = (size_t(z) * size_t(dims_.y) + size_t(y)) * size_t(dims_.x) + size_t(x);
+    const size_t k = linear(x, y, z);
     for (std::uint32_t i = cell_start_[k]; i < cell_start_[k + 1]; ++i) {
       const std::uint32_t t = cell_tris_[i];
       if (stamp_[t] == query_) continue;

@@ -69,6 +69,10 @@ class TriangleGrid {
   std::vector<std::array<std::uint32_t, 3>> keys_;  // triangles as sorted same_ ids, sorted
   std::vector<std::uint32_t> stamp_;                // per triangle: the query that last tested it
   std::uint32_t query_ = 0;
+
+  glm::ivec3 cell_of(const glm::dvec3& p) const;  // clamped into the grid
+  std::size_t linear(int x, int y, int z) const;  // index of cell (x, y, z)
+  void begin_query();                             // a fresh stamp for the triangles it visits
 };
 
 struct HausdorffOptions {
