@@ -21,15 +21,16 @@ bool StereoGeometry::IsValid(std::string* error) const {
 
 namespace {
 // The same hyperbola both ways: out = f*B / (in + offset), unknown -> NaN.
+// `out`: written in place when it has in's size and CV_32FC1 (create() keeps its memory).
 Result<cv::Mat, StereoError> invert(const cv::Mat& in, const StereoGeometry& g, double offset_in,
-                                    double offset_out, const char* what) {
+                                    double offset_out, const char* what, cv::Mat out = {}) {
   std::string why;
   if (!g.IsValid(&why)) return fail(StereoError::kMissingCalibration, "StereoGeometry: " + why);
   if (in.empty() || in.type() != CV_32FC1)
     return fail(StereoError::kInvalidInput, std::string(what) + ": expected a CV_32FC1 image");
   const float fb = float(g.focal_px * g.baseline_m);
   const float nan = std::numeric_limits<float>::quiet_NaN();
-  cv::Mat out(in.size(), CV_32FC1);
+  out.create(in.size(), CV_32FC1);
   for (int y = 0; y < in.rows; ++y) {
     const float* p = in.ptr<float>(y);
     float* o = out.ptr<float>(y);
@@ -43,8 +44,8 @@ Result<cv::Mat, StereoError> invert(const cv::Mat& in, const StereoGeometry& g, 
 }  // namespace
 
 Result<cv::Mat, StereoError> disparity_to_depth(const cv::Mat& disparity_px,
-                                                const StereoGeometry& geometry) {
-  return invert(disparity_px, geometry, geometry.doffs_px, 0.0, "disparity_to_depth");
+                                                const StereoGeometry& geometry, cv::Mat into) {
+  return invert(disparity_px, geometry, geometry.doffs_px, 0.0, "disparity_to_depth", into);
 }
 
 Result<cv::Mat, StereoError> depth_to_disparity(const cv::Mat& depth_m,

@@ -103,15 +103,9 @@ Result<StereoFrame, StereoError> StereoPipeline::process(const cv::Mat& left, co
   f.disparity = std::move(*d);
   f.summary.matcher = f.disparity.summary;
   const auto t1 = std::chrono::steady_clock::now();
-  auto z = disparity_to_depth(f.disparity.disparity_px, geometry_);
+  auto z = disparity_to_depth(f.disparity.disparity_px, geometry_, into.depth_m);
   if (!z) return fail(z.error().code, z.error().message);
-  if (!into.depth_m.empty() && into.depth_m.size() == z->size() &&
-      into.depth_m.type() == z->type()) {
-    f.depth_m = into.depth_m;
-    z->copyTo(f.depth_m);
-  } else {
-    f.depth_m = std::move(*z);
-  }
+  f.depth_m = std::move(*z);
   f.summary.depth_ms = ms_since(t1);
   if (options_.build_mesh) {
     const auto t2 = std::chrono::steady_clock::now();

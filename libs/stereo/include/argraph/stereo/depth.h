@@ -29,9 +29,12 @@ struct StereoGeometry {
 };
 
 /// Converts a CV_32FC1 disparity map (pixels, NaN or <= -doffs = unknown) into depth
-/// (CV_32FC1, metres, NaN = unknown). Fails on a wrong type or an invalid geometry.
+/// (CV_32FC1, metres, NaN = unknown). Fails on a wrong type or an invalid geometry. The
+/// result is written into `into`'s memory when that has the map's size and type (e.g. the
+/// pixels of a message in a loaned bus slot), else into a new matrix.
 Result<cv::Mat, StereoError> disparity_to_depth(const cv::Mat& disparity_px,
-                                                const StereoGeometry& geometry);
+                                                const StereoGeometry& geometry,
+                                                cv::Mat into = {});
 
 /// The inverse: depth (CV_32FC1, metres, NaN/inf/<= 0 = unknown) to disparity (pixels, NaN).
 Result<cv::Mat, StereoError> depth_to_disparity(const cv::Mat& depth_m,
