@@ -49,7 +49,8 @@ bool spin_until(Node& node, Pred pred, std::chrono::milliseconds limit = 10s) {
 flatbuffers::Offset<foxglove::RawImage> image(flatbuffers::FlatBufferBuilder& fbb, std::size_t n,
                                               std::uint32_t width) {
   std::vector<std::uint8_t> px(n);
-  for (std::size_t i = 0; i < n; ++i) px[i] = std::uint8_t(i * 7);
+  std::size_t i = 0;
+  for (auto& p : px) p = std::uint8_t(i++ * 7);
   foxglove::Time t(12, 34);
   return foxglove::CreateRawImageDirect(fbb, &t, "cam", width, 1, "mono8", width, &px);
 }
