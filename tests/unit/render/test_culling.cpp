@@ -36,6 +36,21 @@ int differing_pixels(const cv::Mat& a, const cv::Mat& b) {
   return n;
 }
 
+// Renders one frame with every output selected; a failure fails the test.
+FrameOutputs render_all(OcclusionRenderer& r, const cv::Mat& image, const cv::Mat& depth,
+                        const std::vector<VirtualObject>& objects,
+                        const std::vector<PhantomObject>& phantoms = {}) {
+  FrameInput in;
+  in.image = image;
+  in.depth_m = depth;
+  in.objects = objects;
+  in.phantoms = phantoms;
+  FrameOutputs out;
+  auto ok = r.render(in, OutputSelection{true, true, true}, &out);
+  EXPECT_TRUE(ok) << (ok ? "" : ok.error().message);
+  return out;
+}
+
 RendererOptions whole_canvas(RendererOptions o) {
   o.cull_objects = false;
   o.crop_to_objects = false;
@@ -58,14 +73,7 @@ class Culling : public ::testing::Test {
 
   FrameOutputs render(OcclusionRenderer& r, const std::vector<VirtualObject>& objects,
                       const cv::Mat& depth) {
-    FrameInput in;
-    in.image = image_;
-    in.depth_m = depth;
-    in.objects = objects;
-    FrameOutputs out;
-    auto ok = r.render(in, OutputSelection{true, true, true}, &out);
-    EXPECT_TRUE(ok) << (ok ? "" : ok.error().message);
-    return out;
+    return render_all(r, image_, depth, objects);
   }
 
   scene::CameraModel cam_;
@@ -218,13 +226,7 @@ std::pair<FrameOutputs, FrameOutputs> crop_pair(const scene::CameraModel& cam,
     EXPECT_TRUE(r) << r.error().message;
     if (!r) return out;
     const CropScene s = crop_scene(*r, through_near);
-    FrameInput in;
-    in.image = image;
-    in.depth_m = depth;
-    in.objects = s.objects;
-    in.phantoms = s.phantoms;
-    auto ok = r->render(in, OutputSelection{true, true, true}, k == 0 ? &out.first : &out.second);
-    EXPECT_TRUE(ok) << (ok ? "" : ok.error().message);
+    (k == 0 ? out.first : out.second) = render_all(*r, image, depth, s.objects, s.phantoms);
   }
   return out;
 }
@@ -271,11 +273,8 @@ TEST_F(Culling, ASmallObjectDrawsAndReadsBackOnlyItsTiles) {
     // against the canvas's right edge.
     const std::vector<VirtualObject> objects{
         {sphere, pose(0.78, -0.58, 1.6), ParentFrame::kCamera, {}, {}}};
-    FrameInput in;
-    in.image = image;
-    in.depth_m = depth;
-    in.objects = objects;
-    ASSERT_TRUE(r.render(in, OutputSelection{true, true, true}, &out[k]));
+    out[k] = render_all(r, image, depth, objects);
+    ASSERT_FALSE(::testing::Test::HasFailure());
   }
   EXPECT_GT(out[0].stats.region_px, 0u);
   EXPECT_LE(out[0].stats.region_px, 128u * 128u);
