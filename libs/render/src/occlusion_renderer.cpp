@@ -627,8 +627,9 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
     const auto& o = frame.objects[i];
     I.camera_from_object[i] = camera_pose(o.T_parent_object, o.parent);
     ObjectView& view = I.object_views[i];
-    view = I.view_of(I.models[o.model], I.camera_from_object[i]);
-    if (!I.options.cull_objects) view.in_view = true, view.rect = whole;
+    // Without culling every object is drawn on the whole canvas: no need to look where.
+    view = I.options.cull_objects ? I.view_of(I.models[o.model], I.camera_from_object[i])
+                                  : ObjectView{true, whole};
     any_in_view |= view.in_view;
     depth_map_objects |= view.in_view && uses_depth_map(o.occlusion.value_or(I.options.mode));
   }

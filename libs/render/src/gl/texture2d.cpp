@@ -28,10 +28,7 @@ Texture2D::~Texture2D() {
 }
 
 void Texture2D::upload(GLenum format, GLenum type, const void* pixels, int row_length_px) {
-  glPixelStorei(GL_UNPACK_ALIGNMENT, 1);
-  glPixelStorei(GL_UNPACK_ROW_LENGTH, row_length_px);
-  glTextureSubImage2D(id_, 0, 0, 0, width_, height_, format, type, pixels);
-  glPixelStorei(GL_UNPACK_ROW_LENGTH, 0);
+  upload_rect(0, 0, width_, height_, format, type, pixels, row_length_px);
 }
 
 void Texture2D::upload_rect(int x, int y, int w, int h, GLenum format, GLenum type,
