@@ -119,6 +119,7 @@ struct SubscriptionCore {
   std::uint64_t messages = 0;
   std::uint64_t errors = 0;
   std::uint64_t dropped = 0;  // taken, then dropped by the node (Subscription::count_dropped)
+  std::uint64_t all_drops() const { return bus.drops() + dropped; }  // lost by the bus + dropped
   std::uint64_t messages_at_period = 0;
   double rate_hz = 0;
   std::vector<std::uint64_t> scratch;  // aligned copy of a misaligned message
@@ -225,9 +226,7 @@ std::uint32_t RawPublisher::subscriber_count() const {
 const std::string& Subscription::topic() const { return core_ ? core_->topic : kNoTopic; }
 std::uint64_t Subscription::messages() const { return core_ ? core_->messages : 0; }
 std::uint64_t Subscription::errors() const { return core_ ? core_->errors : 0; }
-std::uint64_t Subscription::drops() const {
-  return core_ ? core_->bus.drops() + core_->dropped : 0;
-}
+std::uint64_t Subscription::drops() const { return core_ ? core_->all_drops() : 0; }
 void Subscription::count_dropped(std::uint64_t n) {
   if (core_) core_->dropped += n;
 }
@@ -700,8 +699,7 @@ void Node::Impl::publish_status(argraph::NodeState state) {
       s->messages_at_period = s->messages;
       topics.push_back(argraph::CreateTopicStats(
           fbb, fbb.CreateString(s->topic), fbb.CreateString(s->bus.type().name),
-          argraph::TopicDirection::SUBSCRIBE, s->messages, s->bus.drops() + s->dropped, s->errors,
-          s->rate_hz));
+          argraph::TopicDirection::SUBSCRIBE, s->messages, s->all_drops(), s->errors, s->rate_hz));
     }
     double mean_ms = callbacks ? double(callback_ns) * 1e-6 / double(callbacks) : 0.0;
     auto root = argraph::CreateNodeStatus(fbb, std::uint64_t(wall_now_ns()), fbb.CreateString(fqn),
