@@ -1,6 +1,8 @@
-// bench_stereo: bad-2.0 / average error / density / time of argraph's disparity pipeline and
-// of plain OpenCV StereoBM and StereoSGBM (3-way), run in the same process on each dataset,
-// then depth-mesh decimation figures. One JSON object per line on stdout.
+// bench_stereo: bad-2.0 / average error / density / time of argraph's disparity pipeline with
+// each raw matcher (argraph-sgbm: StereoSGBM, argraph-census: census / SGM; -fast: matching
+// at half resolution) and of plain OpenCV StereoBM and StereoSGBM (3-way), run in the same
+// process on each dataset, then depth-mesh decimation figures (of the default matcher's map).
+// One JSON object per line on stdout.
 //
 // Scoring (Middlebury): over the non-occluded pixels with known ground truth, a pixel is bad
 // when it has no estimate or |d - d_gt| > 2 px; avgerr_px is the mean |d - d_gt| over the
@@ -192,13 +194,20 @@ void run_mesh(const StereoDataset& ds, const cv::Mat& disparity_px) {
   }
 }
 
-// --set key=value overrides of MatcherOptions, for tuning.
+// --set key=value overrides of MatcherOptions, for tuning (census_* keys reach the census
+// matcher only; the shared uniq / lr / speckle keys both).
 bool apply_setting(st::MatcherOptions* o, const std::string& kv) {
   const auto eq = kv.find('=');
   if (eq == std::string::npos) return false;
   const std::string k = kv.substr(0, eq);
   const double v = std::atof(kv.c_str() + eq + 1);
-  if (k == "block") o->block_size_px = int(v);
+  if (k == "simd") return st::parse_simd_level(kv.substr(eq + 1), &o->simd);
+  if (k == "census_w") o->census_width_px = int(v);
+  else if (k == "census_h") o->census_height_px = int(v);
+  else if (k == "census_p1") o->census_p1 = int(v);
+  else if (k == "census_p2") o->census_p2 = int(v);
+  else if (k == "census_paths") o->census_paths = int(v);
+  else if (k == "block") o->block_size_px = int(v);
   else if (k == "p1") o->p1_factor = int(v);
   else if (k == "p2") o->p2_factor = int(v);
   else if (k == "uniq") o->uniqueness_ratio = int(v);
@@ -254,6 +263,7 @@ int main(int argc, char** argv) {
   bool mesh = true;
   std::string only;
   std::vector<std::string> settings;
+  std::vector<std::string> matchers = {"sgbm", "census"};
   bool peers = true;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) runs = std::max(1, std::atoi(argv[++i]));
@@ -261,10 +271,19 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--dataset") && i + 1 < argc) only = argv[++i];
     else if (!std::strcmp(argv[i], "--set") && i + 1 < argc) settings.push_back(argv[++i]);
     else if (!std::strcmp(argv[i], "--no-peers")) peers = false;
-    else {
+    else if (!std::strcmp(argv[i], "--matcher") && i + 1 < argc) {
+      st::MatcherAlgorithm a;
+      if (std::strcmp(argv[i + 1], "both") != 0 && !st::parse_matcher_algorithm(argv[i + 1], &a)) {
+        std::fprintf(stderr, "bench_stereo: --matcher expects sgbm, census or both, got %s\n",
+                     argv[i + 1]);
+        return 2;
+      }
+      matchers = !std::strcmp(argv[++i], "both") ? std::vector<std::string>{"sgbm", "census"}
+                                                  : std::vector<std::string>{argv[i]};
+    } else {
       std::fprintf(stderr,
                    "usage: bench_stereo [--runs N] [--no-mesh] [--dataset NAME] [--no-peers]"
-                   " [--set key=value ...]\n");
+                   " [--matcher sgbm|census|both] [--set key=value ...]\n");
       return 2;
     }
   }
@@ -301,16 +320,19 @@ int main(int argc, char** argv) {
       };
       impls.push_back(std::move(b));
     }
-    for (int variant = 0; variant < 2; ++variant) {
+    std::string mesh_impl;
+    for (int variant = 0; variant < 2 * int(matchers.size()); ++variant) {
       st::MatcherOptions o;
       o.num_disparities = nd;
+      const bool fast = variant % 2 == 1;
+      st::parse_matcher_algorithm(matchers[variant / 2], &o.algorithm);
       for (const auto& kv : settings) {
         if (!apply_setting(&o, kv)) {
           std::fprintf(stderr, "bench_stereo: unknown setting %s\n", kv.c_str());
           return 2;
         }
       }
-      if (variant == 1) {
+      if (fast) {
         if (nd % 32 != 0) continue;
         o.downscale = 2;
       }
@@ -321,7 +343,9 @@ int main(int argc, char** argv) {
       }
       auto matcher = std::make_shared<st::StereoMatcher>(std::move(*m));
       auto c = std::make_unique<Impl>();
-      c->name = variant ? "argraph-fast" : "argraph";
+      c->name = std::string("argraph-") + st::to_string(o.algorithm) + (fast ? "-fast" : "");
+      if (!fast && (mesh_impl.empty() || o.algorithm == st::MatcherOptions{}.algorithm))
+        mesh_impl = c->name;
       c->ours = true;
       c->run = [matcher, &ds, p = c.get()] {
         auto r = matcher->compute(ds.left, ds.right);
@@ -372,7 +396,7 @@ int main(int argc, char** argv) {
     }
     if (mesh)
       for (auto& i : impls)
-        if (i->name == "argraph") run_mesh(ds, i->out);
+        if (i->name == mesh_impl) run_mesh(ds, i->out);
   }
   return 0;
 }

@@ -1,9 +1,10 @@
-// StereoMatcher: SGBM + confidence-normalised fast global smoother refinement.
+// StereoMatcher: SGBM or census / SGM + confidence-normalised fast global smoother refinement.
 #include <argraph/stereo/disparity.h>
 
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -24,6 +25,24 @@ int sgbm_mode(SgbmMode mode) {
     case SgbmMode::k3Way: break;
   }
   return cv::StereoSGBM::MODE_SGBM_3WAY;
+}
+
+// The census matcher's options at matching resolution (1 / downscale).
+CensusSgmOptions census_options(const MatcherOptions& o) {
+  CensusSgmOptions c;
+  c.min_disparity_px = o.min_disparity_px / o.downscale;
+  c.num_disparities = o.num_disparities / o.downscale;
+  c.window_width_px = o.census_width_px;
+  c.window_height_px = o.census_height_px;
+  c.p1 = o.census_p1;
+  c.p2 = o.census_p2;
+  c.paths = o.census_paths;
+  c.uniqueness_ratio = o.uniqueness_ratio;
+  c.lr_max_diff_px = o.lr_max_diff_px;
+  c.speckle_window_px = o.speckle_window_px;
+  c.speckle_range_px = o.speckle_range_px;
+  c.simd = o.simd;
+  return c;
 }
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
@@ -73,6 +92,24 @@ const char* to_string(StereoError code) {
   return "unknown";
 }
 
+const char* to_string(MatcherAlgorithm algorithm) {
+  switch (algorithm) {
+    case MatcherAlgorithm::kSgbm: return "sgbm";
+    case MatcherAlgorithm::kCensusSgm: return "census";
+  }
+  return "unknown";
+}
+
+bool parse_matcher_algorithm(const std::string& name, MatcherAlgorithm* algorithm) {
+  for (MatcherAlgorithm a : {MatcherAlgorithm::kSgbm, MatcherAlgorithm::kCensusSgm}) {
+    if (name == to_string(a)) {
+      *algorithm = a;
+      return true;
+    }
+  }
+  return false;
+}
+
 bool MatcherOptions::IsValid(std::string* error) const {
   auto bad = [&](const char* why) {
     if (error) *error = why;
@@ -99,11 +136,21 @@ bool MatcherOptions::IsValid(std::string* error) const {
   if (!(min_confidence >= 0 && min_confidence < 1)) return bad("min_confidence: [0, 1)");
   if (!(min_valid_fraction >= 0 && min_valid_fraction <= 1))
     return bad("min_valid_fraction: 0..1");
+  if (algorithm != MatcherAlgorithm::kSgbm && algorithm != MatcherAlgorithm::kCensusSgm)
+    return bad("algorithm must be kSgbm or kCensusSgm");
+  if (algorithm == MatcherAlgorithm::kCensusSgm) {
+    std::string why;
+    if (!census_options(*this).IsValid(&why)) {
+      if (error) *error = "algorithm census: " + why;
+      return false;
+    }
+  }
   return true;
 }
 
 struct StereoMatcher::Impl {
-  cv::Ptr<cv::StereoSGBM> sgbm;
+  cv::Ptr<cv::StereoSGBM> sgbm;     // algorithm kSgbm
+  std::optional<CensusSgm> census;  // algorithm kCensusSgm
   int channels = -1;  // channels the SGBM penalties were set for
   cv::Mat left_in, right_in, disp16, disp, conf, guide;
 };
@@ -118,6 +165,12 @@ Result<StereoMatcher, StereoError> StereoMatcher::create(const MatcherOptions& o
   std::string why;
   if (!options.IsValid(&why)) return fail(StereoError::kInvalidOptions, "MatcherOptions: " + why);
   StereoMatcher m(options);
+  if (options.algorithm == MatcherAlgorithm::kCensusSgm) {
+    auto c = CensusSgm::create(census_options(options));
+    if (!c) return fail(c.error().code, "MatcherOptions: " + c.error().message);
+    m.impl_->census.emplace(std::move(*c));
+    return m;
+  }
   try {
     const int s = options.downscale;
     m.impl_->sgbm = cv::StereoSGBM::create(
@@ -156,13 +209,17 @@ Result<DisparityResult, StereoError> StereoMatcher::compute(const cv::Mat& left,
   const auto t_start = std::chrono::steady_clock::now();
   try {
     // -- prepare --
-    const bool color = o.use_color && left.channels() == 3;
+    // The census matcher always matches the grey pair; its guide follows color_guide alone.
+    const bool census = im.census.has_value();
+    const bool color = !census && o.use_color && left.channels() == 3;
     cv::Mat l8 = left, r8 = right;
     if (!color && left.channels() == 3) {
       cv::cvtColor(left, l8, cv::COLOR_BGR2GRAY);
       cv::cvtColor(right, r8, cv::COLOR_BGR2GRAY);
     }
-    if (o.color_guide || l8.channels() == 1) {
+    if (census) {
+      im.guide = o.color_guide ? left : l8;
+    } else if (o.color_guide || l8.channels() == 1) {
       im.guide = l8;
     } else {
       cv::cvtColor(l8, im.guide, cv::COLOR_BGR2GRAY);
@@ -175,7 +232,7 @@ Result<DisparityResult, StereoError> StereoMatcher::compute(const cv::Mat& left,
       im.right_in = r8;
     }
     const int cn = im.left_in.channels();
-    if (cn != im.channels) {
+    if (im.sgbm && cn != im.channels) {
       const int area = o.block_size_px * o.block_size_px;
       im.sgbm->setP1(o.p1_factor * cn * area);
       im.sgbm->setP2(o.p2_factor * cn * area);
@@ -191,7 +248,14 @@ Result<DisparityResult, StereoError> StereoMatcher::compute(const cv::Mat& left,
 
     // -- match --
     const auto t_match = std::chrono::steady_clock::now();
-    if (max_std >= 1.0) im.sgbm->compute(im.left_in, im.right_in, im.disp16);
+    if (max_std >= 1.0) {
+      if (census) {
+        auto r = im.census->compute(im.left_in, im.right_in, &im.disp16);
+        if (!r) return fail(r.error().code, "StereoMatcher::compute: " + r.error().message);
+      } else {
+        im.sgbm->compute(im.left_in, im.right_in, im.disp16);
+      }
+    }
     sum.match_ms = ms_since(t_match);
 
     // -- raw disparity (full resolution pixels) and confidence --

@@ -1,6 +1,7 @@
 #pragma once
-// Dense disparity for a rectified pair: OpenCV StereoSGBM (3-way or full 8-path), its
-// left-right consistency and uniqueness checks and sub-pixel (parabola) interpolation, then
+// Dense disparity for a rectified pair: a raw matcher, OpenCV StereoSGBM (3-way or full
+// 8-path) or argraph's census / SGM (census_sgm.h), with left-right consistency and
+// uniqueness checks and sub-pixel (parabola) interpolation, then
 // an edge-aware refinement guided by the left image: the valid disparities, weighted by a
 // per-pixel confidence that is lowered near disparity discontinuities, are spread with a
 // confidence-normalised fast global smoother (ximgproc), which fills holes and snaps
@@ -17,9 +18,21 @@
 #include <opencv2/core.hpp>
 
 #include <argraph/core/expected.h>
+#include <argraph/stereo/census_sgm.h>
 #include <argraph/stereo/stereo_error.h>
 
 namespace argraph::stereo {
+
+/// The raw matcher under the refinement.
+enum class MatcherAlgorithm {
+  kSgbm,       // OpenCV StereoSGBM (colour or grey, BT cost, the SGBM fields below)
+  kCensusSgm,  // census / Hamming cost on the grey pair, SGM (the census_* fields below)
+};
+
+/// "sgbm", "census".
+const char* to_string(MatcherAlgorithm algorithm);
+/// Parses to_string()'s names; false (and *algorithm untouched) for anything else.
+bool parse_matcher_algorithm(const std::string& name, MatcherAlgorithm* algorithm);
 
 enum class SgbmMode {
   k3Way,   // 3 directions (fast, OpenCV MODE_SGBM_3WAY): the default
@@ -37,6 +50,22 @@ struct MatcherOptions {
   // Matching resolution divisor (1 or 2). 2 runs SGBM at half size with half the range and
   // refines at full size: ~4x faster, about 1.5-2x the bad-2.0 score on fine detail.
   int downscale = 1;
+
+  // -- raw matcher --
+  MatcherAlgorithm algorithm = MatcherAlgorithm::kSgbm;
+
+  // -- census / SGM (algorithm kCensusSgm; uniqueness_ratio, lr_max_diff_px and the speckle
+  //    fields below apply to it as well; see CensusSgmOptions for the ranges) --
+  // Census window, pixels (odd; width * height - 1 <= 64 bits).
+  int census_width_px = 9;
+  int census_height_px = 7;
+  // SGM penalties in differing census bits, per path.
+  int census_p1 = 10;
+  int census_p2 = 120;
+  // Aggregation paths: 4 or 8.
+  int census_paths = 8;
+  // Kernel instruction set (kAuto: the best this CPU runs); one the CPU lacks is refused.
+  SimdLevel simd = SimdLevel::kAuto;
 
   // -- SGBM --
   SgbmMode mode = SgbmMode::k3Way;
@@ -102,12 +131,12 @@ struct MatcherOptions {
 struct MatcherSummary {
   int width_px = 0;
   int height_px = 0;
-  double valid_fraction = 0;  // share of pixels SGBM matched (after LR/uniqueness/speckle)
+  double valid_fraction = 0;  // share of pixels the raw matcher kept (LR/uniqueness/speckle)
   double density = 0;         // share of pixels with a final (finite) disparity
   bool all_unknown = false;   // true: no usable disparity (see reason)
   std::string reason;         // why all_unknown (empty otherwise)
   double prepare_ms = 0;      // colour conversion / downscaling
-  double match_ms = 0;        // SGBM
+  double match_ms = 0;        // raw matcher (SGBM or census / SGM)
   double refine_ms = 0;       // confidence + edge-aware fill
   double total_ms = 0;
 };
@@ -123,7 +152,8 @@ struct DisparityResult {
 
 class StereoMatcher {
  public:
-  /// Fails with kInvalidOptions (message says which field) when !options.IsValid().
+  /// Fails with kInvalidOptions (message says which field) when !options.IsValid(), or
+  /// kUnsupported when options.simd names a level this CPU lacks.
   static Result<StereoMatcher, StereoError> create(const MatcherOptions& options = {});
 
   /// Matches one rectified pair: CV_8UC1 or CV_8UC3 (BGR), same size and type. Fails with

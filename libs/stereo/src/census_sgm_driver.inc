@@ -1,0 +1,407 @@
+// The census / SGM kernels, included by census_sgm_{scalar,avx2,avx512}.cpp, each compiled
+// with its own target flags; ARGRAPH_CENSUS_LEVEL (0 portable, 1 AVX2, 2 AVX-512BW), set by
+// the including unit, selects the code (never the compiler's own macros, so that a global
+// -march cannot turn the portable unit into vector code). Everything here has internal linkage (anonymous namespace) and uses no standard
+// library templates, so no function compiled for one instruction set can be merged by the
+// linker into a unit meant for another.
+//
+// Every level computes the same integers: census bits, popcounts, and 16-bit sums that the
+// option bounds keep from saturating (the saturating operations of the vector code and the
+// clamps of the scalar code are then never hit, and agree when they are).
+#include <cstring>
+
+#include "census_sgm_kernels.h"
+
+#if !defined(ARGRAPH_CENSUS_LEVEL)
+#error "define ARGRAPH_CENSUS_LEVEL before including census_sgm_driver.inc"
+#endif
+#if ARGRAPH_CENSUS_LEVEL >= 1
+#include <immintrin.h>
+#endif
+
+namespace argraph::stereo::census_detail {
+namespace {
+
+inline int imin(int a, int b) { return a < b ? a : b; }
+inline int imax(int a, int b) { return a > b ? a : b; }
+inline std::uint16_t sat16(std::uint32_t v) { return v > 0xFFFFu ? 0xFFFFu : std::uint16_t(v); }
+
+// ---- census ----
+
+// Bit order (every level): the window's pixels other than the centre, row-major, are taken
+// in groups of 8; group j fills byte j of the word, its first pixel in the group's highest
+// bit. A bit is 1 when the neighbour is darker than the centre.
+[[maybe_unused]] void census_rows_scalar(const std::uint8_t* padded, std::ptrdiff_t stride, const Geometry& g,
+                        int y0, int y1, std::uint64_t* out) {
+  const int rx = g.win_w / 2, ry = g.win_h / 2;
+  for (int y = y0; y < y1; ++y) {
+    const std::uint8_t* centre_row = padded + (y + ry) * stride + rx;
+    std::uint64_t* o = out + std::size_t(y) * g.width;
+    for (int x = 0; x < g.width; ++x) {
+      const std::uint8_t c = centre_row[x];
+      std::uint64_t word = 0;
+      int bit = 0;
+      unsigned byte = 0;
+      for (int dy = -ry; dy <= ry; ++dy) {
+        const std::uint8_t* row = centre_row + dy * stride + x;
+        for (int dx = -rx; dx <= rx; ++dx) {
+          if (dy == 0 && dx == 0) continue;
+          byte = (byte << 1) | unsigned(row[dx] < c);
+          if ((++bit & 7) == 0) {
+            word |= std::uint64_t(byte & 0xFF) << (bit - 8);
+            byte = 0;
+          }
+        }
+      }
+      if (bit & 7) word |= std::uint64_t(byte & 0xFF) << (bit & ~7);
+      o[x] = word;
+    }
+  }
+}
+
+#if ARGRAPH_CENSUS_LEVEL >= 1
+// 32 pixels at a time: one signed compare per window pixel on bias-shifted bytes, the bits
+// shifted into 8 byte planes, then gathered into per-pixel words.
+void census_rows_simd(const std::uint8_t* padded, std::ptrdiff_t stride, const Geometry& g,
+                      int y0, int y1, std::uint64_t* out) {
+  const int rx = g.win_w / 2, ry = g.win_h / 2;
+  const __m256i bias = _mm256_set1_epi8(char(0x80));
+  alignas(32) std::uint8_t planes[8][32];
+  for (int y = y0; y < y1; ++y) {
+    const std::uint8_t* centre_row = padded + (y + ry) * stride + rx;
+    std::uint64_t* o = out + std::size_t(y) * g.width;
+    for (int x0 = 0; x0 < g.width; x0 += 32) {
+      const __m256i c = _mm256_xor_si256(
+          _mm256_loadu_si256(reinterpret_cast<const __m256i*>(centre_row + x0)), bias);
+      __m256i acc = _mm256_setzero_si256();
+      int bit = 0;
+      for (int dy = -ry; dy <= ry; ++dy) {
+        const std::uint8_t* row = centre_row + dy * stride + x0;
+        for (int dx = -rx; dx <= rx; ++dx) {
+          if (dy == 0 && dx == 0) continue;
+          const __m256i n = _mm256_xor_si256(
+              _mm256_loadu_si256(reinterpret_cast<const __m256i*>(row + dx)), bias);
+          const __m256i darker = _mm256_cmpgt_epi8(c, n);  // 0xFF where n < c
+          acc = _mm256_sub_epi8(_mm256_add_epi8(acc, acc), darker);
+          if ((++bit & 7) == 0) {
+            _mm256_store_si256(reinterpret_cast<__m256i*>(planes[(bit >> 3) - 1]), acc);
+            acc = _mm256_setzero_si256();
+          }
+        }
+      }
+      const int full = bit >> 3;
+      int n_planes = full;
+      if (bit & 7) _mm256_store_si256(reinterpret_cast<__m256i*>(planes[n_planes++]), acc);
+      const int n = imin(32, g.width - x0);
+      for (int i = 0; i < n; ++i) {
+        std::uint64_t word = 0;
+        for (int j = 0; j < n_planes; ++j) word |= std::uint64_t(planes[j][i]) << (8 * j);
+        o[x0 + i] = word;
+      }
+    }
+  }
+}
+#endif
+
+// ---- matching costs ----
+
+void cost_rows(const std::uint64_t* census_l, const std::uint64_t* census_r, const Geometry& g,
+               int y0, int y1, std::uint8_t* costs) {
+  const int W = g.width, D = g.num_disp;
+  for (int y = y0; y < y1; ++y) {
+    const std::uint64_t* cl = census_l + std::size_t(y) * W;
+    const std::uint64_t* cr = census_r + std::size_t(y) * W;
+    std::uint8_t* c = costs + std::size_t(y) * W * D;
+    for (int x = 0; x < W; ++x, c += D) {
+      const std::uint64_t l = cl[x];
+      // right pixel of index k: x - min - k; in the image for k in [k_lo, k_hi]
+      const int k_hi = imin(D - 1, x - g.min_disp);
+      const int k_lo = imax(0, x - g.min_disp - (W - 1));
+      for (int k = 0; k < D; ++k) {
+        if (k < k_lo || k > k_hi) {
+          c[k] = g.invalid_cost;
+        } else {
+          c[k] = std::uint8_t(__builtin_popcountll(l ^ cr[x - g.min_disp - k]));
+        }
+      }
+    }
+  }
+}
+
+// ---- one path step: Lr(p, d) = C(p, d) + min(Lr(p-r, d), Lr(p-r, d+-1) + P1,
+//      min_k Lr(p-r, k) + P2) - min_k Lr(p-r, k); prev[-1] and prev[D] hold 0xFFFF ----
+
+#if ARGRAPH_CENSUS_LEVEL >= 1
+inline std::uint16_t hmin256(__m256i v) {
+  const __m128i m = _mm_min_epu16(_mm256_castsi256_si128(v), _mm256_extracti128_si256(v, 1));
+  return std::uint16_t(_mm_cvtsi128_si32(_mm_minpos_epu16(m)));
+}
+
+// The first element of a path: Lr = C. Adds into s (or stores when first).
+inline std::uint16_t path_start(const std::uint8_t* c, std::uint16_t* cur, std::uint16_t* s,
+                                bool first, int D) {
+  __m256i mn = _mm256_set1_epi16(-1);
+  for (int d = 0; d < D; d += 16) {
+    const __m256i v =
+        _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(c + d)));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(cur + d), v);
+    const __m256i sv =
+        first ? v
+              : _mm256_adds_epu16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + d)), v);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(s + d), sv);
+    mn = _mm256_min_epu16(mn, v);
+  }
+  return hmin256(mn);
+}
+
+#if ARGRAPH_CENSUS_LEVEL >= 2
+inline std::uint16_t path_step(const std::uint8_t* c, const std::uint16_t* prev,
+                               std::uint16_t min_prev, std::uint16_t* cur, std::uint16_t* s,
+                               bool first, int D, std::uint16_t p1, std::uint16_t p2) {
+  const __m512i vp1 = _mm512_set1_epi16(short(p1));
+  const __m512i vmp2 = _mm512_set1_epi16(short(sat16(std::uint32_t(min_prev) + p2)));
+  const __m512i vmp = _mm512_set1_epi16(short(min_prev));
+  __m512i mn = _mm512_set1_epi16(-1);
+  int d = 0;
+  for (; d + 32 <= D; d += 32) {
+    const __m512i p = _mm512_loadu_si512(prev + d);
+    const __m512i pl = _mm512_loadu_si512(prev + d - 1);
+    const __m512i pr = _mm512_loadu_si512(prev + d + 1);
+    __m512i t = _mm512_min_epu16(p, _mm512_adds_epu16(pl, vp1));
+    t = _mm512_min_epu16(t, _mm512_adds_epu16(pr, vp1));
+    t = _mm512_min_epu16(t, vmp2);
+    t = _mm512_sub_epi16(t, vmp);
+    const __m512i cv =
+        _mm512_cvtepu8_epi16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(c + d)));
+    const __m512i v = _mm512_adds_epu16(t, cv);
+    _mm512_storeu_si512(cur + d, v);
+    _mm512_storeu_si512(s + d, first ? v : _mm512_adds_epu16(_mm512_loadu_si512(s + d), v));
+    mn = _mm512_min_epu16(mn, v);
+  }
+  // (maskz extracts: GCC 12 warns about the undefined upper half of the plain cast)
+  __m256i mn256 = _mm256_min_epu16(_mm512_maskz_extracti64x4_epi64(0xFF, mn, 0),
+                                   _mm512_maskz_extracti64x4_epi64(0xFF, mn, 1));
+  if (d < D) {  // D = 16 mod 32: one 256-bit tail
+    const __m256i p1v = _mm256_set1_epi16(short(p1));
+    const __m256i p = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(prev + d));
+    const __m256i pl = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(prev + d - 1));
+    const __m256i pr = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(prev + d + 1));
+    __m256i t = _mm256_min_epu16(p, _mm256_adds_epu16(pl, p1v));
+    t = _mm256_min_epu16(t, _mm256_adds_epu16(pr, p1v));
+    t = _mm256_min_epu16(t, _mm256_set1_epi16(short(sat16(std::uint32_t(min_prev) + p2))));
+    t = _mm256_sub_epi16(t, _mm256_set1_epi16(short(min_prev)));
+    const __m256i v = _mm256_adds_epu16(
+        t, _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(c + d))));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(cur + d), v);
+    const __m256i sv =
+        first ? v
+              : _mm256_adds_epu16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + d)), v);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(s + d), sv);
+    mn256 = _mm256_min_epu16(mn256, v);
+  }
+  return hmin256(mn256);
+}
+#else
+inline std::uint16_t path_step(const std::uint8_t* c, const std::uint16_t* prev,
+                               std::uint16_t min_prev, std::uint16_t* cur, std::uint16_t* s,
+                               bool first, int D, std::uint16_t p1, std::uint16_t p2) {
+  const __m256i vp1 = _mm256_set1_epi16(short(p1));
+  const __m256i vmp2 = _mm256_set1_epi16(short(sat16(std::uint32_t(min_prev) + p2)));
+  const __m256i vmp = _mm256_set1_epi16(short(min_prev));
+  __m256i mn = _mm256_set1_epi16(-1);
+  for (int d = 0; d < D; d += 16) {
+    const __m256i p = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(prev + d));
+    const __m256i pl = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(prev + d - 1));
+    const __m256i pr = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(prev + d + 1));
+    __m256i t = _mm256_min_epu16(p, _mm256_adds_epu16(pl, vp1));
+    t = _mm256_min_epu16(t, _mm256_adds_epu16(pr, vp1));
+    t = _mm256_min_epu16(t, vmp2);
+    t = _mm256_sub_epi16(t, vmp);
+    const __m256i v = _mm256_adds_epu16(
+        t, _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(c + d))));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(cur + d), v);
+    const __m256i sv =
+        first ? v
+              : _mm256_adds_epu16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + d)), v);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(s + d), sv);
+    mn = _mm256_min_epu16(mn, v);
+  }
+  return hmin256(mn);
+}
+#endif
+
+#else  // portable
+
+inline std::uint16_t path_start(const std::uint8_t* c, std::uint16_t* cur, std::uint16_t* s,
+                                bool first, int D) {
+  std::uint16_t mn = 0xFFFF;
+  for (int d = 0; d < D; ++d) {
+    const std::uint16_t v = c[d];
+    cur[d] = v;
+    s[d] = first ? v : sat16(std::uint32_t(s[d]) + v);
+    if (v < mn) mn = v;
+  }
+  return mn;
+}
+
+inline std::uint16_t path_step(const std::uint8_t* c, const std::uint16_t* prev,
+                               std::uint16_t min_prev, std::uint16_t* cur, std::uint16_t* s,
+                               bool first, int D, std::uint16_t p1, std::uint16_t p2) {
+  const std::uint32_t mp2 = sat16(std::uint32_t(min_prev) + p2);
+  std::uint16_t mn = 0xFFFF;
+  for (int d = 0; d < D; ++d) {
+    std::uint32_t t = prev[d];
+    const std::uint32_t l = sat16(std::uint32_t(prev[d - 1]) + p1);
+    const std::uint32_t r = sat16(std::uint32_t(prev[d + 1]) + p1);
+    if (l < t) t = l;
+    if (r < t) t = r;
+    if (mp2 < t) t = mp2;
+    const std::uint16_t v = sat16(t - min_prev + c[d]);
+    cur[d] = v;
+    s[d] = first ? v : sat16(std::uint32_t(s[d]) + v);
+    if (v < mn) mn = v;
+  }
+  return mn;
+}
+#endif
+
+// ---- a whole pass ----
+
+void aggregate(const std::uint8_t* costs, const Geometry& g, bool forward, std::uint16_t* sums,
+               std::uint16_t* work) {
+  const int W = g.width, H = g.height, D = g.num_disp;
+  const std::size_t st = std::size_t(D) + 16;  // element stride; data at +8, 0xFFFF around
+  const int n_vert = g.paths == 8 ? 3 : 1;
+  const int pred_dx[3] = {0, -1, 1};  // predecessor column of each row path
+  std::memset(work, 0xFF, aggregate_work_elems(g) * sizeof(std::uint16_t));
+  std::uint16_t* rows[3][2];
+  std::uint16_t* mins[3][2];
+  std::uint16_t* p = work;
+  for (int v = 0; v < 3; ++v)
+    for (int b = 0; b < 2; ++b) {
+      rows[v][b] = p;
+      p += std::size_t(W) * st;
+    }
+  std::uint16_t* horiz[2] = {p, p + st};
+  p += 2 * st;
+  for (int v = 0; v < 3; ++v)
+    for (int b = 0; b < 2; ++b) {
+      mins[v][b] = p;
+      p += W;
+    }
+  const std::uint16_t p1 = std::uint16_t(g.p1), p2 = std::uint16_t(g.p2);
+  for (int i = 0; i < H; ++i) {
+    const int y = forward ? i : H - 1 - i;
+    const int cur = i & 1, prv = cur ^ 1;
+    const std::uint8_t* cy = costs + std::size_t(y) * W * D;
+    std::uint16_t* sy = sums + std::size_t(y) * W * D;
+    std::uint16_t h_min = 0;
+    int hb = 0;
+    for (int j = 0; j < W; ++j) {
+      const int x = forward ? j : W - 1 - j;
+      const std::uint8_t* c = cy + std::size_t(x) * D;
+      std::uint16_t* s = sy + std::size_t(x) * D;
+      std::uint16_t* h_cur = horiz[hb] + 8;
+      h_min = j == 0 ? path_start(c, h_cur, s, true, D)
+                     : path_step(c, horiz[hb ^ 1] + 8, h_min, h_cur, s, true, D, p1, p2);
+      hb ^= 1;
+      for (int v = 0; v < n_vert; ++v) {
+        std::uint16_t* out = rows[v][cur] + std::size_t(x) * st + 8;
+        const int xp = x + pred_dx[v];
+        if (i == 0 || xp < 0 || xp >= W) {
+          mins[v][cur][x] = path_start(c, out, s, false, D);
+        } else {
+          mins[v][cur][x] = path_step(c, rows[v][prv] + std::size_t(xp) * st + 8,
+                                      mins[v][prv][xp], out, s, false, D, p1, p2);
+        }
+      }
+    }
+  }
+}
+
+// ---- winner-take-all, uniqueness, sub-pixel, left-right check ----
+
+void wta_rows(const std::uint16_t* fwd, const std::uint16_t* bwd, const Geometry& g, int y0,
+              int y1, std::int16_t* disp16, std::ptrdiff_t disp_stride, std::uint16_t* work) {
+  const int W = g.width, D = g.num_disp, md = g.min_disp;
+  const int invalid = (md - 1) * 16;
+  std::uint16_t* total = work;
+  std::uint16_t* best_r = work + std::size_t(W) * D;
+  std::int16_t* disp_r = reinterpret_cast<std::int16_t*>(best_r + W);
+  for (int y = y0; y < y1; ++y) {
+    const std::size_t n = std::size_t(W) * D;
+    const std::uint16_t* f = fwd + std::size_t(y) * n;
+    const std::uint16_t* b = bwd + std::size_t(y) * n;
+    for (std::size_t i = 0; i < n; ++i) total[i] = sat16(std::uint32_t(f[i]) + b[i]);
+    for (int x = 0; x < W; ++x) {
+      best_r[x] = 0xFFFF;
+      disp_r[x] = -32768;
+    }
+    std::int16_t* out = disp16 + std::ptrdiff_t(y) * disp_stride;
+    for (int x = 0; x < W; ++x) {
+      const std::uint16_t* t = total + std::size_t(x) * D;
+      const int k_hi = imin(D - 1, x - md);
+      const int k_lo = imax(0, x - md - (W - 1));
+      if (k_lo > k_hi) {
+        out[x] = std::int16_t(invalid);
+        continue;
+      }
+      int best = 0xFFFF + 1, bk = k_lo;
+      for (int k = k_lo; k <= k_hi; ++k) {
+        if (t[k] < best) {
+          best = t[k];
+          bk = k;
+        }
+        const int xr = x - md - k;  // right pixel this cost matches
+        if (t[k] < best_r[xr]) {
+          best_r[xr] = t[k];
+          disp_r[xr] = std::int16_t(md + k);
+        }
+      }
+      bool unique = true;
+      for (int k = k_lo; k <= k_hi && unique; ++k)
+        if ((k < bk - 1 || k > bk + 1) && t[k] * (100 - g.uniqueness) < best * 100)
+          unique = false;
+      if (!unique) {
+        out[x] = std::int16_t(invalid);
+        continue;
+      }
+      int d16 = (md + bk) * 16;
+      if (bk > k_lo && bk < k_hi) {
+        const int a = t[bk - 1], c = t[bk + 1];
+        const int denom = imax(a + c - 2 * best, 1);
+        d16 += ((a - c) * 16 + denom) / (denom * 2);
+      }
+      out[x] = std::int16_t(d16);
+    }
+    if (g.lr_max_diff < 0) continue;
+    for (int x = 0; x < W; ++x) {
+      const int d16 = out[x];
+      if (d16 == invalid) continue;
+      const int d_lo = d16 >> 4, d_hi = (d16 + 15) >> 4;
+      const int x_lo = x - d_lo, x_hi = x - d_hi;
+      const auto inconsistent = [&](int xr, int d) {
+        if (xr < 0 || xr >= W || disp_r[xr] == -32768) return false;
+        const int diff = disp_r[xr] - d;
+        return (diff < 0 ? -diff : diff) > g.lr_max_diff;
+      };
+      if (inconsistent(x_lo, d_lo) && inconsistent(x_hi, d_hi)) out[x] = std::int16_t(invalid);
+    }
+  }
+}
+
+KernelTable make_table() {
+  KernelTable t;
+#if ARGRAPH_CENSUS_LEVEL >= 1
+  t.census_rows = census_rows_simd;
+#else
+  t.census_rows = census_rows_scalar;
+#endif
+  t.cost_rows = cost_rows;
+  t.aggregate = aggregate;
+  t.wta_rows = wta_rows;
+  return t;
+}
+
+}  // namespace
+}  // namespace argraph::stereo::census_detail
