@@ -22,9 +22,11 @@
 // (simplification and the measured error of every level; wall and CPU ms, one core), and
 // add_model with and without LOD (wall ms, incl. the GL upload).
 //
-// Usage: bench_render [--quick | --loop SECONDS]   (LP_NUM_THREADS defaults to 2 here: the
-// CI machine has 2 cores; set it to override.) --loop renders only zbuffer at 640x480 with
-// 10 objects for SECONDS, for a profiler (perf record -g bench_render --loop 10).
+// Usage: bench_render [--quick | --loop SECONDS]   llvmpipe's threads are the renderer's
+// choice (EglOptions::llvmpipe_threads auto: 0 on <= 2 CPUs, LP_NUM_THREADS from the
+// environment when set, e.g. LP_NUM_THREADS=2 for the runs before that choice); the
+// render_floor rows print it. --loop renders only zbuffer at 640x480 with 10 objects for
+// SECONDS, for a profiler (perf record -g bench_render --loop 10).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -113,8 +115,6 @@ Timing transfer_floor(int w, int h, const cv::Mat& bgra, const cv::Mat& depth, d
 int main(int argc, char** argv) {
   const bool quick = argc > 1 && std::strcmp(argv[1], "--quick") == 0;
   const double loop_s = argc > 2 && std::strcmp(argv[1], "--loop") == 0 ? std::atof(argv[2]) : 0.0;
-  setenv("LP_NUM_THREADS", "2", 0);
-  const char* lp = std::getenv("LP_NUM_THREADS");
   const double budget_ms = quick ? 150 : 600;
   const int sizes[2][2] = {{640, 480}, {1280, 720}};
   // Upload: levels of detail and their measured error (build_levels_of_detail, one core),
@@ -217,7 +217,8 @@ int main(int argc, char** argv) {
     const double floor_ms = fl.ms;
     std::printf("{\"bench\":\"render_floor\",\"width\":%d,\"height\":%d,\"floor_ms\":%.3f,"
                 "\"floor_cpu_ms\":%.3f,\"renderer\":\"%s\",\"platform\":\"%s\",\"lp_num_threads\":\"%s\"}\n",
-                W, H, floor_ms, fl.cpu_ms, info.gl_renderer.c_str(), info.platform.c_str(), lp ? lp : "");
+                W, H, floor_ms, fl.cpu_ms, info.gl_renderer.c_str(), info.platform.c_str(),
+                std::getenv("LP_NUM_THREADS") ? std::getenv("LP_NUM_THREADS") : "");
     std::fflush(stdout);
     for (const int n : {0, 1, 10, 100}) {
       if (loop_s > 0 && n != 10) continue;

@@ -279,7 +279,18 @@ struct OcclusionRenderer::Impl {
     }
   }
 
+  // Front faces wind clockwise in window space (see create()); a pose with a mirror
+  // (det < 0, which a scene::Pose can hold) turns every triangle's winding over, so that
+  // back-face culling would drop the faces that face the camera: wind the other way then.
+  bool mirrored = false;  // glFrontFace is GL_CCW
+  void set_winding(const glm::mat4& T_camera_object) {
+    const bool m = glm::determinant(glm::mat3(T_camera_object)) < 0.0f;
+    if (m != mirrored) glFrontFace(m ? GL_CCW : GL_CW);
+    mirrored = m;
+  }
+
   void draw_object_depth(const GpuModel& m, const glm::mat4& T_camera_object) {
+    set_winding(T_camera_object);
     const glm::mat4 clip = clip_from_camera * T_camera_object;
     glUniformMatrix4fv(do_clip, 1, GL_FALSE, glm::value_ptr(clip));
     for (const auto& part : m.parts) draw_part(part, T_camera_object);
@@ -289,6 +300,7 @@ struct OcclusionRenderer::Impl {
   // per-frame uniforms of the variants are set by the caller.
   void draw_object_shaded(const GpuModel& m, const glm::mat4& T_camera_object,
                           const std::optional<std::array<float, 4>>& color_rgba, bool depth_test) {
+    set_winding(T_camera_object);
     const glm::mat4 clip = clip_from_camera * T_camera_object;
     for (const auto& part : m.parts) {
       const bool textured = part.textured && !color_rgba;
@@ -800,6 +812,7 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
   }
 
   glDisable(GL_CULL_FACE);
+  I.set_winding(glm::mat4(1.0f));
   I.stats = nullptr;
   // --- read back the framebuffer into its place in the layer (distortion: the canvas layer,
   // then warped into the camera's geometry, bilinearly); composite, key and mask on the CPU,

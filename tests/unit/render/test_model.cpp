@@ -185,6 +185,40 @@ TEST(Model, BackFacesAreCulledOnlyWhenAsked) {
   }
 }
 
+TEST(Model, BackFaceCullingKeepsTheFrontOfAMirroredModel) {
+  // A closed box half in front of a wall at its centre's depth: only its front face shows.
+  // Mirrored (det -1, x -> -x) every triangle winds the other way; culling must still drop
+  // the back faces, not the front ones (which would leave nothing in front of the wall).
+  const auto cam = scene::CameraModel::pinhole(64, 64, 100, 100, 31.5, 31.5);
+  const cv::Mat wall(64, 64, CV_32FC1, cv::Scalar(0.5f));
+  cv::Mat masks[2][2];  // [mirrored][cull]
+  for (const bool mirrored : {false, true}) {
+    for (const bool cull : {false, true}) {
+      RendererOptions options;
+      options.cull_back_faces = cull;
+      auto r = OcclusionRenderer::create(cam, options);
+      ASSERT_TRUE(r) << r.error().message;
+      const auto id = *r->add_model(make_box(0.1, 0.08, 0.1));
+      scene::Pose T = testing::pose(0.01, 0, 0.5);
+      if (mirrored) T.linear() = Eigen::Vector3d(-1, 1, 1).asDiagonal();
+      ASSERT_EQ(T.linear().determinant() < 0, mirrored);
+      VirtualObject o{id, T, ParentFrame::kCamera, {}, {}};
+      FrameInput in;
+      in.depth_m = wall;
+      in.objects = std::span<const VirtualObject>(&o, 1);
+      FrameOutputs out;
+      ASSERT_TRUE(r->render(in, OutputSelection{false, false, true}, &out));
+      masks[mirrored][cull] = out.mask.clone();
+    }
+  }
+  // Front face 0.1 x 0.08 m at z = 0.45 m: ~22 x 18 px.
+  EXPECT_GT(cv::countNonZero(masks[0][0]), 300);
+  for (const bool mirrored : {false, true})
+    EXPECT_EQ(cv::countNonZero(masks[mirrored][1] != masks[mirrored][0]), 0)
+        << "mirrored " << mirrored << ": culling changed the mask";
+  EXPECT_EQ(cv::countNonZero(masks[1][1] != masks[0][0]), 0) << "the box is symmetric in x";
+}
+
 TEST(Model, EmptyModelIsRejectedOnUpload) {
   auto r = OcclusionRenderer::create(scene::CameraModel::pinhole(32, 32, 30, 30, 16, 16));
   ASSERT_TRUE(r) << r.error().message;

@@ -2,7 +2,11 @@
 #include <argraph/render/egl_context.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <mutex>
+#include <optional>
+#include <thread>
 #include <vector>
 
 #include <epoxy/egl.h>
@@ -26,13 +30,20 @@ struct EglContext::Impl {
 };
 
 bool EglOptions::IsValid(std::string* error) const {
-  (void)error;
+  if (llvmpipe_threads < kAutoThreads || llvmpipe_threads > 32) {
+    if (error)
+      *error = "EglOptions::llvmpipe_threads " + std::to_string(llvmpipe_threads) +
+               ": expected 0 .. 32, kAutoThreads (-2) or kMesaThreads (-1)";
+    return false;
+  }
   return true;
 }
 
 std::string ContextInfo::summary() const {
-  return "EGL " + platform + " (" + egl_vendor + "): " + gl_vendor + " / " + gl_renderer +
-         " / " + gl_version;
+  std::string s = "EGL " + platform + " (" + egl_vendor + "): " + gl_vendor + " / " + gl_renderer +
+                  " / " + gl_version;
+  if (!llvmpipe_threads.empty()) s += "; llvmpipe threads: " + llvmpipe_threads;
+  return s;
 }
 
 namespace {
@@ -78,6 +89,63 @@ EGLDisplay open_surfaceless_display() {
   return eglInitialize(d, &major, &minor) ? d : EGL_NO_DISPLAY;
 }
 
+// LP_NUM_THREADS as llvmpipe will read it: Mesa reads it once per process (the first
+// surfaceless display; displays are shared and never terminated), so the first create()
+// decides and this records what it decided. Process-wide like the variable it mirrors.
+struct LlvmpipeThreads {
+  std::mutex mutex;
+  bool decided = false;
+  std::optional<std::string> value;  // LP_NUM_THREADS in effect; empty: unset (Mesa's default)
+  std::string note;                  // who chose it
+};
+
+LlvmpipeThreads& llvmpipe_threads_state() {
+  static LlvmpipeThreads state;
+  return state;
+}
+
+std::optional<std::string> env_threads() {
+  const char* v = std::getenv("LP_NUM_THREADS");
+  return v ? std::optional<std::string>(v) : std::nullopt;
+}
+
+// Applies EglOptions::llvmpipe_threads (on the first call of the process) and returns the
+// ContextInfo::llvmpipe_threads line.
+std::string apply_llvmpipe_threads(int requested) {
+  const unsigned cpus = std::thread::hardware_concurrency();
+  std::optional<std::string> want;  // what this request would set; empty: leave the env
+  std::string why;
+  if (requested >= 0) {
+    want = std::to_string(requested);
+    why = "set by argraph (EglOptions::llvmpipe_threads)";
+  } else if (requested == EglOptions::kAutoThreads && !env_threads() && cpus > 0 && cpus <= 2) {
+    want.emplace(std::to_string(0));
+    // (appended, not "literal" + string: GCC 12 warns -Wrestrict on that falsely)
+    why = "set by argraph (EglOptions::llvmpipe_threads auto: ";
+    why += std::to_string(cpus);
+    why += " CPUs, rasterising on the calling thread)";
+  }
+  LlvmpipeThreads& st = llvmpipe_threads_state();
+  std::lock_guard<std::mutex> lock(st.mutex);
+  if (!st.decided) {
+    st.decided = true;
+    if (want) {
+      setenv("LP_NUM_THREADS", want->c_str(), 1);
+      st.value = want;
+      st.note = "LP_NUM_THREADS=" + *want + " " + why;
+    } else {
+      st.value = env_threads();
+      st.note = st.value ? "LP_NUM_THREADS=" + *st.value + " from the environment"
+                         : "Mesa's default, one per CPU (LP_NUM_THREADS unset)";
+    }
+    return st.note;
+  }
+  if (want && want != st.value)
+    return st.note + "; the " + want.value() +
+           " asked for now is not applied (llvmpipe reads LP_NUM_THREADS once per process)";
+  return st.note;
+}
+
 std::string gl_string(GLenum name) {
   const auto* s = reinterpret_cast<const char*>(glGetString(name));
   return s ? s : "";
@@ -86,7 +154,11 @@ std::string gl_string(GLenum name) {
 }  // namespace
 
 RenderResult<EglContext> EglContext::create(const EglOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) return fail(RenderError::kInvalidArgument, "EGL options: " + why);
   auto impl = std::make_unique<Impl>();
+  // Before any display initialises (llvmpipe reads it then).
+  const std::string threads_note = apply_llvmpipe_threads(options.llvmpipe_threads);
   if (options.platform != EglPlatform::kSurfaceless) {
     impl->display = open_device_display();
     impl->info.platform = "device";
@@ -140,6 +212,7 @@ RenderResult<EglContext> EglContext::create(const EglOptions& options) {
   impl->info.software = r.find("llvmpipe") != std::string::npos ||
                         r.find("softpipe") != std::string::npos ||
                         r.find("swrast") != std::string::npos;
+  if (r.find("llvmpipe") != std::string::npos) impl->info.llvmpipe_threads = threads_note;
   return EglContext(std::move(impl));
 }
 

@@ -28,6 +28,23 @@ struct EglOptions {
   EglPlatform platform = EglPlatform::kAuto;
   // Debug contexts cost time on every call; keep them for diagnosing driver problems only.
   bool debug_context = false;
+  // Rasteriser threads of Mesa's llvmpipe (software rendering only; a GPU ignores it).
+  // llvmpipe reads the environment variable LP_NUM_THREADS once per process, when the first
+  // surfaceless display initialises, so the first create() of the process decides; a later
+  // one asking for a different count keeps the first one's and says so in ContextInfo.
+  //   kAutoThreads   LP_NUM_THREADS from the environment when set; else 0 on machines with at
+  //                  most 2 CPUs: llvmpipe then rasterises on the calling thread, which on the
+  //                  2-core CI VM took bench_render's zbuffer 640x480 / 10 objects frame from
+  //                  4.0-4.2 to 2.3-3.1 ms and its CPU time by ~30 % (the two rasteriser
+  //                  threads and the calling thread fought for two cores); else Mesa's default
+  //                  (one thread per CPU).
+  //   kMesaThreads   leave LP_NUM_THREADS as it is (Mesa's default when unset).
+  //   0 .. 32        set LP_NUM_THREADS to this (overrides the environment); 0 = no threads.
+  // Whatever is set is set with setenv() (process-wide; create() is then not safe against
+  // getenv() in other threads) and reported in ContextInfo::llvmpipe_threads, never silently.
+  static constexpr int kAutoThreads = -2;
+  static constexpr int kMesaThreads = -1;
+  int llvmpipe_threads = kAutoThreads;
   bool IsValid(std::string* error) const;
 };
 
@@ -39,7 +56,11 @@ struct ContextInfo {
   std::string gl_renderer;  // GL_RENDERER, e.g. "llvmpipe (LLVM 15.0.6, 256 bits)"
   std::string gl_version;   // GL_VERSION
   bool software = false;    // true for llvmpipe/softpipe/swrast
-  /// One line: "EGL <platform> (<egl_vendor>): <gl_vendor> / <gl_renderer> / <gl_version>".
+  // llvmpipe only (empty otherwise): how many rasteriser threads it runs and who chose it,
+  // e.g. "LP_NUM_THREADS=0 set by argraph (EglOptions::llvmpipe_threads auto: 2 CPUs)".
+  std::string llvmpipe_threads;
+  /// One line: "EGL <platform> (<egl_vendor>): <gl_vendor> / <gl_renderer> / <gl_version>",
+  /// followed by "; llvmpipe threads: <llvmpipe_threads>" for llvmpipe.
   std::string summary() const;
 };
 
