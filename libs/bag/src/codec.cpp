@@ -26,37 +26,91 @@ Compressor::~Compressor() = default;
 Compressor::Compressor(Compressor&&) noexcept = default;
 Compressor& Compressor::operator=(Compressor&&) noexcept = default;
 
-BagResult<void> Compressor::compress(std::span<const std::uint8_t> in,
-                                     std::vector<std::uint8_t>* out) {
-  if (impl_->kind == Compression::kNone) {
-    out->assign(in.begin(), in.end());
-    return {};
+std::size_t Compressor::bound(std::size_t n) const {
+  switch (impl_->kind) {
+    case Compression::kNone:
+      return n;
+    case Compression::kZstd:
+      return ZSTD_compressBound(n);
+    case Compression::kLz4: {
+      // Every slice (>= 64 KiB) is one block: 64 KiB blocks bound the worst case.
+      LZ4F_preferences_t prefs;
+      std::memset(&prefs, 0, sizeof prefs);
+      prefs.frameInfo.blockSizeID = LZ4F_max64KB;
+      prefs.autoFlush = 1;
+      return LZ4F_compressBound(n, &prefs) + LZ4F_HEADER_SIZE_MAX + 16;
+    }
   }
-  auto n = compress_into(in, out);
-  if (!n) return unexpected(n.error());
-  out->resize(*n);
-  return {};
+  return n;
 }
 
-BagResult<std::size_t> Compressor::compress_into(std::span<const std::uint8_t> in,
-                                                 std::vector<std::uint8_t>* out) {
-  auto reserve = [&](std::size_t bound) {
-    if (out->size() < bound) out->resize(bound);
+namespace {
+// The smallest LZ4 frame block size that holds a slice.
+LZ4F_blockSizeID_t lz4_block_for(std::size_t slice_bytes) {
+  if (slice_bytes <= (64u << 10)) return LZ4F_max64KB;
+  if (slice_bytes <= (256u << 10)) return LZ4F_max256KB;
+  if (slice_bytes <= (1u << 20)) return LZ4F_max1MB;
+  return LZ4F_max4MB;
+}
+}  // namespace
+
+BagResult<std::size_t> Compressor::compress_sliced(std::span<const std::uint8_t> in,
+                                                   std::uint8_t* dst, std::size_t capacity,
+                                                   std::size_t slice_bytes,
+                                                   const SliceFn& on_slice) {
+  if (slice_bytes < (64u << 10)) {
+    return fail(Error::kInvalidArgument,
+                "compress: slice_bytes must be >= 64 KiB, got " + std::to_string(slice_bytes));
+  }
+  if (capacity < bound(in.size())) {
+    return fail(Error::kInvalidArgument, "compress: output capacity " + std::to_string(capacity) +
+                                             " below the bound " +
+                                             std::to_string(bound(in.size())) + " for " +
+                                             std::to_string(in.size()) + " input bytes");
+  }
+  auto slice_at = [&](std::size_t at) {
+    return in.subspan(at, std::min(slice_bytes, in.size() - at));
   };
   switch (impl_->kind) {
     case Compression::kNone:
-      reserve(in.size());
-      if (!in.empty()) std::memcpy(out->data(), in.data(), in.size());
+      for (std::size_t at = 0; at < in.size(); at += slice_bytes) {
+        const auto s = slice_at(at);
+        std::memcpy(dst + at, s.data(), s.size());
+        on_slice(s, std::span<const std::uint8_t>(dst + at, s.size()));
+      }
       return in.size();
     case Compression::kZstd: {
       if (!impl_->zstd) impl_->zstd = ZSTD_createCCtx();
       if (!impl_->zstd) return fail(Error::kIo, "ZSTD_createCCtx failed");
-      reserve(ZSTD_compressBound(in.size()));
-      const int level = impl_->level == 0 ? 1 : impl_->level;
-      const std::size_t n =
-          ZSTD_compressCCtx(impl_->zstd, out->data(), out->size(), in.data(), in.size(), level);
-      if (ZSTD_isError(n)) return fail(Error::kIo, std::string("zstd: ") + ZSTD_getErrorName(n));
-      return n;
+      ZSTD_CCtx* z = impl_->zstd;
+      auto zfail = [](std::size_t e) {
+        return fail(Error::kIo, std::string("zstd: ") + ZSTD_getErrorName(e));
+      };
+      std::size_t e = ZSTD_CCtx_reset(z, ZSTD_reset_session_only);
+      if (!ZSTD_isError(e))
+        e = ZSTD_CCtx_setParameter(z, ZSTD_c_compressionLevel,
+                                   impl_->level == 0 ? 1 : impl_->level);
+      if (!ZSTD_isError(e)) e = ZSTD_CCtx_setPledgedSrcSize(z, in.size());  // content size
+      if (ZSTD_isError(e)) return zfail(e);
+      ZSTD_outBuffer out{dst, capacity, 0};
+      std::size_t reported = 0;
+      for (std::size_t at = 0; at < in.size(); at += slice_bytes) {
+        const auto s = slice_at(at);
+        ZSTD_inBuffer src{s.data(), s.size(), 0};
+        while (src.pos < src.size) {
+          e = ZSTD_compressStream2(z, &out, &src, ZSTD_e_continue);
+          if (ZSTD_isError(e)) return zfail(e);
+        }
+        on_slice(s, std::span<const std::uint8_t>(dst + reported, out.pos - reported));
+        reported = out.pos;
+      }
+      ZSTD_inBuffer none{nullptr, 0, 0};
+      do {
+        e = ZSTD_compressStream2(z, &out, &none, ZSTD_e_end);
+        if (ZSTD_isError(e)) return zfail(e);
+      } while (e != 0);
+      on_slice({}, std::span<const std::uint8_t>(dst + reported, out.pos - reported));
+      return out.pos;
     }
     case Compression::kLz4: {
       if (!impl_->lz4) {
@@ -64,32 +118,49 @@ BagResult<std::size_t> Compressor::compress_into(std::span<const std::uint8_t> i
           return fail(Error::kIo, "LZ4F_createCompressionContext failed");
         }
       }
-      // One frame of independent 4 MiB blocks without block or content checksums (the chunk
-      // has its own CRC), content size stored; level <= 0 is lz4's fast mode (acceleration
-      // -level, 0 meaning 1).
+      auto lfail = [](std::size_t e) {
+        return fail(Error::kIo, std::string("lz4: ") + LZ4F_getErrorName(e));
+      };
+      // One frame of independent blocks, one per slice (autoFlush: straight from the input,
+      // no staging copy), without block or content checksums (the chunk has its own CRC),
+      // content size stored; level <= 0 is lz4's fast mode (acceleration -level, 0 meaning 1).
       LZ4F_preferences_t prefs;
       std::memset(&prefs, 0, sizeof prefs);
-      prefs.frameInfo.blockSizeID = LZ4F_max4MB;
+      prefs.frameInfo.blockSizeID = lz4_block_for(slice_bytes);
       prefs.frameInfo.blockMode = LZ4F_blockIndependent;
       prefs.frameInfo.contentSize = in.size();
       prefs.compressionLevel = impl_->level;
-      reserve(LZ4F_compressBound(in.size(), &prefs) + LZ4F_HEADER_SIZE_MAX + 16);
-      std::size_t n = LZ4F_compressBegin(impl_->lz4, out->data(), out->size(), &prefs);
-      if (LZ4F_isError(n)) return fail(Error::kIo, std::string("lz4: ") + LZ4F_getErrorName(n));
-      const std::size_t body = LZ4F_compressUpdate(impl_->lz4, out->data() + n, out->size() - n,
-                                                   in.data(), in.size(), nullptr);
-      if (LZ4F_isError(body)) {
-        return fail(Error::kIo, std::string("lz4: ") + LZ4F_getErrorName(body));
+      prefs.autoFlush = 1;
+      std::size_t n = LZ4F_compressBegin(impl_->lz4, dst, capacity, &prefs);
+      if (LZ4F_isError(n)) return lfail(n);
+      std::size_t reported = 0;
+      for (std::size_t at = 0; at < in.size(); at += slice_bytes) {
+        const auto s = slice_at(at);
+        const std::size_t k =
+            LZ4F_compressUpdate(impl_->lz4, dst + n, capacity - n, s.data(), s.size(), nullptr);
+        if (LZ4F_isError(k)) return lfail(k);
+        n += k;
+        on_slice(s, std::span<const std::uint8_t>(dst + reported, n - reported));
+        reported = n;
       }
-      n += body;
-      const std::size_t end =
-          LZ4F_compressEnd(impl_->lz4, out->data() + n, out->size() - n, nullptr);
-      if (LZ4F_isError(end)) return fail(Error::kIo, std::string("lz4: ") + LZ4F_getErrorName(end));
+      const std::size_t end = LZ4F_compressEnd(impl_->lz4, dst + n, capacity - n, nullptr);
+      if (LZ4F_isError(end)) return lfail(end);
       n += end;
+      on_slice({}, std::span<const std::uint8_t>(dst + reported, n - reported));
       return n;
     }
   }
   return fail(Error::kUnsupported, "unknown compression");
+}
+
+BagResult<void> Compressor::compress(std::span<const std::uint8_t> in,
+                                     std::vector<std::uint8_t>* out) {
+  out->resize(bound(in.size()));
+  auto n = compress_sliced(in, out->data(), out->size(), 256u << 10,
+                           [](std::span<const std::uint8_t>, std::span<const std::uint8_t>) {});
+  if (!n) return unexpected(n.error());
+  out->resize(*n);
+  return {};
 }
 
 BagResult<void> decompress(const std::string& compression, std::span<const std::uint8_t> in,

@@ -2,6 +2,7 @@
 // Chunk compression codecs: zstd (one frame) and lz4 (LZ4 frame format), as the MCAP
 // specification names them. Contexts are reused between calls; not thread-safe.
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <span>
 #include <string>
@@ -18,12 +19,23 @@ class Compressor {
   ~Compressor();
   Compressor(Compressor&&) noexcept;
   Compressor& operator=(Compressor&&) noexcept;
+  /// The most bytes compress_sliced() writes for `n` input bytes.
+  std::size_t bound(std::size_t n) const;
+  /// What compress_sliced() hands to its callback: a slice of the input and the output bytes
+  /// produced since the previous call (both still in the CPU cache).
+  using SliceFn = std::function<void(std::span<const std::uint8_t> in_slice,
+                                     std::span<const std::uint8_t> out_bytes)>;
+  /// Compresses `in` into dst[0, capacity) (capacity >= bound(in.size())), `slice_bytes` of
+  /// input at a time (lz4: one independent block per slice), calling on_slice after each
+  /// slice and once more for the frame's end (empty input slice), so that the caller can
+  /// checksum input and output while they are in the cache instead of reading them again.
+  /// kNone copies. Returns the compressed size; fails with kIo (codec error) or
+  /// kInvalidArgument (capacity too small, slice_bytes below 64 KiB, the bound's block size).
+  BagResult<std::size_t> compress_sliced(std::span<const std::uint8_t> in, std::uint8_t* dst,
+                                         std::size_t capacity, std::size_t slice_bytes,
+                                         const SliceFn& on_slice);
   /// Compresses `in` into *out (resized to the compressed size).
   BagResult<void> compress(std::span<const std::uint8_t> in, std::vector<std::uint8_t>* out);
-  /// Compresses `in` into the first bytes of *out, which only grows (to the codec's bound),
-  /// so a recycled buffer is not zero-filled again; returns the compressed size.
-  BagResult<std::size_t> compress_into(std::span<const std::uint8_t> in,
-                                       std::vector<std::uint8_t>* out);
   struct Impl;
 
  private:

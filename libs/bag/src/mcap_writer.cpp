@@ -14,6 +14,7 @@
 #include <optional>
 #include <thread>
 
+#include "aligned_buffer.h"
 #include "byte_io.h"
 #include "codec.h"
 
@@ -67,7 +68,8 @@ bool WriterOptions::IsValid(std::string* error) const {
 struct McapWriter::Impl {
   std::string path;
   WriterOptions opt;
-  int fd = -1;
+  int fd = -1;   // every write but the direct chunk writes (page cache)
+  int dfd = -1;  // the same file opened with O_DIRECT (direct_io), for aligned chunk writes
   bool closed = false;
   std::optional<Failure<Error>> poisoned;
 
@@ -82,8 +84,10 @@ struct McapWriter::Impl {
   std::vector<mcap::Channel> channels;
   std::map<std::uint16_t, std::size_t> schema_at, channel_at;
 
-  // The open chunk.
+  // The open chunk, and the CRC of its records so far (computed as they are copied in,
+  // while they are in the cache, instead of in a second pass over the chunk).
   Bytes chunk;
+  std::uint32_t chunk_crc = 0;
   std::uint64_t chunk_start_ns = 0, chunk_end_ns = 0;
   bool chunk_has_messages = false;
   std::vector<mcap::MessageIndex> chunk_index;  // per channel, first-message order
@@ -101,6 +105,7 @@ struct McapWriter::Impl {
   std::uint64_t pos() const { return written + out.size(); }
   ~Impl() {
     stop_worker();
+    if (dfd >= 0) ::close(dfd);
     if (fd >= 0) ::close(fd);
   }
 
@@ -111,29 +116,48 @@ struct McapWriter::Impl {
     return {};
   }
 
-  // Writes bytes to the file. `known_crc` (the CRC-32 of exactly these bytes, when the
-  // caller has it) saves a second pass for the data-section CRC.
+  // Writes bytes to the file (page cache) at its end. `known_crc` (the CRC-32 of exactly
+  // these bytes, when the caller has it) saves a second pass for the data-section CRC.
   BagResult<void> write_all(std::span<const std::uint8_t> bytes,
                             std::optional<std::uint32_t> known_crc = std::nullopt) {
     if (in_data_section && opt.data_section_crc) {
       data_crc = known_crc ? mcap::crc32_combine(data_crc, *known_crc, bytes.size())
                            : mcap::crc32(bytes, data_crc);
     }
-    const std::uint8_t* p = bytes.data();
-    std::size_t n = bytes.size();
+    iovec v{const_cast<std::uint8_t*>(bytes.data()), bytes.size()};
+    return write_iov(fd, &v, 1);
+  }
+
+  // Writes the buffers to `to` (fd, or dfd for aligned direct writes) at the file's end, in
+  // order, and advances `written`. The data-section CRC is the caller's.
+  BagResult<void> write_iov(int to, iovec* v, int n) {
     while (n > 0) {
-      const ssize_t w = ::write(fd, p, n);
+      const ssize_t w = ::pwritev(to, v, n, off_t(written));
       if (w < 0) {
         if (errno == EINTR) continue;
         std::lock_guard<std::mutex> lk(mu);
-        poisoned =
-            Failure<Error>{Error::kIo, path + ": write failed at byte " + std::to_string(written) +
-                                           ": " + std::strerror(errno)};
+        poisoned = Failure<Error>{Error::kIo, path + ": write" + (to == dfd ? " (O_DIRECT)" : "") +
+                                                  " failed at byte " + std::to_string(written) +
+                                                  ": " + std::strerror(errno)};
         return unexpected(*poisoned);
       }
-      p += w;
-      n -= std::size_t(w);
+      if (w == 0) {
+        std::lock_guard<std::mutex> lk(mu);
+        poisoned = Failure<Error>{Error::kIo, path + ": write wrote nothing at byte " +
+                                                  std::to_string(written) + " (disk full?)"};
+        return unexpected(*poisoned);
+      }
       written += std::uint64_t(w);
+      std::size_t left = std::size_t(w);  // skip what was written, resume inside a buffer
+      while (n > 0 && left >= v->iov_len) {
+        left -= v->iov_len;
+        ++v;
+        --n;
+      }
+      if (n > 0) {
+        v->iov_base = static_cast<std::uint8_t*>(v->iov_base) + left;
+        v->iov_len -= left;
+      }
     }
     if (opt.writeback_bytes > 0 && written - writeback_to >= opt.writeback_bytes) {
       auto wb = write_back(written);
@@ -183,6 +207,18 @@ struct McapWriter::Impl {
 
   void append(const mcap::Record& r, Bytes* to) { mcap::append_record(to, r, opt.pad_records); }
 
+  // Extends the record at `at`, the last one in *buf, by `pad` zero bytes (counted in its
+  // length): extra bytes after a record's fields, which readers skip (the MCAP `pad`
+  // feature). Only for records whose format allows it (Header, Message Index, ...).
+  static void pad_record(Bytes* buf, std::size_t at, std::size_t pad) {
+    if (pad == 0) return;
+    std::uint64_t length = 0;
+    std::memcpy(&length, buf->data() + at + 1, 8);
+    length += pad;
+    std::memcpy(buf->data() + at + 1, &length, 8);
+    buf->resize(buf->size() + pad, 0);
+  }
+
   // A completed chunk on its way to the file.
   struct ChunkJob {
     Bytes records;
@@ -190,10 +226,15 @@ struct McapWriter::Impl {
     bool has_messages = false;
     std::vector<mcap::MessageIndex> index;
     std::uint64_t seq = 0;  // order of the chunk in the file
-    Bytes compressed;       // grows only (no zero-filling per chunk); first `compressed_size`
-    std::size_t compressed_size = 0;
-    std::uint32_t crc = 0;
-    Bytes head;  // Chunk record header, then the Message Indexes
+    std::uint32_t crc = 0;  // of `records` (chunk_crc), computed as they were copied in
+    // The Chunk record as it goes to the file: its header (head_bytes), then the payload
+    // (payload_bytes; compressed, or the records copied for an aligned direct write),
+    // then, when written, the Message Indexes. Grows only (no zero-filling per chunk).
+    AlignedBuffer group;
+    std::size_t head_bytes = 0, payload_bytes = 0;
+    bool payload_in_records = false;  // uncompressed through the page cache: no copy
+    std::uint32_t group_crc = 0;      // data-section CRC of header + payload
+    Bytes tail;                       // the Message Indexes (and padding)
   };
   // Worker threads (background_thread): `threads` workers each take the oldest queued chunk,
   // compress and checksum it in parallel with the others, then write it when every earlier
@@ -212,13 +253,53 @@ struct McapWriter::Impl {
   std::vector<std::unique_ptr<ChunkJob>> spare_jobs;
   std::unique_ptr<ChunkJob> inline_job;
 
-  // Compresses and checksums a chunk (any thread; touches only the job and `codec`).
+  // Input slices in which a chunk is compressed and checksummed while in the cache (lz4:
+  // one independent block each). 256 KiB in and out fit a core's L2 cache.
+  static constexpr std::size_t kSliceBytes = 256u << 10;
+
+  std::size_t chunk_head_bytes() const {
+    return 1 + 8 + 8 + 8 + 8 + 4 + 4 + compression_name(opt.compression).size() + 8;
+  }
+
+  // Compresses a chunk and checksums its payload, building the Chunk record's header and
+  // payload in job.group (any thread; touches only the job and `codec`).
   BagResult<void> compress(ChunkJob& job, codec::Compressor& codec) {
-    job.crc = opt.chunk_crc ? mcap::crc32(job.records) : 0;
-    if (opt.compression == Compression::kNone) return {};
-    auto n = codec.compress_into(job.records, &job.compressed);
-    if (!n) return unexpected(n.error());
-    job.compressed_size = *n;
+    const std::size_t head = chunk_head_bytes();
+    const bool none = opt.compression == Compression::kNone;
+    // The payload's CRC for the data section; uncompressed, it is the chunk CRC.
+    const bool payload_crc = opt.data_section_crc && !(none && opt.chunk_crc);
+    std::uint32_t pcrc = none && opt.chunk_crc ? job.crc : 0;
+    job.head_bytes = head;
+    job.payload_in_records = none && dfd < 0;
+    if (job.payload_in_records) {
+      job.group.reserve(head, 0);
+      job.payload_bytes = job.records.size();
+      if (payload_crc) pcrc = mcap::crc32(job.records);
+    } else {
+      job.group.reserve(head + codec.bound(job.records.size()) + kDirectIoAlign, 0);
+      auto n = codec.compress_sliced(
+          job.records, job.group.data() + head, job.group.capacity() - head, kSliceBytes,
+          [&](std::span<const std::uint8_t>, std::span<const std::uint8_t> out) {
+            if (payload_crc) pcrc = mcap::crc32(out, pcrc);
+          });
+      if (!n) return unexpected(n.error());
+      job.payload_bytes = *n;
+    }
+    const std::string_view comp = compression_name(opt.compression);
+    Bytes h;
+    h.reserve(head);
+    mcap::ByteWriter w(&h);
+    w.u8(std::uint8_t(mcap::Opcode::kChunk));
+    w.u64(8 + 8 + 8 + 4 + 4 + comp.size() + 8 + job.payload_bytes);
+    w.u64(job.has_messages ? job.start_ns : 0);
+    w.u64(job.has_messages ? job.end_ns : 0);
+    w.u64(job.records.size());
+    w.u32(job.crc);
+    w.str(comp);
+    w.u64(job.payload_bytes);
+    std::memcpy(job.group.data(), h.data(), h.size());
+    job.group_crc =
+        opt.data_section_crc ? mcap::crc32_combine(mcap::crc32(h), pcrc, job.payload_bytes) : 0;
     return {};
   }
 
@@ -226,56 +307,68 @@ struct McapWriter::Impl {
   // chunk order (inline, or by the worker whose turn it is); the main thread touches no file
   // state meanwhile.
   BagResult<void> write_chunk(ChunkJob& job) {
-    const Bytes& chunk_bytes = job.records;
-    std::span<const std::uint8_t> payload = chunk_bytes;
-    if (opt.compression != Compression::kNone) {
-      payload = std::span<const std::uint8_t>(job.compressed.data(), job.compressed_size);
-    }
     const std::string_view comp = compression_name(opt.compression);
     const std::uint64_t chunk_start = written;
-    job.head.clear();
-    {
-      mcap::ByteWriter w(&job.head);
-      const std::uint64_t content = 8 + 8 + 8 + 4 + 4 + comp.size() + 8 + payload.size();
-      w.u8(std::uint8_t(mcap::Opcode::kChunk));
-      w.u64(content);
-      w.u64(job.has_messages ? job.start_ns : 0);
-      w.u64(job.has_messages ? job.end_ns : 0);
-      w.u64(chunk_bytes.size());
-      w.u32(job.crc);
-      w.str(comp);
-      w.u64(payload.size());
-    }
-    auto r = write_all(job.head);
-    if (!r) return r;
-    std::optional<std::uint32_t> payload_crc;
-    if (opt.compression == Compression::kNone && opt.chunk_crc) payload_crc = job.crc;
-    r = write_all(payload, payload_crc);
-    if (!r) return r;
+    const std::size_t body = job.head_bytes + job.payload_bytes;  // the Chunk record
     mcap::ChunkIndex ci;
     ci.message_start_time_ns = job.has_messages ? job.start_ns : 0;
     ci.message_end_time_ns = job.has_messages ? job.end_ns : 0;
     ci.chunk_start_offset = chunk_start;
-    ci.chunk_length = written - chunk_start;
+    ci.chunk_length = body;
     ci.compression = std::string(comp);
-    ci.compressed_size = payload.size();
-    ci.uncompressed_size = chunk_bytes.size();
-    job.head.clear();
+    ci.compressed_size = job.payload_bytes;
+    ci.uncompressed_size = job.records.size();
+    job.tail.clear();
+    std::size_t last_index_at = job.tail.size();
     if (opt.message_indexes) {
       for (const auto& mi : job.index) {
-        ci.message_index_offsets.emplace_back(mi.channel_id, written + job.head.size());
-        append(mi, &job.head);
+        ci.message_index_offsets.emplace_back(mi.channel_id, chunk_start + body + job.tail.size());
+        last_index_at = job.tail.size();
+        append(mi, &job.tail);
       }
     }
-    ci.message_index_length = job.head.size();
-    r = write_all(job.head);
+    // Direct I/O: pad the last Message Index so that the next chunk starts aligned.
+    const bool direct = dfd >= 0 && !job.payload_in_records && chunk_start % kDirectIoAlign == 0;
+    if (dfd >= 0 && !job.tail.empty()) {
+      const std::uint64_t end = chunk_start + body + job.tail.size();
+      pad_record(&job.tail, last_index_at,
+                 (kDirectIoAlign - end % kDirectIoAlign) % kDirectIoAlign);
+    }
+    ci.message_index_length = job.tail.size();
+    if (in_data_section && opt.data_section_crc) {
+      data_crc = mcap::crc32(job.tail, mcap::crc32_combine(data_crc, job.group_crc, body));
+    }
+    BagResult<void> r;
+    if (direct) {
+      // One buffer: the aligned part straight to the disk, the rest (if the chunk has no
+      // Message Index to pad) through the page cache.
+      const std::size_t total = body + job.tail.size();
+      job.group.reserve(total, body);
+      if (!job.tail.empty()) std::memcpy(job.group.data() + body, job.tail.data(), job.tail.size());
+      const std::size_t aligned = total / kDirectIoAlign * kDirectIoAlign;
+      iovec d{job.group.data(), aligned};
+      if (aligned > 0) r = write_iov(dfd, &d, 1);
+      iovec rest{job.group.data() + aligned, total - aligned};
+      if (r && total > aligned) r = write_iov(fd, &rest, 1);
+    } else {
+      iovec v[3];
+      int n = 0;
+      if (job.payload_in_records) {
+        v[n++] = {job.group.data(), job.head_bytes};
+        v[n++] = {job.records.data(), job.records.size()};
+      } else {
+        v[n++] = {job.group.data(), body};
+      }
+      v[n++] = {job.tail.data(), job.tail.size()};
+      r = write_iov(fd, v, n);
+    }
     if (!r) return r;
     std::lock_guard<std::mutex> lk(mu);
     if (opt.chunk_indexes) chunk_indexes.push_back(std::move(ci));
     st.chunk_count++;
     stats.chunks++;
-    stats.uncompressed_chunk_bytes += chunk_bytes.size();
-    stats.compressed_chunk_bytes += payload.size();
+    stats.uncompressed_chunk_bytes += job.records.size();
+    stats.compressed_chunk_bytes += job.payload_bytes;
     return {};
   }
 
@@ -345,6 +438,8 @@ struct McapWriter::Impl {
     }
     job->records.swap(chunk);  // the job's recycled buffer becomes the next open chunk
     chunk.clear();
+    job->crc = opt.chunk_crc ? chunk_crc : 0;
+    chunk_crc = 0;
     if (chunk.capacity() < opt.chunk_size_bytes) chunk.reserve(opt.chunk_size_bytes + (1u << 20));
     job->start_ns = chunk_start_ns;
     job->end_ns = chunk_end_ns;
@@ -374,7 +469,9 @@ struct McapWriter::Impl {
   // Schema/Channel records go where messages go: into the open chunk, or the data section.
   void put_definition(const mcap::Record& r) {
     if (opt.use_chunks) {
+      const std::size_t at = chunk.size();
       mcap::append_record(&chunk, r, false);
+      if (opt.chunk_crc) chunk_crc = mcap::crc32(mcap::ByteWriter(&chunk).view_from(at), chunk_crc);
     } else {
       append(r, &out);
     }
@@ -416,9 +513,22 @@ BagResult<McapWriter> McapWriter::open(const std::string& path, const WriterOpti
   s.path = path;
   s.opt = options;
   s.fd = fd;
+  if (options.direct_io) {
+    s.dfd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC | O_DIRECT);
+    if (s.dfd < 0) {
+      const std::string why = std::strerror(errno);
+      (void)::unlink(path.c_str());
+      return fail(Error::kIo, path + ": cannot open for direct I/O (O_DIRECT, " +
+                                  "WriterOptions::direct_io): " + why);
+    }
+  }
   s.compressor = codec::Compressor(options.compression, options.compression_level);
   s.out.insert(s.out.end(), mcap::kMagic, mcap::kMagic + 8);
   s.append(mcap::Header{options.profile, options.library}, &s.out);
+  if (s.dfd >= 0 && s.out.size() <= kDirectIoAlign) {
+    // The first chunk starts on a 4 KiB boundary.
+    Impl::pad_record(&s.out, 8, kDirectIoAlign - s.out.size());
+  }
   auto r = s.flush_out();
   if (!r) return unexpected(r.error());
   s.chunk.reserve(std::min<std::uint64_t>(options.chunk_size_bytes, 64u << 20) + (1u << 20));
@@ -520,7 +630,20 @@ BagResult<void> McapWriter::write_message(std::uint16_t channel_id, std::uint32_
     w.u32(sequence);
     w.u64(log_time_ns);
     w.u64(publish_time_ns);
-    w.raw(data);
+    if (s.opt.use_chunks && s.opt.chunk_crc) {
+      // The chunk CRC as the data is copied in, a piece at a time while it is in the L1/L2
+      // cache, instead of in a second pass over the whole chunk.
+      s.chunk_crc = mcap::crc32(w.view_from(offset_in_chunk), s.chunk_crc);
+      constexpr std::size_t kPiece = 64u << 10;
+      for (std::size_t at = 0; at < data.size(); at += kPiece) {
+        const auto piece = data.subspan(at, std::min(kPiece, data.size() - at));
+        const std::size_t from = w.size();
+        w.raw(piece);
+        s.chunk_crc = mcap::crc32(w.view_from(from), s.chunk_crc);
+      }
+    } else {
+      w.raw(data);
+    }
   }
   if (s.opt.use_chunks) {
     if (!s.chunk_has_messages) {
@@ -677,6 +800,10 @@ BagResult<void> McapWriter::close() {
   r = s.flush_out();
   if (!r) return r;
   s.closed = true;
+  if (s.dfd >= 0) {
+    ::close(s.dfd);
+    s.dfd = -1;
+  }
   if (s.opt.sync_on_close && ::fdatasync(s.fd) != 0) {
     const std::string why = std::strerror(errno);
     ::close(s.fd);

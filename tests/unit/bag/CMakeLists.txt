@@ -1,6 +1,6 @@
 argraph_test(bag_mcap_test
   SOURCES mcap_roundtrip_test.cpp mcap_conformance_test.cpp mcap_python_test.cpp
-          mcap_damage_test.cpp
+          mcap_damage_test.cpp mcap_direct_io_test.cpp
   LIBS argraph::bag_mcap
   LABELS unit)
 

@@ -7,7 +7,8 @@
 //
 // Durability: every completed chunk (with its message indexes) is handed to the kernel with
 // write(2) before the next message is accepted into a new chunk, so a writer killed at any
-// moment (SIGKILL) leaves a file that reads up to its last complete chunk; `recover()`
+// moment (SIGKILL) leaves a file that reads up to its last complete chunk (also with
+// direct_io); `recover()`
 // (mcap_reader.h) rewrites such a file with a full summary. No fsync is done (power loss is
 // not covered).
 //
@@ -86,6 +87,16 @@ struct WriterOptions {
   std::uint64_t writeback_bytes = 0;
   /// close() returns only once the file's data is on the disk (fdatasync).
   bool sync_on_close = false;
+  /// Write chunks with O_DIRECT: from the chunk's own buffer straight to the disk, without
+  /// the kernel's copy into the page cache and its write-back (the records before, between
+  /// and after the chunks go through the page cache as usual). O_DIRECT needs 4 KiB-aligned
+  /// offsets and lengths, so the Header and the last Message Index after each chunk are
+  /// padded (extra bytes at the end of a record, which readers skip: the MCAP `pad`
+  /// feature) to end on a 4 KiB boundary; the file holds the same records otherwise. Works
+  /// with use_chunks and message_indexes (a chunk without a Message Index, or one after an
+  /// attachment or metadata, is written through the page cache and realigns the next).
+  /// open() fails with kIo when the file system refuses O_DIRECT (tmpfs before Linux 6.6).
+  bool direct_io = false;
   /// Append 3 extra bytes to every extensible record (conformance `pad`; tests only).
   bool pad_records = false;
   /// Header fields.

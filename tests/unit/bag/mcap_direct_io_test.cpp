@@ -1,0 +1,216 @@
+// WriterOptions::direct_io: chunks written with O_DIRECT, each starting on a 4 KiB boundary
+// (the Header and the last Message Index after each chunk padded), read back as written by
+// our readers and by the PyPI `mcap` reader with CRC validation, byte for byte the same with
+// worker threads, and a file cut after any chunk still recovers.
+#include <gtest/gtest.h>
+
+#include <argraph/bag/mcap_reader.h>
+#include <argraph/bag/mcap_writer.h>
+
+#include "bag_test_util.h"
+
+using namespace argraph::bag;
+using bagtest::TempDir;
+
+namespace {
+
+constexpr std::uint64_t kAlign = 4096;
+constexpr int kMessages = 240;
+constexpr int kAttachmentAfter = 120;  // an attachment and a metadata record mid-stream
+
+std::vector<std::uint8_t> payload(int i) {
+  std::vector<std::uint8_t> d(700 + std::size_t(i % 17) * 911);
+  std::uint32_t x = 2463534242u + std::uint32_t(i);
+  for (std::size_t k = 0; k < d.size(); ++k) {
+    x ^= x << 13;
+    x ^= x >> 17;
+    x ^= x << 5;
+    d[k] = std::uint8_t(k % 64 < 40 ? k / 7 + std::size_t(i) : x);  // partly compressible
+  }
+  return d;
+}
+
+mcap::Attachment attachment() {
+  mcap::Attachment a;
+  a.name = "calib.yaml";
+  a.media_type = "text/yaml";
+  a.log_time_ns = 7;
+  a.data = {'f', 'x', ':', ' ', '5', '0', '0', '\n'};
+  return a;
+}
+
+void write_file(const std::string& path, const WriterOptions& opt) {
+  auto w = McapWriter::open(path, opt);
+  ASSERT_TRUE(w) << w.error().message;
+  auto sid = w->add_schema("foxglove.RawImage", "flatbuffer", std::vector<std::uint8_t>{9, 8, 7});
+  ASSERT_TRUE(sid);
+  auto cam = w->add_channel("/camera", "flatbuffer", *sid, {{"type", "foxglove.RawImage"}});
+  auto tf = w->add_channel("/tf", "flatbuffer", 0, {});
+  ASSERT_TRUE(cam && tf);
+  for (int i = 0; i < kMessages; ++i) {
+    if (i == kAttachmentAfter) {
+      ASSERT_TRUE(w->write_attachment(attachment()));
+      ASSERT_TRUE(w->write_metadata(mcap::Metadata{"session", {{"robot", "argraph"}}}));
+    }
+    ASSERT_TRUE(w->write_message(i % 3 ? *cam : *tf, std::uint32_t(i), 1000 + std::uint64_t(i) * 10,
+                                 std::uint64_t(i), payload(i)));
+  }
+  auto c = w->close();
+  ASSERT_TRUE(c) << c.error().message;
+}
+
+WriterOptions options(Compression c, bool direct, bool threads = false) {
+  WriterOptions o;
+  o.compression = c;
+  o.chunk_size_bytes = 48 * 1024;
+  o.direct_io = direct;
+  o.background_thread = threads;
+  o.writer_threads = 3;
+  o.sync_on_close = true;
+  return o;
+}
+
+struct Seen {
+  std::vector<std::string> records;  // "M topic seq size crc" / "A name" / "D name"
+  std::vector<std::uint64_t> at;     // file offset of each (of its chunk, for messages)
+};
+
+// Every message, attachment and metadata record in file order, through the stream reader.
+Seen stream_read(const std::string& path) {
+  Seen s;
+  auto sr = StreamReader::open(path);
+  EXPECT_TRUE(sr) << sr.error().message;
+  if (!sr) return s;
+  std::map<std::uint16_t, std::string> topics;
+  for (;;) {
+    auto r = sr->next();
+    EXPECT_TRUE(r) << r.error().message;
+    if (!r || !*r) break;
+    const auto& rec = (*r)->record;
+    std::string line;
+    if (auto* c = std::get_if<mcap::Channel>(&rec)) topics[c->id] = c->topic;
+    if (auto* m = std::get_if<mcap::Message>(&rec)) {
+      line = "M " + topics[m->channel_id] + " " + std::to_string(m->sequence) + " " +
+             std::to_string(m->data.size()) + " " + std::to_string(mcap::crc32(m->data));
+    }
+    if (auto* a = std::get_if<mcap::Attachment>(&rec)) line = "A " + a->name;
+    if (auto* d = std::get_if<mcap::Metadata>(&rec)) line = "D " + d->name;
+    if (line.empty()) continue;
+    s.records.push_back(line);
+    s.at.push_back((*r)->offset);
+  }
+  return s;
+}
+
+}  // namespace
+
+class DirectIo : public ::testing::TestWithParam<Compression> {};
+
+TEST_P(DirectIo, ChunksStartOn4KiBBoundariesAndReadBackAsTheBufferedFile) {
+  TempDir dir;
+  const auto direct = dir.file("direct.mcap"), buffered = dir.file("buffered.mcap");
+  write_file(direct, options(GetParam(), true));
+  write_file(buffered, options(GetParam(), false));
+
+  const Seen a = stream_read(direct), b = stream_read(buffered);
+  ASSERT_EQ(a.records.size(), std::size_t(kMessages + 2));
+  EXPECT_EQ(a.records, b.records);
+
+  auto ix = IndexedReader::open(direct);
+  ASSERT_TRUE(ix) << ix.error().message;
+  const auto& chunks = ix->summary().chunk_indexes;
+  ASSERT_GT(chunks.size(), 8u);
+  const auto& att = ix->summary().attachment_indexes;
+  ASSERT_EQ(att.size(), 1u);
+  // Every chunk starts aligned, except the one right after the attachment and metadata
+  // (written through the page cache, its padding realigns the next one).
+  int unaligned = 0;
+  for (const auto& c : chunks) {
+    if (c.chunk_start_offset % kAlign == 0) continue;
+    ++unaligned;
+    EXPECT_GT(c.chunk_start_offset, att[0].offset) << "only the chunk after the attachment";
+  }
+  EXPECT_EQ(unaligned, 1);
+  std::uint64_t last_end = 0;
+  for (const auto& c : chunks)
+    last_end = c.chunk_start_offset + c.chunk_length + c.message_index_length;
+  EXPECT_EQ(last_end % kAlign, 0u) << "the last chunk's Message Index ends aligned";
+
+  // The indexed reader finds every message through the padded Message Indexes.
+  int n = 0;
+  ASSERT_TRUE(ix->read_messages({}, [&](const mcap::Channel&, const mcap::Message& m) {
+    EXPECT_EQ(m.data, payload(int(m.sequence)));
+    ++n;
+    return true;
+  }));
+  EXPECT_EQ(n, kMessages);
+}
+
+TEST_P(DirectIo, WorkerThreadsWriteTheSameBytesAsInline) {
+  TempDir dir;
+  write_file(dir.file("inline.mcap"), options(GetParam(), true, false));
+  write_file(dir.file("threads.mcap"), options(GetParam(), true, true));
+  const auto a = bagtest::read_bytes(dir.file("inline.mcap"));
+  EXPECT_GT(a.size(), 100000u);
+  EXPECT_EQ(a, bagtest::read_bytes(dir.file("threads.mcap")));
+}
+
+TEST_P(DirectIo, ReferencePythonReaderValidatesEveryCrc) {
+  if (bagtest::venv_python().empty()) GTEST_SKIP() << "no venv python";
+  TempDir dir;
+  const auto path = dir.file("direct.mcap");
+  write_file(path, options(GetParam(), true, true));
+  const auto [rc, text] = bagtest::run(bagtest::venv_python() + " " + ARGRAPH_SOURCE_DIR +
+                                       "/tests/unit/bag/mcap_check.py dump '" + path + "'");
+  ASSERT_EQ(rc, 0) << text.substr(0, 3000);
+  EXPECT_NE(text.find(" summary"), std::string::npos) << text.substr(0, 300);
+  int messages = 0;
+  std::istringstream in(text);
+  for (std::string l; std::getline(in, l);) {
+    if (l.rfind("M ", 0) != 0) continue;
+    const auto d = payload(messages);
+    EXPECT_NE(l.find(" " + std::to_string(d.size()) + " " + std::to_string(mcap::crc32(d))),
+              std::string::npos)
+        << l;
+    ++messages;
+  }
+  EXPECT_EQ(messages, kMessages);
+}
+
+TEST_P(DirectIo, FileCutAfterAnyChunkRecoversEveryMessageBeforeTheCut) {
+  TempDir dir;
+  const auto path = dir.file("direct.mcap");
+  write_file(path, options(GetParam(), true, true));
+  auto ix = IndexedReader::open(path);
+  ASSERT_TRUE(ix) << ix.error().message;
+  const auto bytes = bagtest::read_bytes(path);
+  const auto& chunks = ix->summary().chunk_indexes;
+  // What a killed writer leaves: the file up to the end of a chunk's Message Indexes (each
+  // chunk is written whole), here after the 1st, a middle and the last chunk.
+  const Seen all = stream_read(path);
+  for (std::size_t k : {std::size_t(0), chunks.size() / 2, chunks.size() - 1}) {
+    const auto& c = chunks[k];
+    const std::uint64_t end = c.chunk_start_offset + c.chunk_length + c.message_index_length;
+    std::vector<std::string> expected;  // every record that lies before the cut
+    for (std::size_t i = 0; i < all.records.size(); ++i) {
+      if (all.at[i] < end) expected.push_back(all.records[i]);
+    }
+    ASSERT_FALSE(expected.empty());
+    const std::string cut = dir.file("cut" + std::to_string(k) + ".mcap");
+    bagtest::write_bytes(cut, std::span<const std::uint8_t>(bytes.data(), end));
+    const auto fixed = dir.file("fixed" + std::to_string(k) + ".mcap");
+    auto rep = recover(cut, fixed);
+    ASSERT_TRUE(rep) << rep.error().message;
+    EXPECT_EQ(rep->chunks_skipped, 0u);
+    EXPECT_EQ(stream_read(fixed).records, expected) << "cut after chunk " << k;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Codecs, DirectIo,
+                         ::testing::Values(Compression::kLz4, Compression::kZstd,
+                                           Compression::kNone),
+                         [](const auto& info) {
+                           return std::string(info.param == Compression::kNone  ? "none"
+                                              : info.param == Compression::kLz4 ? "lz4"
+                                                                                : "zstd");
+                         });
