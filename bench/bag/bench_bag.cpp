@@ -20,7 +20,8 @@
 // gradient frames with sensor noise ("frames_from":"synthetic", said in every row).
 // Usage: bench_bag [--dir DIR] [--frames N] [--jitter-messages N] [--quick]
 //                  [--only record,bus,jitter,lockstep]
-//        [--writer-threads N] [--writeback-mib N] [--spin-us 200,1000]
+//        [--writer-threads N] [--writeback-mib N] [--spin-us 200,1000] [--subscribers wait,poll]
+//        [--targets direct,disk,page_cache]
 //        (--writeback-mib: the disk rows' WriterOptions::writeback_bytes, 0 = the kernel's)   (DIR
 //        default: /tmp)
 #include <fcntl.h>
@@ -29,6 +30,7 @@
 #include <signal.h>
 #include <spawn.h>
 #include <sys/prctl.h>
+#include <sys/uio.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -101,14 +103,57 @@ std::vector<std::vector<std::uint8_t>> video_frames(const std::string& path, int
 const char* g_frames_from = "synthetic";
 
 // Where a write counts as done: in the page cache (close), or on the disk (fdatasync before
-// close; "streaming" also hands every 16 MiB to write-back as it goes, as the recorder does).
-enum class Target { kPageCache, kDisk, kDiskStreaming };
+// close; "streaming" also hands every 16 MiB to write-back as it goes, as the recorder does;
+// "direct" writes 4 frames at a time with O_DIRECT from aligned buffers, no page cache).
+enum class Target { kPageCache, kDisk, kDiskStreaming, kDiskDirect };
 
 void sync_or_die(int fd, const std::string& path) {
   if (::fdatasync(fd) != 0) {
     std::fprintf(stderr, "bench_bag: fdatasync %s: %s\n", path.c_str(), std::strerror(errno));
     std::exit(1);
   }
+}
+
+// The frames again, each in a 4 KiB-aligned buffer, for O_DIRECT (921,600 B = 225 x 4 KiB).
+struct AlignedFrames {
+  std::vector<std::uint8_t*> frames;
+  explicit AlignedFrames(const std::vector<std::vector<std::uint8_t>>& from) {
+    for (const auto& f : from) {
+      auto* p =
+          static_cast<std::uint8_t*>(std::aligned_alloc(4096, (f.size() + 4095) / 4096 * 4096));
+      std::memcpy(p, f.data(), f.size());
+      frames.push_back(p);
+    }
+  }
+  ~AlignedFrames() {
+    for (auto* p : frames) std::free(p);
+  }
+};
+
+double raw_direct_mb_s(const std::string& path, const AlignedFrames& frames, int n) {
+  const std::int64_t t0 = steady_now_ns();
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC | O_DIRECT, 0644);
+  if (fd < 0) return 0;  // no O_DIRECT on this file system: the other raw figures stand
+  off_t at = 0;
+  for (int i = 0; i < n; i += 4) {
+    iovec v[4];
+    int k = 0;
+    for (; k < 4 && i + k < n; ++k) {
+      v[k] = {frames.frames[std::size_t(i + k) % frames.frames.size()], kFrameBytes};
+    }
+    const ssize_t w = ::pwritev(fd, v, k, at);
+    if (w != ssize_t(k * kFrameBytes)) {
+      std::fprintf(stderr, "bench_bag: O_DIRECT write %s: %s\n", path.c_str(),
+                   w < 0 ? std::strerror(errno) : "short write");
+      std::exit(1);
+    }
+    at += w;
+  }
+  sync_or_die(fd, path);
+  ::close(fd);
+  const double s = double(steady_now_ns() - t0) * 1e-9;
+  fs::remove(path);
+  return double(n) * double(kFrameBytes) / 1e6 / s;
 }
 
 double raw_write_mb_s(const std::string& path, const std::vector<std::vector<std::uint8_t>>& frames,
@@ -151,12 +196,15 @@ double raw_write_mb_s(const std::string& path, const std::vector<std::vector<std
   return double(n) * double(kFrameBytes) / 1e6 / s;
 }
 
-// The disk's raw sequential write speed: the better of a plain write + fdatasync and the
-// streaming write-back pattern.
+// The disk's raw sequential write speed: the best of a plain write + fdatasync, the
+// streaming write-back pattern and O_DIRECT writes of 4 frames at a time.
+const AlignedFrames* g_aligned = nullptr;  // the frame pool, aligned (set in main)
+
 double raw_disk_mb_s(const std::string& path, const std::vector<std::vector<std::uint8_t>>& frames,
                      int n) {
-  return std::max(raw_write_mb_s(path, frames, n, Target::kDisk),
-                  raw_write_mb_s(path, frames, n, Target::kDiskStreaming));
+  return std::max({raw_write_mb_s(path, frames, n, Target::kDisk),
+                   raw_write_mb_s(path, frames, n, Target::kDiskStreaming),
+                   g_aligned ? raw_direct_mb_s(path, *g_aligned, n) : 0.0});
 }
 
 struct RecordResult {
@@ -181,6 +229,7 @@ RecordResult mcap_write(const std::string& path,
   if (target != Target::kPageCache) {  // as the recorder writes
     o.writeback_bytes = g_writeback_bytes;
     o.sync_on_close = true;
+    o.direct_io = target == Target::kDiskDirect;
   }
   o.compression = c;
   o.compression_level = level;
@@ -419,8 +468,7 @@ void replay_jitter(const std::string& dir, int n, int rt_priority, int spin_us, 
       "\"publish_lateness_p50_us\":%.1f,\"publish_lateness_p99_us\":%.1f,\"player_cpu_pct\":%.1f}"
       "\n",
       rt_priority, rep && rep->realtime ? "true" : "false", sub_rt ? "true" : "false",
-      sub_poll ? "poll" : "wait", spin_us,
-      at.size(), pct(err_us, 0.5), pct(err_us, 0.99),
+      sub_poll ? "poll" : "wait", spin_us, at.size(), pct(err_us, 0.5), pct(err_us, 0.99),
       err_us.empty() ? 0.0 : *std::max_element(err_us.begin(), err_us.end()),
       rep ? rep->lateness_p50_us : -1.0, rep ? rep->lateness_p99_us : -1.0,
       rep && rep->wall_s > 0 ? 100.0 * cpu_s / rep->wall_s : 0.0);
@@ -534,6 +582,10 @@ int main(int argc, char** argv) {
   int jitter_messages = 900;
   bool quick = false;
   std::string only = "record,bus,jitter,lockstep";
+  std::string sub_kinds = "wait,poll";
+  std::string targets =
+      "direct,disk,page_cache";  // record rows: where a write counts as done  // jitter rows:
+                                 // sleeping and/or busy-polling subscriber
   std::vector<int> spins = {200, 1000};  // jitter rows: spin_before, us (the last also SCHED_FIFO)
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
@@ -547,6 +599,10 @@ int main(int argc, char** argv) {
       quick = true;
     else if (a == "--only" && i + 1 < argc)
       only = argv[++i];
+    else if (a == "--targets" && i + 1 < argc)
+      targets = argv[++i];
+    else if (a == "--subscribers" && i + 1 < argc)
+      sub_kinds = argv[++i];
     else if (a == "--writer-threads" && i + 1 < argc)
       g_writer_threads = std::atoi(argv[++i]);
     else if (a == "--writeback-mib" && i + 1 < argc)
@@ -568,6 +624,9 @@ int main(int argc, char** argv) {
   auto want = [&](const char* part) {
     return ("," + only + ",").find(std::string(",") + part + ",") != std::string::npos;
   };
+  auto want_sub = [&](const char* kind) {
+    return ("," + sub_kinds + ",").find(std::string(",") + kind + ",") != std::string::npos;
+  };
   if (quick) frames = std::min(frames, 60);
   std::vector<std::vector<std::uint8_t>> pool =
       video_frames("/usr/share/doc/opencv-doc/examples/data/vtest.avi", 16);
@@ -577,6 +636,8 @@ int main(int argc, char** argv) {
     pool.clear();
     for (int i = 0; i < 8; ++i) pool.push_back(make_frame(i));
   }
+  const AlignedFrames aligned(pool);
+  g_aligned = &aligned;
   const std::string path = dir + "/bench_bag.mcap";
   const std::string raw_path = dir + "/bench_bag.raw";
   (void)raw_write_mb_s(raw_path, pool, frames / 4);  // warm up the page cache and allocator
@@ -591,6 +652,13 @@ int main(int argc, char** argv) {
     int level;
   };
   std::vector<Row> rows;
+  // On the disk with O_DIRECT chunk writes (WriterOptions::direct_io), with the writer
+  // threads: each codec, and lz4 at accelerations 2, 4 and 8 (levels -2, -4, -8).
+  for (auto c : {bag::Compression::kNone, bag::Compression::kLz4, bag::Compression::kZstd}) {
+    rows.push_back({Target::kDiskDirect, c, true, 0});
+  }
+  for (int level : {-2, -4, -8})
+    rows.push_back({Target::kDiskDirect, bag::Compression::kLz4, true, level});
   for (auto t : {Target::kDisk, Target::kPageCache}) {
     for (bool thread : {true, false}) {
       for (auto c : {bag::Compression::kNone, bag::Compression::kLz4, bag::Compression::kZstd}) {
@@ -601,6 +669,11 @@ int main(int argc, char** argv) {
   }
   for (const Row& row : rows) {
     if (!want("record")) break;
+    const char* target_name = row.target == Target::kDiskDirect ? "direct"
+                              : row.target == Target::kDisk     ? "disk"
+                                                                : "page_cache";
+    if (("," + targets + ",").find(std::string(",") + target_name + ",") == std::string::npos)
+      continue;
     // Best of 3, raw and MCAP interleaved: the machine is shared, so single runs are noisy.
     double raw = 0;
     RecordResult r;
@@ -615,11 +688,13 @@ int main(int argc, char** argv) {
                        : row.c == bag::Compression::kLz4 ? "lz4"
                                                          : "zstd";
     std::printf(
-        "{\"bench\":\"bag_record\",\"target\":\"%s\",\"compression\":\"%s\",\"level\":%d,"
+        "{\"bench\":\"bag_record\",\"target\":\"%s\",\"direct_io\":%s,\"compression\":\"%s\","
+        "\"level\":%d,"
         "\"writer_thread\":%s,\"writer_threads\":%d,\"frames_from\":\"%s\","
         "\"frame_bytes\":%zu,\"frames\":%d,\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,"
         "\"of_raw\":%.2f,\"ratio\":%.2f,\"mb_per_cpu_s\":%.1f,\"best_of\":3}\n",
-        row.target == Target::kPageCache ? "page_cache" : "disk", name, row.level,
+        row.target == Target::kPageCache ? "page_cache" : "disk",
+        row.target == Target::kDiskDirect ? "true" : "false", name, row.level,
         row.thread ? "true" : "false",
         row.thread ? bag::effective_writer_threads(g_writer_threads) : 0, g_frames_from,
         kFrameBytes, frames, r.mb_s, raw, raw > 0 ? r.mb_s / raw : 0, r.ratio, r.mb_per_cpu_s);
@@ -666,11 +741,16 @@ int main(int argc, char** argv) {
     const int n = quick ? 60 : jitter_messages, rt = bag::PlayerOptions{}.realtime_priority;
     timer_floor(n, 0);
     timer_floor(n, rt);
-    for (int spin : spins) replay_jitter(dir, n, rt, spin, false);
-    replay_jitter(dir, n, 0, spins.front(), false);
-    replay_jitter(dir, n, rt, spins.front(), true);
-    // The player's timing seen by a subscriber that does not sleep (no wake-up in it).
-    replay_jitter(dir, n, rt, spins.front(), false, true);
+    const bool wait_rows = want_sub("wait"), poll_rows = want_sub("poll");
+    for (int spin : spins) {
+      if (wait_rows) replay_jitter(dir, n, rt, spin, false);
+      // The player's timing seen by a subscriber that does not sleep (no wake-up in it).
+      if (poll_rows) replay_jitter(dir, n, rt, spin, false, true);
+    }
+    if (wait_rows) {
+      replay_jitter(dir, n, 0, spins.front(), false);
+      replay_jitter(dir, n, rt, spins.front(), true);
+    }
   }
   if (want("lockstep")) lockstep(dir, quick ? 100 : 300);
   return 0;
