@@ -20,7 +20,9 @@
 //
 // "render_upload" rows: a sphere of 10k, 50k and 100k triangles: build_levels_of_detail
 // (simplification and the measured error of every level; wall and CPU ms, one core), and
-// add_model with and without LOD (wall ms, incl. the GL upload).
+// add_model (wall ms, incl. the GL upload) with the levels built in the background (what the
+// caller waits: "add_model_ms"; then until they are ready: "add_model_wait_ms"), with them
+// built before it returns ("add_model_sync_ms") and without LOD.
 //
 // Usage: bench_render [--quick | --loop SECONDS]   llvmpipe's threads are the renderer's
 // choice (EglOptions::llvmpipe_threads auto: 0 on <= 2 CPUs, LP_NUM_THREADS from the
@@ -121,11 +123,13 @@ int main(int argc, char** argv) {
   // and add_model with and without LOD, per sphere size.
   if (loop_s == 0) {
     const auto small = scene::CameraModel::pinhole(64, 48, 60, 60, 31.5, 23.5);
-    render::RendererOptions no_lod;
+    render::RendererOptions no_lod, sync;
     no_lod.lod_max_error_px = 0;
+    sync.lod_in_background = false;
     auto r = render::OcclusionRenderer::create(small);
+    auto rs = render::OcclusionRenderer::create(small, sync);
     auto r0 = render::OcclusionRenderer::create(small, no_lod);
-    if (!r || !r0) return 1;
+    if (!r || !rs || !r0) return 1;
     for (const int stacks : {51, 112, 158}) {
       const render::Model m = render::make_sphere(0.07, stacks, 2 * stacks - 2);
       const auto& part = m.parts[0];
@@ -138,18 +142,26 @@ int main(int argc, char** argv) {
       t0 = Clock::now();
       if (!r->add_model(m)) return 1;
       const double lod_ms = ms_since(t0);
+      if (!r->wait_for_levels_of_detail()) return 1;
+      const double lod_wait_ms = ms_since(t0);
+      if (!rs->make_current()) return 1;
+      t0 = Clock::now();
+      if (!rs->add_model(m)) return 1;
+      const double sync_ms = ms_since(t0);
       if (!r0->make_current()) return 1;
       t0 = Clock::now();
       if (!r0->add_model(m)) return 1;
       const double no_lod_ms = ms_since(t0);
       const auto& lv = lods->levels;
-      std::printf("{\"bench\":\"render_upload\",\"triangles\":%zu,\"levels\":%zu,"
-                  "\"build_lod_ms\":%.1f,\"build_lod_cpu_ms\":%.1f,\"add_model_ms\":%.1f,"
-                  "\"add_model_no_lod_ms\":%.1f,\"coarsest_triangles\":%zu,"
-                  "\"coarsest_error_mm\":%.3f,\"coarsest_simplifier_error_mm\":%.3f}\n",
-                  m.triangle_count(), lv.size(), build_ms, build_cpu_ms, lod_ms, no_lod_ms,
-                  lv.back().triangle_count(), lv.back().error_m * 1e3,
-                  lv.back().simplifier_error_m * 1e3);
+      std::printf(
+          "{\"bench\":\"render_upload\",\"triangles\":%zu,\"levels\":%zu,"
+          "\"build_lod_ms\":%.1f,\"build_lod_cpu_ms\":%.1f,\"add_model_ms\":%.1f,"
+          "\"add_model_wait_ms\":%.1f,\"add_model_sync_ms\":%.1f,"
+          "\"add_model_no_lod_ms\":%.1f,\"coarsest_triangles\":%zu,"
+          "\"coarsest_error_mm\":%.3f,\"coarsest_simplifier_error_mm\":%.3f}\n",
+          m.triangle_count(), lv.size(), build_ms, build_cpu_ms, lod_ms, lod_wait_ms, sync_ms,
+          no_lod_ms, lv.back().triangle_count(), lv.back().error_m * 1e3,
+          lv.back().simplifier_error_m * 1e3);
       std::fflush(stdout);
     }
   }
@@ -167,6 +179,7 @@ int main(int argc, char** argv) {
     // A 10,000-triangle sphere, and a real box as the phantom.
     const auto sphere = *r->add_model(render::make_sphere(0.07, 51, 100));
     const auto real_box = *r->add_model(render::make_box(0.8, 0.6, 0.4));
+    if (!r->wait_for_levels_of_detail()) return 1;  // every frame below with its levels
     // The real scene: a slanted wall from 2.2 m (left) to 3.2 m (right) with the box's
     // front face at 1.8 m in the middle (the analytic depth map of this scene).
     cv::Mat image(H, W, CV_8UC3), depth(H, W, CV_32FC1);
@@ -210,6 +223,7 @@ int main(int argc, char** argv) {
     auto whole = render::OcclusionRenderer::create(cam, whole_options);
     if (!whole) return 1;
     const auto whole_sphere = *whole->add_model(render::make_sphere(0.07, 51, 100));
+    if (!whole->wait_for_levels_of_detail()) return 1;
     if (!r->make_current()) return 1;
     const Timing fl = transfer_floor(W, H, bgra, depth, budget_ms);
     Timing zb1{}, zb10{};  // zbuffer with 1 and 10 objects: the goal line's triangle cost
@@ -306,6 +320,7 @@ int main(int argc, char** argv) {
         }
         std::vector<render::VirtualObject> dobjects = objects;
         const auto dsphere = *d->add_model(render::make_sphere(0.07, 51, 100));
+        if (!d->wait_for_levels_of_detail()) return 1;
         for (auto& o : dobjects) o.model = dsphere;
         render::FrameInput in;
         in.image = image;

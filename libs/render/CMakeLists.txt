@@ -17,6 +17,7 @@ argraph_library(render
     src/distortion_warp.cpp
     src/mesh_distance.cpp
     src/level_of_detail.cpp
+    src/lod_builder.cpp
     src/occlusion_renderer.cpp
   PUBLIC_LIBS argraph::core argraph::scene opencv_core
   PRIVATE_LIBS PkgConfig::EPOXY glm::glm assimp::assimp meshoptimizer::meshoptimizer opencv_imgproc opencv_imgcodecs opencv_calib3d)

@@ -254,6 +254,19 @@ class OcclusionRendererNode {
       n_.report_error("model: " + id.error().message);
       return std::nullopt;
     }
+    // Levels of detail are built on the renderer's worker thread and used from the first
+    // frame after they are ready, which depends on timing. A lockstep replay must draw the
+    // same frames every time, and it is not real time: wait for them here, so that every
+    // frame uses them (as when add_model built them itself).
+    if (const auto lod_state = renderer_->lod_state(*id);
+        lod_state && *lod_state == render::LodState::kPending) {
+      if (n_.lockstep()) {
+        if (auto lod = renderer_->wait_for_levels_of_detail(); !lod)
+          n_.report_error("model: " + lod.error().message);
+      } else {
+        n_.log().info("model '{}': levels of detail are being built; full detail until then", key);
+      }
+    }
     models_[key] = *id;
     return *id;
   }

@@ -195,6 +195,10 @@ Result<void, OfflineError> run_offline(const OfflineOptions& o) {
   in.phantoms = phantoms;
   render::OutputSelection sel{true, !o.key_out_path.empty(), !o.mask_out_path.empty()};
   render::FrameOutputs out;
+  // The levels of detail are built in the background: the one frame uses them whatever the
+  // timing.
+  if (auto lod = renderer->wait_for_levels_of_detail(); !lod)
+    return fail(OfflineError::kRender, lod.error().message);
   auto ok = renderer->render(in, sel, &out);
   if (!ok) return fail(OfflineError::kRender, ok.error().message);
   auto write = [](const std::string& flag, const std::string& path, const cv::Mat& m) -> Result<void, OfflineError> {

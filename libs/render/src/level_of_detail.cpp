@@ -62,6 +62,7 @@ RenderResult<LevelsOfDetail> build_levels_of_detail(std::span<const float> posit
   std::vector<std::uint32_t> level(indices.size());
   size_t previous = indices.size();
   for (;;) {
+    if (options.cancel && options.cancel->load()) break;
     const size_t target = size_t(double(previous / 3) * options.triangle_ratio) * 3;
     if (target < 3 * options.min_triangles) break;
     float error = 0;

@@ -4,12 +4,15 @@
 #include <malloc.h>
 
 #include <algorithm>
+#include <cassert>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <map>
 #include <vector>
 
 #include <epoxy/gl.h>
+#include <meshoptimizer.h>
 #include <glm/glm.hpp>
 #include <glm/gtc/type_ptr.hpp>
 #include <opencv2/core/utility.hpp>
@@ -17,11 +20,12 @@
 
 #include <argraph/render/level_of_detail.h>
 
+#include "distortion_warp.h"
 #include "gl/framebuffer.h"
 #include "gl/mesh_buffer.h"
 #include "gl/shader_program.h"
-#include "distortion_warp.h"
 #include "gl/texture2d.h"
+#include "lod_builder.h"
 #include "shaders.h"
 
 namespace argraph::render {
@@ -76,9 +80,12 @@ struct GpuPart {
   gl::Texture2D texture;
   bool textured = false;
   std::array<float, 4> color_bgra{};
+  std::uint64_t lod_job = 0;  // its levels' job on the LodBuilder while being built, else 0
+  bool lod_failed = false;    // that build failed: full detail only
 };
 
 struct GpuModel {
+  std::string name;  // for messages
   std::vector<GpuPart> parts;
 };
 
@@ -166,6 +173,41 @@ struct OcclusionRenderer::Impl {
   std::vector<glm::mat4> camera_from_object;  // per virtual object, this frame
 
   GLint do_clip = -1, do_cam = -1;
+
+  // Levels of detail built in the background (RendererOptions::lod_in_background): the
+  // worker (made with the first job) and which part each job is for.
+  struct LodJob {
+    ModelId model = 0;
+    std::size_t part = 0;
+  };
+  std::unique_ptr<detail::LodBuilder> lod_builder;
+  std::map<std::uint64_t, LodJob> lod_jobs;
+  std::string lod_failure;  // the first failed build, for wait_for_levels_of_detail()
+
+  // Uploads finished levels and switches their parts to them (level 0 is the same triangles
+  // in the same order as drawn meanwhile, so full-detail frames do not change).
+  void install_lods(std::vector<detail::LodBuilder::Finished> finished) {
+    for (auto& f : finished) {
+      const auto it = lod_jobs.find(f.job);
+      assert(it != lod_jobs.end() && "a finished LOD job the renderer did not submit");
+      GpuModel& m = models[it->second.model];
+      GpuPart& part = m.parts[it->second.part];
+      part.lod_job = 0;
+      if (!f.levels) {
+        part.lod_failed = true;
+        if (lod_failure.empty())
+          lod_failure = "model '" + m.name + "' part " + std::to_string(it->second.part) +
+                        ": levels of detail: " + f.levels.error().message;
+      } else {
+        assert(f.levels->levels[0].index_count == part.lods[0].count);
+        part.mesh.replace_indices(f.levels->indices);
+        part.lods.clear();
+        for (const LodLevel& l : f.levels->levels)
+          part.lods.push_back({l.first_index, l.index_count, l.error_m});
+      }
+      lod_jobs.erase(it);
+    }
+  }
 
   explicit Impl(EglContext c) : context(std::move(c)) {}
   ~Impl() {
@@ -274,6 +316,7 @@ struct OcclusionRenderer::Impl {
     const Lod& lod = pick_lod(part, T_camera_object);
     part.mesh.draw_range(lod.first, lod.count);
     if (stats) {
+      if (part.lod_job) ++stats->parts_lod_pending;
       stats->triangles_drawn += lod.count / 3;
       stats->triangles_full += part.lods[0].count / 3;
     }
@@ -521,10 +564,10 @@ RenderResult<void> OcclusionRenderer::set_camera(const scene::CameraModel& camer
 void OcclusionRenderer::set_mode(OcclusionMode mode) { impl_->options.mode = mode; }
 
 RenderResult<ModelId> OcclusionRenderer::add_model(const Model& model) {
+  Impl& I = *impl_;
   if (model.parts.empty() || model.triangle_count() == 0) {
     return fail(RenderError::kModel, "model '" + model.name + "' has no triangles");
   }
-  GpuModel gm;
   for (const auto& part : model.parts) {
     const size_t nv = part.positions_m.size() / 3;
     if (part.positions_m.size() % 3 != 0 || part.indices.size() % 3 != 0 ||
@@ -539,15 +582,38 @@ RenderResult<ModelId> OcclusionRenderer::add_model(const Model& model) {
                                              " out of range (" + std::to_string(nv) + " vertices)");
       }
     }
+    for (size_t i = 0; i < part.positions_m.size(); ++i)
+      if (!std::isfinite(part.positions_m[i]))
+        return fail(RenderError::kModel,
+                    "model '" + model.name + "': vertex " + std::to_string(i / 3) +
+                        " has a non-finite coordinate; expected finite positions");
+  }
+  // Levels of detail with their measured error (none when LOD is off).
+  LodOptions lod_options;
+  if (!(I.options.lod_max_error_px > 0)) lod_options.min_source_triangles = SIZE_MAX;
+  GpuModel gm;
+  gm.name = model.name;
+  std::vector<size_t> background;  // parts whose levels the worker builds
+  for (const auto& part : model.parts) {
+    const size_t nv = part.positions_m.size() / 3;
     GpuPart gp;
     const bool textured = !part.texture_bgr.empty() && !part.uvs.empty();
-    // Levels of detail with their measured error (none when LOD is off).
-    LodOptions lod_options;
-    if (!(impl_->options.lod_max_error_px > 0)) lod_options.min_source_triangles = SIZE_MAX;
-    auto lods = build_levels_of_detail(part.positions_m, part.indices, lod_options);
-    if (!lods) return fail(RenderError::kModel, "model '" + model.name + "': " + lods.error().message);
-    for (const LodLevel& l : lods->levels) gp.lods.push_back({l.first_index, l.index_count, l.error_m});
-    const std::vector<std::uint32_t>& indices = lods->indices;
+    std::vector<std::uint32_t> indices;
+    if (I.options.lod_in_background && part.triangle_count() >= lod_options.min_source_triangles) {
+      // Level 0 now, ordered as build_levels_of_detail orders it (the same call), so that
+      // frames at full detail stay the same when the levels arrive.
+      indices.resize(part.indices.size());
+      meshopt_optimizeVertexCache(indices.data(), part.indices.data(), part.indices.size(), nv);
+      gp.lods.push_back({0, indices.size(), 0.0});
+      background.push_back(gm.parts.size());
+    } else {
+      auto lods = build_levels_of_detail(part.positions_m, part.indices, lod_options);
+      if (!lods)
+        return fail(RenderError::kModel, "model '" + model.name + "': " + lods.error().message);
+      for (const LodLevel& l : lods->levels)
+        gp.lods.push_back({l.first_index, l.index_count, l.error_m});
+      indices = std::move(lods->indices);
+    }
     glm::vec3 lo(1e30f), hi(-1e30f);
     for (size_t v = 0; v < nv; ++v) {
       const glm::vec3 p = glm::make_vec3(&part.positions_m[3 * v]);
@@ -578,8 +644,44 @@ RenderResult<ModelId> OcclusionRenderer::add_model(const Model& model) {
     }
     gm.parts.push_back(std::move(gp));
   }
-  impl_->models.push_back(std::move(gm));
-  return ModelId(impl_->models.size() - 1);
+  const auto id = ModelId(I.models.size());
+  for (const size_t k : background) {
+    if (!I.lod_builder) I.lod_builder = std::make_unique<detail::LodBuilder>(lod_options);
+    const ModelPart& part = model.parts[k];
+    gm.parts[k].lod_job = I.lod_builder->submit(part.positions_m, part.indices);
+    I.lod_jobs[gm.parts[k].lod_job] = {id, k};
+  }
+  I.models.push_back(std::move(gm));
+  return id;
+}
+
+RenderResult<void> OcclusionRenderer::wait_for_levels_of_detail() {
+  Impl& I = *impl_;
+  if (I.lod_builder) I.install_lods(I.lod_builder->wait_all());
+  const GLenum err = glGetError();
+  if (err != GL_NO_ERROR)
+    return fail(RenderError::kGl,
+                "GL error " + std::to_string(err) + " uploading levels of detail");
+  if (!I.lod_failure.empty()) return fail(RenderError::kModel, I.lod_failure);
+  return {};
+}
+
+RenderResult<LodState> OcclusionRenderer::lod_state(ModelId id) const {
+  const Impl& I = *impl_;
+  if (id >= I.models.size())
+    return fail(RenderError::kInvalidArgument, "lod_state: unknown model id " + std::to_string(id) +
+                                                   " (" + std::to_string(I.models.size()) +
+                                                   " models)");
+  bool pending = false, failed = false, levels = false;
+  for (const GpuPart& part : I.models[id].parts) {
+    pending |= part.lod_job != 0;
+    failed |= part.lod_failed;
+    levels |= part.lods.size() > 1;
+  }
+  return failed    ? LodState::kFailed
+         : pending ? LodState::kPending
+         : levels  ? LodState::kReady
+                   : LodState::kNone;
 }
 
 RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const OutputSelection& select,
@@ -623,6 +725,9 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
     if (p.model >= I.models.size())
       return fail(RenderError::kInvalidArgument, "phantom: unknown model id " + std::to_string(p.model));
   if (out == nullptr) return fail(RenderError::kInvalidArgument, "no FrameOutputs given");
+
+  // Levels of detail that finished building since the last frame are used from this one.
+  if (I.lod_builder) I.install_lods(I.lod_builder->take_finished());
 
   // --- where each virtual object can be seen; grouping by occlusion mode -------------------
   const glm::mat4 T_camera_world = to_glm(frame.T_camera_world);

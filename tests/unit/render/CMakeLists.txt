@@ -1,7 +1,7 @@
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
 argraph_test(test_render
   SOURCES test_egl_context.cpp test_projection.cpp test_occlusion.cpp test_model.cpp test_distortion.cpp
-          test_culling.cpp test_level_of_detail.cpp
+          test_culling.cpp test_level_of_detail.cpp test_lod_background.cpp
   LIBS argraph::render argraph::scene opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d
   LABELS unit)
 

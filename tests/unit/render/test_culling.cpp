@@ -83,6 +83,7 @@ class Culling : public ::testing::Test {
 TEST_F(Culling, ObjectEntirelyBehindTheDepthMapIsNotDrawnAndLeavesTheImage) {
   auto r = make({});
   const ModelId sphere = *r.add_model(make_sphere(0.1, 16, 32));
+  EXPECT_TRUE(r.wait_for_levels_of_detail());  // the same levels in every frame
   const std::vector<VirtualObject> objects{
       {sphere, pose(0.1, 0, 3.0), ParentFrame::kCamera, {}, {}}};
   const FrameOutputs out = render(r, objects, wall_);
@@ -97,6 +98,7 @@ TEST_F(Culling, ObjectEntirelyBehindTheDepthMapIsNotDrawnAndLeavesTheImage) {
 TEST_F(Culling, ObjectCrossingTheRealSurfaceIsDrawn) {
   auto r = make({});
   const ModelId sphere = *r.add_model(make_sphere(0.1, 16, 32));
+  EXPECT_TRUE(r.wait_for_levels_of_detail());  // the same levels in every frame
   const std::vector<VirtualObject> objects{
       {sphere, pose(0, 0, kWallZ), ParentFrame::kCamera, {}, {}}};
   const FrameOutputs out = render(r, objects, wall_);
@@ -107,6 +109,7 @@ TEST_F(Culling, ObjectCrossingTheRealSurfaceIsDrawn) {
 TEST_F(Culling, OneUnknownDepthPixelKeepsAnObjectBehindTheWallDrawnThere) {
   auto r = make({});
   const ModelId sphere = *r.add_model(make_sphere(0.1, 16, 32));
+  EXPECT_TRUE(r.wait_for_levels_of_detail());  // the same levels in every frame
   const std::vector<VirtualObject> objects{{sphere, pose(0, 0, 3.0), ParentFrame::kCamera, {}, {}}};
   cv::Mat depth = wall_.clone();
   depth.at<float>(60, 80) = std::numeric_limits<float>::quiet_NaN();  // on the sphere's centre
@@ -119,6 +122,7 @@ TEST_F(Culling, OneUnknownDepthPixelKeepsAnObjectBehindTheWallDrawnThere) {
 TEST_F(Culling, ObjectOutsideTheViewIsNotDrawn) {
   auto r = make({});
   const ModelId sphere = *r.add_model(make_sphere(0.1, 16, 32));
+  EXPECT_TRUE(r.wait_for_levels_of_detail());  // the same levels in every frame
   const std::vector<VirtualObject> objects{
       {sphere, pose(2.0, 0, 1.0), ParentFrame::kCamera, OcclusionMode::kNone, {}},  // right of view
       {sphere, pose(0, 0, -1.0), ParentFrame::kCamera, OcclusionMode::kNone, {}},   // behind camera
@@ -134,6 +138,7 @@ TEST_F(Culling, ObjectHiddenByTheDepthMapStillHidesAnObjectOfAnotherMode) {
   // the sphere is not drawn shaded, yet still hides the box.
   auto r = make({});
   const ModelId sphere = *r.add_model(make_sphere(0.3, 16, 32));
+  EXPECT_TRUE(r.wait_for_levels_of_detail());  // the same levels in every frame
   const ModelId box = *r.add_model(make_box(0.2, 0.2, 0.2));
   const VirtualObject hidden{
       sphere, pose(0, 0, 3.0), ParentFrame::kCamera, OcclusionMode::kZBuffer, {}};
@@ -168,6 +173,7 @@ cv::Mat hole_depth() {
 
 CropScene crop_scene(OcclusionRenderer& r, bool through_near = false) {
   const ModelId sphere = *r.add_model(make_sphere(0.08, 24, 48, {0.2f, 0.9f, 0.3f, 1}));
+  EXPECT_TRUE(r.wait_for_levels_of_detail());  // the same levels in every frame
   const ModelId box = *r.add_model(make_box(0.15, 0.1, 0.12, {0.9f, 0.3f, 0.2f, 1}));
   const ModelId real = *r.add_model(make_box(0.3, 0.3, 0.3));
   CropScene s;
@@ -269,6 +275,7 @@ TEST_F(Culling, ASmallObjectDrawsAndReadsBackOnlyItsTiles) {
     OcclusionRenderer& r = k == 0 ? *cropped : *whole;
     ASSERT_TRUE(r.make_current());
     const ModelId sphere = *r.add_model(make_sphere(0.07, 24, 48));
+    EXPECT_TRUE(r.wait_for_levels_of_detail());  // the same levels in every frame
     // Near the top-right corner (u ~ 600, v ~ 30), 25 px in radius: its tile is placed
     // against the canvas's right edge.
     const std::vector<VirtualObject> objects{

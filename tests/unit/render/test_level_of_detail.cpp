@@ -285,6 +285,7 @@ MaskPair render_pair(const scene::CameraModel& cam, const Model& model, float bu
     auto id = r->add_model(model);
     EXPECT_TRUE(id) << id.error().message;
     if (!id) return out;
+    EXPECT_TRUE(r->wait_for_levels_of_detail());
     VirtualObject obj{*id, T_camera_object, ParentFrame::kCamera, {}, {}};
     FrameInput in;
     in.objects = std::span<const VirtualObject>(&obj, 1);

@@ -261,8 +261,10 @@ TEST(LevelOfDetail, DistantModelsDrawFewerTrianglesWithTheSameSilhouette) {
   const Model sphere = make_sphere(0.1, 51, 100);
   ASSERT_TRUE(a->make_current());
   const auto ia = *a->add_model(sphere);
+  ASSERT_TRUE(a->wait_for_levels_of_detail());
   ASSERT_TRUE(b->make_current());
   const auto ib = *b->add_model(sphere);
+  ASSERT_TRUE(b->wait_for_levels_of_detail());
   for (const double z : {0.5, 1.5, 4.0}) {
     FrameStats sa, sb;
     ASSERT_TRUE(a->make_current());

@@ -58,6 +58,11 @@ void MeshBuffer::upload(std::span<const float> positions, std::span<const float>
   has_uvs_ = !uvs.empty();
 }
 
+void MeshBuffer::replace_indices(std::span<const std::uint32_t> indices) {
+  glNamedBufferData(buffers_[3], GLsizeiptr(indices.size_bytes()), indices.data(), GL_STATIC_DRAW);
+  index_count_ = indices.size();
+}
+
 void MeshBuffer::draw_range(std::size_t first, std::size_t count) const {
   if (count == 0) return;
   glBindVertexArray(vao_);

@@ -22,6 +22,8 @@ class MeshBuffer {
   /// normal); uvs uv (or empty); indices 3 per triangle. `dynamic` hints per-frame updates.
   void upload(std::span<const float> positions, std::span<const float> normals,
               std::span<const float> uvs, std::span<const std::uint32_t> indices, bool dynamic);
+  /// Replaces the indices only (e.g. level 0 by level 0 followed by coarser levels).
+  void replace_indices(std::span<const std::uint32_t> indices);
   /// Draws all triangles (the caller binds the program).
   void draw() const { draw_range(0, index_count_); }
   /// Draws `count` indices from index `first` (a level of detail stored after level 0).

@@ -3,6 +3,7 @@
 // model part) with a measured geometric error per level. Plain functions and values: no GL,
 // thread-safe (nothing shared).
 
+#include <atomic>
 #include <cstdint>
 #include <span>
 #include <string>
@@ -26,6 +27,10 @@ struct LodOptions {
   // Relative tolerance of the measured error: error_m is >= the true deviation and at most
   // about (1 + tolerance) times it. > 0; smaller costs more upload time.
   double measure_tolerance = 0.05;
+  // Not owned; when set and true (another thread may set it), the build stops before the
+  // next level and returns the levels finished so far (each with its measured error). For a
+  // build on a worker thread that is no longer wanted (OcclusionRenderer's destructor).
+  const std::atomic<bool>* cancel = nullptr;
   bool IsValid(std::string* error) const;
 };
 

@@ -94,6 +94,12 @@ struct RendererOptions {
   // a 10k-triangle model 40 px wide has 8 triangles per pixel; 0.25 px keeps silhouettes
   // within the 0.5 px alignment budget. 0 always draws full detail (and builds no levels).
   float lod_max_error_px = 0.25f;
+  // Build the levels (and measure their errors: ~0.4 s CPU per 10k triangles, ~4 s per 100k)
+  // on a worker thread: add_model returns at once, a part is drawn at full detail until its
+  // levels are ready, and render() switches to them at the first frame after they are
+  // (which frame that is depends on timing; wait_for_levels_of_detail() makes it
+  // deterministic). Off: add_model builds them before it returns.
+  bool lod_in_background = true;
   // How the depth map occludes. kFragmentTest (kAuto): uploaded as metres (R32F) and
   // tested in the virtual objects' fragment shader (a fragment behind the real surface is
   // discarded), so only object pixels pay; the depth buffer is just cleared. kGpuPass: a
@@ -172,6 +178,17 @@ struct FrameStats {
   std::size_t objects_culled = 0;   // virtual objects not drawn (RendererOptions::cull_objects)
   std::size_t region_px = 0;        // pixels of the framebuffer drawn (0: none drawn); only
                                     // the objects' rectangles of it are read back
+  std::size_t parts_lod_pending = 0;  // parts drawn at full detail because their levels of
+                                      // detail are still being built (lod_in_background)
+};
+
+/// Where a model's levels of detail are (OcclusionRenderer::lod_state).
+enum class LodState {
+  kNone,     // no coarser levels (every part small, < 512 triangles, or LOD off): full detail
+  kPending,  // some part's levels are still being built; those parts draw full detail
+  kReady,    // every part that gets levels has them; render() picks one per part
+  kFailed,   // building some part's levels failed (wait_for_levels_of_detail() says why);
+             // that part draws full detail
 };
 
 /// Outputs; Mats are reallocated only when the size changes (reuse one across frames).
@@ -192,11 +209,20 @@ class OcclusionRenderer {
   OcclusionRenderer& operator=(OcclusionRenderer&&) noexcept;
   ~OcclusionRenderer();
 
-  /// Uploads a model (GPU copy; the Model may be dropped afterwards), building the levels of
-  /// detail of parts with >= 512 triangles (see bench_render's render_upload rows for the
-  /// time). Fails with kModel for an empty model, out-of-range indices or non-finite
-  /// positions.
+  /// Uploads a model (GPU copy; the Model may be dropped afterwards). The levels of detail of
+  /// parts with >= 512 triangles are built on a worker thread (RendererOptions::
+  /// lod_in_background; see bench_render's render_upload rows for the time), else before it
+  /// returns. Fails with kModel for an empty model, inconsistent sizes, out-of-range indices
+  /// or non-finite positions (all checked before it returns).
   RenderResult<ModelId> add_model(const Model& model);
+  /// Blocks until the levels of detail of every model added so far are built and uploaded,
+  /// so that the next frames draw the same whatever the timing (tests, offline rendering,
+  /// lockstep replays). Fails with kModel naming the model and part whose build failed (that
+  /// part keeps drawing full detail).
+  RenderResult<void> wait_for_levels_of_detail();
+  /// Where the levels of model `id` are; kInvalidArgument for an unknown id. Results that
+  /// finished building are taken up by render() and wait_for_levels_of_detail() only.
+  RenderResult<LodState> lod_state(ModelId id) const;
   /// Changes the camera (and the framebuffer size when the image size changes).
   RenderResult<void> set_camera(const scene::CameraModel& camera);
   void set_mode(OcclusionMode mode);
