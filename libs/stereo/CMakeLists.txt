@@ -13,6 +13,6 @@ argraph_library(stereo
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
   set_source_files_properties(src/census_sgm_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mpopcnt")
   set_source_files_properties(src/census_sgm_avx512.cpp PROPERTIES
-    COMPILE_OPTIONS "-mavx2;-mpopcnt;-mavx512f;-mavx512bw;-mavx512vl")
+    COMPILE_OPTIONS "-mavx2;-mpopcnt;-mavx512f;-mavx512bw;-mavx512vl;-mavx512vpopcntdq")
 endif()
 include(${CMAKE_CURRENT_SOURCE_DIR}/self_calibration.cmake)

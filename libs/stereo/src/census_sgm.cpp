@@ -3,6 +3,7 @@
 #include <argraph/stereo/census_sgm.h>
 
 #include <algorithm>
+#include <thread>
 #include <vector>
 
 #include <opencv2/calib3d.hpp>
@@ -24,9 +25,11 @@ bool cpu_has(SimdLevel level) {
       return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("popcnt");
     case SimdLevel::kAvx512:
       return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-             __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("popcnt");
+             __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512vpopcntdq") &&
+             __builtin_cpu_supports("popcnt");
     case SimdLevel::kAuto:
-    case SimdLevel::kScalar: return true;
+    case SimdLevel::kScalar:
+      return true;
   }
   return false;
 #else
@@ -36,10 +39,13 @@ bool cpu_has(SimdLevel level) {
 
 KernelTable table_for(SimdLevel level) {
   switch (level) {
-    case SimdLevel::kAvx2: return census_detail::avx2_kernels();
-    case SimdLevel::kAvx512: return census_detail::avx512_kernels();
+    case SimdLevel::kAvx2:
+      return census_detail::avx2_kernels();
+    case SimdLevel::kAvx512:
+      return census_detail::avx512_kernels();
     case SimdLevel::kAuto:
-    case SimdLevel::kScalar: break;
+    case SimdLevel::kScalar:
+      break;
   }
   return census_detail::scalar_kernels();
 }
@@ -50,17 +56,20 @@ bool compiled(SimdLevel level) { return table_for(level).aggregate != nullptr; }
 
 const char* to_string(SimdLevel level) {
   switch (level) {
-    case SimdLevel::kAuto: return "auto";
-    case SimdLevel::kScalar: return "scalar";
-    case SimdLevel::kAvx2: return "avx2";
-    case SimdLevel::kAvx512: return "avx512";
+    case SimdLevel::kAuto:
+      return "auto";
+    case SimdLevel::kScalar:
+      return "scalar";
+    case SimdLevel::kAvx2:
+      return "avx2";
+    case SimdLevel::kAvx512:
+      return "avx512";
   }
   return "unknown";
 }
 
 bool parse_simd_level(const std::string& name, SimdLevel* level) {
-  for (SimdLevel l :
-       {SimdLevel::kAuto, SimdLevel::kScalar, SimdLevel::kAvx2, SimdLevel::kAvx512}) {
+  for (SimdLevel l : {SimdLevel::kAuto, SimdLevel::kScalar, SimdLevel::kAvx2, SimdLevel::kAvx512}) {
     if (name == to_string(l)) {
       *level = l;
       return true;
@@ -110,7 +119,7 @@ struct CensusSgm::Buffers {
   cv::Mat padded_l, padded_r;
   std::vector<std::uint64_t> census_l, census_r;
   std::vector<std::uint8_t> costs;
-  std::vector<std::uint16_t> forward, backward, work_f, work_b;
+  std::vector<std::uint16_t> sums, work, wta_work;
   cv::Mat speckle_buf;
 };
 
@@ -136,8 +145,7 @@ Result<CensusSgm, StereoError> CensusSgm::create(const CensusSgmOptions& options
 
 const std::vector<std::uint64_t>& CensusSgm::census_left() const { return buf_->census_l; }
 const std::vector<std::uint8_t>& CensusSgm::matching_costs() const { return buf_->costs; }
-const std::vector<std::uint16_t>& CensusSgm::forward_sums() const { return buf_->forward; }
-const std::vector<std::uint16_t>& CensusSgm::backward_sums() const { return buf_->backward; }
+const std::vector<std::uint16_t>& CensusSgm::sgm_sums() const { return buf_->sums; }
 
 Result<void, StereoError> CensusSgm::compute(const cv::Mat& left, const cv::Mat& right,
                                              cv::Mat* disparity16) {
@@ -147,16 +155,16 @@ Result<void, StereoError> CensusSgm::compute(const cv::Mat& left, const cv::Mat&
   if (left.type() != CV_8UC1 || right.type() != CV_8UC1)
     return fail(StereoError::kInvalidInput, "census: expected two CV_8UC1 (grey) images");
   if (left.size() != right.size())
-    return fail(StereoError::kSizeMismatch,
-                "census: left is " + std::to_string(left.cols) + "x" + std::to_string(left.rows) +
-                    " but right is " + std::to_string(right.cols) + "x" +
-                    std::to_string(right.rows));
+    return fail(StereoError::kSizeMismatch, "census: left is " + std::to_string(left.cols) + "x" +
+                                                std::to_string(left.rows) + " but right is " +
+                                                std::to_string(right.cols) + "x" +
+                                                std::to_string(right.rows));
   if (left.cols < o.num_disparities + o.window_width_px || left.rows < o.window_height_px)
     return fail(StereoError::kInvalidInput,
                 "census: image " + std::to_string(left.cols) + "x" + std::to_string(left.rows) +
                     " is smaller than num_disparities + window width (" +
-                    std::to_string(o.num_disparities + o.window_width_px) +
-                    ") by window height (" + std::to_string(o.window_height_px) + ")");
+                    std::to_string(o.num_disparities + o.window_width_px) + ") by window height (" +
+                    std::to_string(o.window_height_px) + ")");
   if (!disparity16) return fail(StereoError::kInvalidInput, "census: null output");
 
   Geometry g;
@@ -183,38 +191,34 @@ Result<void, StereoError> CensusSgm::compute(const cv::Mat& left, const cv::Mat&
     b.census_l.resize(std::size_t(W) * H);
     b.census_r.resize(std::size_t(W) * H);
     b.costs.resize(n_vol);
-    b.forward.resize(n_vol);
-    b.backward.resize(n_vol);
-    b.work_f.resize(census_detail::aggregate_work_elems(g));
-    b.work_b.resize(census_detail::aggregate_work_elems(g));
-    const int stripes = std::max(1, cv::getNumThreads());
-    cv::parallel_for_(
-        cv::Range(0, H),
-        [&](const cv::Range& r) {
-          k.census_rows(b.padded_l.ptr(), b.padded_l.step, g, r.start, r.end, b.census_l.data());
-          k.census_rows(b.padded_r.ptr(), b.padded_r.step, g, r.start, r.end, b.census_r.data());
-          k.cost_rows(b.census_l.data(), b.census_r.data(), g, r.start, r.end, b.costs.data());
-        },
-        stripes);
-    cv::parallel_for_(
-        cv::Range(0, 2),
-        [&](const cv::Range& r) {
-          for (int pass = r.start; pass < r.end; ++pass) {
-            if (pass == 0) k.aggregate(b.costs.data(), g, true, b.forward.data(), b.work_f.data());
-            else k.aggregate(b.costs.data(), g, false, b.backward.data(), b.work_b.data());
-          }
-        },
-        2);
+    b.sums.resize(n_vol);
+    b.work.resize(census_detail::aggregate_work_elems(g));
+    b.wta_work.resize(census_detail::wta_work_elems(g));
     disparity16->create(H, W, CV_16SC1);
-    cv::parallel_for_(
-        cv::Range(0, H),
-        [&](const cv::Range& r) {
-          std::vector<std::uint16_t> work(census_detail::wta_work_elems(g));
-          k.wta_rows(b.forward.data(), b.backward.data(), g, r.start, r.end,
-                     disparity16->ptr<std::int16_t>(), std::ptrdiff_t(disparity16->step1()),
-                     work.data());
-        },
-        stripes);
+    // The census and the costs of the two halves of the image on two threads (rows need no
+    // neighbouring stripe: the padded images hold them); plain threads, not OpenCV's pool,
+    // whose spinning workers cost CPU time the other processes of a pipeline need. The two
+    // passes then run one after the other: the backward pass adds into the forward sums and
+    // takes each row's winners as soon as the row is complete, so the sums are written once
+    // and read once (aggregation is bound by that memory traffic more than by arithmetic).
+    const auto stage1 = [&](int y0, int y1) {
+      k.census_rows(b.padded_l.ptr(), b.padded_l.step, g, y0, y1, b.census_l.data());
+      k.census_rows(b.padded_r.ptr(), b.padded_r.step, g, y0, y1, b.census_r.data());
+      k.cost_rows(b.census_l.data(), b.census_r.data(), g, y0, y1, b.costs.data());
+    };
+    if (cv::getNumThreads() > 1 && H >= 16) {
+      std::thread half(stage1, 0, H / 2);
+      stage1(H / 2, H);
+      half.join();
+    } else {
+      stage1(0, H);
+    }
+    std::int16_t* d16 = disparity16->ptr<std::int16_t>();
+    const std::ptrdiff_t d_stride = std::ptrdiff_t(disparity16->step1());
+    k.aggregate(b.costs.data(), g, true, b.sums.data(), b.work.data(), d16, d_stride,
+                b.wta_work.data());
+    k.aggregate(b.costs.data(), g, false, b.sums.data(), b.work.data(), d16, d_stride,
+                b.wta_work.data());
     if (o.speckle_window_px > 0)
       cv::filterSpeckles(*disparity16, (g.min_disp - 1) * 16, o.speckle_window_px,
                          16 * o.speckle_range_px, b.speckle_buf);

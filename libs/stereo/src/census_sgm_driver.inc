@@ -1,9 +1,9 @@
 // The census / SGM kernels, included by census_sgm_{scalar,avx2,avx512}.cpp, each compiled
 // with its own target flags; ARGRAPH_CENSUS_LEVEL (0 portable, 1 AVX2, 2 AVX-512BW), set by
 // the including unit, selects the code (never the compiler's own macros, so that a global
-// -march cannot turn the portable unit into vector code). Everything here has internal linkage (anonymous namespace) and uses no standard
-// library templates, so no function compiled for one instruction set can be merged by the
-// linker into a unit meant for another.
+// -march cannot turn the portable unit into vector code). Everything here has internal linkage
+// (anonymous namespace) and uses no standard library templates, so no function compiled for one
+// instruction set can be merged by the linker into a unit meant for another.
 //
 // Every level computes the same integers: census bits, popcounts, and 16-bit sums that the
 // option bounds keep from saturating (the saturating operations of the vector code and the
@@ -31,8 +31,8 @@ inline std::uint16_t sat16(std::uint32_t v) { return v > 0xFFFFu ? 0xFFFFu : std
 // Bit order (every level): the window's pixels other than the centre, row-major, are taken
 // in groups of 8; group j fills byte j of the word, its first pixel in the group's highest
 // bit. A bit is 1 when the neighbour is darker than the centre.
-[[maybe_unused]] void census_rows_scalar(const std::uint8_t* padded, std::ptrdiff_t stride, const Geometry& g,
-                        int y0, int y1, std::uint64_t* out) {
+[[maybe_unused]] void census_rows_scalar(const std::uint8_t* padded, std::ptrdiff_t stride,
+                                         const Geometry& g, int y0, int y1, std::uint64_t* out) {
   const int rx = g.win_w / 2, ry = g.win_h / 2;
   for (int y = y0; y < y1; ++y) {
     const std::uint8_t* centre_row = padded + (y + ry) * stride + rx;
@@ -62,8 +62,8 @@ inline std::uint16_t sat16(std::uint32_t v) { return v > 0xFFFFu ? 0xFFFFu : std
 #if ARGRAPH_CENSUS_LEVEL >= 1
 // 32 pixels at a time: one signed compare per window pixel on bias-shifted bytes, the bits
 // shifted into 8 byte planes, then gathered into per-pixel words.
-void census_rows_simd(const std::uint8_t* padded, std::ptrdiff_t stride, const Geometry& g,
-                      int y0, int y1, std::uint64_t* out) {
+void census_rows_simd(const std::uint8_t* padded, std::ptrdiff_t stride, const Geometry& g, int y0,
+                      int y1, std::uint64_t* out) {
   const int rx = g.win_w / 2, ry = g.win_h / 2;
   const __m256i bias = _mm256_set1_epi8(char(0x80));
   alignas(32) std::uint8_t planes[8][32];
@@ -107,21 +107,38 @@ void census_rows_simd(const std::uint8_t* padded, std::ptrdiff_t stride, const G
 
 void cost_rows(const std::uint64_t* census_l, const std::uint64_t* census_r, const Geometry& g,
                int y0, int y1, std::uint8_t* costs) {
-  const int W = g.width, D = g.num_disp;
+  const int W = g.width, D = g.num_disp, md = g.min_disp;
   for (int y = y0; y < y1; ++y) {
     const std::uint64_t* cl = census_l + std::size_t(y) * W;
     const std::uint64_t* cr = census_r + std::size_t(y) * W;
     std::uint8_t* c = costs + std::size_t(y) * W * D;
     for (int x = 0; x < W; ++x, c += D) {
       const std::uint64_t l = cl[x];
-      // right pixel of index k: x - min - k; in the image for k in [k_lo, k_hi]
-      const int k_hi = imin(D - 1, x - g.min_disp);
-      const int k_lo = imax(0, x - g.min_disp - (W - 1));
+      // right pixel of index k: x - md - k; in the image for k in [k_lo, k_hi]
+      const int k_hi = imin(D - 1, x - md);
+      const int k_lo = imax(0, x - md - (W - 1));
+      if (k_lo == 0 && k_hi == D - 1) {
+        const std::uint64_t* r = cr + (x - md);  // r[-k]: the right pixel of index k
+#if ARGRAPH_CENSUS_LEVEL >= 2
+        // 8 disparities at a time: lanes hold k0 + 7 .. k0 (ascending right pixels)
+        const __m512i vl = _mm512_set1_epi64(static_cast<long long>(l));
+        const __m512i rev = _mm512_set_epi64(0, 1, 2, 3, 4, 5, 6, 7);
+        for (int k0 = 0; k0 < D; k0 += 8) {
+          const __m512i x8 = _mm512_xor_si512(vl, _mm512_loadu_si512(r - k0 - 7));
+          // (maskz forms: GCC 12 warns about the undefined sources of the plain ones)
+          const __m512i n = _mm512_maskz_permutexvar_epi64(0xFF, rev, _mm512_popcnt_epi64(x8));
+          _mm_storel_epi64(reinterpret_cast<__m128i*>(c + k0), _mm512_maskz_cvtepi64_epi8(0xFF, n));
+        }
+#else
+        for (int k = 0; k < D; ++k) c[k] = std::uint8_t(__builtin_popcountll(l ^ r[-k]));
+#endif
+        continue;
+      }
       for (int k = 0; k < D; ++k) {
         if (k < k_lo || k > k_hi) {
           c[k] = g.invalid_cost;
         } else {
-          c[k] = std::uint8_t(__builtin_popcountll(l ^ cr[x - g.min_disp - k]));
+          c[k] = std::uint8_t(__builtin_popcountll(l ^ cr[x - md - k]));
         }
       }
     }
@@ -230,6 +247,93 @@ inline std::uint16_t path_step(const std::uint8_t* c, const std::uint16_t* prev,
 }
 #endif
 
+// The left-to-right / right-to-left path: its predecessor is the previous pixel, whose
+// values were stored a moment ago. Loading them at offsets -1 / +1 would straddle two stores
+// (no store forwarding: a stall on every pixel), so the predecessor is read back as the
+// whole aligned vectors it was stored as and shifted by one lane in registers. prev / cur:
+// 64-byte aligned, D elements.
+inline std::uint16_t hpath_step256(const std::uint8_t* c, const std::uint16_t* prev,
+                                   std::uint16_t min_prev, std::uint16_t* cur, std::uint16_t* s,
+                                   bool first, int D, std::uint16_t p1, std::uint16_t p2) {
+  const __m256i vp1 = _mm256_set1_epi16(short(p1));
+  const __m256i vmp2 = _mm256_set1_epi16(short(sat16(std::uint32_t(min_prev) + p2)));
+  const __m256i vmp = _mm256_set1_epi16(short(min_prev));
+  const __m256i ff = _mm256_set1_epi16(-1);
+  const __m256i* pv = reinterpret_cast<const __m256i*>(prev);
+  __m256i mn = ff;
+  const int nv = D / 16;
+  __m256i before = ff, p = _mm256_load_si256(pv);
+  for (int i = 0; i < nv; ++i) {
+    const __m256i after = i + 1 < nv ? _mm256_load_si256(pv + i + 1) : ff;
+    // lanes of prev[d - 1] and prev[d + 1]
+    const __m256i pl = _mm256_alignr_epi8(p, _mm256_permute2x128_si256(before, p, 0x21), 14);
+    const __m256i pr = _mm256_alignr_epi8(_mm256_permute2x128_si256(p, after, 0x21), p, 2);
+    __m256i t = _mm256_min_epu16(p, _mm256_adds_epu16(pl, vp1));
+    t = _mm256_min_epu16(t, _mm256_adds_epu16(pr, vp1));
+    t = _mm256_min_epu16(t, vmp2);
+    t = _mm256_sub_epi16(t, vmp);
+    const int d = 16 * i;
+    const __m256i v = _mm256_adds_epu16(
+        t, _mm256_cvtepu8_epi16(_mm_loadu_si128(reinterpret_cast<const __m128i*>(c + d))));
+    _mm256_store_si256(reinterpret_cast<__m256i*>(cur + d), v);
+    const __m256i sv =
+        first ? v
+              : _mm256_adds_epu16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(s + d)), v);
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(s + d), sv);
+    mn = _mm256_min_epu16(mn, v);
+    before = p;
+    p = after;
+  }
+  return hmin256(mn);
+}
+
+#if ARGRAPH_CENSUS_LEVEL >= 2
+inline std::uint16_t hpath_step(const std::uint8_t* c, const std::uint16_t* prev,
+                                std::uint16_t min_prev, std::uint16_t* cur, std::uint16_t* s,
+                                bool first, int D, std::uint16_t p1, std::uint16_t p2) {
+  if (D % 32 != 0) return hpath_step256(c, prev, min_prev, cur, s, first, D, p1, p2);
+  const __m512i vp1 = _mm512_set1_epi16(short(p1));
+  const __m512i vmp2 = _mm512_set1_epi16(short(sat16(std::uint32_t(min_prev) + p2)));
+  const __m512i vmp = _mm512_set1_epi16(short(min_prev));
+  const __m512i ff = _mm512_set1_epi16(-1);
+  // lane j of permutex2var(a, idx, b): a[idx[j]] for idx < 32, b[idx[j] - 32] otherwise
+  const __m512i idx_l =
+      _mm512_set_epi16(62, 61, 60, 59, 58, 57, 56, 55, 54, 53, 52, 51, 50, 49, 48, 47, 46, 45, 44,
+                       43, 42, 41, 40, 39, 38, 37, 36, 35, 34, 33, 32, 31);
+  const __m512i idx_r = _mm512_set_epi16(32, 31, 30, 29, 28, 27, 26, 25, 24, 23, 22, 21, 20, 19, 18,
+                                         17, 16, 15, 14, 13, 12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1);
+  const __m512i* pv = reinterpret_cast<const __m512i*>(prev);
+  __m512i mn = ff;
+  const int nv = D / 32;
+  __m512i before = ff, p = _mm512_load_si512(pv);
+  for (int i = 0; i < nv; ++i) {
+    const __m512i after = i + 1 < nv ? _mm512_load_si512(pv + i + 1) : ff;
+    const __m512i pl = _mm512_permutex2var_epi16(before, idx_l, p);
+    const __m512i pr = _mm512_permutex2var_epi16(p, idx_r, after);
+    __m512i t = _mm512_min_epu16(p, _mm512_adds_epu16(pl, vp1));
+    t = _mm512_min_epu16(t, _mm512_adds_epu16(pr, vp1));
+    t = _mm512_min_epu16(t, vmp2);
+    t = _mm512_sub_epi16(t, vmp);
+    const int d = 32 * i;
+    const __m512i v = _mm512_adds_epu16(
+        t, _mm512_cvtepu8_epi16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(c + d))));
+    _mm512_store_si512(cur + d, v);
+    _mm512_storeu_si512(s + d, first ? v : _mm512_adds_epu16(_mm512_loadu_si512(s + d), v));
+    mn = _mm512_min_epu16(mn, v);
+    before = p;
+    p = after;
+  }
+  return hmin256(_mm256_min_epu16(_mm512_maskz_extracti64x4_epi64(0xFF, mn, 0),
+                                  _mm512_maskz_extracti64x4_epi64(0xFF, mn, 1)));
+}
+#else
+inline std::uint16_t hpath_step(const std::uint8_t* c, const std::uint16_t* prev,
+                                std::uint16_t min_prev, std::uint16_t* cur, std::uint16_t* s,
+                                bool first, int D, std::uint16_t p1, std::uint16_t p2) {
+  return hpath_step256(c, prev, min_prev, cur, s, first, D, p1, p2);
+}
+#endif
+
 #else  // portable
 
 inline std::uint16_t path_start(const std::uint8_t* c, std::uint16_t* cur, std::uint16_t* s,
@@ -267,8 +371,13 @@ inline std::uint16_t path_step(const std::uint8_t* c, const std::uint16_t* prev,
 
 // ---- a whole pass ----
 
+void wta_row(std::uint16_t* total, const Geometry& g, std::int16_t* out, std::uint16_t* work);
+
+// forward: writes the path sums of the top-down pass into sums. Backward: adds those of the
+// bottom-up pass and, as each row is complete, runs the winner-take-all on it (in place).
 void aggregate(const std::uint8_t* costs, const Geometry& g, bool forward, std::uint16_t* sums,
-               std::uint16_t* work) {
+               std::uint16_t* work, std::int16_t* disp16, std::ptrdiff_t disp_stride,
+               std::uint16_t* wta_work) {
   const int W = g.width, H = g.height, D = g.num_disp;
   const std::size_t st = std::size_t(D) + 16;  // element stride; data at +8, 0xFFFF around
   const int n_vert = g.paths == 8 ? 3 : 1;
@@ -282,7 +391,11 @@ void aggregate(const std::uint8_t* costs, const Geometry& g, bool forward, std::
       rows[v][b] = p;
       p += std::size_t(W) * st;
     }
+#if ARGRAPH_CENSUS_LEVEL >= 1
+  alignas(64) std::uint16_t hvec[2][256];  // D <= 256
+#else
   std::uint16_t* horiz[2] = {p, p + st};
+#endif
   p += 2 * st;
   for (int v = 0; v < 3; ++v)
     for (int b = 0; b < 2; ++b) {
@@ -301,9 +414,15 @@ void aggregate(const std::uint8_t* costs, const Geometry& g, bool forward, std::
       const int x = forward ? j : W - 1 - j;
       const std::uint8_t* c = cy + std::size_t(x) * D;
       std::uint16_t* s = sy + std::size_t(x) * D;
+#if ARGRAPH_CENSUS_LEVEL >= 1
+      std::uint16_t* h_cur = hvec[hb];
+      h_min = j == 0 ? path_start(c, h_cur, s, forward, D)
+                     : hpath_step(c, hvec[hb ^ 1], h_min, h_cur, s, forward, D, p1, p2);
+#else
       std::uint16_t* h_cur = horiz[hb] + 8;
-      h_min = j == 0 ? path_start(c, h_cur, s, true, D)
-                     : path_step(c, horiz[hb ^ 1] + 8, h_min, h_cur, s, true, D, p1, p2);
+      h_min = j == 0 ? path_start(c, h_cur, s, forward, D)
+                     : path_step(c, horiz[hb ^ 1] + 8, h_min, h_cur, s, forward, D, p1, p2);
+#endif
       hb ^= 1;
       for (int v = 0; v < n_vert; ++v) {
         std::uint16_t* out = rows[v][cur] + std::size_t(x) * st + 8;
@@ -311,82 +430,156 @@ void aggregate(const std::uint8_t* costs, const Geometry& g, bool forward, std::
         if (i == 0 || xp < 0 || xp >= W) {
           mins[v][cur][x] = path_start(c, out, s, false, D);
         } else {
-          mins[v][cur][x] = path_step(c, rows[v][prv] + std::size_t(xp) * st + 8,
-                                      mins[v][prv][xp], out, s, false, D, p1, p2);
+          mins[v][cur][x] = path_step(c, rows[v][prv] + std::size_t(xp) * st + 8, mins[v][prv][xp],
+                                      out, s, false, D, p1, p2);
         }
       }
     }
+    if (!forward) wta_row(sy, g, disp16 + std::ptrdiff_t(y) * disp_stride, wta_work);
   }
 }
 
 // ---- winner-take-all, uniqueness, sub-pixel, left-right check ----
 
-void wta_rows(const std::uint16_t* fwd, const std::uint16_t* bwd, const Geometry& g, int y0,
-              int y1, std::int16_t* disp16, std::ptrdiff_t disp_stride, std::uint16_t* work) {
+// The right image's winner of each right pixel j is kept as a key (cost << 8 | k), the
+// smallest key over the left pixels that match j: lowest cost, then lowest k. Order-free, so
+// the vector code may visit the pixels in any order.
+inline void right_keys_scalar(const std::uint16_t* t, int x, int k_lo, int k_hi, int md,
+                              std::uint32_t* keys) {
+  for (int k = k_lo; k <= k_hi; ++k) {
+    const std::uint32_t key = (std::uint32_t(t[k]) << 8) | std::uint32_t(k);
+    std::uint32_t& dst = keys[x - md - k];
+    if (key < dst) dst = key;
+  }
+}
+
+// Left winner of one pixel over [k_lo, k_hi]: its disparity * 16, or `invalid` when a
+// disparity more than one from the best is within the uniqueness margin.
+inline int left_winner_scalar(const std::uint16_t* t, int k_lo, int k_hi, const Geometry& g,
+                              int invalid) {
+  int best = t[k_lo], bk = k_lo;
+  for (int k = k_lo + 1; k <= k_hi; ++k)
+    if (t[k] < best) {
+      best = t[k];
+      bk = k;
+    }
+  int other = 0xFFFF;  // none (the bounds keep real sums below 0xFFFF)
+  for (int k = k_lo; k <= k_hi; ++k)
+    if ((k < bk - 1 || k > bk + 1) && t[k] < other) other = t[k];
+  if (other < 0xFFFF && other * (100 - g.uniqueness) < best * 100) return invalid;
+  int d16 = (g.min_disp + bk) * 16;
+  if (bk > k_lo && bk < k_hi) {
+    const int a = t[bk - 1], c = t[bk + 1];
+    const int denom = imax(a + c - 2 * best, 1);
+    d16 += ((a - c) * 16 + denom) / (denom * 2);
+  }
+  return d16;
+}
+
+#if ARGRAPH_CENSUS_LEVEL >= 1
+// left_winner_scalar for the full range [0, D) (D a multiple of 16).
+inline int left_winner_simd(const std::uint16_t* t, const Geometry& g, int invalid) {
+  const int D = g.num_disp;
+  __m256i mn = _mm256_set1_epi16(-1);
+  for (int d = 0; d < D; d += 16)
+    mn = _mm256_min_epu16(mn, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(t + d)));
+  const int best = hmin256(mn);
+  const __m256i vb = _mm256_set1_epi16(short(best));
+  int bk = 0;
+  for (int d = 0; d < D; d += 16) {
+    const unsigned m = unsigned(_mm256_movemask_epi8(
+        _mm256_cmpeq_epi16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(t + d)), vb)));
+    if (m) {
+      bk = d + __builtin_ctz(m) / 2;
+      break;
+    }
+  }
+  // the minimum over k outside [bk - 1, bk + 1]: those lanes forced to 0xFFFF
+  const __m256i lane = _mm256_setr_epi16(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+  const __m256i lo = _mm256_set1_epi16(short(bk - 2)), hi = _mm256_set1_epi16(short(bk + 2));
+  __m256i mo = _mm256_set1_epi16(-1);
+  for (int d = 0; d < D; d += 16) {
+    const __m256i k = _mm256_add_epi16(lane, _mm256_set1_epi16(short(d)));
+    const __m256i near = _mm256_and_si256(_mm256_cmpgt_epi16(k, lo), _mm256_cmpgt_epi16(hi, k));
+    mo = _mm256_min_epu16(
+        mo, _mm256_or_si256(near, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(t + d))));
+  }
+  const int other = hmin256(mo);  // 0xFFFF: no other below the cap of the sums
+  if (other < 0xFFFF && other * (100 - g.uniqueness) < best * 100) return invalid;
+  int d16 = (g.min_disp + bk) * 16;
+  if (bk > 0 && bk < D - 1) {
+    const int a = t[bk - 1], c = t[bk + 1];
+    const int denom = imax(a + c - 2 * best, 1);
+    d16 += ((a - c) * 16 + denom) / (denom * 2);
+  }
+  return d16;
+}
+#endif
+
+void wta_row(std::uint16_t* total, const Geometry& g, std::int16_t* out, std::uint16_t* work) {
   const int W = g.width, D = g.num_disp, md = g.min_disp;
   const int invalid = (md - 1) * 16;
-  std::uint16_t* total = work;
-  std::uint16_t* best_r = work + std::size_t(W) * D;
-  std::int16_t* disp_r = reinterpret_cast<std::int16_t*>(best_r + W);
-  for (int y = y0; y < y1; ++y) {
-    const std::size_t n = std::size_t(W) * D;
-    const std::uint16_t* f = fwd + std::size_t(y) * n;
-    const std::uint16_t* b = bwd + std::size_t(y) * n;
-    for (std::size_t i = 0; i < n; ++i) total[i] = sat16(std::uint32_t(f[i]) + b[i]);
-    for (int x = 0; x < W; ++x) {
-      best_r[x] = 0xFFFF;
-      disp_r[x] = -32768;
-    }
-    std::int16_t* out = disp16 + std::ptrdiff_t(y) * disp_stride;
-    for (int x = 0; x < W; ++x) {
-      const std::uint16_t* t = total + std::size_t(x) * D;
-      const int k_hi = imin(D - 1, x - md);
-      const int k_lo = imax(0, x - md - (W - 1));
-      if (k_lo > k_hi) {
-        out[x] = std::int16_t(invalid);
-        continue;
-      }
-      int best = 0xFFFF + 1, bk = k_lo;
-      for (int k = k_lo; k <= k_hi; ++k) {
-        if (t[k] < best) {
-          best = t[k];
-          bk = k;
-        }
-        const int xr = x - md - k;  // right pixel this cost matches
-        if (t[k] < best_r[xr]) {
-          best_r[xr] = t[k];
-          disp_r[xr] = std::int16_t(md + k);
+  std::uint32_t* keys = reinterpret_cast<std::uint32_t*>(work);
+  // full disparity range for x in [x_full0, x_full1)
+  const int x_full0 = imax(0, md + D - 1), x_full1 = imin(W, md + W);
+  for (int x = 0; x < W; ++x) keys[x] = 0xFFFFFFFFu;
+  // right winners
+  for (int x = 0; x < W; ++x) {
+    if (x >= x_full0 && x < x_full1) continue;
+    const int k_hi = imin(D - 1, x - md), k_lo = imax(0, x - md - (W - 1));
+    if (k_lo <= k_hi) right_keys_scalar(total + std::size_t(x) * D, x, k_lo, k_hi, md, keys);
+  }
+#if ARGRAPH_CENSUS_LEVEL >= 1
+  {
+    // Pixels 8 apart update key blocks 8 apart: visiting x, x + 8, ... makes every block
+    // load read exactly what an earlier store wrote (no store-forwarding stalls).
+    const __m256i rev = _mm256_set_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+    const __m256i lane = _mm256_set_epi32(7, 6, 5, 4, 3, 2, 1, 0);
+    for (int r = 0; r < 8; ++r) {
+      for (int x = x_full0 + r; x < x_full1; x += 8) {
+        const std::uint16_t* t = total + std::size_t(x) * D;
+        std::uint32_t* kr = keys + (x - md);  // kr[-k]: right pixel of index k
+        for (int k0 = 0; k0 < D; k0 += 8) {
+          const __m256i c32 =
+              _mm256_cvtepu16_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(t + k0)));
+          const __m256i key = _mm256_or_si256(_mm256_slli_epi32(c32, 8),
+                                              _mm256_add_epi32(_mm256_set1_epi32(k0), lane));
+          __m256i* dst = reinterpret_cast<__m256i*>(kr - k0 - 7);
+          _mm256_storeu_si256(dst, _mm256_min_epu32(_mm256_loadu_si256(dst),
+                                                    _mm256_permutevar8x32_epi32(key, rev)));
         }
       }
-      bool unique = true;
-      for (int k = k_lo; k <= k_hi && unique; ++k)
-        if ((k < bk - 1 || k > bk + 1) && t[k] * (100 - g.uniqueness) < best * 100)
-          unique = false;
-      if (!unique) {
-        out[x] = std::int16_t(invalid);
-        continue;
-      }
-      int d16 = (md + bk) * 16;
-      if (bk > k_lo && bk < k_hi) {
-        const int a = t[bk - 1], c = t[bk + 1];
-        const int denom = imax(a + c - 2 * best, 1);
-        d16 += ((a - c) * 16 + denom) / (denom * 2);
-      }
-      out[x] = std::int16_t(d16);
     }
-    if (g.lr_max_diff < 0) continue;
-    for (int x = 0; x < W; ++x) {
-      const int d16 = out[x];
-      if (d16 == invalid) continue;
-      const int d_lo = d16 >> 4, d_hi = (d16 + 15) >> 4;
-      const int x_lo = x - d_lo, x_hi = x - d_hi;
-      const auto inconsistent = [&](int xr, int d) {
-        if (xr < 0 || xr >= W || disp_r[xr] == -32768) return false;
-        const int diff = disp_r[xr] - d;
-        return (diff < 0 ? -diff : diff) > g.lr_max_diff;
-      };
-      if (inconsistent(x_lo, d_lo) && inconsistent(x_hi, d_hi)) out[x] = std::int16_t(invalid);
+  }
+#else
+  for (int x = x_full0; x < x_full1; ++x)
+    right_keys_scalar(total + std::size_t(x) * D, x, 0, D - 1, md, keys);
+#endif
+  for (int x = 0; x < W; ++x) {
+    const std::uint16_t* t = total + std::size_t(x) * D;
+    if (x >= x_full0 && x < x_full1) {
+#if ARGRAPH_CENSUS_LEVEL >= 1
+      out[x] = std::int16_t(left_winner_simd(t, g, invalid));
+#else
+      out[x] = std::int16_t(left_winner_scalar(t, 0, D - 1, g, invalid));
+#endif
+      continue;
     }
+    const int k_hi = imin(D - 1, x - md), k_lo = imax(0, x - md - (W - 1));
+    out[x] = std::int16_t(k_lo > k_hi ? invalid : left_winner_scalar(t, k_lo, k_hi, g, invalid));
+  }
+  if (g.lr_max_diff < 0) return;
+  const auto inconsistent = [&](int xr, int d) {
+    if (xr < 0 || xr >= W || keys[xr] == 0xFFFFFFFFu) return false;
+    const int diff = md + int(keys[xr] & 0xFF) - d;
+    return (diff < 0 ? -diff : diff) > g.lr_max_diff;
+  };
+  for (int x = 0; x < W; ++x) {
+    const int d16 = out[x];
+    if (d16 == invalid) continue;
+    const int d_lo = d16 >> 4, d_hi = (d16 + 15) >> 4;
+    if (inconsistent(x - d_lo, d_lo) && inconsistent(x - d_hi, d_hi))
+      out[x] = std::int16_t(invalid);
   }
 }
 
@@ -399,7 +592,6 @@ KernelTable make_table() {
 #endif
   t.cost_rows = cost_rows;
   t.aggregate = aggregate;
-  t.wta_rows = wta_rows;
   return t;
 }
 

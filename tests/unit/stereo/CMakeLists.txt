@@ -1,8 +1,10 @@
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
+find_package(ZLIB REQUIRED)
+# census_sgm_test scores on bench_stereo's datasets with its loader (read in place).
 argraph_test(stereo_unit_test
   SOURCES disparity_test.cpp depth_test.cpp rectifier_test.cpp depth_mesh_test.cpp
-          pipeline_test.cpp
-  LIBS argraph::stereo opencv_imgproc opencv_imgcodecs opencv_calib3d
+          pipeline_test.cpp census_sgm_test.cpp ${CMAKE_SOURCE_DIR}/bench/stereo/datasets.cpp
+  LIBS argraph::stereo opencv_imgproc opencv_imgcodecs opencv_calib3d ZLIB::ZLIB
   LABELS unit)
 
 # Runs the stereo_depth executable (offline mode) from ARGRAPH_BIN_DIR.

@@ -16,8 +16,8 @@
 //
 // Frames: rectified left camera; disparity = x_left - x_right, pixels.
 // Thread-safety: one CensusSgm per thread (compute() reuses its buffers); compute() itself
-// runs its forward and backward passes on two of OpenCV's worker threads when it has them
-// (the result does not depend on the thread count).
+// computes the census and costs of the two image halves on two threads when OpenCV is
+// allowed more than one (cv::getNumThreads()); the result does not depend on it.
 
 #include <cstdint>
 #include <memory>
@@ -36,7 +36,7 @@ enum class SimdLevel {
   kAuto,    // the best this CPU runs (detect_simd_level())
   kScalar,  // portable C++, any CPU
   kAvx2,    // AVX2 + POPCNT
-  kAvx512,  // AVX-512F/BW/VL + POPCNT
+  kAvx512,  // AVX-512F/BW/VL/VPOPCNTDQ + POPCNT (Ice Lake and later, Zen 4)
 };
 
 /// "auto", "scalar", "avx2", "avx512".
@@ -97,13 +97,11 @@ class CensusSgm {
 
   // Intermediate results of the last compute(), for tests (internal buffers, valid until
   // the next compute()): the left census words (row-major, one per pixel), the matching
-  // costs (row-major [y][x][d], d = disparity - min_disparity_px) and the path sums of the
-  // forward (top-down) and backward (bottom-up) passes, same layout (their sum is the SGM
-  // cost).
+  // costs (row-major [y][x][d], d = disparity - min_disparity_px) and the aggregated SGM
+  // costs (sum over the paths), same layout.
   const std::vector<std::uint64_t>& census_left() const;
   const std::vector<std::uint8_t>& matching_costs() const;
-  const std::vector<std::uint16_t>& forward_sums() const;
-  const std::vector<std::uint16_t>& backward_sums() const;
+  const std::vector<std::uint16_t>& sgm_sums() const;
 
   CensusSgm(CensusSgm&&) noexcept;
   CensusSgm& operator=(CensusSgm&&) noexcept;
