@@ -1,17 +1,19 @@
 // bench_bag: recording and replay figures, one JSON object per line.
 //   bag_record         McapWriter throughput for 921,600 B frames (none / lz4 / zstd), next to
 //                      the raw sequential write speed of the same disk measured just before
-//                      in the same run ("target":"disk": done when fdatasync returns; the raw
-//                      floor is the better of write + fdatasync and streaming write-back), and
+//                      in the same run ("target":"disk": done when fdatasync returns, chunks
+//                      with O_DIRECT or through the page cache ("direct_io"); the raw floor is
+//                      the best of write + fdatasync, streaming write-back and O_DIRECT), and
 //                      the same into the page cache ("target":"page_cache": done at close)
 //   bag_record_bus     the same frames published on the bus (reliable) and recorded by the
 //                      Recorder core in another thread (lz4)
 //   timer_wakeup_floor the platform's own lateness of a 30 Hz absolute clock_nanosleep, for a
 //                      normal and a SCHED_FIFO thread (the floor the player sits on)
 //   bag_replay_jitter  Player at 30 Hz: |actual - recorded| inter-arrival at a subscriber, with
-//                      the player's defaults (SCHED_FIFO 10 where permitted) for spin_before
-//                      200 us (the default) and 1 ms, with normal scheduling, and with the
-//                      subscriber SCHED_FIFO too; player_cpu_pct = replay thread CPU / wall
+//                      the player's defaults (SCHED_FIFO 10 where permitted) for each
+//                      --spin-us, seen by a sleeping ("wait") and a busy-polling ("poll")
+//                      subscriber; with normal scheduling, and with the subscriber SCHED_FIFO
+//                      too; player_cpu_pct = replay thread CPU / wall
 //   bag_lockstep       lockstep replay rate through player -> relay -> relay -> relay -> recorder
 //                      (real processes, nodes/relay) and whether 3 replays gave identical outputs
 // Record rows are the best of 3 interleaved runs of raw and MCAP writes (shared machine).
@@ -652,20 +654,22 @@ int main(int argc, char** argv) {
     int level;
   };
   std::vector<Row> rows;
-  // On the disk with O_DIRECT chunk writes (WriterOptions::direct_io), with the writer
-  // threads: each codec, and lz4 at accelerations 2, 4 and 8 (levels -2, -4, -8).
+  // On the disk with O_DIRECT chunk writes (WriterOptions::direct_io, the recorder's), with
+  // the writer threads: each codec at its default (level 0; lz4: -8, acceleration 9), and
+  // lz4 at levels 1 (acceleration 1), -4 (5) and -16 (17).
   for (auto c : {bag::Compression::kNone, bag::Compression::kLz4, bag::Compression::kZstd}) {
     rows.push_back({Target::kDiskDirect, c, true, 0});
   }
-  for (int level : {-2, -4, -8})
+  for (int level : {1, -4, -16}) {
     rows.push_back({Target::kDiskDirect, bag::Compression::kLz4, true, level});
+  }
   for (auto t : {Target::kDisk, Target::kPageCache}) {
     for (bool thread : {true, false}) {
       for (auto c : {bag::Compression::kNone, bag::Compression::kLz4, bag::Compression::kZstd}) {
         rows.push_back({t, c, thread, 0});
       }
     }
-    rows.push_back({t, bag::Compression::kLz4, false, -8});  // lz4 fast acceleration 8
+    rows.push_back({t, bag::Compression::kLz4, false, 1});  // lz4 acceleration 1
   }
   for (const Row& row : rows) {
     if (!want("record")) break;

@@ -18,6 +18,8 @@ int main(int argc, char** argv) {
   params.declare_string("compression", "lz4", "chunk compression", {"zstd", "lz4", "none"});
   params.declare_int("chunk_size", 4 << 20, "chunk size in bytes", {1024, 1 << 30});
   params.declare_bool("lockstep", false, "ack each message for lockstep replay");
+  params.declare_bool("direct_io", true,
+                      "write chunks with O_DIRECT where the file system allows it");
   params.declare_int("writer_threads", 0,
                      "threads compressing chunks in parallel (0: one per CPU, at most 4)", {0, 64});
   auto started = node::start_node(argc, argv, "bag_recorder", std::move(params),
@@ -45,6 +47,7 @@ int main(int argc, char** argv) {
   o.writer.compression = *compression;
   o.writer.chunk_size_bytes = std::uint64_t(p.get_int("chunk_size"));
   o.writer.writer_threads = int(p.get_int("writer_threads"));
+  o.writer.direct_io = p.get_bool("direct_io");
   o.lockstep = p.get_bool("lockstep") || n.lockstep();
   o.node_name = n.fully_qualified_name();
   o.graph = n.graph();
@@ -57,7 +60,8 @@ int main(int argc, char** argv) {
   stop = true;
   t.join();
   if (!stats) return n.log().error("{}", stats.error().message), 1;
-  n.log().info("recorded {} messages ({} bytes, {} dropped) into {}", stats->messages, stats->bytes,
-               stats->dropped, o.output_path);
+  n.log().info("recorded {} messages ({} bytes, {} dropped) into {} (chunks {})", stats->messages,
+               stats->bytes, stats->dropped, o.output_path,
+               stats->writer.direct_io ? "with O_DIRECT" : "through the page cache");
   return stats->dropped ? 1 : 0;
 }

@@ -45,6 +45,9 @@ std::size_t Compressor::bound(std::size_t n) const {
 }
 
 namespace {
+// WriterOptions::compression_level 0 for lz4 (see mcap_writer.h for the measurements).
+constexpr int kLz4DefaultLevel = -8;
+
 // The smallest LZ4 frame block size that holds a slice.
 LZ4F_blockSizeID_t lz4_block_for(std::size_t slice_bytes) {
   if (slice_bytes <= (64u << 10)) return LZ4F_max64KB;
@@ -123,13 +126,14 @@ BagResult<std::size_t> Compressor::compress_sliced(std::span<const std::uint8_t>
       };
       // One frame of independent blocks, one per slice (autoFlush: straight from the input,
       // no staging copy), without block or content checksums (the chunk has its own CRC),
-      // content size stored; level <= 0 is lz4's fast mode (acceleration -level, 0 meaning 1).
+      // content size stored. LZ4F levels < 3 are lz4's fast mode, acceleration 1 - level
+      // for levels < 0; 0 means argraph's default, kLz4DefaultLevel (mcap_writer.h).
       LZ4F_preferences_t prefs;
       std::memset(&prefs, 0, sizeof prefs);
       prefs.frameInfo.blockSizeID = lz4_block_for(slice_bytes);
       prefs.frameInfo.blockMode = LZ4F_blockIndependent;
       prefs.frameInfo.contentSize = in.size();
-      prefs.compressionLevel = impl_->level;
+      prefs.compressionLevel = impl_->level == 0 ? kLz4DefaultLevel : impl_->level;
       prefs.autoFlush = 1;
       std::size_t n = LZ4F_compressBegin(impl_->lz4, dst, capacity, &prefs);
       if (LZ4F_isError(n)) return lfail(n);

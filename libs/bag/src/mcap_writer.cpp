@@ -515,13 +515,16 @@ BagResult<McapWriter> McapWriter::open(const std::string& path, const WriterOpti
   s.fd = fd;
   if (options.direct_io) {
     s.dfd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC | O_DIRECT);
-    if (s.dfd < 0) {
+    if (s.dfd < 0 && errno == EINVAL && options.direct_io_fallback) {
+      // The file system has no O_DIRECT: the page cache it is (stats().direct_io false).
+    } else if (s.dfd < 0) {
       const std::string why = std::strerror(errno);
       (void)::unlink(path.c_str());
       return fail(Error::kIo, path + ": cannot open for direct I/O (O_DIRECT, " +
                                   "WriterOptions::direct_io): " + why);
     }
   }
+  s.stats.direct_io = s.dfd >= 0;
   s.compressor = codec::Compressor(options.compression, options.compression_level);
   s.out.insert(s.out.end(), mcap::kMagic, mcap::kMagic + 8);
   s.append(mcap::Header{options.profile, options.library}, &s.out);

@@ -214,3 +214,20 @@ INSTANTIATE_TEST_SUITE_P(Codecs, DirectIo,
                                               : info.param == Compression::kLz4 ? "lz4"
                                                                                 : "zstd");
                          });
+
+TEST(DirectIoStats, SayWhetherChunksGoWithODirect) {
+  TempDir dir;
+  WriterOptions o;
+  o.direct_io = true;
+  auto direct = McapWriter::open(dir.file("a.mcap"), o);
+  ASSERT_TRUE(direct) << direct.error().message;
+  EXPECT_TRUE(direct->stats().direct_io);
+  auto buffered = McapWriter::open(dir.file("b.mcap"), WriterOptions{});
+  ASSERT_TRUE(buffered);
+  EXPECT_FALSE(buffered->stats().direct_io);
+  ASSERT_TRUE(direct->close());
+  ASSERT_TRUE(buffered->close());
+  auto ix = IndexedReader::open(dir.file("a.mcap"));
+  ASSERT_TRUE(ix) << ix.error().message;
+  EXPECT_EQ(ix->summary().header.library, "argraph");
+}

@@ -44,7 +44,10 @@ struct WriterOptions {
   /// Chunk compression; lz4 is the fastest (the recorder's choice for camera frames), zstd
   /// compresses better.
   Compression compression = Compression::kZstd;
-  /// Codec level: 0 = the codec's fast default (zstd 1, lz4 fast mode 1).
+  /// Codec level: 0 = argraph's default for the codec: zstd level 1; lz4 level -8 (LZ4F fast
+  /// mode, acceleration 1 - level = 9), chosen with bench_bag on camera frames: 1.5-1.7x
+  /// the speed of acceleration 1 for 5 % more bytes (ratio 1.04 instead of 1.10), lz4 being
+  /// the fast codec and zstd the small one. lz4 levels 1-2 are acceleration 1, 3-12 lz4hc.
   int compression_level = 0;
   /// A chunk is closed, compressed and written once its uncompressed records reach this many
   /// bytes. Smaller chunks lose less on a crash; larger ones compress better. >= 1.
@@ -95,8 +98,12 @@ struct WriterOptions {
   /// feature) to end on a 4 KiB boundary; the file holds the same records otherwise. Works
   /// with use_chunks and message_indexes (a chunk without a Message Index, or one after an
   /// attachment or metadata, is written through the page cache and realigns the next).
-  /// open() fails with kIo when the file system refuses O_DIRECT (tmpfs before Linux 6.6).
+  /// open() fails with kIo when the file system refuses O_DIRECT (tmpfs before Linux 6.6),
+  /// unless direct_io_fallback.
   bool direct_io = false;
+  /// With direct_io: where the file system refuses O_DIRECT at open, write everything through
+  /// the page cache instead (WriterStats::direct_io says which; the recorder logs it).
+  bool direct_io_fallback = false;
   /// Append 3 extra bytes to every extensible record (conformance `pad`; tests only).
   bool pad_records = false;
   /// Header fields.
@@ -114,6 +121,7 @@ struct WriterStats {
   std::uint64_t file_bytes = 0;     // bytes handed to the kernel
   std::uint64_t uncompressed_chunk_bytes = 0;
   std::uint64_t compressed_chunk_bytes = 0;
+  bool direct_io = false;  // chunks go to the disk with O_DIRECT (WriterOptions::direct_io)
 };
 
 class McapWriter {

@@ -42,12 +42,16 @@ struct RecorderOptions {
   /// Topics to record; empty with all = true records every topic of the graph.
   std::vector<std::string> topics;
   bool all = false;
-  /// MCAP options; lz4 by default (fastest for camera frames), streaming write-back every
-  /// 16 MiB and the data on the disk when the recording closes.
+  /// MCAP options; lz4 by default (fastest for camera frames), chunks written with O_DIRECT
+  /// where the file system allows it (through the page cache otherwise), streaming
+  /// write-back every 16 MiB of what goes through the page cache, and the data on the disk
+  /// when the recording closes.
   WriterOptions writer = [] {
     WriterOptions w;
     w.compression = Compression::kLz4;
     w.background_thread = true;
+    w.direct_io = true;
+    w.direct_io_fallback = true;
     w.writeback_bytes = 16u << 20;
     w.sync_on_close = true;
     return w;
