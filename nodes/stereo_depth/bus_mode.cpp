@@ -95,6 +95,11 @@ class StereoDepthNode {
     const auto& p = n.params();
     options_.matcher.num_disparities = int(p.get_int("num_disparities"));
     options_.matcher.downscale = int(p.get_int("downscale"));
+    const std::string matcher = p.get_string("matcher"), simd = p.get_string("simd");
+    if (!stereo::parse_matcher_algorithm(matcher, &options_.matcher.algorithm))
+      param_error_ = "matcher must be 'sgbm' or 'census', got '" + matcher + "'";
+    else if (!stereo::parse_simd_level(simd, &options_.matcher.simd))
+      param_error_ = "simd must be 'auto', 'scalar', 'avx2' or 'avx512', got '" + simd + "'";
     options_.build_mesh = p.get_bool("publish_mesh");
     options_.mesh.target_triangles = int(p.get_int("mesh_triangles"));
     options_.mesh.grid_step_px = int(p.get_int("mesh_grid_step_px"));
@@ -104,6 +109,7 @@ class StereoDepthNode {
 
   bool start() {
     std::string why;
+    if (!param_error_.empty()) return n_.log().error("parameters: {}", param_error_), false;
     if (!options_.IsValid(&why)) return n_.log().error("parameters: {}", why), false;
     const std::string file = n_.params().get_string("calibration");
     if (!file.empty()) {
@@ -358,6 +364,7 @@ class StereoDepthNode {
   node::Publisher<argraph::DepthMesh> mesh_pub_;
   node::Publisher<foxglove::RawImage> rect_pub_;
   bool publish_rectified_ = true;
+  std::string param_error_;  // a string parameter out of its set (reported by start())
 };
 
 }  // namespace
@@ -369,6 +376,12 @@ int run_bus(int argc, char** argv) {
                    "stereo calibration file; empty: use /camera/{left,right}/calibration")
       .declare_int("num_disparities", 128, "disparities searched (multiple of 16)", {16, 1024})
       .declare_int("downscale", 1, "match at 1/downscale resolution (1 or 2)", {1, 2})
+      .declare_string("matcher", stereo::to_string(stereo::MatcherOptions{}.algorithm),
+                      "raw matcher: sgbm (OpenCV StereoSGBM) or census (census / SGM)",
+                      {"sgbm", "census"})
+      .declare_string("simd", "auto",
+                      "census kernels: auto (best this CPU runs), scalar, avx2 or avx512",
+                      {"auto", "scalar", "avx2", "avx512"})
       .declare_double("stamp_tolerance_ms", 1.0, "largest left/right capture-stamp gap", {0, 1e3})
       .declare_bool("publish_mesh", true, "publish /stereo/mesh")
       .declare_bool(

@@ -18,11 +18,12 @@ constexpr const char* kUsage =
     "usage: stereo_depth --left L --right R (--calibration FILE | --middlebury-calib calib.txt)\n"
     "                    --disparity-out D.pfm [--depth-out Z.pfm] [--mesh-out M.ply] [--json]\n"
     "                    [--confidence-out C.pfm] [--num-disparities N] [--downscale 1|2]\n"
-    "                    [--mesh-triangles N]\n";
+    "                    [--mesh-triangles N] [--matcher sgbm|census]\n";
 
 struct Args {
   std::string left, right, calibration, middlebury, disparity_out, depth_out, mesh_out,
       confidence_out;
+  std::string matcher = stereo::to_string(stereo::MatcherOptions{}.algorithm);
   bool json = false;
   int num_disparities = 0;  // 0: from calib.txt ndisp, or 128
   int downscale = 1;
@@ -76,6 +77,7 @@ bool parse(int argc, const char* const* argv, Args* a, std::string* error) {
                      : flag == "--depth-out"        ? &a->depth_out
                      : flag == "--mesh-out"         ? &a->mesh_out
                      : flag == "--confidence-out"   ? &a->confidence_out
+                     : flag == "--matcher"          ? &a->matcher
                                                     : nullptr;
     int* n = flag == "--num-disparities" ? &a->num_disparities
              : flag == "--downscale"     ? &a->downscale
@@ -104,7 +106,10 @@ bool parse(int argc, const char* const* argv, Args* a, std::string* error) {
       *n = int(v);
     }
   }
+  stereo::MatcherAlgorithm algorithm;
   if (a->left.empty() || a->right.empty()) *error = "--left and --right are required";
+  else if (!stereo::parse_matcher_algorithm(a->matcher, &algorithm))
+    *error = "--matcher must be 'sgbm' or 'census', got '" + a->matcher + "'";
   else if (a->disparity_out.empty()) *error = "--disparity-out is required";
   else if (a->calibration.empty() == a->middlebury.empty())
     *error = "missing calibration: give exactly one of --calibration FILE or "
@@ -144,6 +149,7 @@ int run_offline(int argc, const char* const* argv) {
 
   stereo::PipelineOptions po;
   po.matcher.downscale = a.downscale;
+  stereo::parse_matcher_algorithm(a.matcher, &po.matcher.algorithm);  // checked by parse()
   po.build_mesh = !a.mesh_out.empty();
   po.mesh.target_triangles = std::max(1, a.mesh_triangles);
   int nd = a.num_disparities;
@@ -184,12 +190,12 @@ int run_offline(int argc, const char* const* argv) {
                  s.matcher.reason.c_str());
   if (a.json) {
     std::printf(
-        "{\"node\":\"stereo_depth\",\"status\":\"%s\",\"reason\":\"%s\",\"width\":%d,"
-        "\"height\":%d,\"num_disparities\":%d,\"valid_fraction\":%.4f,\"density\":%.4f,"
+        "{\"node\":\"stereo_depth\",\"status\":\"%s\",\"reason\":\"%s\",\"matcher\":\"%s\","
+        "\"width\":%d,\"height\":%d,\"num_disparities\":%d,\"valid_fraction\":%.4f,\"density\":%.4f,"
         "\"rectify_ms\":%.2f,\"match_ms\":%.2f,\"refine_ms\":%.2f,\"depth_ms\":%.2f,"
         "\"mesh_ms\":%.2f,\"total_ms\":%.2f,\"triangles_before\":%zu,\"triangles_after\":%zu}\n",
         s.matcher.all_unknown ? "all_unknown" : "ok", json_escape(s.matcher.reason).c_str(),
-        s.matcher.width_px, s.matcher.height_px, po.matcher.num_disparities,
+        stereo::to_string(po.matcher.algorithm), s.matcher.width_px, s.matcher.height_px, po.matcher.num_disparities,
         s.matcher.valid_fraction, s.matcher.density, s.rectify_ms, s.matcher.match_ms,
         s.matcher.refine_ms, s.depth_ms, s.mesh_ms, s.total_ms, s.mesh.triangles_before,
         s.mesh.triangles_after);

@@ -3,7 +3,7 @@
 //   stereo_depth --left L --right R (--calibration FILE | --middlebury-calib calib.txt)
 //                --disparity-out D.pfm [--depth-out Z.pfm] [--mesh-out M.ply] [--json]
 //                [--confidence-out C.pfm] [--num-disparities N] [--downscale 1|2]
-//                [--mesh-triangles N]
+//                [--mesh-triangles N] [--matcher sgbm|census]
 // (confidence: 0..1 per pixel, 1 = matched, lower = filled; see StereoMatcher)
 // Exit codes: 0 written; 1 bad input (named on stderr); 2 bad usage; 3 written, but the
 // maps are all unknown (black, textureless or unrelated images; the reason is on stderr

@@ -148,6 +148,35 @@ TEST_F(StereoDepthCli, MissingImageFileIsAnError) {
   EXPECT_NE(err_.find("none.png"), std::string::npos) << err_;
 }
 
+TEST_F(StereoDepthCli, EachMatcherWritesTheLayeredDisparity) {
+  for (const std::string matcher : {"sgbm", "census"}) {
+    ASSERT_EQ(run(pair() + " --middlebury-calib '" + path("calib.txt") + "' --disparity-out '" +
+                  path("d.pfm") + "' --matcher " + matcher + " --json"),
+              0)
+        << matcher << ": " << err_;
+    EXPECT_NE(out_.find("\"matcher\":\"" + matcher + "\""), std::string::npos) << out_;
+    auto d = scene::read_pfm(path("d.pfm"));
+    ASSERT_TRUE(d) << d.error().message;
+    EXPECT_NEAR(d->at<float>(115, 170), 18.0, 1.0) << matcher;
+    EXPECT_NEAR(d->at<float>(20, 280), 6.0, 1.0) << matcher;
+  }
+}
+
+TEST_F(StereoDepthCli, UnknownMatcherIsAUsageErrorNamingIt) {
+  EXPECT_EQ(run(pair() + " --middlebury-calib '" + path("calib.txt") + "' --disparity-out '" +
+                path("d.pfm") + "' --matcher bm"),
+            2);
+  EXPECT_NE(err_.find("'bm'"), std::string::npos) << err_;
+  EXPECT_NE(err_.find("census"), std::string::npos) << err_;
+}
+
+// Bus mode: the parameter is checked against its choices before the node joins a graph.
+TEST_F(StereoDepthCli, BusModeRefusesAnUnknownMatcherParam) {
+  EXPECT_EQ(run("--param matcher=bm"), 2);
+  EXPECT_NE((out_ + err_).find("matcher"), std::string::npos) << out_ << err_;
+  EXPECT_NE((out_ + err_).find("sgbm|census"), std::string::npos) << out_ << err_;
+}
+
 TEST_F(StereoDepthCli, UnknownFlagIsAUsageError) {
   EXPECT_EQ(run(pair() + " --frobnicate 3"), 2);
   EXPECT_NE(err_.find("--frobnicate"), std::string::npos) << err_;
