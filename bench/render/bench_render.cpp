@@ -372,10 +372,12 @@ int main(int argc, char** argv) {
         std::printf("{\"bench\":\"render_goal\",\"goal\":\"zbuffer 640x480 10 objects >= 60 fps and <= 2x floor\","
                     "\"rounds\":8,\"ms\":%.3f,\"floor_ms\":%.3f,\"of_floor\":%.2f,\"cpu_ms\":%.3f,"
                     "\"floor_cpu_ms\":%.3f,\"cpu_of_floor\":%.2f,\"fps\":%.1f,\"triangles_drawn\":%zu,"
-                    "\"objects_culled\":%zu,\"region_px\":%zu,\"ns_per_triangle\":%.0f,\"other_ms\":%.3f,"
+                    "\"objects_culled\":%zu,\"objects_without_depth_test\":%zu,\"region_px\":%zu,"
+                    "\"ns_per_triangle\":%.0f,\"other_ms\":%.3f,"
                     "\"triangles_within_2x\":%.0f,\"fps_met\":%s,\"floor_2x_met\":%s,\"goal_met\":%s}\n",
                     zm, fm, zm / fm, zc, fc, zc / fc, 1000.0 / zm, out.stats.triangles_drawn,
-                    out.stats.objects_culled, out.stats.region_px, ns_per_triangle, other_ms,
+                    out.stats.objects_culled, out.stats.objects_without_depth_test,
+                    out.stats.region_px, ns_per_triangle, other_ms,
                     std::max(0.0, budget_triangles), fps_met ? "true" : "false",
                     floor_met ? "true" : "false", fps_met && floor_met ? "true" : "false");
         std::fflush(stdout);

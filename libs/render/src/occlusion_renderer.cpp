@@ -98,7 +98,9 @@ struct ObjectView {
   bool in_view = false;           // some part between near and far and on the canvas
   cv::Rect rect;                  // canvas pixels it may cover (conservative)
   float z_min_m = 1e30f;          // its nearest possible depth, metres along z
+  float z_max_m = -1e30f;         // its farthest possible depth, metres along z
   bool behind_depth_map = false;  // every pixel of rect has known depth nearer than z_min_m
+  bool before_depth_map = false;  // no pixel of rect has known depth nearer than z_max_m
 };
 
 // True when the depth map is known and nearer than z_m at every pixel of rect, so that every
@@ -112,6 +114,19 @@ bool entirely_behind(const cv::Mat& depth_m, const cv::Rect& rect, float z_m) {
       if (!(z[u] > 0.0f && z[u] < limit)) return false;  // unknown (NaN, <= 0) or not nearer
   }
   return !rect.empty();
+}
+
+// True when no pixel of rect has known depth at or nearer than z_m, so that no fragment of an
+// object no farther than z_m fails the depth map's test (the same margin as above): the
+// object can be drawn without the test and gives the same pixels.
+bool entirely_before(const cv::Mat& depth_m, const cv::Rect& rect, float z_m) {
+  const float limit = z_m * (1.0f + 1e-4f);
+  for (int v = rect.y; v < rect.y + rect.height; ++v) {
+    const float* z = depth_m.ptr<float>(v);
+    for (int u = rect.x; u < rect.x + rect.width; ++u)
+      if (z[u] > 0.0f && z[u] <= limit) return false;  // known and not farther (NaN, inf: unknown)
+  }
+  return true;
 }
 
 bool uses_depth_map(OcclusionMode m) {
@@ -265,6 +280,7 @@ struct OcclusionRenderer::Impl {
       const double r = double(part.radius) * 1.0001 + 1e-6;  // float rounding of centre/radius
       if (c.z + r <= near || c.z - r >= far) continue;
       view.z_min_m = std::min(view.z_min_m, float(c.z - r));
+      view.z_max_m = std::max(view.z_max_m, float(c.z + r));
       cv::Rect rect = whole;
       if (c.z - r > near) {
         double u0 = 1e300, u1 = -1e300, v0 = 1e300, v1 = -1e300;
@@ -769,8 +785,11 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
     const auto& o = frame.objects[i];
     ObjectView& view = I.object_views[i];
     const OcclusionMode m = o.occlusion.value_or(I.options.mode);
-    if (view.in_view && need_depth && uses_depth_map(m) && I.options.cull_objects)
+    if (view.in_view && need_depth && uses_depth_map(m) && I.options.cull_objects) {
       view.behind_depth_map = entirely_behind(*depth_m, view.rect, view.z_min_m);
+      view.before_depth_map =
+          !view.behind_depth_map && entirely_before(*depth_m, view.rect, view.z_max_m);
+    }
     if (!view.in_view || view.behind_depth_map) {
       ++out->stats.objects_culled;
       continue;
@@ -900,19 +919,25 @@ RenderResult<void> OcclusionRenderer::render(const FrameInput& frame, const Outp
     glDepthFunc(GL_LEQUAL);
     const float a = float(I.canvas.far_m / (I.canvas.far_m - I.canvas.near_m));
     for (auto& by_texture : I.shaded) {
-      const Impl::Shaded& sh = by_texture[fragment_test];
-      const GLuint id = sh.program.id();
-      glProgramUniform3f(id, sh.light, light.x, light.y, light.z);
-      glProgramUniform2f(id, sh.ad, I.options.ambient, I.options.diffuse);
-      if (fragment_test) glProgramUniform2f(id, sh.depth_ab, a, a * float(I.canvas.near_m));
+      for (int test = 0; test <= int(fragment_test); ++test) {
+        const Impl::Shaded& sh = by_texture[test];
+        const GLuint id = sh.program.id();
+        glProgramUniform3f(id, sh.light, light.x, light.y, light.z);
+        glProgramUniform2f(id, sh.ad, I.options.ambient, I.options.diffuse);
+        if (test) glProgramUniform2f(id, sh.depth_ab, a, a * float(I.canvas.near_m));
+      }
     }
     if (fragment_test) target->depth_m_tex.bind(1);
     I.shaded_current = nullptr;
     for (size_t i = 0; i < frame.objects.size(); ++i) {
       const auto& o = frame.objects[i];
       if (o.occlusion.value_or(I.options.mode) != g || !drawn_in(i, g)) continue;
+      // An object before every known depth under it needs no depth map test (llvmpipe: the
+      // texel fetch and compare per fragment).
+      const bool before = I.object_views[i].before_depth_map;
+      if (fragment_test && before) ++out->stats.objects_without_depth_test;
       I.draw_object_shaded(I.models[o.model], I.camera_from_object[i], o.color_rgba,
-                           fragment_test);
+                           fragment_test && !before);
     }
   }
 

@@ -106,6 +106,29 @@ TEST_F(Culling, ObjectCrossingTheRealSurfaceIsDrawn) {
   EXPECT_GT(cv::countNonZero(out.mask), 100);  // the front half sticks out of the wall
 }
 
+TEST_F(Culling, ObjectBeforeTheDepthMapIsDrawnWithoutItsTestAndLooksTheSame) {
+  // Before the wall (unknown depth under part of it, which never occludes): no fragment can
+  // fail the depth map test, so it is skipped; across the wall it is kept. Either way the
+  // outputs are those of every object drawn with the test (culling off).
+  cv::Mat depth = wall_.clone();
+  depth(cv::Rect(70, 50, 10, 10)).setTo(std::numeric_limits<float>::quiet_NaN());
+  for (const double z : {1.0, kWallZ}) {
+    SCOPED_TRACE(::testing::Message() << "sphere at z " << z);
+    FrameOutputs out[2];
+    for (int k = 0; k < 2; ++k) {
+      auto r = make(k == 0 ? RendererOptions{} : whole_canvas({}));
+      const ModelId sphere = *r.add_model(make_sphere(0.1, 16, 32));
+      EXPECT_TRUE(r.wait_for_levels_of_detail());
+      out[k] = render(r, {{sphere, pose(0, 0, z), ParentFrame::kCamera, {}, {}}}, depth);
+    }
+    EXPECT_EQ(out[0].stats.objects_without_depth_test, z < kWallZ ? 1u : 0u);
+    EXPECT_EQ(out[1].stats.objects_without_depth_test, 0u);
+    EXPECT_GT(cv::countNonZero(out[0].mask), 100);
+    EXPECT_EQ(differing_pixels(out[0].composite, out[1].composite), 0);
+    EXPECT_EQ(differing_pixels(out[0].mask, out[1].mask), 0);
+  }
+}
+
 TEST_F(Culling, OneUnknownDepthPixelKeepsAnObjectBehindTheWallDrawnThere) {
   auto r = make({});
   const ModelId sphere = *r.add_model(make_sphere(0.1, 16, 32));

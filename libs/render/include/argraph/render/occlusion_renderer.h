@@ -111,8 +111,10 @@ struct RendererOptions {
   // Skip virtual objects that cannot show: outside the view (bounding spheres against the
   // canvas and near/far) or, in zbuffer/mixed, entirely behind the depth map (known depth
   // nearer than the object's nearest point at every pixel it may cover). Such an object is
-  // still drawn depth-only where it can hide objects of other modes. Off: every object is
-  // drawn (for comparison; the outputs are the same).
+  // still drawn depth-only where it can hide objects of other modes. Likewise an object with
+  // no known depth at or nearer than its farthest point under it is drawn without the depth
+  // map's fragment test (it cannot fail it). Off: every object is drawn, every one with the
+  // test (for comparison; the outputs are the same).
   bool cull_objects = true;
   // Draw only the part of the canvas the visible objects may cover (the union of their
   // conservative bounds, in whole 64 px tiles), and upload the depth map and read back the
@@ -178,6 +180,9 @@ struct FrameStats {
   std::size_t objects_culled = 0;   // virtual objects not drawn (RendererOptions::cull_objects)
   std::size_t region_px = 0;        // pixels of the framebuffer drawn (0: none drawn); only
                                     // the objects' rectangles of it are read back
+  std::size_t objects_without_depth_test = 0;  // drawn without the depth map's fragment
+                                               // test: no known depth at or before their
+                                               // bounds under them (cull_objects)
   std::size_t parts_lod_pending = 0;  // parts drawn at full detail because their levels of
                                       // detail are still being built (lod_in_background)
 };
