@@ -22,7 +22,8 @@
 // gradient frames with sensor noise ("frames_from":"synthetic", said in every row).
 // Usage: bench_bag [--dir DIR] [--frames N] [--jitter-messages N] [--quick]
 //                  [--only record,bus,jitter,lockstep]
-//        [--writer-threads N] [--writeback-mib N] [--spin-us 200,1000] [--subscribers wait,poll]
+//        [--writer-threads N] [--writeback-mib N] [--spin-us 1000,200] [--subscribers
+//        wait,poll,poll_near]
 //        [--targets direct,disk,page_cache]
 //        (--writeback-mib: the disk rows' WriterOptions::writeback_bytes, 0 = the kernel's)   (DIR
 //        default: /tmp)
@@ -266,9 +267,9 @@ RecordResult mcap_write(const std::string& path,
 }
 
 // The codec's own ceiling: the same frames, in the writer's 4 MiB chunks, compressed in
-// memory with the writer's settings (lz4: one LZ4F frame of independent 4 MiB blocks, no
-// checksums; zstd level 1) by `threads` threads at once, each on its own chunks. No copies,
-// no CRCs, no I/O: compressed recording cannot be faster than this on these cores.
+// memory at the writer's default levels (lz4: one LZ4F frame of independent 4 MiB blocks, no
+// checksums, level -8; zstd level 1) by `threads` threads at once, each on its own chunks.
+// No copies, no CRCs, no I/O: compressed recording cannot be faster than this on these cores.
 double codec_ceiling_mb_s(const std::vector<std::vector<std::uint8_t>>& frames, int n,
                           bag::Compression c, int threads) {
   const std::size_t chunk_bytes = 4u << 20;
@@ -289,13 +290,15 @@ double codec_ceiling_mb_s(const std::vector<std::vector<std::uint8_t>>& frames, 
     std::memset(&prefs, 0, sizeof prefs);
     prefs.frameInfo.blockSizeID = LZ4F_max4MB;
     prefs.frameInfo.blockMode = LZ4F_blockIndependent;
+    prefs.compressionLevel = bag::effective_compression_level(c, 0);  // the writer's default
     ZSTD_CCtx* z = c == bag::Compression::kZstd ? ZSTD_createCCtx() : nullptr;
     std::vector<std::uint8_t> out;
     for (std::size_t i = std::size_t(t); i < chunks.size(); i += std::size_t(threads)) {
       const auto& in = chunks[i];
       if (z) {
         out.resize(ZSTD_compressBound(in.size()));
-        (void)ZSTD_compressCCtx(z, out.data(), out.size(), in.data(), in.size(), 1);
+        (void)ZSTD_compressCCtx(z, out.data(), out.size(), in.data(), in.size(),
+                                bag::effective_compression_level(c, 0));
       } else {
         prefs.frameInfo.contentSize = in.size();
         out.resize(LZ4F_compressFrameBound(in.size(), &prefs));
@@ -406,12 +409,27 @@ void timer_floor(int n, int rt_priority) {
   std::fflush(stdout);
 }
 
+// How the bench's subscriber waits for each message.
+enum class SubKind {
+  kWait,      // sleeps in Subscriber::wait() (futex), as the node runtime does
+  kPoll,      // busy-polls take() with normal scheduling: no wake-up of its own, but on a loaded
+              // machine the scheduler preempts it (its time slice is up) and it sees messages late
+  kPollNear,  // sleeps (SCHED_FIFO one below the player, absolute clock_nanosleep) until
+              // kNearGuardNs before the next message is due (the last arrival + the period),
+              // then polls: neither its wake-up nor preemption by normal processes in the
+              // figure, only the player's timing, the bus and the VM's own stalls
+};
+const char* sub_kind_name(SubKind k) {
+  return k == SubKind::kWait ? "wait" : k == SubKind::kPoll ? "poll" : "poll_near";
+}
+// How early poll_near wakes before a message is due: above this VM's timer wake-up p99
+// (timer_wakeup_floor, 0.3-2.3 ms); it polls this long per message (9 % of a core at 30 Hz).
+constexpr std::int64_t kNearGuardNs = 3'000'000;
+
 // rt_priority: the player's (PlayerOptions::realtime_priority); sub_rt: the subscriber
-// thread's too. sub_poll: the subscriber busy-polls take() instead of sleeping in wait(), so
-// that its own wake-up (a futex wake of an idle vCPU here) is not in the figure: what is left
-// is the player's timing plus the bus.
+// thread's too (always for poll_near).
 void replay_jitter(const std::string& dir, int n, int rt_priority, int spin_us, bool sub_rt,
-                   bool sub_poll = false) {
+                   SubKind kind = SubKind::kWait) {
   const std::string path = dir + "/bench_bag_30hz.mcap";
   write_clock_file(path, "/cam", n, 33'333'333);
   const bus::Graph g{"benchbagj_" + std::to_string(::getpid())};
@@ -426,13 +444,49 @@ void replay_jitter(const std::string& dir, int n, int rt_priority, int spin_us, 
   auto player = bag::Player::create(po);
   if (!sub || !player) return;
   std::vector<std::int64_t> at;
+  int woke_late = 0;  // poll_near: the message was there already when the poll began
+  const std::int64_t period_ns = 33'333'333;
+  if (kind == SubKind::kPollNear) sub_rt = true;
+  bool sub_rt_ok = false;
   std::thread t([&] {
     if (sub_rt && rt_priority > 0) {
+      // poll_near one below the player: where both land on one CPU, the player's spin and
+      // publish go first (an equal FIFO priority would let the poll hold the player off).
       sched_param sp{};
-      sp.sched_priority = rt_priority;
-      pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp);
+      sp.sched_priority = kind == SubKind::kPollNear ? std::max(1, rt_priority - 1) : rt_priority;
+      sub_rt_ok = pthread_setschedparam(pthread_self(), SCHED_FIFO, &sp) == 0;
     }
-    if (sub_poll) {
+    if (kind == SubKind::kPollNear) {
+      prctl(PR_SET_TIMERSLACK, 1UL, 0, 0, 0);
+      // The first message (after the player's start-up) wakes it from wait(); from then on
+      // each is awaited by polling from kNearGuardNs before it is due.
+      auto w = sub->wait(std::chrono::seconds(5));
+      if (!w || !*w) return;
+      while (auto s = sub->take()) {
+        if (!*s) break;
+        at.push_back(steady_now_ns());
+      }
+      while (!at.empty() && int(at.size()) < n) {
+        const std::int64_t wake = at.back() + period_ns - kNearGuardNs;
+        const timespec ts{time_t(wake / 1'000'000'000), long(wake % 1'000'000'000)};
+        while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+        }
+        bool first_try = true, got = false;
+        const std::int64_t give_up = wake + 2'000'000'000;
+        while (!got && steady_now_ns() < give_up) {
+          auto s = sub->take();
+          if (s && *s) {
+            at.push_back(steady_now_ns());
+            woke_late += first_try;
+            got = true;
+          }
+          first_try = false;
+        }
+        if (!got) return;
+      }
+      return;
+    }
+    if (kind == SubKind::kPoll) {
       std::int64_t give_up = steady_now_ns() + 5'000'000'000;  // first message: start-up
       while (int(at.size()) < n && steady_now_ns() < give_up) {
         auto s = sub->take();
@@ -467,13 +521,16 @@ void replay_jitter(const std::string& dir, int n, int rt_priority, int spin_us, 
       "\"realtime\":%s,\"subscriber_realtime\":%s,\"subscriber\":\"%s\",\"spin_before_us\":%d,"
       "\"messages\":%zu,\"p50_"
       "us\":%.1f,\"p99_us\":%.1f,\"max_us\":%.1f,"
-      "\"publish_lateness_p50_us\":%.1f,\"publish_lateness_p99_us\":%.1f,\"player_cpu_pct\":%.1f}"
+      "\"publish_lateness_p50_us\":%.1f,\"publish_lateness_p99_us\":%.1f,\"player_cpu_pct\":%.1f%s}"
       "\n",
-      rt_priority, rep && rep->realtime ? "true" : "false", sub_rt ? "true" : "false",
-      sub_poll ? "poll" : "wait", spin_us, at.size(), pct(err_us, 0.5), pct(err_us, 0.99),
+      rt_priority, rep && rep->realtime ? "true" : "false", sub_rt_ok ? "true" : "false",
+      sub_kind_name(kind), spin_us, at.size(), pct(err_us, 0.5), pct(err_us, 0.99),
       err_us.empty() ? 0.0 : *std::max_element(err_us.begin(), err_us.end()),
       rep ? rep->lateness_p50_us : -1.0, rep ? rep->lateness_p99_us : -1.0,
-      rep && rep->wall_s > 0 ? 100.0 * cpu_s / rep->wall_s : 0.0);
+      rep && rep->wall_s > 0 ? 100.0 * cpu_s / rep->wall_s : 0.0,
+      kind == SubKind::kPollNear
+          ? (",\"subscriber_woke_late\":" + std::to_string(woke_late)).c_str()
+          : "");
   std::fflush(stdout);
   fs::remove(path);
 }
@@ -584,11 +641,12 @@ int main(int argc, char** argv) {
   int jitter_messages = 900;
   bool quick = false;
   std::string only = "record,bus,jitter,lockstep";
-  std::string sub_kinds = "wait,poll";
+  std::string sub_kinds = "wait,poll,poll_near";
   std::string targets =
       "direct,disk,page_cache";  // record rows: where a write counts as done  // jitter rows:
                                  // sleeping and/or busy-polling subscriber
-  std::vector<int> spins = {200, 1000};  // jitter rows: spin_before, us (the last also SCHED_FIFO)
+  std::vector<int> spins = {1000,
+                            200};  // jitter rows: spin_before, us (the first: also the extra rows)
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--dir" && i + 1 < argc)
@@ -716,11 +774,11 @@ int main(int argc, char** argv) {
           best = std::max(best, codec_ceiling_mb_s(pool, frames, c, t));
         }
         std::printf(
-            "{\"bench\":\"bag_codec_ceiling\",\"compression\":\"%s\",\"threads\":%d,"
+            "{\"bench\":\"bag_codec_ceiling\",\"compression\":\"%s\",\"level\":%d,\"threads\":%d,"
             "\"frames_from\":\"%s\",\"frames\":%d,\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,"
             "\"ceiling_of_raw\":%.2f,\"best_of\":3}\n",
-            c == bag::Compression::kLz4 ? "lz4" : "zstd", t, g_frames_from, frames, best, raw,
-            raw > 0 ? best / raw : 0);
+            c == bag::Compression::kLz4 ? "lz4" : "zstd", bag::effective_compression_level(c, 0), t,
+            g_frames_from, frames, best, raw, raw > 0 ? best / raw : 0);
         std::fflush(stdout);
         if (t == threads) break;
       }
@@ -745,11 +803,11 @@ int main(int argc, char** argv) {
     const int n = quick ? 60 : jitter_messages, rt = bag::PlayerOptions{}.realtime_priority;
     timer_floor(n, 0);
     timer_floor(n, rt);
-    const bool wait_rows = want_sub("wait"), poll_rows = want_sub("poll");
+    const bool wait_rows = want_sub("wait");
     for (int spin : spins) {
-      if (wait_rows) replay_jitter(dir, n, rt, spin, false);
-      // The player's timing seen by a subscriber that does not sleep (no wake-up in it).
-      if (poll_rows) replay_jitter(dir, n, rt, spin, false, true);
+      for (SubKind k : {SubKind::kWait, SubKind::kPoll, SubKind::kPollNear}) {
+        if (want_sub(sub_kind_name(k))) replay_jitter(dir, n, rt, spin, false, k);
+      }
     }
     if (wait_rows) {
       replay_jitter(dir, n, 0, spins.front(), false);

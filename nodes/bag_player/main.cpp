@@ -29,7 +29,7 @@ int main(int argc, char** argv) {
       "(full names) reports on /argraph/status, i.e. is set up and spinning");
   params.declare_double("start_s", 0, "skip this many seconds of the file", {0, 1e9});
   params.declare_double("duration_s", -1, "play at most this many seconds (<0: all)");
-  params.declare_int("spin_us", 200,
+  params.declare_int("spin_us", bag::PlayerOptions{}.spin_before.count(),
                      "timed mode: sleep until this long before each message, then spin to it, us",
                      {0, 1000000});
   params.declare_int("realtime_priority", bag::PlayerOptions{}.realtime_priority,

@@ -20,7 +20,7 @@ struct Compressor::Impl {
 
 Compressor::Compressor(Compression c, int level) : impl_(std::make_unique<Impl>()) {
   impl_->kind = c;
-  impl_->level = level;
+  impl_->level = effective_compression_level(c, level);
 }
 Compressor::~Compressor() = default;
 Compressor::Compressor(Compressor&&) noexcept = default;
@@ -45,9 +45,6 @@ std::size_t Compressor::bound(std::size_t n) const {
 }
 
 namespace {
-// WriterOptions::compression_level 0 for lz4 (see mcap_writer.h for the measurements).
-constexpr int kLz4DefaultLevel = -8;
-
 // The smallest LZ4 frame block size that holds a slice.
 LZ4F_blockSizeID_t lz4_block_for(std::size_t slice_bytes) {
   if (slice_bytes <= (64u << 10)) return LZ4F_max64KB;
@@ -90,9 +87,7 @@ BagResult<std::size_t> Compressor::compress_sliced(std::span<const std::uint8_t>
         return fail(Error::kIo, std::string("zstd: ") + ZSTD_getErrorName(e));
       };
       std::size_t e = ZSTD_CCtx_reset(z, ZSTD_reset_session_only);
-      if (!ZSTD_isError(e))
-        e = ZSTD_CCtx_setParameter(z, ZSTD_c_compressionLevel,
-                                   impl_->level == 0 ? 1 : impl_->level);
+      if (!ZSTD_isError(e)) e = ZSTD_CCtx_setParameter(z, ZSTD_c_compressionLevel, impl_->level);
       if (!ZSTD_isError(e)) e = ZSTD_CCtx_setPledgedSrcSize(z, in.size());  // content size
       if (ZSTD_isError(e)) return zfail(e);
       ZSTD_outBuffer out{dst, capacity, 0};
@@ -127,13 +122,13 @@ BagResult<std::size_t> Compressor::compress_sliced(std::span<const std::uint8_t>
       // One frame of independent blocks, one per slice (autoFlush: straight from the input,
       // no staging copy), without block or content checksums (the chunk has its own CRC),
       // content size stored. LZ4F levels < 3 are lz4's fast mode, acceleration 1 - level
-      // for levels < 0; 0 means argraph's default, kLz4DefaultLevel (mcap_writer.h).
+      // for levels < 0 (the level is already effective_compression_level()).
       LZ4F_preferences_t prefs;
       std::memset(&prefs, 0, sizeof prefs);
       prefs.frameInfo.blockSizeID = lz4_block_for(slice_bytes);
       prefs.frameInfo.blockMode = LZ4F_blockIndependent;
       prefs.frameInfo.contentSize = in.size();
-      prefs.compressionLevel = impl_->level == 0 ? kLz4DefaultLevel : impl_->level;
+      prefs.compressionLevel = impl_->level;
       prefs.autoFlush = 1;
       std::size_t n = LZ4F_compressBegin(impl_->lz4, dst, capacity, &prefs);
       if (LZ4F_isError(n)) return lfail(n);

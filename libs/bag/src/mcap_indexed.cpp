@@ -32,7 +32,8 @@ IndexedReader& IndexedReader::operator=(IndexedReader&&) noexcept = default;
 
 const FileSummary& IndexedReader::summary() const { return impl_->summary; }
 
-BagResult<IndexedReader> IndexedReader::open(const std::string& path, const ReaderOptions& options) {
+BagResult<IndexedReader> IndexedReader::open(const std::string& path,
+                                             const ReaderOptions& options) {
   auto m = MappedFile::open(path);
   if (!m) return unexpected(m.error());
   IndexedReader r;
@@ -76,15 +77,16 @@ BagResult<IndexedReader> IndexedReader::open(const std::string& path, const Read
     s.summary.header = std::get<mcap::Header>(*h);
   }
   if (f.summary_start == 0) {
-    return fail(Error::kCorrupt, path + ": the file has no summary section (read it with "
-                                        "StreamReader, or rewrite it with recover())");
+    return fail(Error::kCorrupt, path +
+                                     ": the file has no summary section (read it with "
+                                     "StreamReader, or rewrite it with recover())");
   }
   if (f.summary_start < 8 || f.summary_start > footer_at ||
       (f.summary_offset_start != 0 &&
        (f.summary_offset_start < f.summary_start || f.summary_offset_start > footer_at))) {
     return fail(Error::kCorrupt, path + ": Footer at byte " + std::to_string(footer_at) +
-                                       " points outside the file (summary_start " +
-                                       std::to_string(f.summary_start) + ")");
+                                     " points outside the file (summary_start " +
+                                     std::to_string(f.summary_start) + ")");
   }
   if (options.validate_crcs && f.summary_crc != 0) {
     const std::uint32_t actual =
@@ -99,13 +101,14 @@ BagResult<IndexedReader> IndexedReader::open(const std::string& path, const Read
   std::size_t pos = f.summary_start;
   const std::size_t stop = footer_at;
   while (pos < stop) {
-    if (stop - pos < 9) return fail(Error::kCorrupt, path + ": summary record cut at byte " + std::to_string(pos));
+    if (stop - pos < 9)
+      return fail(Error::kCorrupt, path + ": summary record cut at byte " + std::to_string(pos));
     const std::uint8_t op = data[pos];
     std::uint64_t len;
     std::memcpy(&len, data.data() + pos + 1, 8);
     if (len > stop - pos - 9) {
       return fail(Error::kCorrupt, path + ": summary record at byte " + std::to_string(pos) +
-                                         " runs past the Footer");
+                                       " runs past the Footer");
     }
     auto rec = mcap::parse_record(op, data.subspan(pos + 9, len), pos);
     if (!rec) return fail(rec.error().code, path + ": " + rec.error().message);
@@ -115,10 +118,14 @@ BagResult<IndexedReader> IndexedReader::open(const std::string& path, const Read
           if constexpr (std::is_same_v<T, mcap::Schema>) s.summary.schemas[x.id] = std::move(x);
           if constexpr (std::is_same_v<T, mcap::Channel>) s.summary.channels[x.id] = std::move(x);
           if constexpr (std::is_same_v<T, mcap::Statistics>) s.summary.statistics = std::move(x);
-          if constexpr (std::is_same_v<T, mcap::ChunkIndex>) s.summary.chunk_indexes.push_back(std::move(x));
-          if constexpr (std::is_same_v<T, mcap::AttachmentIndex>) s.summary.attachment_indexes.push_back(std::move(x));
-          if constexpr (std::is_same_v<T, mcap::MetadataIndex>) s.summary.metadata_indexes.push_back(std::move(x));
-          if constexpr (std::is_same_v<T, mcap::SummaryOffset>) s.summary.summary_offsets.push_back(x);
+          if constexpr (std::is_same_v<T, mcap::ChunkIndex>)
+            s.summary.chunk_indexes.push_back(std::move(x));
+          if constexpr (std::is_same_v<T, mcap::AttachmentIndex>)
+            s.summary.attachment_indexes.push_back(std::move(x));
+          if constexpr (std::is_same_v<T, mcap::MetadataIndex>)
+            s.summary.metadata_indexes.push_back(std::move(x));
+          if constexpr (std::is_same_v<T, mcap::SummaryOffset>)
+            s.summary.summary_offsets.push_back(x);
         },
         *rec);
     pos += 9 + len;
@@ -209,7 +216,8 @@ BagResult<void> IndexedReader::read_messages(
     if (!rec) return fail(rec.error().code, s.path + ": " + rec.error().message);
     auto& c = std::get<mcap::Chunk>(*rec);
     if (c.uncompressed_size > s.opt.max_chunk_bytes) {
-      return fail(Error::kCorrupt, where + " claims " + std::to_string(c.uncompressed_size) + " bytes");
+      return fail(Error::kCorrupt,
+                  where + " claims " + std::to_string(c.uncompressed_size) + " bytes");
     }
     auto d = codec::decompress(c.compression, c.records, c.uncompressed_size, &buf, where);
     if (!d) return d;
@@ -218,14 +226,17 @@ BagResult<void> IndexedReader::read_messages(
     }
     std::size_t p = 0;
     while (p < buf.size()) {
-      if (buf.size() - p < 9) return fail(Error::kCorrupt, where + ": record cut at chunk offset " + std::to_string(p));
+      if (buf.size() - p < 9)
+        return fail(Error::kCorrupt, where + ": record cut at chunk offset " + std::to_string(p));
       std::uint64_t len;
       std::memcpy(&len, buf.data() + p + 1, 8);
       if (len > buf.size() - p - 9) {
-        return fail(Error::kCorrupt, where + ": record at chunk offset " + std::to_string(p) + " too long");
+        return fail(Error::kCorrupt,
+                    where + ": record at chunk offset " + std::to_string(p) + " too long");
       }
       const std::uint8_t op = buf[p];
-      if (op == std::uint8_t(mcap::Opcode::kMessage) || op == std::uint8_t(mcap::Opcode::kChannel)) {
+      if (op == std::uint8_t(mcap::Opcode::kMessage) ||
+          op == std::uint8_t(mcap::Opcode::kChannel)) {
         auto r = mcap::parse_record(op, std::span<const std::uint8_t>(buf.data() + p + 9, len), p);
         if (!r) return fail(r.error().code, where + ": " + r.error().message);
         if (auto* ch = std::get_if<mcap::Channel>(&*r)) {

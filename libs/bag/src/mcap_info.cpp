@@ -85,8 +85,8 @@ BagResult<Info> info(const std::string& path, const ReaderOptions& options) {
   in.duration_s = in.message_count ? double(in.end_ns - in.start_ns) * 1e-9 : 0.0;
   for (auto& [id, ci] : channels) {
     if (ci.message_count >= 2 && ci.last_log_time_ns > ci.first_log_time_ns) {
-      ci.frequency_hz =
-          double(ci.message_count - 1) / (double(ci.last_log_time_ns - ci.first_log_time_ns) * 1e-9);
+      ci.frequency_hz = double(ci.message_count - 1) /
+                        (double(ci.last_log_time_ns - ci.first_log_time_ns) * 1e-9);
     }
     in.channels.push_back(ci);
   }
@@ -98,10 +98,18 @@ std::string json_escape(const std::string& s) {
   std::string o;
   for (char c : s) {
     switch (c) {
-      case '"': o += "\\\""; break;
-      case '\\': o += "\\\\"; break;
-      case '\n': o += "\\n"; break;
-      case '\t': o += "\\t"; break;
+      case '"':
+        o += "\\\"";
+        break;
+      case '\\':
+        o += "\\\\";
+        break;
+      case '\n':
+        o += "\\n";
+        break;
+      case '\t':
+        o += "\\t";
+        break;
       default:
         if (static_cast<unsigned char>(c) < 0x20) {
           char b[8];
@@ -120,15 +128,20 @@ std::string iso_time(std::uint64_t ns) {
   gmtime_r(&s, &tm);
   char b[64];
   std::snprintf(b, sizeof b, "%04d-%02d-%02dT%02d:%02d:%02d.%09" PRIu64 "Z", tm.tm_year + 1900,
-                tm.tm_mon + 1, tm.tm_mday, tm.tm_hour, tm.tm_min, tm.tm_sec, std::uint64_t(ns % 1000000000ull));
+                tm.tm_mon + 1, tm.tm_mday, tm.tm_hour, tm.tm_min, tm.tm_sec,
+                std::uint64_t(ns % 1000000000ull));
   return b;
 }
 std::string human_bytes(std::uint64_t n) {
   char b[32];
-  if (n >= (1ull << 30)) std::snprintf(b, sizeof b, "%.2f GiB", double(n) / double(1ull << 30));
-  else if (n >= (1ull << 20)) std::snprintf(b, sizeof b, "%.2f MiB", double(n) / double(1ull << 20));
-  else if (n >= 1024) std::snprintf(b, sizeof b, "%.2f KiB", double(n) / 1024.0);
-  else std::snprintf(b, sizeof b, "%" PRIu64 " B", n);
+  if (n >= (1ull << 30))
+    std::snprintf(b, sizeof b, "%.2f GiB", double(n) / double(1ull << 30));
+  else if (n >= (1ull << 20))
+    std::snprintf(b, sizeof b, "%.2f MiB", double(n) / double(1ull << 20));
+  else if (n >= 1024)
+    std::snprintf(b, sizeof b, "%.2f KiB", double(n) / 1024.0);
+  else
+    std::snprintf(b, sizeof b, "%" PRIu64 " B", n);
   return b;
 }
 }  // namespace
@@ -144,7 +157,8 @@ std::string info_to_json(const Info& in) {
                 in.file_bytes, in.start_ns, in.end_ns, in.duration_s, in.message_count,
                 in.chunk_count, in.attachment_count, in.metadata_count);
   o += b;
-  o += ",\"profile\":\"" + json_escape(in.profile) + "\",\"library\":\"" + json_escape(in.library) + "\"";
+  o += ",\"profile\":\"" + json_escape(in.profile) + "\",\"library\":\"" + json_escape(in.library) +
+       "\"";
   o += std::string(",\"has_summary\":") + (in.has_summary ? "true" : "false");
   o += ",\"damage\":\"" + json_escape(in.damage) + "\"";
   o += ",\"compression\":{";
@@ -164,7 +178,8 @@ std::string info_to_json(const Info& in) {
     if (!first) o += ",";
     first = false;
     std::snprintf(b, sizeof b,
-                  "{\"id\":%u,\"count\":%" PRIu64 ",\"bytes\":%" PRIu64 ",\"frequency_hz\":%.6f,"
+                  "{\"id\":%u,\"count\":%" PRIu64 ",\"bytes\":%" PRIu64
+                  ",\"frequency_hz\":%.6f,"
                   "\"first_log_time_ns\":%" PRIu64 ",\"last_log_time_ns\":%" PRIu64,
                   unsigned(c.id), c.message_count, c.message_bytes, c.frequency_hz,
                   c.first_log_time_ns, c.last_log_time_ns);
@@ -189,23 +204,26 @@ std::string info_to_text(const Info& in) {
                 human_bytes(in.file_bytes).c_str(), in.library.c_str());
   o += b;
   if (in.message_count) {
-    std::snprintf(b, sizeof b, "start:       %s (%" PRIu64 " ns)\nend:         %s (%" PRIu64
-                               " ns)\nduration:    %.3f s\n",
+    std::snprintf(b, sizeof b,
+                  "start:       %s (%" PRIu64 " ns)\nend:         %s (%" PRIu64
+                  " ns)\nduration:    %.3f s\n",
                   iso_time(in.start_ns).c_str(), in.start_ns, iso_time(in.end_ns).c_str(),
                   in.end_ns, in.duration_s);
     o += b;
   }
-  std::snprintf(b, sizeof b, "messages:    %" PRIu64 "\nchunks:      %" PRIu64 "\n", in.message_count,
-                in.chunk_count);
+  std::snprintf(b, sizeof b, "messages:    %" PRIu64 "\nchunks:      %" PRIu64 "\n",
+                in.message_count, in.chunk_count);
   o += b;
   for (const auto& [name, c] : in.compression) {
-    std::snprintf(b, sizeof b, "  %-6s     %" PRIu64 " chunks, %s -> %s (ratio %.2f)\n",
-                  name.empty() ? "none" : name.c_str(), c.chunks,
-                  human_bytes(c.uncompressed_bytes).c_str(), human_bytes(c.compressed_bytes).c_str(),
-                  c.compressed_bytes ? double(c.uncompressed_bytes) / double(c.compressed_bytes) : 0.0);
+    std::snprintf(
+        b, sizeof b, "  %-6s     %" PRIu64 " chunks, %s -> %s (ratio %.2f)\n",
+        name.empty() ? "none" : name.c_str(), c.chunks, human_bytes(c.uncompressed_bytes).c_str(),
+        human_bytes(c.compressed_bytes).c_str(),
+        c.compressed_bytes ? double(c.uncompressed_bytes) / double(c.compressed_bytes) : 0.0);
     o += b;
   }
-  std::snprintf(b, sizeof b, "attachments: %" PRIu64 "\nmetadata:    %" PRIu64 "\nsummary:     %s\n",
+  std::snprintf(b, sizeof b,
+                "attachments: %" PRIu64 "\nmetadata:    %" PRIu64 "\nsummary:     %s\n",
                 in.attachment_count, in.metadata_count, in.has_summary ? "yes" : "no (not closed)");
   o += b;
   if (!in.damage.empty()) o += "damage:      " + in.damage + "\n";

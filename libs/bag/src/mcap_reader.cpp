@@ -28,7 +28,7 @@ bool ReaderOptions::IsValid(std::string* error) const {
 BagResult<std::shared_ptr<MappedFile>> MappedFile::open(const std::string& path) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) return fail(Error::kIo, path + ": cannot open: " + std::strerror(errno));
-  struct stat sb{};
+  struct stat sb {};
   if (::fstat(fd, &sb) != 0) {
     const int e = errno;
     ::close(fd);
@@ -90,10 +90,10 @@ struct StreamReader::Impl {
     const std::size_t left = chunk.size() - chunk_pos;
     const std::string where = "in the chunk at byte " + std::to_string(chunk_offset);
     if (left < mcap::kRecordPrefixBytes) {
-      return set_error(Error::kCorrupt,
-                       "record prefix cut short at chunk offset " + std::to_string(chunk_pos) +
-                           " " + where,
-                       true, chunk_offset + chunk_length);
+      return set_error(
+          Error::kCorrupt,
+          "record prefix cut short at chunk offset " + std::to_string(chunk_pos) + " " + where,
+          true, chunk_offset + chunk_length);
     }
     const std::uint8_t op = chunk[chunk_pos];
     std::uint64_t len;
@@ -168,11 +168,11 @@ struct StreamReader::Impl {
         return set_error(Error::kCorrupt, "invalid opcode 0x00 at byte " + std::to_string(pos));
       }
       if (len > left - mcap::kRecordPrefixBytes) {
-        return set_error(Error::kTruncated,
-                         mcap::opcode_name(op) + " record at byte " + std::to_string(pos) +
-                             " declares " + std::to_string(len) + " bytes but only " +
-                             std::to_string(left - mcap::kRecordPrefixBytes) +
-                             " remain (file truncated or length corrupt)");
+        return set_error(Error::kTruncated, mcap::opcode_name(op) + " record at byte " +
+                                                std::to_string(pos) + " declares " +
+                                                std::to_string(len) + " bytes but only " +
+                                                std::to_string(left - mcap::kRecordPrefixBytes) +
+                                                " remain (file truncated or length corrupt)");
       }
       const std::uint64_t rec_at = pos;
       const std::uint64_t rec_end = pos + 9 + len;
@@ -193,8 +193,7 @@ struct StreamReader::Impl {
                              "data section CRC mismatch at the DataEnd record at byte " +
                                  std::to_string(rec_at) + " (stored " +
                                  std::to_string(de->data_section_crc) + ", computed " +
-                                 std::to_string(actual) +
-                                 "): some byte before it is damaged");
+                                 std::to_string(actual) + "): some byte before it is damaged");
           }
         }
         seen_data_end = true;
@@ -205,17 +204,16 @@ struct StreamReader::Impl {
           return set_error(Error::kCorrupt, "Footer at byte " + std::to_string(rec_at) +
                                                 " without a DataEnd record before it");
         }
-        const std::uint64_t from = seen_data_end ? summary_crc_from
+        const std::uint64_t from = seen_data_end      ? summary_crc_from
                                    : f->summary_start ? f->summary_start
                                                       : rec_at;
         if (opt.validate_crcs && f->summary_crc != 0 && from <= rec_at) {
           const std::uint32_t actual = mcap::crc32(data.subspan(from, rec_at + 9 + 16 - from));
           if (actual != f->summary_crc) {
-            return set_error(Error::kCrcMismatch,
-                             "summary CRC mismatch at the Footer at byte " +
-                                 std::to_string(rec_at) + " (stored " +
-                                 std::to_string(f->summary_crc) + ", computed " +
-                                 std::to_string(actual) + ")");
+            return set_error(Error::kCrcMismatch, "summary CRC mismatch at the Footer at byte " +
+                                                      std::to_string(rec_at) + " (stored " +
+                                                      std::to_string(f->summary_crc) +
+                                                      ", computed " + std::to_string(actual) + ")");
           }
         }
         // The Footer is intact: return it; the trailing magic is checked by the next call.
@@ -246,8 +244,8 @@ struct StreamReader::Impl {
           }
         }
         pos = rec_end;
-        last_chunk = ChunkSummary{rec_at, len + 9, c->records.size(), c->uncompressed_size,
-                                  c->compression};
+        last_chunk =
+            ChunkSummary{rec_at, len + 9, c->records.size(), c->uncompressed_size, c->compression};
         if (chunk.empty()) continue;
         in_chunk = true;
         chunk_pos = 0;

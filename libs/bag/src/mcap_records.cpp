@@ -14,10 +14,10 @@
 namespace argraph::bag::mcap {
 
 std::string opcode_name(std::uint8_t opcode) {
-  static const char* kNames[] = {"Invalid",        "Header",     "Footer",        "Schema",
-                                 "Channel",        "Message",    "Chunk",         "MessageIndex",
-                                 "ChunkIndex",     "Attachment", "AttachmentIndex", "Statistics",
-                                 "Metadata",       "MetadataIndex", "SummaryOffset", "DataEnd"};
+  static const char* kNames[] = {"Invalid",    "Header",        "Footer",          "Schema",
+                                 "Channel",    "Message",       "Chunk",           "MessageIndex",
+                                 "ChunkIndex", "Attachment",    "AttachmentIndex", "Statistics",
+                                 "Metadata",   "MetadataIndex", "SummaryOffset",   "DataEnd"};
   if (opcode < 16) return kNames[opcode];
   char buf[32];
   std::snprintf(buf, sizeof buf, "Unknown(0x%02x)", opcode);
@@ -36,7 +36,8 @@ struct CrcTables {
       t[0][i] = c;
     }
     for (int k = 1; k < 16; ++k) {
-      for (std::uint32_t i = 0; i < 256; ++i) t[k][i] = (t[k - 1][i] >> 8) ^ t[0][t[k - 1][i] & 0xff];
+      for (std::uint32_t i = 0; i < 256; ++i)
+        t[k][i] = (t[k - 1][i] >> 8) ^ t[0][t[k - 1][i] & 0xff];
     }
   }
 };
@@ -54,7 +55,8 @@ inline std::uint32_t load32(const std::uint8_t* p) {
 std::uint32_t crc_raw_tables(const std::uint8_t* p, std::size_t n, std::uint32_t crc) {
   const auto& T = crc_tables().t;
   while (n >= 16) {
-    const std::uint32_t a = crc ^ load32(p), b = load32(p + 4), c = load32(p + 8), d = load32(p + 12);
+    const std::uint32_t a = crc ^ load32(p), b = load32(p + 4), c = load32(p + 8),
+                        d = load32(p + 12);
     crc = T[15][a & 0xff] ^ T[14][(a >> 8) & 0xff] ^ T[13][(a >> 16) & 0xff] ^ T[12][a >> 24] ^
           T[11][b & 0xff] ^ T[10][(b >> 8) & 0xff] ^ T[9][(b >> 16) & 0xff] ^ T[8][b >> 24] ^
           T[7][c & 0xff] ^ T[6][(c >> 8) & 0xff] ^ T[5][(c >> 16) & 0xff] ^ T[4][c >> 24] ^
@@ -273,9 +275,7 @@ struct Serialiser {
   void operator()(const UnknownRecord& r) { w.raw(r.data); }
 };
 
-bool may_pad(std::uint8_t op) {
-  return op != 0x02 && op != 0x05 && op != 0x06 && op != 0x0F;
-}
+bool may_pad(std::uint8_t op) { return op != 0x02 && op != 0x05 && op != 0x06 && op != 0x0F; }
 
 }  // namespace
 
@@ -325,9 +325,9 @@ BagResult<std::vector<std::pair<K, V>>> get_fixed_map(ByteReader& r, const char*
   if (!sub) return unexpected(sub.error());
   constexpr std::size_t kEntry = sizeof(K) + sizeof(V);
   if (*len % kEntry != 0) {
-    return fail(Error::kCorrupt, std::string("field ") + field + " has " +
-                                     std::to_string(*len) + " bytes, not a multiple of " +
-                                     std::to_string(kEntry) + sub->where());
+    return fail(Error::kCorrupt, std::string("field ") + field + " has " + std::to_string(*len) +
+                                     " bytes, not a multiple of " + std::to_string(kEntry) +
+                                     sub->where());
   }
   out.reserve(*len / kEntry);
   while (!sub->empty()) {
@@ -340,8 +340,8 @@ BagResult<std::vector<std::pair<K, V>>> get_fixed_map(ByteReader& r, const char*
 }
 
 // Each parse_* reads fields in order; TRY returns the first error.
-#define ARGRAPH_TRY(var, expr)                   \
-  auto var##_r = (expr);                         \
+#define ARGRAPH_TRY(var, expr)                      \
+  auto var##_r = (expr);                            \
   if (!var##_r) return unexpected(var##_r.error()); \
   auto var = std::move(*var##_r)
 
@@ -570,8 +570,7 @@ BagResult<Record> parse_content(std::uint8_t op, ByteReader& r) {
 BagResult<Record> parse_record(std::uint8_t opcode, std::span<const std::uint8_t> content,
                                std::uint64_t file_offset) {
   if (opcode == 0) {
-    return fail(Error::kCorrupt,
-                "invalid opcode 0x00 at byte " + std::to_string(file_offset));
+    return fail(Error::kCorrupt, "invalid opcode 0x00 at byte " + std::to_string(file_offset));
   }
   ByteReader r(content, file_offset + kRecordPrefixBytes, opcode_name(opcode), file_offset);
   return parse_content(opcode, r);

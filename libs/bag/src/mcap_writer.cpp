@@ -48,6 +48,19 @@ int effective_writer_threads(int writer_threads) {
   return int(std::clamp(hw == 0 ? 1u : hw, 1u, 4u));
 }
 
+int effective_compression_level(Compression c, int level) {
+  if (level != 0) return level;
+  switch (c) {
+    case Compression::kNone:
+      return 0;
+    case Compression::kLz4:
+      return -8;  // see WriterOptions::compression_level for the measurements
+    case Compression::kZstd:
+      return 1;
+  }
+  return 0;
+}
+
 bool WriterOptions::IsValid(std::string* error) const {
   auto bad = [&](const char* why) {
     if (error) *error = why;

@@ -246,7 +246,8 @@ struct Player::Impl {
 
   std::string ack_trouble() const {
     std::string t;
-    if (acks_lost) t += "; " + std::to_string(acks_lost) + " acks lost on " + std::string(kLockstepTopic);
+    if (acks_lost)
+      t += "; " + std::to_string(acks_lost) + " acks lost on " + std::string(kLockstepTopic);
     if (acks_malformed) t += "; " + std::to_string(acks_malformed) + " malformed acks skipped";
     if (!ack_take_error.empty()) t += "; taking acks failed: " + ack_take_error;
     return t;

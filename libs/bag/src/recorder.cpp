@@ -94,7 +94,8 @@ struct Recorder::Impl {
     if (!list) return fail(Error::kBus, "listing topics: " + list.error().message);
     for (const auto& ti : *list) {
       if (ti.topic == kLockstepTopic || subscribed(ti.topic)) continue;
-      if (!opt.all && std::find(opt.topics.begin(), opt.topics.end(), ti.topic) == opt.topics.end()) {
+      if (!opt.all &&
+          std::find(opt.topics.begin(), opt.topics.end(), ti.topic) == opt.topics.end()) {
         continue;
       }
       auto r = subscribe(ti.topic, &ti);
@@ -127,7 +128,8 @@ struct Recorder::Impl {
                           {"slot_bytes", std::to_string(t.info.slot_bytes)},
                           {"slots", std::to_string(t.info.slots)},
                           {"history_depth", std::to_string(t.info.history_depth)}};
-    auto cid = writer.add_channel(t.topic, type.name.empty() ? "x-raw" : "flatbuffer", schema_id, md);
+    auto cid =
+        writer.add_channel(t.topic, type.name.empty() ? "x-raw" : "flatbuffer", schema_id, md);
     if (!cid) return unexpected(cid.error());
     t.channel_id = *cid;
     t.stats.type = type.name;
@@ -255,11 +257,12 @@ BagResult<void> Recorder::spin_once(std::chrono::nanoseconds timeout) {
   if (!any) return unexpected(any.error());
   if (*any) return {};
   if (s.subs.empty()) {
-    std::this_thread::sleep_for(std::min<std::chrono::nanoseconds>(timeout, s.opt.discovery_period));
+    std::this_thread::sleep_for(
+        std::min<std::chrono::nanoseconds>(timeout, s.opt.discovery_period));
     return {};
   }
-  const auto wait = s.opt.all ? std::min<std::chrono::nanoseconds>(timeout, s.opt.discovery_period)
-                              : timeout;
+  const auto wait =
+      s.opt.all ? std::min<std::chrono::nanoseconds>(timeout, s.opt.discovery_period) : timeout;
   auto ready = s.waitset->wait(wait);
   if (!ready) return fail(Error::kBus, "wait: " + ready.error().message);
   auto r = s.drain_all();

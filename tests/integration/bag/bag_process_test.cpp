@@ -726,7 +726,7 @@ TEST(PlayerOptions, SpinBeforeOutsideZeroToOneSecondIsRefusedWithItsValue) {
   o.path = "x.mcap";
   std::string why;
   EXPECT_TRUE(o.IsValid(&why)) << why;
-  EXPECT_EQ(o.spin_before, std::chrono::microseconds(200));
+  EXPECT_EQ(o.spin_before, std::chrono::microseconds(1000));
   o.spin_before = std::chrono::microseconds(-1);
   EXPECT_FALSE(o.IsValid(&why));
   EXPECT_NE(why.find("spin_before must be in [0, 1 s], got -1 us"), std::string::npos) << why;

@@ -40,6 +40,10 @@ BagResult<Compression> parse_compression(std::string_view name);
 /// CPU, 1 to 4).
 int effective_writer_threads(int writer_threads);
 
+/// The codec level WriterOptions::compression_level asks for: `level`, or for 0 argraph's
+/// default for the codec (zstd 1, lz4 -8; none 0).
+int effective_compression_level(Compression c, int level);
+
 struct WriterOptions {
   /// Chunk compression; lz4 is the fastest (the recorder's choice for camera frames), zstd
   /// compresses better.

@@ -71,14 +71,14 @@ struct PlayerOptions {
   /// the graph, which a real-time thread would only compete with.
   int realtime_priority = 10;
   /// Timed mode: sleep until this long before each deadline, then spin to it. Longer absorbs
-  /// slower wake-ups but costs CPU (spin_before x message rate: 0.6 % of a core at 30 Hz with
-  /// 200 us, 3 % with 1 ms), and on a loaded machine the spin is charged to the player's
-  /// scheduling group: with 1 ms, subscribers in the same group woke ~2 ms late at p50
-  /// (bench_bag), with 200 us they did not. 200 us covers hrtimer wake-ups with 1 ns slack;
-  /// 0 = sleep only. In [0, 1 s]. The spin never takes more than 5 % of a core over time (a
-  /// dense stream, messages closer than this, would otherwise spin all the time): over that
-  /// budget a message just sleeps to its deadline.
-  std::chrono::microseconds spin_before{200};
+  /// slower wake-ups but costs CPU (spin_before x message rate: 3 % of a core at 30 Hz with
+  /// the default 1 ms). Chosen with bench_bag (900 messages at 30 Hz per run, a 2-vCPU VM
+  /// whose SCHED_FIFO timer wake-ups are 0.3-2.3 ms late at p99): the player's publish
+  /// lateness p99 was 2-498 us over 7 runs with 1 ms, but above 0.9 ms in 3 of 11 runs with
+  /// 200 us; 1.5 ms gained nothing more. 0 = sleep only. In [0, 1 s]. The spin never takes
+  /// more than 5 % of a core over time (a dense stream, messages closer than this, would
+  /// otherwise spin all the time): over that budget a message just sleeps to its deadline.
+  std::chrono::microseconds spin_before{1000};
   /// The graph to publish into.
   bus::Graph graph = bus::Graph::from_environment();
   bool IsValid(std::string* error) const;
