@@ -371,6 +371,8 @@ inline std::uint16_t path_step(const std::uint8_t* c, const std::uint16_t* prev,
 
 // ---- a whole pass ----
 
+constexpr int kPrefetchPx = 6;  // pixels ahead (~DRAM latency / time per pixel)
+
 void wta_row(std::uint16_t* total, const Geometry& g, std::int16_t* out, std::uint16_t* work);
 
 // forward: writes the path sums of the top-down pass into sums. Backward: adds those of the
@@ -414,6 +416,16 @@ void aggregate(const std::uint8_t* costs, const Geometry& g, bool forward, std::
       const int x = forward ? j : W - 1 - j;
       const std::uint8_t* c = cy + std::size_t(x) * D;
       std::uint16_t* s = sy + std::size_t(x) * D;
+      // The sums and costs of a pixel a few ahead: the sums row comes from memory (the
+      // backward pass reads what the forward pass wrote a whole image ago; the forward pass
+      // writes lines it must own first), and the backward pass walks rows right to left.
+      if (j + kPrefetchPx < W) {
+        const int xa = forward ? x + kPrefetchPx : x - kPrefetchPx;
+        const char* sa = reinterpret_cast<const char*>(sy + std::size_t(xa) * D);
+        for (int line = 0; line < 2 * D; line += 64) __builtin_prefetch(sa + line, 1, 3);
+        const char* ca = reinterpret_cast<const char*>(cy + std::size_t(xa) * D);
+        for (int line = 0; line < D; line += 64) __builtin_prefetch(ca + line, 0, 3);
+      }
 #if ARGRAPH_CENSUS_LEVEL >= 1
       std::uint16_t* h_cur = hvec[hb];
       h_min = j == 0 ? path_start(c, h_cur, s, forward, D)

@@ -58,10 +58,11 @@ struct CensusSgmOptions {
   // SGM penalties in cost units (differing census bits): P1 for a disparity change of one
   // pixel between neighbours along a path, P2 for larger changes. 0 <= p1 < p2 <= 1000
   // (the bound keeps the 16-bit sums of 8 paths from saturating).
+  // (Defaults: MatcherOptions' tuned census_* values.)
   int p1 = 10;
-  int p2 = 120;
+  int p2 = 30;
   // Aggregation paths: 4 (horizontal and vertical) or 8 (plus the diagonals).
-  int paths = 8;
+  int paths = 4;
   // Uniqueness margin, percent: a pixel is rejected when a disparity more than one pixel
   // from the best has an aggregated cost within this margin of the best (SGBM's rule).
   int uniqueness_ratio = 10;
