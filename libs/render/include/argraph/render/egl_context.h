@@ -33,11 +33,13 @@ struct EglOptions {
   // surfaceless display initialises, so the first create() of the process decides; a later
   // one asking for a different count keeps the first one's and says so in ContextInfo.
   //   kAutoThreads   LP_NUM_THREADS from the environment when set; else 0 on machines with at
-  //                  most 2 CPUs: llvmpipe then rasterises on the calling thread, which on the
-  //                  2-core CI VM took bench_render's zbuffer 640x480 / 10 objects frame from
-  //                  4.0-4.2 to 2.3-3.1 ms and its CPU time by ~30 % (the two rasteriser
-  //                  threads and the calling thread fought for two cores); else Mesa's default
-  //                  (one thread per CPU).
+  //                  most 2 CPUs: llvmpipe then rasterises on the calling thread instead of
+  //                  two rasteriser threads fighting the caller (and the pipeline's other
+  //                  processes) for two cores. bench_render --loop (zbuffer 640x480, 10
+  //                  objects) on the 2-core CI VM under other builds, 4 interleaved pairs:
+  //                  2.8-3.0 ms (CPU 2.9-3.0) with 0 threads, 2.4-4.8 ms (CPU 2.4-5.2) with 2;
+  //                  2 threads won only in the quietest pair (2.4 vs 2.8 ms). Else Mesa's
+  //                  default (one thread per CPU).
   //   kMesaThreads   leave LP_NUM_THREADS as it is (Mesa's default when unset).
   //   0 .. 32        set LP_NUM_THREADS to this (overrides the environment); 0 = no threads.
   // Whatever is set is set with setenv() (process-wide; create() is then not safe against
