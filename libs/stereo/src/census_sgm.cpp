@@ -111,6 +111,7 @@ bool CensusSgmOptions::IsValid(std::string* error) const {
     return bad("uniqueness_ratio must be in 0..99" + v(uniqueness_ratio));
   if (speckle_window_px < 0 || speckle_range_px < 0)
     return bad("speckle_window_px and speckle_range_px must be >= 0");
+  if (threads < 0 || threads > 2) return bad("threads must be 0 (auto), 1 or 2" + v(threads));
   return true;
 }
 
@@ -120,6 +121,7 @@ struct CensusSgm::Buffers {
   std::vector<std::uint64_t> census_l, census_r;
   std::vector<std::uint8_t> costs;
   std::vector<std::uint16_t> sums, work, wta_work;
+  std::vector<std::uint16_t> sums_backward, work_backward, wta_work_other;  // two threads
   cv::Mat speckle_buf;
 };
 
@@ -146,6 +148,7 @@ Result<CensusSgm, StereoError> CensusSgm::create(const CensusSgmOptions& options
 const std::vector<std::uint64_t>& CensusSgm::census_left() const { return buf_->census_l; }
 const std::vector<std::uint8_t>& CensusSgm::matching_costs() const { return buf_->costs; }
 const std::vector<std::uint16_t>& CensusSgm::sgm_sums() const { return buf_->sums; }
+const std::vector<std::uint16_t>& CensusSgm::backward_sums() const { return buf_->sums_backward; }
 
 Result<void, StereoError> CensusSgm::compute(const cv::Mat& left, const cv::Mat& right,
                                              cv::Mat* disparity16) {
@@ -191,34 +194,57 @@ Result<void, StereoError> CensusSgm::compute(const cv::Mat& left, const cv::Mat&
     b.census_l.resize(std::size_t(W) * H);
     b.census_r.resize(std::size_t(W) * H);
     b.costs.resize(n_vol);
+    const bool two = (o.threads == 2 || (o.threads == 0 && cv::getNumThreads() > 1)) && H >= 16;
     b.sums.resize(n_vol);
     b.work.resize(census_detail::aggregate_work_elems(g));
-    b.wta_work.resize(census_detail::wta_work_elems(g));
+    b.wta_work.resize(census_detail::wta_rows_work_elems(g));
+    if (two) {
+      b.sums_backward.resize(n_vol);
+      b.work_backward.resize(census_detail::aggregate_work_elems(g));
+      b.wta_work_other.resize(census_detail::wta_rows_work_elems(g));
+    }
     disparity16->create(H, W, CV_16SC1);
-    // The census and the costs of the two halves of the image on two threads (rows need no
-    // neighbouring stripe: the padded images hold them); plain threads, not OpenCV's pool,
-    // whose spinning workers cost CPU time the other processes of a pipeline need. The two
-    // passes then run one after the other: the backward pass adds into the forward sums and
-    // takes each row's winners as soon as the row is complete, so the sums are written once
-    // and read once (aggregation is bound by that memory traffic more than by arithmetic).
+    // Two threads (plain threads, not OpenCV's pool, whose spinning workers cost CPU time the
+    // other processes of a pipeline need): the census and costs of the two image halves (rows
+    // need no neighbouring stripe: the padded images hold them), then the forward and the
+    // backward pass at once into two sum volumes, then the winners of the two halves. One
+    // thread: the backward pass adds into the forward sums and takes each row's winners as
+    // soon as the row is complete (the sums written once and read once: less memory traffic,
+    // less CPU time, twice the latency). Both give the same disparities.
     const auto stage1 = [&](int y0, int y1) {
       k.census_rows(b.padded_l.ptr(), b.padded_l.step, g, y0, y1, b.census_l.data());
       k.census_rows(b.padded_r.ptr(), b.padded_r.step, g, y0, y1, b.census_r.data());
       k.cost_rows(b.census_l.data(), b.census_r.data(), g, y0, y1, b.costs.data());
     };
-    if (cv::getNumThreads() > 1 && H >= 16) {
-      std::thread half(stage1, 0, H / 2);
-      stage1(H / 2, H);
-      half.join();
-    } else {
-      stage1(0, H);
-    }
     std::int16_t* d16 = disparity16->ptr<std::int16_t>();
     const std::ptrdiff_t d_stride = std::ptrdiff_t(disparity16->step1());
-    k.aggregate(b.costs.data(), g, true, b.sums.data(), b.work.data(), d16, d_stride,
-                b.wta_work.data());
-    k.aggregate(b.costs.data(), g, false, b.sums.data(), b.work.data(), d16, d_stride,
-                b.wta_work.data());
+    using census_detail::Pass;
+    if (two) {
+      std::thread t1(stage1, 0, H / 2);
+      stage1(H / 2, H);
+      t1.join();
+      std::thread t2([&] {
+        k.aggregate(b.costs.data(), g, Pass::kForward, b.sums.data(), b.work.data(), d16, d_stride,
+                    nullptr);
+      });
+      k.aggregate(b.costs.data(), g, Pass::kBackwardSeparate, b.sums_backward.data(),
+                  b.work_backward.data(), d16, d_stride, nullptr);
+      t2.join();
+      std::thread t3([&] {
+        k.wta_rows(b.sums.data(), b.sums_backward.data(), g, 0, H / 2, d16, d_stride,
+                   b.wta_work_other.data());
+      });
+      k.wta_rows(b.sums.data(), b.sums_backward.data(), g, H / 2, H, d16, d_stride,
+                 b.wta_work.data());
+      t3.join();
+    } else {
+      stage1(0, H);
+      k.aggregate(b.costs.data(), g, Pass::kForward, b.sums.data(), b.work.data(), d16, d_stride,
+                  nullptr);
+      k.aggregate(b.costs.data(), g, Pass::kBackwardFused, b.sums.data(), b.work.data(), d16,
+                  d_stride, b.wta_work.data());
+      b.sums_backward.clear();
+    }
     if (o.speckle_window_px > 0)
       cv::filterSpeckles(*disparity16, (g.min_disp - 1) * 16, o.speckle_window_px,
                          16 * o.speckle_range_px, b.speckle_buf);

@@ -375,13 +375,15 @@ constexpr int kPrefetchPx = 6;  // pixels ahead (~DRAM latency / time per pixel)
 
 void wta_row(std::uint16_t* total, const Geometry& g, std::int16_t* out, std::uint16_t* work);
 
-// forward: writes the path sums of the top-down pass into sums. Backward: adds those of the
+// See KernelTable::aggregate.
 // bottom-up pass and, as each row is complete, runs the winner-take-all on it (in place).
-void aggregate(const std::uint8_t* costs, const Geometry& g, bool forward, std::uint16_t* sums,
+void aggregate(const std::uint8_t* costs, const Geometry& g, Pass pass, std::uint16_t* sums,
                std::uint16_t* work, std::int16_t* disp16, std::ptrdiff_t disp_stride,
                std::uint16_t* wta_work) {
   const int W = g.width, H = g.height, D = g.num_disp;
-  const std::size_t st = std::size_t(D) + 16;  // element stride; data at +8, 0xFFFF around
+  const bool forward = pass == Pass::kForward;
+  const bool store = pass != Pass::kBackwardFused;  // the first path stores, the others add
+  const std::size_t st = std::size_t(D) + 16;       // element stride; data at +8, 0xFFFF around
   const int n_vert = g.paths == 8 ? 3 : 1;
   const int pred_dx[3] = {0, -1, 1};  // predecessor column of each row path
   std::memset(work, 0xFF, aggregate_work_elems(g) * sizeof(std::uint16_t));
@@ -428,12 +430,12 @@ void aggregate(const std::uint8_t* costs, const Geometry& g, bool forward, std::
       }
 #if ARGRAPH_CENSUS_LEVEL >= 1
       std::uint16_t* h_cur = hvec[hb];
-      h_min = j == 0 ? path_start(c, h_cur, s, forward, D)
-                     : hpath_step(c, hvec[hb ^ 1], h_min, h_cur, s, forward, D, p1, p2);
+      h_min = j == 0 ? path_start(c, h_cur, s, store, D)
+                     : hpath_step(c, hvec[hb ^ 1], h_min, h_cur, s, store, D, p1, p2);
 #else
       std::uint16_t* h_cur = horiz[hb] + 8;
-      h_min = j == 0 ? path_start(c, h_cur, s, forward, D)
-                     : path_step(c, horiz[hb ^ 1] + 8, h_min, h_cur, s, forward, D, p1, p2);
+      h_min = j == 0 ? path_start(c, h_cur, s, store, D)
+                     : path_step(c, horiz[hb ^ 1] + 8, h_min, h_cur, s, store, D, p1, p2);
 #endif
       hb ^= 1;
       for (int v = 0; v < n_vert; ++v) {
@@ -447,7 +449,8 @@ void aggregate(const std::uint8_t* costs, const Geometry& g, bool forward, std::
         }
       }
     }
-    if (!forward) wta_row(sy, g, disp16 + std::ptrdiff_t(y) * disp_stride, wta_work);
+    if (pass == Pass::kBackwardFused)
+      wta_row(sy, g, disp16 + std::ptrdiff_t(y) * disp_stride, wta_work);
   }
 }
 
@@ -595,6 +598,27 @@ void wta_row(std::uint16_t* total, const Geometry& g, std::int16_t* out, std::ui
   }
 }
 
+// Rows [y0, y1) of the separate-pass mode: total = forward + backward, then wta_row.
+void wta_rows(const std::uint16_t* fwd, const std::uint16_t* bwd, const Geometry& g, int y0, int y1,
+              std::int16_t* disp16, std::ptrdiff_t disp_stride, std::uint16_t* work) {
+  const std::size_t n = std::size_t(g.width) * g.num_disp;
+  std::uint16_t* total = work;
+  for (int y = y0; y < y1; ++y) {
+    const std::uint16_t* f = fwd + std::size_t(y) * n;
+    const std::uint16_t* b = bwd + std::size_t(y) * n;
+#if ARGRAPH_CENSUS_LEVEL >= 1
+    for (std::size_t i = 0; i < n; i += 16)
+      _mm256_storeu_si256(
+          reinterpret_cast<__m256i*>(total + i),
+          _mm256_adds_epu16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(f + i)),
+                            _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + i))));
+#else
+    for (std::size_t i = 0; i < n; ++i) total[i] = sat16(std::uint32_t(f[i]) + b[i]);
+#endif
+    wta_row(total, g, disp16 + std::ptrdiff_t(y) * disp_stride, work + n);
+  }
+}
+
 KernelTable make_table() {
   KernelTable t;
 #if ARGRAPH_CENSUS_LEVEL >= 1
@@ -604,6 +628,7 @@ KernelTable make_table() {
 #endif
   t.cost_rows = cost_rows;
   t.aggregate = aggregate;
+  t.wta_rows = wta_rows;
   return t;
 }
 

@@ -91,8 +91,9 @@ TEST(CensusSgm, LeftRightCheckRejectsTheOccludedBand) {
 }
 
 // The kernels of every level this CPU runs give the scalar kernels' census words, costs,
-// path sums and disparities exactly, on a real pair; the odd width, the non-zero minimum
-// disparity and a range of 48 (16 mod 32) exercise the tails of the vector code.
+// path sums and disparities exactly, on a real pair, with one thread and with two; the odd
+// width, the non-zero minimum disparity and a range of 48 (16 mod 32) exercise the tails of
+// the vector code.
 TEST(CensusSgm, SimdKernelsMatchScalarBitForBitOnAloe) {
   const auto all = bench::load_datasets();
   const auto* ds = find_dataset(all, "aloe-640x480");
@@ -102,36 +103,48 @@ TEST(CensusSgm, SimdKernelsMatchScalarBitForBitOnAloe) {
   struct Case {
     int min_disp, num_disp, paths;
   };
+  int levels_run = 0;
   for (const Case c : {Case{2, 48, 8}, Case{0, 64, 4}}) {
-    CensusSgmOptions o;
-    o.min_disparity_px = c.min_disp;
-    o.num_disparities = c.num_disp;
-    o.paths = c.paths;
-    o.simd = SimdLevel::kScalar;
-    auto ref = CensusSgm::create(o);
-    ASSERT_TRUE(ref) << ref.error().message;
-    cv::Mat d_ref;
-    ASSERT_TRUE(ref->compute(l, r, &d_ref));
-    ASSERT_GT(cv::countNonZero(d_ref >= 0), int(0.5 * d_ref.total()));
-    int levels_run = 0;
-    for (SimdLevel level : {SimdLevel::kAvx2, SimdLevel::kAvx512}) {
-      if (!simd_level_supported(level)) continue;
-      ++levels_run;
-      o.simd = level;
-      auto m = CensusSgm::create(o);
-      ASSERT_TRUE(m) << m.error().message;
-      EXPECT_EQ(m->simd_level(), level);
-      cv::Mat d;
-      ASSERT_TRUE(m->compute(l, r, &d));
-      const std::string what = std::string(to_string(level)) + " D=" + std::to_string(c.num_disp) +
-                               " paths=" + std::to_string(c.paths);
-      EXPECT_TRUE(m->census_left() == ref->census_left()) << what;
-      EXPECT_TRUE(m->matching_costs() == ref->matching_costs()) << what;
-      EXPECT_TRUE(m->sgm_sums() == ref->sgm_sums()) << what;
-      EXPECT_EQ(cv::countNonZero(d != d_ref), 0) << what;
+    cv::Mat d_one_thread;
+    for (int threads : {1, 2}) {
+      CensusSgmOptions o;
+      o.min_disparity_px = c.min_disp;
+      o.num_disparities = c.num_disp;
+      o.paths = c.paths;
+      o.threads = threads;
+      o.simd = SimdLevel::kScalar;
+      auto ref = CensusSgm::create(o);
+      ASSERT_TRUE(ref) << ref.error().message;
+      cv::Mat d_ref;
+      ASSERT_TRUE(ref->compute(l, r, &d_ref));
+      ASSERT_GT(cv::countNonZero(d_ref >= 0), int(0.5 * d_ref.total()));
+      EXPECT_EQ(ref->backward_sums().empty(), threads == 1);
+      // one thread (fused passes) and two (separate sums) give the same disparities
+      if (threads == 1)
+        d_one_thread = d_ref.clone();
+      else
+        EXPECT_EQ(cv::countNonZero(d_ref != d_one_thread), 0) << "scalar, 1 vs 2 threads";
+      for (SimdLevel level : {SimdLevel::kAvx2, SimdLevel::kAvx512}) {
+        if (!simd_level_supported(level)) continue;
+        ++levels_run;
+        o.simd = level;
+        auto m = CensusSgm::create(o);
+        ASSERT_TRUE(m) << m.error().message;
+        EXPECT_EQ(m->simd_level(), level);
+        cv::Mat d;
+        ASSERT_TRUE(m->compute(l, r, &d));
+        const std::string what =
+            std::string(to_string(level)) + " D=" + std::to_string(c.num_disp) +
+            " paths=" + std::to_string(c.paths) + " threads=" + std::to_string(threads);
+        EXPECT_TRUE(m->census_left() == ref->census_left()) << what;
+        EXPECT_TRUE(m->matching_costs() == ref->matching_costs()) << what;
+        EXPECT_TRUE(m->sgm_sums() == ref->sgm_sums()) << what;
+        EXPECT_TRUE(m->backward_sums() == ref->backward_sums()) << what;
+        EXPECT_EQ(cv::countNonZero(d != d_ref), 0) << what;
+      }
     }
-    if (levels_run == 0) GTEST_SKIP() << "this CPU runs no SIMD level: nothing to compare";
   }
+  if (levels_run == 0) GTEST_SKIP() << "this CPU runs no SIMD level: nothing to compare";
 }
 
 TEST(CensusSgm, AutoPicksTheBestSupportedLevel) {
@@ -184,6 +197,7 @@ TEST(CensusSgm, BadOptionsAreRefusedByName) {
       {"paths", [](CensusSgmOptions* o) { o->paths = 5; }},
       {"uniqueness_ratio", [](CensusSgmOptions* o) { o->uniqueness_ratio = 100; }},
       {"speckle", [](CensusSgmOptions* o) { o->speckle_range_px = -1; }},
+      {"threads", [](CensusSgmOptions* o) { o->threads = 3; }},
   };
   for (const Bad& b : cases) {
     CensusSgmOptions o;
