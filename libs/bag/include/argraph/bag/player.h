@@ -72,12 +72,13 @@ struct PlayerOptions {
   int realtime_priority = 10;
   /// Timed mode: sleep until this long before each deadline, then spin to it. Longer absorbs
   /// slower wake-ups but costs CPU (spin_before x message rate: 3 % of a core at 30 Hz with
-  /// the default 1 ms). Chosen with bench_bag (900 messages at 30 Hz per run, a 2-vCPU VM
-  /// whose SCHED_FIFO timer wake-ups are 0.3-2.3 ms late at p99): the player's publish
-  /// lateness p99 was 2-498 us over 7 runs with 1 ms, but above 0.9 ms in 3 of 11 runs with
-  /// 200 us; 1.5 ms gained nothing more. 0 = sleep only. In [0, 1 s]. The spin never takes
-  /// more than 5 % of a core over time (a dense stream, messages closer than this, would
-  /// otherwise spin all the time): over that budget a message just sleeps to its deadline.
+  /// the default 1 ms). Chosen with bench_bag (900 messages at 30 Hz per row, a 2-vCPU VM
+  /// whose SCHED_FIFO timer wake-ups are 0.3-1.1 ms late at p99 and stall for up to 30 ms):
+  /// the player's publish lateness p99 was <= 1 ms in 16 of 18 rows with 1 ms (13 of them
+  /// <= 300 us), in 8 of 10 with 200 us (4 <= 300 us); 1.5 ms did no better.
+  /// 0 = sleep only. In [0, 1 s]. The spin never takes more than 5 % of a core over time (a
+  /// dense stream, messages closer than this, would otherwise spin all the time): over that
+  /// budget a message just sleeps to its deadline.
   std::chrono::microseconds spin_before{1000};
   /// The graph to publish into.
   bus::Graph graph = bus::Graph::from_environment();
