@@ -532,7 +532,7 @@ BagResult<McapWriter> McapWriter::open(const std::string& path, const WriterOpti
       // The file system has no O_DIRECT: the page cache it is (stats().direct_io false).
     } else if (s.dfd < 0) {
       const std::string why = std::strerror(errno);
-      (void)::unlink(path.c_str());
+      s.closed = true;  // nothing to finish: the destructor only closes the descriptor
       return fail(Error::kIo, path + ": cannot open for direct I/O (O_DIRECT, " +
                                   "WriterOptions::direct_io): " + why);
     }

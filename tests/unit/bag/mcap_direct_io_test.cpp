@@ -231,3 +231,33 @@ TEST(DirectIoStats, SayWhetherChunksGoWithODirect) {
   ASSERT_TRUE(ix) << ix.error().message;
   EXPECT_EQ(ix->summary().header.library, "argraph");
 }
+
+// /dev/null opens for writing but refuses O_DIRECT (EINVAL), like a file system without it.
+TEST(DirectIoRefused, OpenFailsNamingODirectWithoutFallback) {
+  WriterOptions o;
+  o.direct_io = true;
+  auto w = McapWriter::open("/dev/null", o);
+  ASSERT_FALSE(w);
+  EXPECT_EQ(w.error().code, Error::kIo);
+  EXPECT_NE(w.error().message.find("O_DIRECT"), std::string::npos) << w.error().message;
+  EXPECT_NE(w.error().message.find("/dev/null"), std::string::npos) << w.error().message;
+}
+
+TEST(DirectIoRefused, FallbackWritesThroughThePageCacheAndSaysSo) {
+  WriterOptions o;
+  o.direct_io = true;
+  o.direct_io_fallback = true;
+  o.compression = Compression::kLz4;
+  o.chunk_size_bytes = 16 * 1024;
+  auto w = McapWriter::open("/dev/null", o);
+  ASSERT_TRUE(w) << w.error().message;
+  EXPECT_FALSE(w->stats().direct_io);
+  auto ch = w->add_channel("/camera", "flatbuffer", 0, {});
+  ASSERT_TRUE(ch);
+  for (int i = 0; i < 40; ++i) {
+    ASSERT_TRUE(w->write_message(*ch, std::uint32_t(i), std::uint64_t(i), 0, payload(i)));
+  }
+  auto c = w->close();
+  ASSERT_TRUE(c) << c.error().message;
+  EXPECT_GT(w->stats().chunks, 2u);
+}
