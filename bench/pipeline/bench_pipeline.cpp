@@ -27,7 +27,7 @@
 //
 //   bench_pipeline [--seconds S] [--warmup S] [--rates 5,15,30] [--num-disparities N]
 //                  [--downscale 1|2] [--mode zbuffer] [--log-dir DIR] [--source replay|camera]
-//                  [--probe-normal] [--session FILE] [--keep-session]
+//                  [--probe-normal] [--session FILE] [--keep-session] [--matcher sgbm|census]
 #include <fcntl.h>
 #include <linux/futex.h>
 #include <sched.h>
@@ -70,6 +70,7 @@ struct Args {
   int num_disparities = 64;
   int downscale = 1;
   std::string mode = "zbuffer";
+  std::string matcher;  // stereo_depth's raw matcher (sgbm / census); empty: the launch default
   std::string log_dir = "/tmp";
   // "replay": a synthetic:room session recorded first (launch/record.yaml at kRecordHz) is
   // replayed in real time at `rate` (bag_player rate = rate / kRecordHz), as camera hardware
@@ -108,6 +109,8 @@ std::optional<Args> parse(int argc, char** argv) {
       a.downscale = std::atoi(v);
     } else if (k == "--mode" && need()) {
       a.mode = v;
+    } else if (k == "--matcher" && need()) {
+      a.matcher = v;
     } else if (k == "--log-dir" && need()) {
       a.log_dir = v;
     } else if (k == "--probe-normal") {
@@ -128,7 +131,7 @@ std::optional<Args> parse(int argc, char** argv) {
                    "usage: bench_pipeline [--seconds S] [--warmup S] [--rates R1,R2] "
                    "[--num-disparities N] [--downscale 1|2] [--mode M] [--log-dir DIR] "
                    "[--source replay|camera] [--probe-normal] [--session FILE] "
-                   "[--keep-session]\n");
+                   "[--keep-session] [--matcher sgbm|census]\n");
       return std::nullopt;
     }
   }
@@ -393,6 +396,7 @@ int run_rate(const Args& a, double rate, int index) {
       std::string(ARGRAPH_SOURCE_DIR) + "/bench/pipeline/stereo_pipeline.yaml",
       "rate:=" + num(rate, 2), "num_disparities:=" + std::to_string(a.num_disparities),
       "downscale:=" + std::to_string(a.downscale), "mode:=" + a.mode};
+  if (!a.matcher.empty()) launch_args.push_back("matcher:=" + a.matcher);
   if (a.source == "replay") {
     for (const std::string& x :
          {std::string("camera:=false"), std::string("replay:=true"), "session:=" + a.session,
@@ -490,7 +494,8 @@ int run_rate(const Args& a, double rate, int index) {
   std::printf(
       "{\"bench\":\"pipeline\",\"impl\":\"argraph\",\"source\":\"%s\",\"width\":640,\"height\":480,"
       "\"camera_hz\":%s,"
-      "\"num_disparities\":%d,\"downscale\":%d,\"mode\":\"%s\",\"seconds\":%s,\"frames\":%llu,"
+      "\"num_disparities\":%d,\"downscale\":%d,\"matcher\":\"%s\",\"mode\":\"%s\",\"seconds\":%s,"
+      "\"frames\":%llu,"
       "\"fps\":%s,\"camera_fps\":%s,\"composites_own_depth\":%llu,\"fps_own_depth\":%s,"
       "\"depth_maps\":%llu,\"depth_cpu_ms_per_map\":%s,\"cpu_ms_per_frame\":%s,"
       "\"depth_input_drops\":%llu,\"depth_input_drops_in_window\":%llu,\"e2e_mean_ms\":%s,\"e2e_"
@@ -504,7 +509,8 @@ int run_rate(const Args& a, double rate, int index) {
       "\"bus_over_floor_ms_per_frame\":%s,\"bus_over_floor_share_of_period\":%s,"
       "\"goal_fps\":15,\"goal_bus_share\":0.02,\"fps_goal_met\":%s,\"bus_goal_met\":%s,"
       "\"launcher_exit\":%d,\"cpus\":%ld}\n",
-      a.source.c_str(), num(rate, 1).c_str(), a.num_disparities, a.downscale, a.mode.c_str(),
+      a.source.c_str(), num(rate, 1).c_str(), a.num_disparities, a.downscale,
+      a.matcher.empty() ? "default" : a.matcher.c_str(), a.mode.c_str(),
       num(a.seconds, 1).c_str(), (unsigned long long)composites, num(fps, 2).c_str(),
       num(camera_fps, 2).c_str(), (unsigned long long)composites_own_depth,
       num(fps_own_depth, 2).c_str(), (unsigned long long)depth_maps,

@@ -9,6 +9,8 @@ args:
   rate: {default: 30, doc: "camera frame rate, Hz"}
   num_disparities: {default: 64, doc: "disparities searched by stereo_depth"}
   downscale: {default: 1, doc: "stereo_depth matches at 1/downscale resolution"}
+  matcher: {default: sgbm, doc: "stereo_depth's raw matcher: sgbm or census"}
+  census_threads: {default: $(env ARGRAPH_CENSUS_THREADS 0), doc: "stereo_depth's census threads (0: auto; env ARGRAPH_CENSUS_THREADS)"}
   mode: {default: zbuffer, doc: "occlusion mode"}
   publish_mesh: {default: false, doc: "stereo_depth also tessellates /stereo/mesh"}
   scene: {default: $(dirname)/room_drop.yaml, doc: "scene with the cubes to drop"}
@@ -22,6 +24,8 @@ nodes:
     params:
       num_disparities: $(arg num_disparities)
       downscale: $(arg downscale)
+      matcher: $(arg matcher)
+      census_threads: $(arg census_threads)
       publish_mesh: $(arg publish_mesh)
   - name: scenario
     exec: scenario

@@ -207,6 +207,7 @@ bool apply_setting(st::MatcherOptions* o, const std::string& kv) {
   else if (k == "census_p1") o->census_p1 = int(v);
   else if (k == "census_p2") o->census_p2 = int(v);
   else if (k == "census_paths") o->census_paths = int(v);
+  else if (k == "census_threads") o->census_threads = int(v);
   else if (k == "block") o->block_size_px = int(v);
   else if (k == "p1") o->p1_factor = int(v);
   else if (k == "p2") o->p2_factor = int(v);

@@ -95,6 +95,7 @@ class StereoDepthNode {
     const auto& p = n.params();
     options_.matcher.num_disparities = int(p.get_int("num_disparities"));
     options_.matcher.downscale = int(p.get_int("downscale"));
+    options_.matcher.census_threads = int(p.get_int("census_threads"));
     const std::string matcher = p.get_string("matcher"), simd = p.get_string("simd");
     if (!stereo::parse_matcher_algorithm(matcher, &options_.matcher.algorithm))
       param_error_ = "matcher must be 'sgbm' or 'census', got '" + matcher + "'";
@@ -379,6 +380,8 @@ int run_bus(int argc, char** argv) {
       .declare_string("matcher", stereo::to_string(stereo::MatcherOptions{}.algorithm),
                       "raw matcher: sgbm (OpenCV StereoSGBM) or census (census / SGM)",
                       {"sgbm", "census"})
+      .declare_int("census_threads", 0,
+                   "census matcher threads: 1, 2, or 0 = 2 when OpenCV may use several", {0, 2})
       .declare_string("simd", "auto",
                       "census kernels: auto (best this CPU runs), scalar, avx2 or avx512",
                       {"auto", "scalar", "avx2", "avx512"})

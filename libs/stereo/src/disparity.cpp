@@ -42,6 +42,7 @@ CensusSgmOptions census_options(const MatcherOptions& o) {
   c.speckle_window_px = o.speckle_window_px;
   c.speckle_range_px = o.speckle_range_px;
   c.simd = o.simd;
+  c.threads = o.census_threads;
   return c;
 }
 

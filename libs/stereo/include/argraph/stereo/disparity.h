@@ -72,6 +72,9 @@ struct MatcherOptions {
   int census_paths = 4;
   // Kernel instruction set (kAuto: the best this CPU runs); one the CPU lacks is refused.
   SimdLevel simd = SimdLevel::kAuto;
+  // Threads of the census matcher: 1, 2, or 0 = 2 when cv::getNumThreads() > 1 (see
+  // CensusSgmOptions::threads: two halve its latency for more CPU time; same result).
+  int census_threads = 0;
 
   // -- SGBM --
   SgbmMode mode = SgbmMode::k3Way;
