@@ -33,7 +33,9 @@
 //
 // Thread-safety: not thread-safe. The renderer owns its EGL context, which is current on
 // the thread that called create(); call every method from that thread (or call
-// make_current() first on another one). Not copyable; movable.
+// make_current() first on another one). Not copyable; movable. add_model may start one
+// worker thread per renderer that builds levels of detail on the CPU (it never calls GL);
+// the destructor stops it.
 
 #include <array>
 #include <cstdint>
