@@ -265,6 +265,7 @@ class OcclusionRendererNode {
           n_.report_error("model: " + lod.error().message);
       } else {
         n_.log().info("model '{}': levels of detail are being built; full detail until then", key);
+        lod_pending_[key] = *id;
       }
     }
     models_[key] = *id;
@@ -346,9 +347,28 @@ class OcclusionRendererNode {
     const render::OutputSelection sel{true, publish_key_, publish_mask_};
     auto ok = renderer_->render(in, sel, &out_);
     if (!ok) return n_.report_error(ok.error().message);
+    report_levels_of_detail();
     publish(composite_pub_, "/render/composite", out_.composite, "bgr8", frame, stamp_ns);
     if (publish_key_) publish(key_pub_, "/render/key", out_.key, "bgr8", frame, stamp_ns);
     if (publish_mask_) publish(mask_pub_, "/render/mask", out_.mask, "mono8", frame, stamp_ns);
+  }
+
+  // Says when a model's levels of detail, built in the background, were taken up by a frame
+  // (or failed: it stays at full detail).
+  void report_levels_of_detail() {
+    for (auto it = lod_pending_.begin(); it != lod_pending_.end();) {
+      const auto state = renderer_->lod_state(it->second);
+      if (state && *state == render::LodState::kPending) {
+        ++it;
+        continue;
+      }
+      if (state && *state == render::LodState::kFailed)
+        n_.report_error("model '" + it->first +
+                        "': building its levels of detail failed; drawn at full detail");
+      else
+        n_.log().info("model '{}': levels of detail in use", it->first);
+      it = lod_pending_.erase(it);
+    }
   }
 
   void publish(node::Publisher<foxglove::RawImage>& pub, const char* topic, const cv::Mat& image,
@@ -395,6 +415,7 @@ class OcclusionRendererNode {
   std::map<std::string, std::map<std::int64_t, std::pair<std::string, scene::Pose>>> tf_;
   std::vector<SceneEntry> scene_;
   std::map<std::string, render::ModelId> models_;
+  std::map<std::string, render::ModelId> lod_pending_;  // levels being built (not lockstep)
   std::map<std::string, bool> failed_models_, unresolved_;
   std::map<std::int64_t, cv::Mat> depth_by_stamp_;
   std::map<std::int64_t, DepthMesh> mesh_by_stamp_;
