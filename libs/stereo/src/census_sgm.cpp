@@ -120,8 +120,8 @@ struct CensusSgm::Buffers {
   cv::Mat padded_l, padded_r;
   std::vector<std::uint64_t> census_l, census_r;
   std::vector<std::uint8_t> costs;
-  std::vector<std::uint16_t> sums, work, wta_work;
-  std::vector<std::uint16_t> sums_backward, work_backward, wta_work_other;  // two threads
+  std::vector<std::uint16_t> sums, work[2], wta_work[2];  // work: per pass
+  std::vector<int> row_state;
   cv::Mat speckle_buf;
 };
 
@@ -148,7 +148,6 @@ Result<CensusSgm, StereoError> CensusSgm::create(const CensusSgmOptions& options
 const std::vector<std::uint64_t>& CensusSgm::census_left() const { return buf_->census_l; }
 const std::vector<std::uint8_t>& CensusSgm::matching_costs() const { return buf_->costs; }
 const std::vector<std::uint16_t>& CensusSgm::sgm_sums() const { return buf_->sums; }
-const std::vector<std::uint16_t>& CensusSgm::backward_sums() const { return buf_->sums_backward; }
 
 Result<void, StereoError> CensusSgm::compute(const cv::Mat& left, const cv::Mat& right,
                                              cv::Mat* disparity16) {
@@ -196,21 +195,18 @@ Result<void, StereoError> CensusSgm::compute(const cv::Mat& left, const cv::Mat&
     b.costs.resize(n_vol);
     const bool two = (o.threads == 2 || (o.threads == 0 && cv::getNumThreads() > 1)) && H >= 16;
     b.sums.resize(n_vol);
-    b.work.resize(census_detail::aggregate_work_elems(g));
-    b.wta_work.resize(census_detail::wta_rows_work_elems(g));
-    if (two) {
-      b.sums_backward.resize(n_vol);
-      b.work_backward.resize(census_detail::aggregate_work_elems(g));
-      b.wta_work_other.resize(census_detail::wta_rows_work_elems(g));
+    b.row_state.assign(H, 0);
+    for (int t = 0; t < 2; ++t) {
+      b.work[t].resize(census_detail::aggregate_work_elems(g));
+      b.wta_work[t].resize(census_detail::wta_work_elems(g));
     }
     disparity16->create(H, W, CV_16SC1);
     // Two threads (plain threads, not OpenCV's pool, whose spinning workers cost CPU time the
     // other processes of a pipeline need): the census and costs of the two image halves (rows
     // need no neighbouring stripe: the padded images hold them), then the forward and the
-    // backward pass at once into two sum volumes, then the winners of the two halves. One
-    // thread: the backward pass adds into the forward sums and takes each row's winners as
-    // soon as the row is complete (the sums written once and read once: less memory traffic,
-    // less CPU time, twice the latency). Both give the same disparities.
+    // backward pass at once. Either way each row's sums are written by the first pass to
+    // reach it and completed, with its winners taken at once, by the second: one sum volume,
+    // written once and read once. Both give the same disparities.
     const auto stage1 = [&](int y0, int y1) {
       k.census_rows(b.padded_l.ptr(), b.padded_l.step, g, y0, y1, b.census_l.data());
       k.census_rows(b.padded_r.ptr(), b.padded_r.step, g, y0, y1, b.census_r.data());
@@ -218,32 +214,21 @@ Result<void, StereoError> CensusSgm::compute(const cv::Mat& left, const cv::Mat&
     };
     std::int16_t* d16 = disparity16->ptr<std::int16_t>();
     const std::ptrdiff_t d_stride = std::ptrdiff_t(disparity16->step1());
-    using census_detail::Pass;
+    const auto pass = [&](int t) {
+      k.aggregate(b.costs.data(), g, t == 0, b.sums.data(), b.work[t].data(), d16, d_stride,
+                  b.wta_work[t].data(), b.row_state.data());
+    };
     if (two) {
       std::thread t1(stage1, 0, H / 2);
       stage1(H / 2, H);
       t1.join();
-      std::thread t2([&] {
-        k.aggregate(b.costs.data(), g, Pass::kForward, b.sums.data(), b.work.data(), d16, d_stride,
-                    nullptr);
-      });
-      k.aggregate(b.costs.data(), g, Pass::kBackwardSeparate, b.sums_backward.data(),
-                  b.work_backward.data(), d16, d_stride, nullptr);
+      std::thread t2(pass, 0);
+      pass(1);
       t2.join();
-      std::thread t3([&] {
-        k.wta_rows(b.sums.data(), b.sums_backward.data(), g, 0, H / 2, d16, d_stride,
-                   b.wta_work_other.data());
-      });
-      k.wta_rows(b.sums.data(), b.sums_backward.data(), g, H / 2, H, d16, d_stride,
-                 b.wta_work.data());
-      t3.join();
     } else {
       stage1(0, H);
-      k.aggregate(b.costs.data(), g, Pass::kForward, b.sums.data(), b.work.data(), d16, d_stride,
-                  nullptr);
-      k.aggregate(b.costs.data(), g, Pass::kBackwardFused, b.sums.data(), b.work.data(), d16,
-                  d_stride, b.wta_work.data());
-      b.sums_backward.clear();
+      pass(0);
+      pass(1);
     }
     if (o.speckle_window_px > 0)
       cv::filterSpeckles(*disparity16, (g.min_disp - 1) * 16, o.speckle_window_px,

@@ -8,6 +8,8 @@
 // Every level computes the same integers: census bits, popcounts, and 16-bit sums that the
 // option bounds keep from saturating (the saturating operations of the vector code and the
 // clamps of the scalar code are then never hit, and agree when they are).
+#include <sched.h>
+
 #include <cstring>
 
 #include "census_sgm_kernels.h"
@@ -377,13 +379,11 @@ void wta_row(std::uint16_t* total, const Geometry& g, std::int16_t* out, std::ui
 
 // See KernelTable::aggregate.
 // bottom-up pass and, as each row is complete, runs the winner-take-all on it (in place).
-void aggregate(const std::uint8_t* costs, const Geometry& g, Pass pass, std::uint16_t* sums,
+void aggregate(const std::uint8_t* costs, const Geometry& g, bool forward, std::uint16_t* sums,
                std::uint16_t* work, std::int16_t* disp16, std::ptrdiff_t disp_stride,
-               std::uint16_t* wta_work) {
+               std::uint16_t* wta_work, int* row_state) {
   const int W = g.width, H = g.height, D = g.num_disp;
-  const bool forward = pass == Pass::kForward;
-  const bool store = pass != Pass::kBackwardFused;  // the first path stores, the others add
-  const std::size_t st = std::size_t(D) + 16;       // element stride; data at +8, 0xFFFF around
+  const std::size_t st = std::size_t(D) + 16;  // element stride; data at +8, 0xFFFF around
   const int n_vert = g.paths == 8 ? 3 : 1;
   const int pred_dx[3] = {0, -1, 1};  // predecessor column of each row path
   std::memset(work, 0xFF, aggregate_work_elems(g) * sizeof(std::uint16_t));
@@ -410,6 +410,13 @@ void aggregate(const std::uint8_t* costs, const Geometry& g, Pass pass, std::uin
   for (int i = 0; i < H; ++i) {
     const int y = forward ? i : H - 1 - i;
     const int cur = i & 1, prv = cur ^ 1;
+    // The first pass to reach a row stores its sums, the second waits until the row is
+    // complete (at most the row where the passes cross), adds and takes the winners.
+    int expected = 0;
+    const bool store = __atomic_compare_exchange_n(&row_state[y], &expected, 1, false,
+                                                   __ATOMIC_ACQ_REL, __ATOMIC_ACQUIRE);
+    if (!store)
+      while (__atomic_load_n(&row_state[y], __ATOMIC_ACQUIRE) != 2) sched_yield();
     const std::uint8_t* cy = costs + std::size_t(y) * W * D;
     std::uint16_t* sy = sums + std::size_t(y) * W * D;
     std::uint16_t h_min = 0;
@@ -449,7 +456,9 @@ void aggregate(const std::uint8_t* costs, const Geometry& g, Pass pass, std::uin
         }
       }
     }
-    if (pass == Pass::kBackwardFused)
+    if (store)
+      __atomic_store_n(&row_state[y], 2, __ATOMIC_RELEASE);
+    else
       wta_row(sy, g, disp16 + std::ptrdiff_t(y) * disp_stride, wta_work);
   }
 }
@@ -598,27 +607,6 @@ void wta_row(std::uint16_t* total, const Geometry& g, std::int16_t* out, std::ui
   }
 }
 
-// Rows [y0, y1) of the separate-pass mode: total = forward + backward, then wta_row.
-void wta_rows(const std::uint16_t* fwd, const std::uint16_t* bwd, const Geometry& g, int y0, int y1,
-              std::int16_t* disp16, std::ptrdiff_t disp_stride, std::uint16_t* work) {
-  const std::size_t n = std::size_t(g.width) * g.num_disp;
-  std::uint16_t* total = work;
-  for (int y = y0; y < y1; ++y) {
-    const std::uint16_t* f = fwd + std::size_t(y) * n;
-    const std::uint16_t* b = bwd + std::size_t(y) * n;
-#if ARGRAPH_CENSUS_LEVEL >= 1
-    for (std::size_t i = 0; i < n; i += 16)
-      _mm256_storeu_si256(
-          reinterpret_cast<__m256i*>(total + i),
-          _mm256_adds_epu16(_mm256_loadu_si256(reinterpret_cast<const __m256i*>(f + i)),
-                            _mm256_loadu_si256(reinterpret_cast<const __m256i*>(b + i))));
-#else
-    for (std::size_t i = 0; i < n; ++i) total[i] = sat16(std::uint32_t(f[i]) + b[i]);
-#endif
-    wta_row(total, g, disp16 + std::ptrdiff_t(y) * disp_stride, work + n);
-  }
-}
-
 KernelTable make_table() {
   KernelTable t;
 #if ARGRAPH_CENSUS_LEVEL >= 1
@@ -628,7 +616,6 @@ KernelTable make_table() {
 #endif
   t.cost_rows = cost_rows;
   t.aggregate = aggregate;
-  t.wta_rows = wta_rows;
   return t;
 }
 

@@ -26,11 +26,6 @@ inline std::size_t aggregate_work_elems(const Geometry& g) {
   return 6 * std::size_t(g.width) * st + 2 * st + 6 * std::size_t(g.width);
 }
 inline std::size_t wta_work_elems(const Geometry& g) { return 2 * std::size_t(g.width); }
-inline std::size_t wta_rows_work_elems(const Geometry& g) {
-  return std::size_t(g.width) * std::size_t(g.num_disp) + wta_work_elems(g);
-}
-
-enum class Pass { kForward, kBackwardFused, kBackwardSeparate };
 
 struct KernelTable {
   // Census words of rows [y0, y1). `padded`: the grey image with replicated borders, win_h/2
@@ -41,22 +36,18 @@ struct KernelTable {
   // Hamming costs of rows [y0, y1): costs[(y * width + x) * D + k] for disparity min + k.
   void (*cost_rows)(const std::uint64_t* census_l, const std::uint64_t* census_r, const Geometry& g,
                     int y0, int y1, std::uint8_t* costs) = nullptr;
-  // One pass over the whole image. kForward: the path sums of the top-down pass (top-down,
-  // left-to-right, and the two top diagonals when 8 paths) written to sums (same layout as
-  // costs). kBackwardSeparate: those of the bottom-up pass (bottom-up, right-to-left, the
-  // bottom diagonals) written to sums. kBackwardFused: the bottom-up sums added to the
-  // forward ones in sums and, as each row is complete, the winner-take-all, uniqueness,
-  // sub-pixel and left-right check of that row, written as disparity * 16 (invalid:
-  // (min - 1) * 16) to disp16 rows of disp_stride elements. work: aggregate_work_elems();
-  // wta_work: wta_work_elems() (kBackwardFused only).
-  void (*aggregate)(const std::uint8_t* costs, const Geometry& g, Pass pass, std::uint16_t* sums,
+  // One pass over the whole image: forward = top-down (with left-to-right, and the two top
+  // diagonals when 8 paths), else bottom-up (right-to-left, bottom diagonals). Row by row,
+  // through row_state[y] (0 untouched, 1 being summed, 2 summed; zeroed before the first
+  // pass): the first pass to reach a row writes its path sums into sums (same layout as
+  // costs); the second waits until that row is summed, adds its own, and takes the row's
+  // winner-take-all, uniqueness, sub-pixel and left-right check, written as disparity * 16
+  // (invalid: (min - 1) * 16) to disp16 rows of disp_stride elements. The two passes may run
+  // one after the other or at once on two threads (same result: the sums do not saturate).
+  // work: aggregate_work_elems() per pass; wta_work: wta_work_elems() per pass.
+  void (*aggregate)(const std::uint8_t* costs, const Geometry& g, bool forward, std::uint16_t* sums,
                     std::uint16_t* work, std::int16_t* disp16, std::ptrdiff_t disp_stride,
-                    std::uint16_t* wta_work) = nullptr;
-  // The winners of rows [y0, y1) from separate forward and backward sums (as kBackwardFused
-  // takes them). work: wta_rows_work_elems().
-  void (*wta_rows)(const std::uint16_t* forward, const std::uint16_t* backward, const Geometry& g,
-                   int y0, int y1, std::int16_t* disp16, std::ptrdiff_t disp_stride,
-                   std::uint16_t* work) = nullptr;
+                    std::uint16_t* wta_work, int* row_state) = nullptr;
 };
 
 // The tables; a level whose unit was compiled without its instructions (not x86-64) has

@@ -106,6 +106,7 @@ TEST(CensusSgm, SimdKernelsMatchScalarBitForBitOnAloe) {
   int levels_run = 0;
   for (const Case c : {Case{2, 48, 8}, Case{0, 64, 4}}) {
     cv::Mat d_one_thread;
+    std::vector<std::uint16_t> sums_one_thread;
     for (int threads : {1, 2}) {
       CensusSgmOptions o;
       o.min_disparity_px = c.min_disp;
@@ -118,8 +119,7 @@ TEST(CensusSgm, SimdKernelsMatchScalarBitForBitOnAloe) {
       cv::Mat d_ref;
       ASSERT_TRUE(ref->compute(l, r, &d_ref));
       ASSERT_GT(cv::countNonZero(d_ref >= 0), int(0.5 * d_ref.total()));
-      EXPECT_EQ(ref->backward_sums().empty(), threads == 1);
-      // one thread (fused passes) and two (separate sums) give the same disparities
+      // one thread (passes one after the other) and two (at once) give the same result
       if (threads == 1)
         d_one_thread = d_ref.clone();
       else
@@ -139,7 +139,6 @@ TEST(CensusSgm, SimdKernelsMatchScalarBitForBitOnAloe) {
         EXPECT_TRUE(m->census_left() == ref->census_left()) << what;
         EXPECT_TRUE(m->matching_costs() == ref->matching_costs()) << what;
         EXPECT_TRUE(m->sgm_sums() == ref->sgm_sums()) << what;
-        EXPECT_TRUE(m->backward_sums() == ref->backward_sums()) << what;
         EXPECT_EQ(cv::countNonZero(d != d_ref), 0) << what;
       }
     }

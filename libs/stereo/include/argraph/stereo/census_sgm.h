@@ -74,8 +74,8 @@ struct CensusSgmOptions {
   // Kernels to run; a level this CPU lacks is refused by create(), never replaced.
   SimdLevel simd = SimdLevel::kAuto;
   // Threads of compute(): 1, 2, or 0 = 2 when OpenCV may use more than one
-  // (cv::getNumThreads() > 1). Two halve the latency for ~10 % more CPU time and a second
-  // sum volume (width * height * num_disparities * 2 bytes); the disparities are the same.
+  // (cv::getNumThreads() > 1). Two run the forward and the backward pass at once (about
+  // half the latency); the disparities are the same.
   int threads = 0;
 
   /// False with *error naming the field, its value and the range expected.
@@ -102,12 +102,10 @@ class CensusSgm {
   // Intermediate results of the last compute(), for tests (internal buffers, valid until
   // the next compute()): the left census words (row-major, one per pixel), the matching
   // costs (row-major [y][x][d], d = disparity - min_disparity_px) and the aggregated SGM
-  // costs, same layout: with one thread the sum over all paths (sgm_sums(); backward_sums()
-  // empty), with two the forward paths' sum and the backward paths' sum.
+  // costs (sum over the paths), same layout.
   const std::vector<std::uint64_t>& census_left() const;
   const std::vector<std::uint8_t>& matching_costs() const;
   const std::vector<std::uint16_t>& sgm_sums() const;
-  const std::vector<std::uint16_t>& backward_sums() const;
 
   CensusSgm(CensusSgm&&) noexcept;
   CensusSgm& operator=(CensusSgm&&) noexcept;
