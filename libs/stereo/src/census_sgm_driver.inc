@@ -589,8 +589,17 @@ void wta_row(std::uint16_t* total, const Geometry& g, std::int16_t* out, std::ui
 #endif
       continue;
     }
+    // Only part of the range has a right pixel here (x < min + num - 1, or x > width - 1 +
+    // min). A winner inside it is kept (most border pixels have their match there: aloe
+    // 640x480 scored 5.6 % bad-2.0 with them, 14.4 % with these columns rejected as SGBM
+    // does), but not one on the cut-off end: the true match is then likely beyond it.
     const int k_hi = imin(D - 1, x - md), k_lo = imax(0, x - md - (W - 1));
-    out[x] = std::int16_t(k_lo > k_hi ? invalid : left_winner_scalar(t, k_lo, k_hi, g, invalid));
+    int d16 = k_lo > k_hi ? invalid : left_winner_scalar(t, k_lo, k_hi, g, invalid);
+    if (d16 != invalid) {
+      const int k = (d16 + 8) / 16 - md;  // nearest index of the winner
+      if ((k >= k_hi && k_hi < D - 1) || (k <= k_lo && k_lo > 0)) d16 = invalid;
+    }
+    out[x] = std::int16_t(d16);
   }
   if (g.lr_max_diff < 0) return;
   const auto inconsistent = [&](int xr, int d) {

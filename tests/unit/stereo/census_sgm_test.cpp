@@ -67,6 +67,23 @@ TEST(CensusSgm, LayeredPairRecoversItsDisparity) {
   EXPECT_LT(bad_fraction(d, p.gt_px, 0.5, matched), 0.01);
 }
 
+// Left of min + num - 1 only part of the range has a right pixel: pixels whose match lies
+// in it keep it, those whose match is beyond it (x < their disparity) are rejected rather
+// than given the nearest disparity left.
+TEST(CensusSgm, BorderColumnsKeepOnlyMatchesInsideTheirRange) {
+  const auto p = layered_pair({320, 240}, cv::Rect(120, 70, 100, 90), 6, 18);
+  CensusSgmOptions o;
+  o.num_disparities = 32;
+  auto m = CensusSgm::create(o);
+  ASSERT_TRUE(m);
+  cv::Mat d16;
+  ASSERT_TRUE(m->compute(grey(p.left), grey(p.right), &d16));
+  const cv::Mat beyond = d16(cv::Rect(0, 0, 6, 240));    // background disparity 6 > x
+  const cv::Mat inside = d16(cv::Rect(10, 0, 20, 240));  // 6 <= x < 31
+  EXPECT_LT(cv::countNonZero(beyond >= 0), int(0.05 * beyond.total()));
+  EXPECT_GT(cv::countNonZero(cv::abs(inside - 6 * 16) <= 8), int(0.9 * inside.total()));
+}
+
 TEST(CensusSgm, LeftRightCheckRejectsTheOccludedBand) {
   const auto p = layered_pair({320, 240}, cv::Rect(120, 70, 100, 90), 6, 18);
   CensusSgmOptions o;
@@ -291,6 +308,7 @@ TEST(StereoMatcherCensus, BadCensusOptionsAreRefusedByName) {
   EXPECT_NE(why.find("p1"), std::string::npos) << why;
   // The SGBM-only limits do not apply to the census matcher, and vice versa.
   MatcherOptions sgbm;
+  sgbm.algorithm = MatcherAlgorithm::kSgbm;
   sgbm.census_width_px = 4;
   EXPECT_TRUE(sgbm.IsValid(&why)) << why;
   MatcherAlgorithm a = MatcherAlgorithm::kSgbm;
@@ -308,6 +326,7 @@ void expect_census_not_worse(const std::string& name, double ratio_bar) {
   const auto* ds = find_dataset(all, name);
   if (!ds) GTEST_SKIP() << name << " not installed";
   MatcherOptions o;
+  o.algorithm = MatcherAlgorithm::kSgbm;
   o.num_disparities = ds->num_disparities;
   auto sgbm = StereoMatcher::create(o);
   o.algorithm = MatcherAlgorithm::kCensusSgm;
