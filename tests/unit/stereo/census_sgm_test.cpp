@@ -253,42 +253,6 @@ MatcherOptions census_matcher(int num_disparities) {
   return o;
 }
 
-TEST(StereoMatcherCensus, LayeredPairGivesItsDisparityDensely) {
-  const auto p = layered_pair({320, 240}, cv::Rect(120, 70, 100, 90), 6, 18);
-  auto m = StereoMatcher::create(census_matcher(32));
-  ASSERT_TRUE(m) << m.error().message;
-  auto r = m->compute(p.left, p.right);
-  ASSERT_TRUE(r) << r.error().message;
-  EXPECT_FALSE(r->summary.all_unknown);
-  EXPECT_DOUBLE_EQ(r->summary.density, 1.0);
-  cv::Mat visible = p.occluded == 0;
-  visible(cv::Rect(0, 0, 32, 240)) = 0;
-  EXPECT_LT(bad_fraction(r->disparity_px, p.gt_px, 1.0, visible), 0.02);
-}
-
-TEST(StereoMatcherCensus, DownscaleTwoStaysClose) {
-  const auto p = layered_pair({320, 240}, cv::Rect(120, 70, 100, 90), 6, 18);
-  MatcherOptions o = census_matcher(64);
-  o.downscale = 2;
-  auto m = StereoMatcher::create(o);
-  ASSERT_TRUE(m) << m.error().message;
-  auto r = m->compute(p.left, p.right);
-  ASSERT_TRUE(r) << r.error().message;
-  cv::Mat visible = p.occluded == 0;
-  visible(cv::Rect(0, 0, 64, 240)) = 0;
-  EXPECT_LT(bad_fraction(r->disparity_px, p.gt_px, 1.0, visible), 0.05);
-}
-
-TEST(StereoMatcherCensus, TexturelessPairIsAllUnknownAndFlagged) {
-  const cv::Mat flat(240, 320, CV_8UC3, cv::Scalar(128, 128, 128));
-  auto m = StereoMatcher::create(census_matcher(32));
-  ASSERT_TRUE(m);
-  auto r = m->compute(flat, flat);
-  ASSERT_TRUE(r);
-  EXPECT_TRUE(r->summary.all_unknown);
-  EXPECT_EQ(cv::countNonZero(r->disparity_px == r->disparity_px), 0);
-}
-
 TEST(StereoMatcherCensus, BadCensusOptionsAreRefusedByName) {
   MatcherOptions o = census_matcher(64);
   o.census_width_px = 4;

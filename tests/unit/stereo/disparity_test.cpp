@@ -17,15 +17,24 @@ namespace {
 using testing::bad_fraction;
 using testing::layered_pair;
 
-MatcherOptions options_for(int num_disparities) {
+MatcherOptions options_for(int num_disparities,
+                           MatcherAlgorithm algorithm = MatcherAlgorithm::kSgbm) {
   MatcherOptions o;
   o.num_disparities = num_disparities;
+  o.algorithm = algorithm;
   return o;
 }
 
-TEST(StereoMatcher, LayeredPairGivesItsDisparityDensely) {
+// The behaviour every raw matcher under the refinement shares, run with each of them.
+class EveryMatcher : public ::testing::TestWithParam<MatcherAlgorithm> {};
+
+INSTANTIATE_TEST_SUITE_P(Algorithms, EveryMatcher,
+                         ::testing::Values(MatcherAlgorithm::kSgbm, MatcherAlgorithm::kCensusSgm),
+                         [](const auto& info) { return std::string(to_string(info.param)); });
+
+TEST_P(EveryMatcher, LayeredPairGivesItsDisparityDensely) {
   const auto p = layered_pair({320, 240}, cv::Rect(120, 70, 100, 90), 6, 18);
-  auto m = StereoMatcher::create(options_for(32));
+  auto m = StereoMatcher::create(options_for(32, GetParam()));
   ASSERT_TRUE(m) << m.error().message;
   auto r = m->compute(p.left, p.right);
   ASSERT_TRUE(r) << r.error().message;
@@ -83,9 +92,9 @@ TEST(StereoMatcher, RefineOffKeepsSgbmHolesAsNaN) {
   EXPECT_TRUE(std::isnan(r->disparity_px.at<float>(100, 5)));
 }
 
-TEST(StereoMatcher, DownscaleTwoStaysCloseAtFullResolution) {
+TEST_P(EveryMatcher, DownscaleTwoStaysCloseAtFullResolution) {
   const auto p = layered_pair({320, 240}, cv::Rect(120, 70, 100, 90), 6, 18);
-  MatcherOptions o = options_for(32);
+  MatcherOptions o = options_for(32, GetParam());
   o.downscale = 2;
   auto m = StereoMatcher::create(o);
   ASSERT_TRUE(m);
@@ -106,15 +115,15 @@ TEST(StereoMatcher, GrayInputWorks) {
   ASSERT_TRUE(m);
   auto r = m->compute(gl, gr);
   ASSERT_TRUE(r) << r.error().message;
-  EXPECT_LT(bad_fraction(r->disparity_px(cv::Rect(40, 0, 280, 240)),
-                         p.gt_px(cv::Rect(40, 0, 280, 240)), 1.0,
-                         (p.occluded == 0)(cv::Rect(40, 0, 280, 240))),
-            0.05);
+  EXPECT_LT(
+      bad_fraction(r->disparity_px(cv::Rect(40, 0, 280, 240)), p.gt_px(cv::Rect(40, 0, 280, 240)),
+                   1.0, (p.occluded == 0)(cv::Rect(40, 0, 280, 240))),
+      0.05);
 }
 
-TEST(StereoMatcher, TexturelessPairIsAllUnknownAndFlagged) {
+TEST_P(EveryMatcher, TexturelessPairIsAllUnknownAndFlagged) {
   const cv::Mat gray(240, 320, CV_8UC3, cv::Scalar(128, 128, 128));
-  auto m = StereoMatcher::create(options_for(32));
+  auto m = StereoMatcher::create(options_for(32, GetParam()));
   ASSERT_TRUE(m);
   auto r = m->compute(gray, gray);
   ASSERT_TRUE(r);
