@@ -6,7 +6,8 @@
 // costs are aggregated along 4 or 8 straight paths with the penalties P1 (disparity step of
 // 1 pixel) and P2 (larger steps), the winner takes all with a uniqueness margin and a
 // parabola sub-pixel fit, the right image's disparities are taken from the same aggregated
-// volume for a left-right consistency check, and small speckles are removed
+// volume for a left-right consistency check, a 3x3 median smooths the result (as in
+// Hirschmueller's SGM) and small speckles are removed
 // (cv::filterSpeckles). The output has StereoSGBM's format, so the rest of StereoMatcher
 // treats it like SGBM's.
 //
