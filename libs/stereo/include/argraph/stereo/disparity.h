@@ -52,7 +52,8 @@ struct MatcherOptions {
   int downscale = 1;
 
   // -- raw matcher --
-  MatcherAlgorithm algorithm = MatcherAlgorithm::kSgbm;
+  // census: faster and lower bad-2.0 than SGBM on every dataset of bench_stereo (its README).
+  MatcherAlgorithm algorithm = MatcherAlgorithm::kCensusSgm;
 
   // -- census / SGM (algorithm kCensusSgm; uniqueness_ratio, lr_max_diff_px and the speckle
   //    fields below apply to it as well; see CensusSgmOptions for the ranges) --
