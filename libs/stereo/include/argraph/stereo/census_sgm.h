@@ -58,7 +58,7 @@ struct CensusSgmOptions {
   // SGM penalties in cost units (differing census bits): P1 for a disparity change of one
   // pixel between neighbours along a path, P2 for larger changes. 0 <= p1 < p2 <= 1000
   // (the bound keeps the 16-bit sums of 8 paths from saturating).
-  // (Defaults: MatcherOptions' tuned census_* values.)
+  // (Defaults tuned on bench_stereo: see MatcherOptions' census_* comments.)
   int p1 = 10;
   int p2 = 30;
   // Aggregation paths: 4 (horizontal and vertical) or 8 (plus the diagonals).

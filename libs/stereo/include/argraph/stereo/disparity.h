@@ -56,26 +56,26 @@ struct MatcherOptions {
   MatcherAlgorithm algorithm = MatcherAlgorithm::kCensusSgm;
 
   // -- census / SGM (algorithm kCensusSgm; uniqueness_ratio, lr_max_diff_px and the speckle
-  //    fields below apply to it as well; see CensusSgmOptions for the ranges) --
+  //    fields below apply to it as well; the defaults and ranges are CensusSgmOptions') --
   // Census window, pixels (odd; width * height - 1 <= 64 bits). 9x7 beat 7x7, 9x5, 7x5 and
   // 5x5 on cones (2.92 vs 3.05 / 3.22 / 3.42 / 3.80 % bad-2.0) and tied 7x7 on aloe 640x480.
-  int census_width_px = 9;
-  int census_height_px = 7;
+  int census_width_px = CensusSgmOptions{}.window_width_px;
+  int census_height_px = CensusSgmOptions{}.window_height_px;
   // SGM penalties in differing census bits, per path. Tuned on cones and aloe 640x480 (4
   // paths, P1 5..30, P2 25..200): bad-2.0 rises with P2 (P1 10 / P2 120: 3.86 / 6.77 %;
   // P2 200 on aloe: 10.5 %); P1 10 / P2 30 was best (2.77 / 5.58 %), P2 30..60 within 0.4
   // points, P1 5..30 within 0.35.
-  int census_p1 = 10;
-  int census_p2 = 30;
+  int census_p1 = CensusSgmOptions{}.p1;
+  int census_p2 = CensusSgmOptions{}.p2;
   // Aggregation paths: 4 (horizontal, vertical) or 8 (plus diagonals). 4 scored better on
   // every dataset (8 paths at its own best P1/P2: cones 3.00 vs 2.77 %, aloe 5.88 vs 5.58 %)
   // at ~70 % of the time.
-  int census_paths = 4;
+  int census_paths = CensusSgmOptions{}.paths;
   // Kernel instruction set (kAuto: the best this CPU runs); one the CPU lacks is refused.
-  SimdLevel simd = SimdLevel::kAuto;
+  SimdLevel simd = CensusSgmOptions{}.simd;
   // Threads of the census matcher: 1, 2, or 0 = 2 when cv::getNumThreads() > 1 (see
   // CensusSgmOptions::threads: two halve its latency for more CPU time; same result).
-  int census_threads = 0;
+  int census_threads = CensusSgmOptions{}.threads;
 
   // -- SGBM --
   SgbmMode mode = SgbmMode::k3Way;
