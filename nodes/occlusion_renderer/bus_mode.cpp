@@ -54,6 +54,8 @@ class OcclusionRendererNode {
     options_.near_m = p.get_double("near_m");
     options_.far_m = p.get_double("far_m");
     options_.cull_back_faces = p.get_bool("cull_back_faces");
+    options_.lod_max_error_px = float(p.get_double("lod_max_error_px"));
+    options_.lod_in_background = p.get_bool("lod_in_background");
     intrinsics_ = p.get_string("intrinsics");
     max_input_age_ns_ = std::int64_t(p.get_double("max_input_age_ms") * 1e6);
     input_wait_ = std::chrono::microseconds(std::int64_t(p.get_double("input_wait_ms") * 1e3));
@@ -447,6 +449,14 @@ int run_bus(int argc, char** argv) {
       .declare_double("near_m", 0.05, "near clip, metres", {1e-4, 1e3})
       .declare_double("far_m", 100.0, "far clip, metres", {1e-3, 1e6})
       .declare_bool("cull_back_faces", true, "skip back faces (off for open models)")
+      .declare_double("lod_max_error_px", double(render::RendererOptions{}.lod_max_error_px),
+                      "levels of detail: draw the coarsest one whose error projects below this "
+                      "many pixels; 0 draws every model at full detail",
+                      {0.0, 100.0})
+      .declare_bool("lod_in_background", render::RendererOptions{}.lod_in_background,
+                    "build a model's levels of detail on a worker thread (full detail until "
+                    "they are ready; lockstep replays wait for them); false builds them before "
+                    "the model's first frame")
       .declare_bool("publish_key", true, "publish /render/key")
       .declare_bool("publish_mask", false, "publish /render/mask");
   auto started = node::start_node(argc, argv, "occlusion_renderer", std::move(p),

@@ -1,8 +1,13 @@
 // occlusion_renderer in bus mode: calibration, scene, depth, /tf and images in; composite,
 // key and mask out.
 
+#include <algorithm>
 #include <array>
 #include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
 #include <map>
 #include <optional>
 #include <string>
@@ -29,10 +34,11 @@ using NodeProcess = test_support::GraphProcess;
 flatbuffers::Offset<argraph::SceneObject> scene_object(flatbuffers::FlatBufferBuilder& b,
                                                        const char* id, argraph::ObjectRole role,
                                                        argraph::Vec3 size, argraph::Vec3 t,
-                                                       const std::vector<float>& color) {
+                                                       const std::vector<float>& color,
+                                                       const std::string& model_uri = "") {
   const argraph::Transform pose(t, 0, 0, 0, 1);
-  return argraph::CreateSceneObjectDirect(b, id, role, "", &size, &pose, "camera_left", &color,
-                                          argraph::OcclusionMode::DEFAULT);
+  return argraph::CreateSceneObjectDirect(b, id, role, model_uri.c_str(), &size, &pose,
+                                          "camera_left", &color, argraph::OcclusionMode::DEFAULT);
 }
 
 TEST(OcclusionRendererBus, RendersSceneObjectsHiddenByTheDepthMapAndFollowsTf) {
@@ -149,28 +155,30 @@ TEST(OcclusionRendererBus, RendersSceneObjectsHiddenByTheDepthMapAndFollowsTf) {
   EXPECT_EQ(child.stop(), 0);
 }
 
-// A virtual cube of the rig's scene: edge length and centre in the camera frame, metres.
+// A virtual cube of the rig's scene: edge length and centre in the camera frame, metres;
+// with model_uri, that model file at the centre instead.
 struct Cube {
   double size_m = 0.4;
   std::array<double, 3> centre_m{0.3, 0, 1.5};
+  std::string model_uri;
 };
 
 // The bus side of the renderer tests: a 160x120 camera (latched; distortion D), a latched
 // scene with one virtual cube (by default 0.4 m at x = 0.3, z = 1.5: visible at pixel
-// (135, 60)), image, depth and /tf publishers, /render/mask kept by stamp, and an
-// occlusion_renderer child with `params`.
+// (135, 60)), image, depth and /tf publishers, /render/mask and /render/composite kept by
+// stamp, and an occlusion_renderer child with `params`.
 struct CubeRig {
   node::Node& n;
   scene::CameraModel cam;
   const cv::Mat near_wall{120, 160, CV_32FC1, cv::Scalar(1.0)};  // hides the cube (z 1.3..1.7)
   const cv::Mat far_wall{120, 160, CV_32FC1, cv::Scalar(3.0)};   // behind it
   const cv::Mat image{120, 160, CV_8UC3, cv::Scalar(40, 90, 140)};
-  std::map<std::int64_t, cv::Mat> masks;
+  std::map<std::int64_t, cv::Mat> masks, composites;
   std::optional<node::Publisher<foxglove::RawImage>> img, dep;
   std::optional<node::Publisher<foxglove::FrameTransforms>> tf;
   std::optional<node::Publisher<foxglove::CameraCalibration>> cal;
   std::optional<node::Publisher<argraph::SceneObjects>> objects;
-  std::optional<node::Subscription> sub_mask;
+  std::optional<node::Subscription> sub_mask, sub_composite;
   std::optional<NodeProcess> child;
 
   CubeRig(node::Node& node, const std::string& graph, std::vector<std::string> params,
@@ -198,7 +206,7 @@ struct CubeRig {
           const auto& c = cube.centre_m;
           std::vector<flatbuffers::Offset<argraph::SceneObject>> v{
               scene_object(b, "cube", argraph::ObjectRole::VIRTUAL, {e, e, e}, {c[0], c[1], c[2]},
-                           {1, 0, 0, 1})};
+                           {1, 0, 0, 1}, cube.model_uri)};
           return argraph::CreateSceneObjectsDirect(b, 1, &v);
         })) {
       return;
@@ -209,13 +217,20 @@ struct CubeRig {
           ASSERT_TRUE(v);
           v->copyTo(masks[smp.stamp_ns()]);
         });
-    if (!m) return;
+    auto k = n.subscribe<foxglove::RawImage>(
+        "/render/composite", [this](const foxglove::RawImage& msg, const bus::Sample& smp) {
+          auto v = convert::image_view(msg);
+          ASSERT_TRUE(v);
+          v->copyTo(composites[smp.stamp_ns()]);
+        });
+    if (!m || !k) return;
     sub_mask.emplace(std::move(*m));
+    sub_composite.emplace(std::move(*k));
     std::vector<std::string> argv = {std::string(ARGRAPH_BIN_DIR) + "/occlusion_renderer"};
     for (const auto& p : params) argv.insert(argv.end(), {"--param", p});
     child.emplace(argv, graph);
   }
-  bool ready() const { return sub_mask && child && child->pid() > 0; }
+  bool ready() const { return sub_mask && sub_composite && child && child->pid() > 0; }
   bool publish_image(std::int64_t stamp) {
     return bool(img->build_and_publish(stamp, [&](auto& b) {
       return convert::build_image(b, image, "bgr8", "camera_left", stamp);
@@ -334,7 +349,7 @@ TEST(OcclusionRendererBus, DrawsInTheGeometryOfADistortedCalibration) {
   const std::string graph = "render_dist_" + std::to_string(::getpid());
   auto made = test_support::make_test_node(graph, "render_dist_test");
   ASSERT_TRUE(made);
-  CubeRig rig(*made, graph, {"mode=none", "publish_mask=true"}, {0.04, {0.4, 0.3, 1.0}},
+  CubeRig rig(*made, graph, {"mode=none", "publish_mask=true"}, {0.04, {0.4, 0.3, 1.0}, {}},
               {-0.27, 0.05, 0, 0, 0});
   ASSERT_TRUE(rig.ready());
   const scene::CameraModel& cam = rig.cam;
@@ -362,6 +377,86 @@ TEST(OcclusionRendererBus, DrawsInTheGeometryOfADistortedCalibration) {
   EXPECT_GT(cv::norm(without[0] - with[0]), 3.0);
   EXPECT_TRUE(rig.child->alive());
   EXPECT_EQ(rig.child->stop(), 0);
+}
+
+// A UV sphere of `stacks` x `slices` quads with vertex normals, as an ASCII PLY at `path`.
+void write_sphere_ply(const std::string& path, double radius_m, int stacks, int slices) {
+  std::ofstream f(path);
+  const int verts = (stacks + 1) * (slices + 1);
+  f << "ply\nformat ascii 1.0\nelement vertex " << verts
+    << "\nproperty float x\nproperty float y\nproperty float z\nproperty float nx\n"
+       "property float ny\nproperty float nz\nelement face "
+    << 2 * stacks * slices << "\nproperty list uchar int vertex_indices\nend_header\n";
+  for (int i = 0; i <= stacks; ++i)
+    for (int j = 0; j <= slices; ++j) {
+      const double th = M_PI * i / stacks, ph = 2 * M_PI * j / slices;
+      const double x = std::sin(th) * std::cos(ph), y = std::cos(th), z = std::sin(th) * std::sin(ph);
+      f << radius_m * x << ' ' << radius_m * y << ' ' << radius_m * z << ' ' << x << ' ' << y << ' '
+        << z << '\n';
+    }
+  for (int i = 0; i < stacks; ++i)
+    for (int j = 0; j < slices; ++j) {
+      const int a = i * (slices + 1) + j, b = a + slices + 1;
+      f << "3 " << a << ' ' << a + 1 << ' ' << b << "\n3 " << a + 1 << ' ' << b + 1 << ' ' << b
+        << '\n';
+    }
+}
+
+// A lockstep replay draws a model's levels of detail from the model's first frame on: the node
+// waits for the worker thread that builds them (they take ~1 s here, the first frame a few
+// ms), so that every replay draws the same pixels. Live, it would draw full detail until then.
+TEST(OcclusionRendererBus, LockstepDrawsLevelsOfDetailFromTheModelsFirstFrame) {
+  const std::string model = "/tmp/argraph_lod_sphere_" + std::to_string(::getpid()) + ".ply";
+  write_sphere_ply(model, 0.15, 100, 200);  // 40k triangles, ~30 px wide at 1.5 m
+  struct Frame {
+    cv::Mat composite, mask;
+  };
+  int run = 0;
+  // The first frame with the sphere in it, from a fresh node with `params`.
+  auto first_frame = [&](std::vector<std::string> params, bool lockstep) -> Frame {
+    const std::string graph =
+        "render_lod_" + std::to_string(::getpid()) + "_" + std::to_string(run++);
+    auto made = test_support::make_test_node(graph, "render_lod_test");
+    EXPECT_TRUE(made);
+    if (!made) return {};
+    params.insert(params.end(), {"mode=zbuffer", "publish_mask=true"});
+    if (lockstep) ::setenv("ARGRAPH_LOCKSTEP", "1", 1);
+    CubeRig rig(*made, graph, params, {0.3, {0.1, 0, 1.5}, model});
+    ::unsetenv("ARGRAPH_LOCKSTEP");
+    EXPECT_TRUE(rig.ready());
+    if (!rig.ready()) return {};
+    // Frames until one shows the sphere (the first ones may come before the scene did).
+    std::int64_t stamp = 1000;
+    const auto deadline = std::chrono::steady_clock::now() + 60s;
+    while (std::chrono::steady_clock::now() < deadline) {
+      ++stamp;
+      EXPECT_TRUE(rig.publish_depth(stamp, rig.far_wall));
+      EXPECT_TRUE(rig.publish_image(stamp));
+      (void)rig.wait_mask(stamp, 200ms);
+      const auto drawn = std::find_if(rig.masks.begin(), rig.masks.end(),
+                                      [](const auto& m) { return cv::countNonZero(m.second) > 0; });
+      if (drawn == rig.masks.end()) continue;
+      for (int i = 0; i < 50 && !rig.composites.count(drawn->first); ++i)
+        (void)rig.n.spin_once(10ms);
+      EXPECT_TRUE(rig.composites.count(drawn->first)) << "a mask without its composite";
+      EXPECT_EQ(rig.child->stop(), 0);
+      return {rig.composites[drawn->first], drawn->second};
+    }
+    ADD_FAILURE() << "the sphere was never drawn";
+    return {};
+  };
+  const Frame full = first_frame({"lod_max_error_px=0"}, false);
+  const Frame built_first = first_frame({"lod_in_background=false"}, false);
+  const Frame replay = first_frame({}, true);
+  std::remove(model.c_str());
+  ASSERT_FALSE(full.composite.empty() || built_first.composite.empty() || replay.composite.empty());
+  ASSERT_GT(cv::countNonZero(built_first.mask), 300);
+  // The levels give other pixels than full detail (else this test could not tell them apart).
+  ASSERT_GT(cv::norm(full.composite, built_first.composite, cv::NORM_INF), 0)
+      << "levels of detail and full detail draw the same pixels";
+  EXPECT_EQ(cv::norm(replay.composite, built_first.composite, cv::NORM_INF), 0)
+      << "the lockstep node's first frame is not drawn with the levels of detail";
+  EXPECT_EQ(cv::norm(replay.mask, built_first.mask, cv::NORM_INF), 0);
 }
 
 }  // namespace
