@@ -1,5 +1,6 @@
 // bench_bag: recording and replay figures, one JSON object per line.
-//   bag_record         McapWriter throughput for 921,600 B frames (none / lz4 / zstd), next to
+//   bag_record         McapWriter throughput for 921,600 B frames (none / lz4 / zstd; copied
+//                      into the chunk, or lent: "message_data"), next to
 //                      the raw sequential write speed of the same disk measured just before
 //                      in the same run ("target":"disk": done when fdatasync returns, chunks
 //                      with O_DIRECT or through the page cache ("direct_io"); the raw floor is
@@ -24,7 +25,8 @@
 //                  [--only record,bus,jitter,lockstep]
 //        [--writer-threads N] [--writeback-mib N] [--spin-us 1000,200] [--subscribers
 //        wait,poll,poll_near]
-//        [--targets direct,disk,page_cache]
+//        [--targets direct,disk,page_cache] [--codecs none,lz4,zstd] [--levels 0,1,-4,-16]
+//        (--codecs / --levels: only the record and ceiling rows of those codecs / levels)
 //        (--writeback-mib: the disk rows' WriterOptions::writeback_bytes, 0 = the kernel's)   (DIR
 //        default: /tmp)
 #include <fcntl.h>
@@ -224,10 +226,15 @@ double process_cpu_s() {
 int g_writer_threads = 0;  // WriterOptions::writer_threads (0: the writer's default)
 std::uint64_t g_writeback_bytes = bag::RecorderOptions{}.writer.writeback_bytes;
 
-RecordResult mcap_write(const std::string& path,
-                        const std::vector<std::vector<std::uint8_t>>& frames, int n,
+// The frame pool shared with the writer: lent frames (McapWriter::write_message_lent) keep it
+// alive until their chunk is compressed.
+using SharedFrames = std::shared_ptr<const std::vector<std::vector<std::uint8_t>>>;
+
+// `lent`: the frames are lent to the writer (no copy into the chunk), else copied.
+RecordResult mcap_write(const std::string& path, const SharedFrames& pool, int n,
                         bag::Compression c, bool thread, int level = 0,
-                        Target target = Target::kPageCache) {
+                        Target target = Target::kPageCache, bool lent = false) {
+  const auto& frames = *pool;
   bag::WriterOptions o;
   if (target != Target::kPageCache) {  // as the recorder writes
     o.writeback_bytes = g_writeback_bytes;
@@ -247,8 +254,16 @@ RecordResult mcap_write(const std::string& path,
   }
   auto ch = w->add_channel("/camera/left/image", "flatbuffer", 0, {});
   for (int i = 0; i < n; ++i) {
-    (void)w->write_message(*ch, std::uint32_t(i), std::uint64_t(i) * 33333333, std::uint64_t(i),
-                           frames[std::size_t(i) % frames.size()]);
+    const auto& f = frames[std::size_t(i) % frames.size()];
+    const auto r =
+        lent ? w->write_message_lent(*ch, std::uint32_t(i), std::uint64_t(i) * 33333333,
+                                     std::uint64_t(i), f, std::shared_ptr<const void>(pool, &f))
+             : w->write_message(*ch, std::uint32_t(i), std::uint64_t(i) * 33333333,
+                                std::uint64_t(i), f);
+    if (!r) {
+      std::fprintf(stderr, "bench_bag: %s\n", r.error().message.c_str());
+      std::exit(1);
+    }
   }
   if (auto c = w->close(); !c) {
     std::fprintf(stderr, "bench_bag: %s\n", c.error().message.c_str());
@@ -645,6 +660,7 @@ int main(int argc, char** argv) {
   std::string targets =
       "direct,disk,page_cache";  // record rows: where a write counts as done  // jitter rows:
                                  // sleeping and/or busy-polling subscriber
+  std::string codecs = "none,lz4,zstd", levels;  // record rows kept (levels: all when empty)
   std::vector<int> spins = {1000,
                             200};  // jitter rows: spin_before, us (the first: also the extra rows)
   for (int i = 1; i < argc; ++i) {
@@ -661,6 +677,10 @@ int main(int argc, char** argv) {
       only = argv[++i];
     else if (a == "--targets" && i + 1 < argc)
       targets = argv[++i];
+    else if (a == "--codecs" && i + 1 < argc)
+      codecs = argv[++i];
+    else if (a == "--levels" && i + 1 < argc)
+      levels = argv[++i];
     else if (a == "--subscribers" && i + 1 < argc)
       sub_kinds = argv[++i];
     else if (a == "--writer-threads" && i + 1 < argc)
@@ -684,18 +704,29 @@ int main(int argc, char** argv) {
   auto want = [&](const char* part) {
     return ("," + only + ",").find(std::string(",") + part + ",") != std::string::npos;
   };
+  auto in_list = [](const std::string& list, const std::string& item) {
+    return ("," + list + ",").find("," + item + ",") != std::string::npos;
+  };
+  auto want_codec = [&](bag::Compression c) {
+    return in_list(codecs, c == bag::Compression::kNone  ? "none"
+                           : c == bag::Compression::kLz4 ? "lz4"
+                                                         : "zstd");
+  };
   auto want_sub = [&](const char* kind) {
     return ("," + sub_kinds + ",").find(std::string(",") + kind + ",") != std::string::npos;
   };
   if (quick) frames = std::min(frames, 60);
-  std::vector<std::vector<std::uint8_t>> pool =
+  std::vector<std::vector<std::uint8_t>> frame_pool =
       video_frames("/usr/share/doc/opencv-doc/examples/data/vtest.avi", 16);
-  if (pool.size() == 16) {
+  if (frame_pool.size() == 16) {
     g_frames_from = "vtest.avi";
   } else {
-    pool.clear();
-    for (int i = 0; i < 8; ++i) pool.push_back(make_frame(i));
+    frame_pool.clear();
+    for (int i = 0; i < 8; ++i) frame_pool.push_back(make_frame(i));
   }
+  const SharedFrames shared_pool =
+      std::make_shared<const std::vector<std::vector<std::uint8_t>>>(std::move(frame_pool));
+  const std::vector<std::vector<std::uint8_t>>& pool = *shared_pool;
   const AlignedFrames aligned(pool);
   g_aligned = &aligned;
   const std::string path = dir + "/bench_bag.mcap";
@@ -710,6 +741,7 @@ int main(int argc, char** argv) {
     bag::Compression c;
     bool thread;
     int level;
+    bool lent = false;  // write_message_lent (frames not copied into the chunk)
   };
   std::vector<Row> rows;
   // On the disk with O_DIRECT chunk writes (WriterOptions::direct_io, the recorder's), with
@@ -717,6 +749,7 @@ int main(int argc, char** argv) {
   // lz4 at levels 1 (acceleration 1), -4 (5) and -16 (17).
   for (auto c : {bag::Compression::kNone, bag::Compression::kLz4, bag::Compression::kZstd}) {
     rows.push_back({Target::kDiskDirect, c, true, 0});
+    rows.push_back({Target::kDiskDirect, c, true, 0, true});
   }
   for (int level : {1, -4, -16}) {
     rows.push_back({Target::kDiskDirect, bag::Compression::kLz4, true, level});
@@ -736,6 +769,8 @@ int main(int argc, char** argv) {
                                                                 : "page_cache";
     if (("," + targets + ",").find(std::string(",") + target_name + ",") == std::string::npos)
       continue;
+    if (!want_codec(row.c) || (!levels.empty() && !in_list(levels, std::to_string(row.level))))
+      continue;
     // Best of 3, raw and MCAP interleaved: the machine is shared, so single runs are noisy.
     double raw = 0;
     RecordResult r;
@@ -743,7 +778,7 @@ int main(int argc, char** argv) {
       raw = std::max(raw, row.target == Target::kPageCache ? raw_write_mb_s(raw_path, pool, frames)
                                                            : raw_disk_mb_s(raw_path, pool, frames));
       const RecordResult x =
-          mcap_write(path, pool, frames, row.c, row.thread, row.level, row.target);
+          mcap_write(path, shared_pool, frames, row.c, row.thread, row.level, row.target, row.lent);
       if (x.mb_s > r.mb_s) r = x;
     }
     const char* name = row.c == bag::Compression::kNone  ? "none"
@@ -751,13 +786,13 @@ int main(int argc, char** argv) {
                                                          : "zstd";
     std::printf(
         "{\"bench\":\"bag_record\",\"target\":\"%s\",\"direct_io\":%s,\"compression\":\"%s\","
-        "\"level\":%d,"
+        "\"level\":%d,\"message_data\":\"%s\","
         "\"writer_thread\":%s,\"writer_threads\":%d,\"frames_from\":\"%s\","
         "\"frame_bytes\":%zu,\"frames\":%d,\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,"
         "\"of_raw\":%.2f,\"ratio\":%.2f,\"mb_per_cpu_s\":%.1f,\"best_of\":3}\n",
         row.target == Target::kPageCache ? "page_cache" : "disk",
         row.target == Target::kDiskDirect ? "true" : "false", name, row.level,
-        row.thread ? "true" : "false",
+        row.lent ? "lent" : "copied", row.thread ? "true" : "false",
         row.thread ? bag::effective_writer_threads(g_writer_threads) : 0, g_frames_from,
         kFrameBytes, frames, r.mb_s, raw, raw > 0 ? r.mb_s / raw : 0, r.ratio, r.mb_per_cpu_s);
     std::fflush(stdout);
@@ -767,6 +802,7 @@ int main(int argc, char** argv) {
     // "ceiling_of_raw" bounds what a compressed "of_raw" above can be on this machine.
     const int threads = bag::effective_writer_threads(g_writer_threads);
     for (auto c : {bag::Compression::kLz4, bag::Compression::kZstd}) {
+      if (!want_codec(c)) continue;
       for (int t : {1, threads}) {
         double best = 0, raw = 0;
         for (int rep = 0; rep < 3; ++rep) {

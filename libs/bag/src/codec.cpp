@@ -3,6 +3,7 @@
 #include <lz4frame.h>
 #include <zstd.h>
 
+#include <algorithm>
 #include <cstring>
 
 namespace argraph::bag::codec {
@@ -26,24 +27,6 @@ Compressor::~Compressor() = default;
 Compressor::Compressor(Compressor&&) noexcept = default;
 Compressor& Compressor::operator=(Compressor&&) noexcept = default;
 
-std::size_t Compressor::bound(std::size_t n) const {
-  switch (impl_->kind) {
-    case Compression::kNone:
-      return n;
-    case Compression::kZstd:
-      return ZSTD_compressBound(n);
-    case Compression::kLz4: {
-      // Every slice (>= 64 KiB) is one block: 64 KiB blocks bound the worst case.
-      LZ4F_preferences_t prefs;
-      std::memset(&prefs, 0, sizeof prefs);
-      prefs.frameInfo.blockSizeID = LZ4F_max64KB;
-      prefs.autoFlush = 1;
-      return LZ4F_compressBound(n, &prefs) + LZ4F_HEADER_SIZE_MAX + 16;
-    }
-  }
-  return n;
-}
-
 namespace {
 // The smallest LZ4 frame block size that holds a slice.
 LZ4F_blockSizeID_t lz4_block_for(std::size_t slice_bytes) {
@@ -52,33 +35,68 @@ LZ4F_blockSizeID_t lz4_block_for(std::size_t slice_bytes) {
   if (slice_bytes <= (1u << 20)) return LZ4F_max1MB;
   return LZ4F_max4MB;
 }
+
+std::size_t total_bytes(Compressor::Segments in) {
+  std::size_t n = 0;
+  for (const auto& s : in) n += s.size();
+  return n;
+}
 }  // namespace
 
-BagResult<std::size_t> Compressor::compress_sliced(std::span<const std::uint8_t> in,
-                                                   std::uint8_t* dst, std::size_t capacity,
-                                                   std::size_t slice_bytes,
-                                                   const SliceFn& on_slice) {
-  if (slice_bytes < (64u << 10)) {
-    return fail(Error::kInvalidArgument,
-                "compress: slice_bytes must be >= 64 KiB, got " + std::to_string(slice_bytes));
-  }
-  if (capacity < bound(in.size())) {
-    return fail(Error::kInvalidArgument, "compress: output capacity " + std::to_string(capacity) +
-                                             " below the bound " +
-                                             std::to_string(bound(in.size())) + " for " +
-                                             std::to_string(in.size()) + " input bytes");
-  }
-  auto slice_at = [&](std::size_t at) {
-    return in.subspan(at, std::min(slice_bytes, in.size() - at));
-  };
+std::size_t Compressor::bound(Segments in, std::size_t slice_bytes) const {
+  const std::size_t n = total_bytes(in);
   switch (impl_->kind) {
     case Compression::kNone:
-      for (std::size_t at = 0; at < in.size(); at += slice_bytes) {
-        const auto s = slice_at(at);
-        std::memcpy(dst + at, s.data(), s.size());
-        on_slice(s, std::span<const std::uint8_t>(dst + at, s.size()));
+      return n;
+    case Compression::kZstd:
+      return ZSTD_compressBound(n);
+    case Compression::kLz4: {
+      // Each slice is one block (stored raw where lz4 does not shrink it): its bytes, the
+      // 4-byte block header, and the 4 bytes of end mark LZ4F_compressUpdate() wants room for
+      // on every call; then the frame header and end mark.
+      std::size_t b = LZ4F_HEADER_SIZE_MAX + 16;
+      const std::size_t slice = std::max<std::size_t>(slice_bytes, 1);
+      for (const auto& s : in) b += s.size() + 8 * ((s.size() + slice - 1) / slice);
+      return b;
+    }
+  }
+  return n;
+}
+
+BagResult<std::size_t> Compressor::compress_segments(Segments in, std::uint8_t* dst,
+                                                     std::size_t capacity, std::size_t slice_bytes,
+                                                     const SliceFn& on_slice) {
+  if (slice_bytes < (64u << 10) || slice_bytes > (4u << 20)) {
+    return fail(Error::kInvalidArgument, "compress: slice_bytes must be in [64 KiB, 4 MiB], got " +
+                                             std::to_string(slice_bytes));
+  }
+  const std::size_t need = bound(in, slice_bytes);
+  if (capacity < need) {
+    return fail(Error::kInvalidArgument, "compress: output capacity " + std::to_string(capacity) +
+                                             " below the bound " + std::to_string(need) + " for " +
+                                             std::to_string(total_bytes(in)) + " input bytes");
+  }
+  // Calls f(slice) for every slice of every segment, in order; stops at f's first error.
+  auto each_slice = [&](auto&& f) -> BagResult<void> {
+    for (const auto& seg : in) {
+      for (std::size_t at = 0; at < seg.size(); at += slice_bytes) {
+        auto r = f(seg.subspan(at, std::min(slice_bytes, seg.size() - at)));
+        if (!r) return r;
       }
-      return in.size();
+    }
+    return {};
+  };
+  switch (impl_->kind) {
+    case Compression::kNone: {
+      std::size_t n = 0;
+      (void)each_slice([&](std::span<const std::uint8_t> s) -> BagResult<void> {
+        std::memcpy(dst + n, s.data(), s.size());
+        on_slice(s, std::span<const std::uint8_t>(dst + n, s.size()));
+        n += s.size();
+        return {};
+      });
+      return n;
+    }
     case Compression::kZstd: {
       if (!impl_->zstd) impl_->zstd = ZSTD_createCCtx();
       if (!impl_->zstd) return fail(Error::kIo, "ZSTD_createCCtx failed");
@@ -88,12 +106,11 @@ BagResult<std::size_t> Compressor::compress_sliced(std::span<const std::uint8_t>
       };
       std::size_t e = ZSTD_CCtx_reset(z, ZSTD_reset_session_only);
       if (!ZSTD_isError(e)) e = ZSTD_CCtx_setParameter(z, ZSTD_c_compressionLevel, impl_->level);
-      if (!ZSTD_isError(e)) e = ZSTD_CCtx_setPledgedSrcSize(z, in.size());  // content size
+      if (!ZSTD_isError(e)) e = ZSTD_CCtx_setPledgedSrcSize(z, total_bytes(in));  // content size
       if (ZSTD_isError(e)) return zfail(e);
       ZSTD_outBuffer out{dst, capacity, 0};
       std::size_t reported = 0;
-      for (std::size_t at = 0; at < in.size(); at += slice_bytes) {
-        const auto s = slice_at(at);
+      auto r = each_slice([&](std::span<const std::uint8_t> s) -> BagResult<void> {
         ZSTD_inBuffer src{s.data(), s.size(), 0};
         while (src.pos < src.size) {
           e = ZSTD_compressStream2(z, &out, &src, ZSTD_e_continue);
@@ -101,7 +118,9 @@ BagResult<std::size_t> Compressor::compress_sliced(std::span<const std::uint8_t>
         }
         on_slice(s, std::span<const std::uint8_t>(dst + reported, out.pos - reported));
         reported = out.pos;
-      }
+        return {};
+      });
+      if (!r) return unexpected(r.error());
       ZSTD_inBuffer none{nullptr, 0, 0};
       do {
         e = ZSTD_compressStream2(z, &out, &none, ZSTD_e_end);
@@ -120,28 +139,30 @@ BagResult<std::size_t> Compressor::compress_sliced(std::span<const std::uint8_t>
         return fail(Error::kIo, std::string("lz4: ") + LZ4F_getErrorName(e));
       };
       // One frame of independent blocks, one per slice (autoFlush: straight from the input,
-      // no staging copy), without block or content checksums (the chunk has its own CRC),
-      // content size stored. LZ4F levels < 3 are lz4's fast mode, acceleration 1 - level
-      // for levels < 0 (the level is already effective_compression_level()).
+      // no staging copy, so a block ends where a segment does), without block or content
+      // checksums (the chunk has its own CRC), content size stored. LZ4F levels < 3 are lz4's
+      // fast mode, acceleration 1 - level for levels < 0 (the level is already
+      // effective_compression_level()).
       LZ4F_preferences_t prefs;
       std::memset(&prefs, 0, sizeof prefs);
       prefs.frameInfo.blockSizeID = lz4_block_for(slice_bytes);
       prefs.frameInfo.blockMode = LZ4F_blockIndependent;
-      prefs.frameInfo.contentSize = in.size();
+      prefs.frameInfo.contentSize = total_bytes(in);
       prefs.compressionLevel = impl_->level;
       prefs.autoFlush = 1;
       std::size_t n = LZ4F_compressBegin(impl_->lz4, dst, capacity, &prefs);
       if (LZ4F_isError(n)) return lfail(n);
       std::size_t reported = 0;
-      for (std::size_t at = 0; at < in.size(); at += slice_bytes) {
-        const auto s = slice_at(at);
+      auto r = each_slice([&](std::span<const std::uint8_t> s) -> BagResult<void> {
         const std::size_t k =
             LZ4F_compressUpdate(impl_->lz4, dst + n, capacity - n, s.data(), s.size(), nullptr);
         if (LZ4F_isError(k)) return lfail(k);
         n += k;
         on_slice(s, std::span<const std::uint8_t>(dst + reported, n - reported));
         reported = n;
-      }
+        return {};
+      });
+      if (!r) return unexpected(r.error());
       const std::size_t end = LZ4F_compressEnd(impl_->lz4, dst + n, capacity - n, nullptr);
       if (LZ4F_isError(end)) return lfail(end);
       n += end;
@@ -154,9 +175,11 @@ BagResult<std::size_t> Compressor::compress_sliced(std::span<const std::uint8_t>
 
 BagResult<void> Compressor::compress(std::span<const std::uint8_t> in,
                                      std::vector<std::uint8_t>* out) {
-  out->resize(bound(in.size()));
-  auto n = compress_sliced(in, out->data(), out->size(), 256u << 10,
-                           [](std::span<const std::uint8_t>, std::span<const std::uint8_t>) {});
+  constexpr std::size_t kSlice = 256u << 10;
+  const std::span<const std::uint8_t> one[] = {in};
+  out->resize(bound(one, kSlice));
+  auto n = compress_segments(one, out->data(), out->size(), kSlice,
+                             [](std::span<const std::uint8_t>, std::span<const std::uint8_t>) {});
   if (!n) return unexpected(n.error());
   out->resize(*n);
   return {};

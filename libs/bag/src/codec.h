@@ -19,21 +19,25 @@ class Compressor {
   ~Compressor();
   Compressor(Compressor&&) noexcept;
   Compressor& operator=(Compressor&&) noexcept;
-  /// The most bytes compress_sliced() writes for `n` input bytes.
-  std::size_t bound(std::size_t n) const;
-  /// What compress_sliced() hands to its callback: a slice of the input and the output bytes
-  /// produced since the previous call (both still in the CPU cache).
+  /// Input pieces that compress_segments() reads in order as one stream: a chunk's records
+  /// where they lie (the writer's own buffer, messages the caller lent it), not copied first.
+  using Segments = std::span<const std::span<const std::uint8_t>>;
+  /// The most bytes compress_segments() writes for `in` cut into `slice_bytes` slices.
+  std::size_t bound(Segments in, std::size_t slice_bytes) const;
+  /// What compress_segments() hands to its callback: a slice of the input and the output
+  /// bytes produced since the previous call (both still in the CPU cache).
   using SliceFn = std::function<void(std::span<const std::uint8_t> in_slice,
                                      std::span<const std::uint8_t> out_bytes)>;
-  /// Compresses `in` into dst[0, capacity) (capacity >= bound(in.size())), `slice_bytes` of
-  /// input at a time (lz4: one independent block per slice), calling on_slice after each
-  /// slice and once more for the frame's end (empty input slice), so that the caller can
-  /// checksum input and output while they are in the cache instead of reading them again.
-  /// kNone copies. Returns the compressed size; fails with kIo (codec error) or
-  /// kInvalidArgument (capacity too small, slice_bytes below 64 KiB, the bound's block size).
-  BagResult<std::size_t> compress_sliced(std::span<const std::uint8_t> in, std::uint8_t* dst,
-                                         std::size_t capacity, std::size_t slice_bytes,
-                                         const SliceFn& on_slice);
+  /// Compresses the concatenation of `in` into dst[0, capacity) (capacity >=
+  /// bound(in, slice_bytes)) as one frame, each segment `slice_bytes` of input at a time
+  /// (lz4: one independent block per slice, so a segment boundary ends a block; zstd: one
+  /// streamed frame), calling on_slice after each slice and once more for the frame's end
+  /// (empty input slice), so that the caller can checksum input and output while they are in
+  /// the cache instead of reading them again. kNone copies. Returns the compressed size; fails
+  /// with kIo (codec error) or kInvalidArgument (capacity too small, slice_bytes below 64 KiB
+  /// or above 4 MiB, lz4's largest block).
+  BagResult<std::size_t> compress_segments(Segments in, std::uint8_t* dst, std::size_t capacity,
+                                           std::size_t slice_bytes, const SliceFn& on_slice);
   /// Compresses `in` into *out (resized to the compressed size).
   BagResult<void> compress(std::span<const std::uint8_t> in, std::vector<std::uint8_t>* out);
   struct Impl;

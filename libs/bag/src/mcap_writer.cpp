@@ -78,6 +78,18 @@ bool WriterOptions::IsValid(std::string* error) const {
   return true;
 }
 
+namespace {
+// A piece of a chunk's records: `size` bytes at `lent` (message data the caller lent), or,
+// when lent is null, at `owned_at` in the chunk's own buffer (which may move as it grows).
+struct ChunkPiece {
+  const std::uint8_t* lent = nullptr;
+  std::size_t owned_at = 0;
+  std::size_t size = 0;
+};
+// Smaller messages are copied even when lent: a piece costs an lz4 block of its own.
+constexpr std::size_t kMinLentBytes = 64u << 10;
+}  // namespace
+
 struct McapWriter::Impl {
   std::string path;
   WriterOptions opt;
@@ -97,10 +109,13 @@ struct McapWriter::Impl {
   std::vector<mcap::Channel> channels;
   std::map<std::uint16_t, std::size_t> schema_at, channel_at;
 
-  // The open chunk, and the CRC of its records so far (computed as they are copied in,
-  // while they are in the cache, instead of in a second pass over the chunk).
+  // The open chunk: its records in order, as pieces of `chunk` (the bytes the writer copied:
+  // record headers, definitions, small or copied messages) and message data the caller lent
+  // (write_message_lent), with what keeps that data alive; chunk_bytes = their total.
   Bytes chunk;
-  std::uint32_t chunk_crc = 0;
+  std::vector<ChunkPiece> chunk_pieces;
+  std::vector<std::shared_ptr<const void>> chunk_keep;
+  std::uint64_t chunk_bytes = 0;
   std::uint64_t chunk_start_ns = 0, chunk_end_ns = 0;
   bool chunk_has_messages = false;
   std::vector<mcap::MessageIndex> chunk_index;  // per channel, first-message order
@@ -232,14 +247,30 @@ struct McapWriter::Impl {
     buf->resize(buf->size() + pad, 0);
   }
 
+  // Records the bytes appended to `chunk` since `from` as the chunk's next piece.
+  void note_owned(std::size_t from) {
+    const std::size_t n = chunk.size() - from;
+    if (n == 0) return;
+    if (!chunk_pieces.empty() && !chunk_pieces.back().lent &&
+        chunk_pieces.back().owned_at + chunk_pieces.back().size == from) {
+      chunk_pieces.back().size += n;
+    } else {
+      chunk_pieces.push_back(ChunkPiece{nullptr, from, n});
+    }
+    chunk_bytes += n;
+  }
+
   // A completed chunk on its way to the file.
   struct ChunkJob {
-    Bytes records;
+    Bytes records;                                  // the bytes the writer copied (see ChunkPiece)
+    std::vector<ChunkPiece> pieces;                 // the records, in order
+    std::vector<std::shared_ptr<const void>> keep;  // lent data, released once compressed
+    std::uint64_t uncompressed_bytes = 0;           // of all pieces
     std::uint64_t start_ns = 0, end_ns = 0;
     bool has_messages = false;
     std::vector<mcap::MessageIndex> index;
     std::uint64_t seq = 0;  // order of the chunk in the file
-    std::uint32_t crc = 0;  // of `records` (chunk_crc), computed as they were copied in
+    std::uint32_t crc = 0;  // of the records (chunk_crc), computed as they are compressed
     // The Chunk record as it goes to the file: its header (head_bytes), then the payload
     // (payload_bytes; compressed, or the records copied for an aligned direct write),
     // then, when written, the Message Indexes. Grows only (no zero-filling per chunk).
@@ -274,30 +305,43 @@ struct McapWriter::Impl {
     return 1 + 8 + 8 + 8 + 8 + 4 + 4 + compression_name(opt.compression).size() + 8;
   }
 
-  // Compresses a chunk and checksums its payload, building the Chunk record's header and
-  // payload in job.group (any thread; touches only the job and `codec`).
+  // Compresses a chunk and checksums its records and payload, building the Chunk record's
+  // header and payload in job.group, then releases the lent data (any thread; touches only
+  // the job and `codec`).
   BagResult<void> compress(ChunkJob& job, codec::Compressor& codec) {
     const std::size_t head = chunk_head_bytes();
     const bool none = opt.compression == Compression::kNone;
     // The payload's CRC for the data section; uncompressed, it is the chunk CRC.
     const bool payload_crc = opt.data_section_crc && !(none && opt.chunk_crc);
-    std::uint32_t pcrc = none && opt.chunk_crc ? job.crc : 0;
+    std::uint32_t rcrc = 0, pcrc = 0;
     job.head_bytes = head;
-    job.payload_in_records = none && dfd < 0;
+    job.payload_in_records =
+        none && dfd < 0 && (job.pieces.empty() || (job.pieces.size() == 1 && !job.pieces[0].lent));
     if (job.payload_in_records) {
       job.group.reserve(head, 0);
       job.payload_bytes = job.records.size();
-      if (payload_crc) pcrc = mcap::crc32(job.records);
+      if (opt.chunk_crc || payload_crc) rcrc = mcap::crc32(job.records);
+      pcrc = rcrc;
     } else {
-      job.group.reserve(head + codec.bound(job.records.size()) + kDirectIoAlign, 0);
-      auto n = codec.compress_sliced(
-          job.records, job.group.data() + head, job.group.capacity() - head, kSliceBytes,
-          [&](std::span<const std::uint8_t>, std::span<const std::uint8_t> out) {
+      std::vector<std::span<const std::uint8_t>> in;
+      in.reserve(job.pieces.size());
+      for (const auto& p : job.pieces) {
+        in.emplace_back(p.lent ? p.lent : job.records.data() + p.owned_at, p.size);
+      }
+      job.group.reserve(head + codec.bound(in, kSliceBytes) + kDirectIoAlign, 0);
+      auto n = codec.compress_segments(
+          in, job.group.data() + head, job.group.capacity() - head, kSliceBytes,
+          [&](std::span<const std::uint8_t> in_slice, std::span<const std::uint8_t> out) {
+            // Both CRCs while the slice and its output are in the cache.
+            if (opt.chunk_crc) rcrc = mcap::crc32(in_slice, rcrc);
             if (payload_crc) pcrc = mcap::crc32(out, pcrc);
           });
+      job.keep.clear();  // the lent data has been read
       if (!n) return unexpected(n.error());
       job.payload_bytes = *n;
+      if (none && !payload_crc) pcrc = rcrc;
     }
+    job.crc = opt.chunk_crc ? rcrc : 0;
     const std::string_view comp = compression_name(opt.compression);
     Bytes h;
     h.reserve(head);
@@ -306,7 +350,7 @@ struct McapWriter::Impl {
     w.u64(8 + 8 + 8 + 4 + 4 + comp.size() + 8 + job.payload_bytes);
     w.u64(job.has_messages ? job.start_ns : 0);
     w.u64(job.has_messages ? job.end_ns : 0);
-    w.u64(job.records.size());
+    w.u64(job.uncompressed_bytes);
     w.u32(job.crc);
     w.str(comp);
     w.u64(job.payload_bytes);
@@ -330,7 +374,7 @@ struct McapWriter::Impl {
     ci.chunk_length = body;
     ci.compression = std::string(comp);
     ci.compressed_size = job.payload_bytes;
-    ci.uncompressed_size = job.records.size();
+    ci.uncompressed_size = job.uncompressed_bytes;
     job.tail.clear();
     std::size_t last_index_at = job.tail.size();
     if (opt.message_indexes) {
@@ -380,7 +424,7 @@ struct McapWriter::Impl {
     if (opt.chunk_indexes) chunk_indexes.push_back(std::move(ci));
     st.chunk_count++;
     stats.chunks++;
-    stats.uncompressed_chunk_bytes += job.records.size();
+    stats.uncompressed_chunk_bytes += job.uncompressed_bytes;
     stats.compressed_chunk_bytes += job.payload_bytes;
     return {};
   }
@@ -407,6 +451,8 @@ struct McapWriter::Impl {
       ++next_write;
       --in_flight;
       job->records.clear();
+      job->pieces.clear();
+      job->keep.clear();  // also where compress() was skipped
       spare_jobs.push_back(std::move(job));
       cv.notify_all();
     }
@@ -432,7 +478,7 @@ struct McapWriter::Impl {
   }
 
   BagResult<void> finish_chunk() {
-    if (chunk.empty()) return {};
+    if (chunk_bytes == 0) return {};
     std::unique_ptr<ChunkJob> job;
     std::unique_lock<std::mutex> lk(mu, std::defer_lock);
     if (workers.empty()) {
@@ -451,8 +497,12 @@ struct McapWriter::Impl {
     }
     job->records.swap(chunk);  // the job's recycled buffer becomes the next open chunk
     chunk.clear();
-    job->crc = opt.chunk_crc ? chunk_crc : 0;
-    chunk_crc = 0;
+    job->pieces.swap(chunk_pieces);
+    chunk_pieces.clear();
+    job->keep.swap(chunk_keep);
+    chunk_keep.clear();
+    job->uncompressed_bytes = chunk_bytes;
+    chunk_bytes = 0;
     if (chunk.capacity() < opt.chunk_size_bytes) chunk.reserve(opt.chunk_size_bytes + (1u << 20));
     job->start_ns = chunk_start_ns;
     job->end_ns = chunk_end_ns;
@@ -469,6 +519,7 @@ struct McapWriter::Impl {
       } else {
         r = write_chunk(*job);
       }
+      job->keep.clear();
       inline_job = std::move(job);
       return r;
     }
@@ -484,15 +535,79 @@ struct McapWriter::Impl {
     if (opt.use_chunks) {
       const std::size_t at = chunk.size();
       mcap::append_record(&chunk, r, false);
-      if (opt.chunk_crc) chunk_crc = mcap::crc32(mcap::ByteWriter(&chunk).view_from(at), chunk_crc);
+      note_owned(at);
     } else {
       append(r, &out);
     }
   }
 
+  // write_message / write_message_lent: `keep` null = copy the data.
+  BagResult<void> put_message(std::uint16_t channel_id, std::uint32_t sequence,
+                              std::uint64_t log_time_ns, std::uint64_t publish_time_ns,
+                              std::span<const std::uint8_t> data,
+                              std::shared_ptr<const void> keep) {
+    auto ok = check();
+    if (!ok) return ok;
+    if (!channel_at.count(channel_id)) {
+      return fail(Error::kInvalidArgument,
+                  path + ": message on unknown channel id " + std::to_string(channel_id));
+    }
+    const bool lend = keep && opt.use_chunks && data.size() >= kMinLentBytes;
+    Bytes* dst = opt.use_chunks ? &chunk : &out;
+    const std::uint64_t offset_in_chunk = chunk_bytes;
+    const std::size_t from = chunk.size();
+    {
+      mcap::ByteWriter w(dst);
+      w.u8(std::uint8_t(mcap::Opcode::kMessage));
+      w.u64(2 + 4 + 8 + 8 + data.size());
+      w.u16(channel_id);
+      w.u32(sequence);
+      w.u64(log_time_ns);
+      w.u64(publish_time_ns);
+      if (!lend) w.raw(data);
+    }
+    if (opt.use_chunks) {
+      note_owned(from);
+      if (lend) {
+        chunk_pieces.push_back(ChunkPiece{data.data(), 0, data.size()});
+        chunk_bytes += data.size();
+        chunk_keep.push_back(std::move(keep));
+      }
+      if (!chunk_has_messages) {
+        chunk_start_ns = chunk_end_ns = log_time_ns;
+        chunk_has_messages = true;
+      } else {
+        chunk_start_ns = std::min(chunk_start_ns, log_time_ns);
+        chunk_end_ns = std::max(chunk_end_ns, log_time_ns);
+      }
+      if (opt.message_indexes) {
+        auto [it, fresh] = chunk_index_at.try_emplace(channel_id, chunk_index.size());
+        if (fresh) chunk_index.push_back(mcap::MessageIndex{channel_id, {}});
+        chunk_index[it->second].records.emplace_back(log_time_ns, offset_in_chunk);
+      }
+    }
+    keep.reset();  // copied (or handed to the chunk above)
+    if (st.message_count == 0) {
+      st.message_start_time_ns = st.message_end_time_ns = log_time_ns;
+    } else {
+      st.message_start_time_ns = std::min(st.message_start_time_ns, log_time_ns);
+      st.message_end_time_ns = std::max(st.message_end_time_ns, log_time_ns);
+    }
+    st.message_count++;
+    auto [cit, fresh] = count_at.try_emplace(channel_id, st.channel_message_counts.size());
+    if (fresh) st.channel_message_counts.emplace_back(channel_id, 0);
+    st.channel_message_counts[cit->second].second++;
+    {
+      std::lock_guard<std::mutex> lk(mu);
+      stats.messages++;
+      stats.message_bytes += data.size();
+    }
+    return after_record();
+  }
+
   BagResult<void> after_record() {
     if (opt.use_chunks) {
-      if (chunk.size() >= opt.chunk_size_bytes) return finish_chunk();
+      if (chunk_bytes >= opt.chunk_size_bytes) return finish_chunk();
     } else if (out.size() >= opt.chunk_size_bytes) {
       return flush_out();
     }
@@ -629,68 +744,21 @@ BagResult<void> McapWriter::add_channel(const mcap::Channel& channel) {
 BagResult<void> McapWriter::write_message(std::uint16_t channel_id, std::uint32_t sequence,
                                           std::uint64_t log_time_ns, std::uint64_t publish_time_ns,
                                           std::span<const std::uint8_t> data) {
-  auto ok = impl_->check();
-  if (!ok) return ok;
-  Impl& s = *impl_;
-  if (!s.channel_at.count(channel_id)) {
+  return impl_->put_message(channel_id, sequence, log_time_ns, publish_time_ns, data, nullptr);
+}
+
+BagResult<void> McapWriter::write_message_lent(std::uint16_t channel_id, std::uint32_t sequence,
+                                               std::uint64_t log_time_ns,
+                                               std::uint64_t publish_time_ns,
+                                               std::span<const std::uint8_t> data,
+                                               std::shared_ptr<const void> keep) {
+  if (!keep) {
     return fail(Error::kInvalidArgument,
-                s.path + ": message on unknown channel id " + std::to_string(channel_id));
+                impl_->path + ": write_message_lent needs `keep`, which keeps the " +
+                    std::to_string(data.size()) + " lent bytes alive (got null)");
   }
-  Bytes* dst = s.opt.use_chunks ? &s.chunk : &s.out;
-  const std::uint64_t offset_in_chunk = s.chunk.size();
-  {
-    mcap::ByteWriter w(dst);
-    w.u8(std::uint8_t(mcap::Opcode::kMessage));
-    w.u64(2 + 4 + 8 + 8 + data.size());
-    w.u16(channel_id);
-    w.u32(sequence);
-    w.u64(log_time_ns);
-    w.u64(publish_time_ns);
-    if (s.opt.use_chunks && s.opt.chunk_crc) {
-      // The chunk CRC as the data is copied in, a piece at a time while it is in the L1/L2
-      // cache, instead of in a second pass over the whole chunk.
-      s.chunk_crc = mcap::crc32(w.view_from(offset_in_chunk), s.chunk_crc);
-      constexpr std::size_t kPiece = 64u << 10;
-      for (std::size_t at = 0; at < data.size(); at += kPiece) {
-        const auto piece = data.subspan(at, std::min(kPiece, data.size() - at));
-        const std::size_t from = w.size();
-        w.raw(piece);
-        s.chunk_crc = mcap::crc32(w.view_from(from), s.chunk_crc);
-      }
-    } else {
-      w.raw(data);
-    }
-  }
-  if (s.opt.use_chunks) {
-    if (!s.chunk_has_messages) {
-      s.chunk_start_ns = s.chunk_end_ns = log_time_ns;
-      s.chunk_has_messages = true;
-    } else {
-      s.chunk_start_ns = std::min(s.chunk_start_ns, log_time_ns);
-      s.chunk_end_ns = std::max(s.chunk_end_ns, log_time_ns);
-    }
-    if (s.opt.message_indexes) {
-      auto [it, fresh] = s.chunk_index_at.try_emplace(channel_id, s.chunk_index.size());
-      if (fresh) s.chunk_index.push_back(mcap::MessageIndex{channel_id, {}});
-      s.chunk_index[it->second].records.emplace_back(log_time_ns, offset_in_chunk);
-    }
-  }
-  if (s.st.message_count == 0) {
-    s.st.message_start_time_ns = s.st.message_end_time_ns = log_time_ns;
-  } else {
-    s.st.message_start_time_ns = std::min(s.st.message_start_time_ns, log_time_ns);
-    s.st.message_end_time_ns = std::max(s.st.message_end_time_ns, log_time_ns);
-  }
-  s.st.message_count++;
-  auto [cit, fresh] = s.count_at.try_emplace(channel_id, s.st.channel_message_counts.size());
-  if (fresh) s.st.channel_message_counts.emplace_back(channel_id, 0);
-  s.st.channel_message_counts[cit->second].second++;
-  {
-    std::lock_guard<std::mutex> lk(s.mu);
-    s.stats.messages++;
-    s.stats.message_bytes += data.size();
-  }
-  return s.after_record();
+  return impl_->put_message(channel_id, sequence, log_time_ns, publish_time_ns, data,
+                            std::move(keep));
 }
 
 BagResult<void> McapWriter::write_message(const mcap::Message& m) {

@@ -1,15 +1,16 @@
 argraph_test(bag_mcap_test
   SOURCES mcap_roundtrip_test.cpp mcap_conformance_test.cpp mcap_python_test.cpp
-          mcap_damage_test.cpp mcap_direct_io_test.cpp
+          mcap_damage_test.cpp mcap_direct_io_test.cpp mcap_lent_test.cpp
   LIBS argraph::bag_mcap
   LABELS unit)
 
-# The damage and direct I/O tests again, with the MCAP sources compiled under AddressSanitizer
-# and UBSan.
+# The damage, direct I/O and lent-data tests again, with the MCAP sources compiled under
+# AddressSanitizer and UBSan.
 find_package(zstd CONFIG REQUIRED)
 find_package(ZLIB REQUIRED)
 argraph_test(bag_mcap_damage_asan_test
-  SOURCES mcap_damage_test.cpp mcap_direct_io_test.cpp ${ARGRAPH_BAG_MCAP_SOURCES}
+  SOURCES mcap_damage_test.cpp mcap_direct_io_test.cpp mcap_lent_test.cpp
+          ${ARGRAPH_BAG_MCAP_SOURCES}
   LIBS argraph::core zstd::libzstd_shared PkgConfig::LZ4 ZLIB::ZLIB
   LABELS unit)
 target_include_directories(bag_mcap_damage_asan_test PRIVATE ${ARGRAPH_BAG_DIR}/include

@@ -13,7 +13,8 @@
 // not covered).
 //
 // Ownership: the writer owns its file descriptor; message bytes are copied (the caller's
-// buffer may be reused as soon as write_message returns).
+// buffer may be reused as soon as write_message returns), except with write_message_lent,
+// which holds the caller's bytes (and a reference that keeps them alive) until compressed.
 // Thread-safety: not thread-safe; use from one thread (or guard externally), except stats(),
 // which any thread may call.
 // Failure: every call returns BagResult; after an I/O error the writer is poisoned and every
@@ -157,6 +158,20 @@ class McapWriter {
                                 std::uint64_t log_time_ns, std::uint64_t publish_time_ns,
                                 std::span<const std::uint8_t> data);
   BagResult<void> write_message(const mcap::Message& message);
+  /// Appends a message like write_message(), without copying `data`: the writer reads the
+  /// bytes where they lie when it compresses the message's chunk (on a worker thread with
+  /// background_thread), which saves one copy of every byte of large messages (camera frames).
+  /// The bytes must stay valid and unchanged until the writer releases `keep`, which it holds
+  /// until the chunk has been compressed (at the latest until close() or the destructor
+  /// returns); the release may happen on any of the writer's threads. Messages under 64 KiB,
+  /// and every message without use_chunks, are copied at once and `keep` is released before
+  /// this returns. The file is valid MCAP either way (a lent message ends an lz4 block, so
+  /// the bytes differ from write_message()'s). Fails like write_message(), and with
+  /// kInvalidArgument for a null `keep`.
+  BagResult<void> write_message_lent(std::uint16_t channel_id, std::uint32_t sequence,
+                                     std::uint64_t log_time_ns, std::uint64_t publish_time_ns,
+                                     std::span<const std::uint8_t> data,
+                                     std::shared_ptr<const void> keep);
   /// Attachments and metadata go straight to the data section (never into a chunk).
   BagResult<void> write_attachment(const mcap::Attachment& attachment);
   BagResult<void> write_metadata(const mcap::Metadata& metadata);
