@@ -1,10 +1,12 @@
 // StereoMatcher: SGBM or census / SGM + confidence-normalised fast global smoother refinement.
 #include <argraph/stereo/disparity.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
 #include <optional>
+#include <vector>
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -47,6 +49,95 @@ CensusSgmOptions census_options(const MatcherOptions& o) {
 }
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+// The raw matcher's fixed-point disparities (x16) as pixels (CV_32F) and their validity
+// (255 where the value is above `invalid16`, the rejection code), in one pass.
+void to_disparity(const cv::Mat& disp16, int invalid16, cv::Mat* disp, cv::Mat* valid) {
+  disp->create(disp16.size(), CV_32FC1);
+  valid->create(disp16.size(), CV_8UC1);
+  for (int y = 0; y < disp16.rows; ++y) {
+    const short* p = disp16.ptr<short>(y);
+    float* pd = disp->ptr<float>(y);
+    uchar* pv = valid->ptr<uchar>(y);
+    for (int x = 0; x < disp16.cols; ++x) {
+      pd[x] = float(p[x]) * (1.0f / 16.0f);
+      pv[x] = p[x] > invalid16 ? 255 : 0;
+    }
+  }
+}
+
+// The confidence of a kept match: what cv::Mat::convertTo makes of 255 with scale 1/255 (the
+// value the refinement has always used, so its `>= 1` tests keep their outcome).
+float matched_confidence() {
+  const cv::Mat v(1, 1, CV_8UC1, cv::Scalar(255));
+  cv::Mat f;
+  v.convertTo(f, CV_32F, 1.0 / 255.0);
+  return f.at<float>(0, 0);
+}
+
+// In place: *hi becomes its maximum and *lo its minimum over the (2r+1) x (2r+1) window
+// around each pixel, clipped at the image border (what cv::dilate / cv::erode with a
+// rectangle and the default border give; max and min are exact, so the result is the
+// same to the bit). Separable: a horizontal pass into `tmp_*`, then a vertical one back.
+void window_max_min(int r, cv::Mat* hi, cv::Mat* lo, std::vector<float>* tmp_hi,
+                    std::vector<float>* tmp_lo) {
+  const int w = hi->cols, h = hi->rows;
+  tmp_hi->resize(std::size_t(w) * h);
+  tmp_lo->resize(std::size_t(w) * h);
+  for (int y = 0; y < h; ++y) {
+    const float* ph = hi->ptr<float>(y);
+    const float* pl = lo->ptr<float>(y);
+    float* th = tmp_hi->data() + std::size_t(y) * w;
+    float* tl = tmp_lo->data() + std::size_t(y) * w;
+    for (int x = 0; x < w; ++x) {
+      if (x >= r && x + r < w) break;
+      float a = ph[x], b = pl[x];
+      for (int k = std::max(0, x - r); k <= std::min(w - 1, x + r); ++k) {
+        a = std::max(a, ph[k]);
+        b = std::min(b, pl[k]);
+      }
+      th[x] = a;
+      tl[x] = b;
+    }
+    for (int x = r; x + r < w; ++x) {
+      float a = ph[x - r], b = pl[x - r];
+      for (int k = 1; k <= 2 * r; ++k) {
+        a = std::max(a, ph[x - r + k]);
+        b = std::min(b, pl[x - r + k]);
+      }
+      th[x] = a;
+      tl[x] = b;
+    }
+    for (int x = std::max(r, w - r); x < w; ++x) {
+      float a = ph[x], b = pl[x];
+      for (int k = std::max(0, x - r); k <= std::min(w - 1, x + r); ++k) {
+        a = std::max(a, ph[k]);
+        b = std::min(b, pl[k]);
+      }
+      th[x] = a;
+      tl[x] = b;
+    }
+  }
+  for (int y = 0; y < h; ++y) {
+    const int y0 = std::max(0, y - r), y1 = std::min(h - 1, y + r);
+    float* ph = hi->ptr<float>(y);
+    float* pl = lo->ptr<float>(y);
+    const float* th = tmp_hi->data() + std::size_t(y0) * w;
+    const float* tl = tmp_lo->data() + std::size_t(y0) * w;
+    for (int x = 0; x < w; ++x) {
+      ph[x] = th[x];
+      pl[x] = tl[x];
+    }
+    for (int k = y0 + 1; k <= y1; ++k) {
+      th = tmp_hi->data() + std::size_t(k) * w;
+      tl = tmp_lo->data() + std::size_t(k) * w;
+      for (int x = 0; x < w; ++x) {
+        ph[x] = std::max(ph[x], th[x]);
+        pl[x] = std::min(pl[x], tl[x]);
+      }
+    }
+  }
+}
 
 // Fills each run of invalid pixels in a row with the smaller of the valid disparities at
 // its two ends (the background side of an occlusion; one end only at the image border),
@@ -153,7 +244,10 @@ struct StereoMatcher::Impl {
   cv::Ptr<cv::StereoSGBM> sgbm;     // algorithm kSgbm
   std::optional<CensusSgm> census;  // algorithm kCensusSgm
   int channels = -1;  // channels the SGBM penalties were set for
+  // Buffers kept between calls (no per-frame allocation once sizes settle).
   cv::Mat left_in, right_in, disp16, disp, conf, guide;
+  cv::Mat disp_small, valid_small, valid, d_hi, d_lo, d0, weighted, num, den;
+  std::vector<float> row_a, row_b;
 };
 
 StereoMatcher::StereoMatcher(const MatcherOptions& options)
@@ -261,26 +355,54 @@ Result<DisparityResult, StereoError> StereoMatcher::compute(const cv::Mat& left,
 
     // -- raw disparity (full resolution pixels) and confidence --
     const auto t_refine = std::chrono::steady_clock::now();
-    out.raw_disparity_px.create(left.size(), CV_32FC1);
-    out.raw_disparity_px.setTo(kNaN);
-    cv::Mat valid_small;
-    if (max_std >= 1.0) {
+    const cv::Size size = left.size();
+    cv::Mat& valid = im.valid;
+    if (max_std >= 1.0 && s == 1) {
+      to_disparity(im.disp16, (o.min_disparity_px - 1) * 16, &im.disp, &valid);
+    } else if (max_std >= 1.0) {
       const int invalid16 = (o.min_disparity_px / s - 1) * 16;
-      valid_small = im.disp16 > invalid16;
-      im.disp16.convertTo(im.disp, CV_32F, double(s) / 16.0);
+      cv::compare(im.disp16, invalid16, im.valid_small, cv::CMP_GT);
+      im.disp16.convertTo(im.disp_small, CV_32F, double(s) / 16.0);
+      cv::resize(im.disp_small, im.disp, size, 0, 0, cv::INTER_NEAREST);
+      cv::resize(im.valid_small, valid, size, 0, 0, cv::INTER_NEAREST);
     } else {
-      valid_small = cv::Mat::zeros(im.left_in.size(), CV_8U);
-      im.disp = cv::Mat::zeros(im.left_in.size(), CV_32F);
+      im.disp.create(size, CV_32FC1);
+      im.disp.setTo(0);
+      valid.create(size, CV_8UC1);
+      valid.setTo(0);
     }
-    cv::Mat valid;
-    if (s > 1) {
-      cv::resize(im.disp, im.disp, left.size(), 0, 0, cv::INTER_NEAREST);
-      cv::resize(valid_small, valid, left.size(), 0, 0, cv::INTER_NEAREST);
-    } else {
-      valid = valid_small;
+    // One pass: the raw map (NaN where rejected), the matched count, the confidence of a
+    // match, and the two maps the discontinuity test takes its window max / min of.
+    out.raw_disparity_px.create(size, CV_32FC1);
+    im.conf.create(size, CV_32FC1);
+    const bool discontinuities = o.discontinuity_radius_px > 0;
+    if (discontinuities) {
+      im.d_hi.create(size, CV_32FC1);
+      im.d_lo.create(size, CV_32FC1);
     }
-    im.disp.copyTo(out.raw_disparity_px, valid);
-    const int n_valid = cv::countNonZero(valid);
+    const float one = matched_confidence();
+    int n_valid = 0;
+    for (int y = 0; y < size.height; ++y) {
+      const uchar* pv = valid.ptr<uchar>(y);
+      const float* pd = im.disp.ptr<float>(y);
+      float* pr = out.raw_disparity_px.ptr<float>(y);
+      float* pc = im.conf.ptr<float>(y);
+      for (int x = 0; x < size.width; ++x) {
+        const bool v = pv[x] != 0;
+        pr[x] = v ? pd[x] : kNaN;
+        pc[x] = v ? one : 0.f;
+        n_valid += v;
+      }
+      if (discontinuities) {
+        float* ph = im.d_hi.ptr<float>(y);
+        float* pl = im.d_lo.ptr<float>(y);
+        for (int x = 0; x < size.width; ++x) {
+          const bool v = pv[x] != 0;
+          ph[x] = v ? pd[x] : -1e6f;
+          pl[x] = v ? pd[x] : 1e6f;
+        }
+      }
+    }
     sum.valid_fraction = double(n_valid) / double(left.total());
 
     if (sum.valid_fraction < o.min_valid_fraction || n_valid == 0) {
@@ -298,20 +420,21 @@ Result<DisparityResult, StereoError> StereoMatcher::compute(const cv::Mat& left,
       return out;
     }
 
-    // Confidence: 1 where SGBM kept the match, lowered near disparity steps.
-    valid.convertTo(im.conf, CV_32F, 1.0 / 255.0);
-    if (o.discontinuity_radius_px > 0) {
-      cv::Mat d_hi, d_lo;
-      cv::Mat d_for_max = im.disp.clone(), d_for_min = im.disp.clone();
-      d_for_max.setTo(-1e6f, ~valid);
-      d_for_min.setTo(1e6f, ~valid);
-      const int k = 2 * o.discontinuity_radius_px + 1;
-      const cv::Mat se = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k));
-      cv::dilate(d_for_max, d_hi, se);
-      cv::erode(d_for_min, d_lo, se);
-      cv::Mat step = (d_hi - d_lo) > o.discontinuity_step_px;
-      step &= valid;
-      im.conf.setTo(o.discontinuity_confidence, step);
+    // Confidence: 1 where the raw matcher kept the match, lowered near disparity steps (the
+    // window max minus the window min of the matched disparities above the step).
+    if (discontinuities) {
+      const int r = o.discontinuity_radius_px;
+      window_max_min(r, &im.d_hi, &im.d_lo, &im.row_a, &im.row_b);
+      const float step_px = float(o.discontinuity_step_px);
+      const float low = float(o.discontinuity_confidence);
+      for (int y = 0; y < size.height; ++y) {
+        const uchar* pv = valid.ptr<uchar>(y);
+        const float* ph = im.d_hi.ptr<float>(y);
+        const float* pl = im.d_lo.ptr<float>(y);
+        float* pc = im.conf.ptr<float>(y);
+        for (int x = 0; x < size.width; ++x)
+          if (pv[x] && ph[x] - pl[x] > step_px) pc[x] = low;
+      }
     }
     if (!o.refine) {
       out.disparity_px = out.raw_disparity_px.clone();
@@ -321,15 +444,24 @@ Result<DisparityResult, StereoError> StereoMatcher::compute(const cv::Mat& left,
       sum.total_ms = ms_since(t_start);
       return out;
     }
-    cv::Mat weighted;
-    cv::Mat d0 = im.disp.clone();
-    d0.setTo(0, ~valid);
+    // The smoother's input: matched disparities (0 in holes, which the row pre-fill then
+    // gives a value and a low confidence), weighted by their confidence.
+    cv::Mat& d0 = im.d0;
+    d0.create(size, CV_32FC1);
+    for (int y = 0; y < size.height; ++y) {
+      const uchar* pv = valid.ptr<uchar>(y);
+      const float* pd = im.disp.ptr<float>(y);
+      float* p0 = d0.ptr<float>(y);
+      for (int x = 0; x < size.width; ++x) p0[x] = pv[x] ? pd[x] : 0.f;
+    }
     if (o.fill_confidence > 0) prefill_rows(valid, float(o.fill_confidence), &d0, &im.conf);
+    cv::Mat& weighted = im.weighted;
     cv::multiply(d0, im.conf, weighted);
     auto fgs = cv::ximgproc::createFastGlobalSmootherFilter(im.guide, o.fgs_lambda,
                                                             o.fgs_sigma_color, 0.25,
                                                             o.fgs_iterations);
-    cv::Mat num, den;
+    cv::Mat& num = im.num;
+    cv::Mat& den = im.den;
     fgs->filter(weighted, num);
     fgs->filter(im.conf, den);
     out.disparity_px.create(left.size(), CV_32FC1);
