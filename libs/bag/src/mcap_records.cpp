@@ -10,6 +10,7 @@
 #include <argraph/bag/mcap.h>
 
 #include "byte_io.h"
+#include "crc32_impl.h"
 
 namespace argraph::bag::mcap {
 
@@ -112,17 +113,106 @@ bool have_clmul() {
   static const bool yes = __builtin_cpu_supports("pclmul") && __builtin_cpu_supports("sse2");
   return yes;
 }
+
+// The same folding four times wider (VPCLMULQDQ on 512-bit registers, AVX-512): four zmm
+// accumulators of four 128-bit lanes each fold 256 bytes per step, by 2048 bits; then the
+// four accumulators into one (by 512 bits, the 128-bit path's constant per lane), 64-byte
+// blocks into it, and its four lanes into one 128-bit lane; the rest as above. Needs n >= 256.
+#define ARGRAPH_VCLMUL __attribute__((target("avx512f,vpclmulqdq,pclmul,sse2")))
+ARGRAPH_VCLMUL inline __m512i load512(const std::uint8_t* q) { return _mm512_loadu_si512(q); }
+ARGRAPH_VCLMUL inline __m512i fold512(__m512i x, __m512i k, __m512i data) {
+  // (x.lo * k.lo) ^ (x.hi * k.hi) ^ data per 128-bit lane (0x96: three-way XOR).
+  return _mm512_ternarylogic_epi64(_mm512_clmulepi64_epi128(x, k, 0x00),
+                                   _mm512_clmulepi64_epi128(x, k, 0x11), data, 0x96);
+}
+ARGRAPH_VCLMUL std::uint32_t crc_raw_vclmul(const std::uint8_t* p, std::size_t n,
+                                            std::uint32_t crc) {
+  // Per lane (lo, hi) = (x^(D+32), x^(D-32)) mod P, bit-reflected and shifted left by one.
+  const __m512i k2048 =
+      _mm512_set_epi64(0x1322d1430LL, 0x11542778aLL, 0x1322d1430LL, 0x11542778aLL, 0x1322d1430LL,
+                       0x11542778aLL, 0x1322d1430LL, 0x11542778aLL);
+  const __m512i k512 = _mm512_set_epi64(0x1c6e41596LL, 0x154442bd4LL, 0x1c6e41596LL, 0x154442bd4LL,
+                                        0x1c6e41596LL, 0x154442bd4LL, 0x1c6e41596LL, 0x154442bd4LL);
+  const __m128i k128 = _mm_set_epi64x(0x0ccaa009eLL, 0x1751997d0LL);
+  __m512i x0 = _mm512_xor_si512(load512(p), _mm512_zextsi128_si512(_mm_cvtsi32_si128(int(crc))));
+  __m512i x1 = load512(p + 64), x2 = load512(p + 128), x3 = load512(p + 192);
+  p += 256;
+  n -= 256;
+  while (n >= 256) {
+    x0 = fold512(x0, k2048, load512(p));
+    x1 = fold512(x1, k2048, load512(p + 64));
+    x2 = fold512(x2, k2048, load512(p + 128));
+    x3 = fold512(x3, k2048, load512(p + 192));
+    p += 256;
+    n -= 256;
+  }
+  __m512i x = fold512(x0, k512, x1);
+  x = fold512(x, k512, x2);
+  x = fold512(x, k512, x3);
+  while (n >= 64) {
+    x = fold512(x, k512, load512(p));
+    p += 64;
+    n -= 64;
+  }
+  alignas(64) __m128i lane[4];  // the four 128-bit lanes, earliest data first
+  _mm512_store_si512(lane, x);
+  __m128i y = _mm_xor_si128(fold(lane[0], k128), lane[1]);
+  y = _mm_xor_si128(fold(y, k128), lane[2]);
+  y = _mm_xor_si128(fold(y, k128), lane[3]);
+  while (n >= 16) {
+    y = _mm_xor_si128(fold(y, k128), load(p));
+    p += 16;
+    n -= 16;
+  }
+  alignas(16) std::uint8_t rem[16];
+  _mm_store_si128(reinterpret_cast<__m128i*>(rem), y);
+  return crc_raw_tables(p, n, crc_raw_tables(rem, 16, 0));
+}
+#undef ARGRAPH_VCLMUL
+bool have_vclmul() {
+  static const bool yes =
+      have_clmul() && __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("vpclmulqdq");
+  return yes;
+}
 #endif
 
 }  // namespace
 
-std::uint32_t crc32(std::span<const std::uint8_t> bytes, std::uint32_t previous) {
+bool crc32_available(CrcImpl impl) {
+  switch (impl) {
+    case CrcImpl::kTables:
+      return true;
 #if defined(__x86_64__)
-  if (bytes.size() >= 128 && have_clmul()) {
-    return ~crc_raw_clmul(bytes.data(), bytes.size(), ~previous);
+    case CrcImpl::kClmul:
+      return have_clmul();
+    case CrcImpl::kVclmul:
+      return have_vclmul();
+#else
+    case CrcImpl::kClmul:
+    case CrcImpl::kVclmul:
+      return false;
+#endif
+  }
+  return false;
+}
+
+std::uint32_t crc32_with(CrcImpl impl, std::span<const std::uint8_t> bytes,
+                         std::uint32_t previous) {
+  const std::uint8_t* p = bytes.data();
+  const std::size_t n = bytes.size();
+#if defined(__x86_64__)
+  if (impl == CrcImpl::kVclmul && n >= 256 && have_vclmul()) {
+    return ~crc_raw_vclmul(p, n, ~previous);
+  }
+  if (impl != CrcImpl::kTables && n >= 128 && have_clmul()) {
+    return ~crc_raw_clmul(p, n, ~previous);
   }
 #endif
-  return ~crc_raw_tables(bytes.data(), bytes.size(), ~previous);
+  return ~crc_raw_tables(p, n, ~previous);
+}
+
+std::uint32_t crc32(std::span<const std::uint8_t> bytes, std::uint32_t previous) {
+  return crc32_with(CrcImpl::kVclmul, bytes, previous);
 }
 
 std::uint32_t crc32_combine(std::uint32_t crc_a, std::uint32_t crc_b, std::uint64_t length_b) {
