@@ -2,7 +2,12 @@
 // A byte buffer whose storage starts on a kDirectIoAlign boundary and whose capacity is a
 // multiple of it, as O_DIRECT writes need. It only grows: reserve() keeps a prefix of the
 // old contents and never zero-fills, so a recycled buffer costs no pass over its bytes.
+// Buffers of 2 MiB and more start on a 2 MiB boundary and ask for transparent huge pages
+// (madvise MADV_HUGEPAGE; where the kernel has none, or refuses, they stay 4 KiB pages):
+// 512x fewer page faults when first filled, and cheaper page pinning for each O_DIRECT write.
 // Not thread-safe; owned by one chunk job at a time.
+#include <sys/mman.h>
+
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
@@ -14,6 +19,8 @@ namespace argraph::bag {
 /// File offsets, lengths and buffer addresses of O_DIRECT writes are multiples of this
 /// (4 KiB: the page size, and a multiple of every disk's logical block size).
 inline constexpr std::size_t kDirectIoAlign = 4096;
+/// Buffers of at least this size are huge-page aligned and sized (x86-64's 2 MiB pages).
+inline constexpr std::size_t kHugePageBytes = 2u << 20;
 
 class AlignedBuffer {
  public:
@@ -36,9 +43,13 @@ class AlignedBuffer {
   /// std::bad_alloc when memory is exhausted, like std::vector.
   void reserve(std::size_t n, std::size_t keep) {
     if (n <= capacity_) return;
-    const std::size_t want = (n + n / 8 + kDirectIoAlign - 1) / kDirectIoAlign * kDirectIoAlign;
-    auto* p = static_cast<std::uint8_t*>(std::aligned_alloc(kDirectIoAlign, want));
+    const std::size_t grow = n + n / 8;
+    const std::size_t align = grow >= kHugePageBytes ? kHugePageBytes : kDirectIoAlign;
+    const std::size_t want = (grow + align - 1) / align * align;
+    auto* p = static_cast<std::uint8_t*>(std::aligned_alloc(align, want));
     if (!p) throw std::bad_alloc();
+    // A hint: without huge pages the buffer works the same, with more page faults.
+    if (align == kHugePageBytes) (void)::madvise(p, want, MADV_HUGEPAGE);
     if (keep > 0) std::memcpy(p, data_, keep);
     std::free(data_);
     data_ = p;
