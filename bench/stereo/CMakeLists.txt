@@ -19,7 +19,7 @@ endif()
 # bench_selfcal: self-calibrated vs calibrated stereo on perturbed pairs (issue #10), and the
 # relative pose on the opencv-doc chessboard pairs when argraph::calib is built.
 argraph_executable(bench_selfcal
-  SOURCES bench_selfcal.cpp datasets.cpp
+  SOURCES bench_selfcal.cpp datasets.cpp perturbed_pair.cpp
   LIBS argraph::stereo opencv_imgcodecs opencv_calib3d opencv_imgproc ZLIB::ZLIB)
 if(TARGET argraph::calib)
   target_link_libraries(bench_selfcal PRIVATE argraph::calib)

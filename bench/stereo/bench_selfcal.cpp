@@ -11,7 +11,8 @@
 // calibration. One JSON object per line on stdout.
 //
 // Usage: bench_selfcal [--dataset NAME] [--dense-iterations N] [--rotation x,y,z (rad)]
-//                      [--no-chessboard]
+//                      [--no-chessboard] [--matcher sgbm|census] [--set key=value ...]
+//                      [--range-slack PX]
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -33,11 +34,15 @@
 #endif
 
 #include "datasets.h"
+#include "perturbed_pair.h"
 
 namespace {
 
 namespace st = argraph::stereo;
 namespace sc = argraph::scene;
+using argraph::bench::Bad2Scores;
+using argraph::bench::PerturbedPair;
+using argraph::bench::score_rectified;
 using argraph::bench::StereoDataset;
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
@@ -67,66 +72,6 @@ std::string json_num(double v) {
   return b;
 }
 
-struct Intrinsics {
-  double f, cx, cy, B, doffs;
-};
-
-// bad-2.0 % of a depth map in a rectified left camera (rotation R_rect_orig from the
-// original left camera, focal f_rect, centre c_rect) against the dataset's ground truth in
-// the original left image (d = f B / Z - doffs), over its eval mask.
-double bad2_pct(const cv::Mat& depth_m, const cv::Matx33d& R_rect_orig, double f_rect,
-                cv::Point2d c_rect, const StereoDataset& ds, const Intrinsics& in) {
-  long n = 0, bad = 0;
-  const cv::Matx33d R = R_rect_orig.t();
-  std::vector<char> seen(ds.gt_px.total(), 0);
-  for (int v = 0; v < depth_m.rows; ++v)
-    for (int u = 0; u < depth_m.cols; ++u) {
-      const cv::Vec3d ray = R * cv::Vec3d((u - c_rect.x) / f_rect, (v - c_rect.y) / f_rect, 1.0);
-      if (ray[2] <= 0) continue;
-      const int uo = int(std::lround(in.f * ray[0] / ray[2] + in.cx));
-      const int vo = int(std::lround(in.f * ray[1] / ray[2] + in.cy));
-      if (uo < 0 || vo < 0 || uo >= ds.gt_px.cols || vo >= ds.gt_px.rows) continue;
-      const float g = ds.gt_px.at<float>(vo, uo);
-      if (!ds.eval_mask.at<uchar>(vo, uo) || !std::isfinite(g)) continue;
-      char& s = seen[std::size_t(vo) * ds.gt_px.cols + uo];
-      if (s) continue;  // score each ground-truth pixel once
-      s = 1;
-      ++n;
-      const float z = depth_m.at<float>(v, u);
-      if (!std::isfinite(z) || z <= 0) {
-        ++bad;
-        continue;
-      }
-      const double d = in.f * in.B / (z * ray[2]) - in.doffs;
-      bad += std::abs(d - g) > 2.0;
-    }
-  // Ground-truth pixels the rectified image does not cover count as unmatched.
-  long total = 0;
-  for (int v = 0; v < ds.gt_px.rows; ++v)
-    for (int u = 0; u < ds.gt_px.cols; ++u)
-      total += ds.eval_mask.at<uchar>(v, u) && std::isfinite(ds.gt_px.at<float>(v, u));
-  bad += total - n;
-  return total ? 100.0 * double(bad) / double(total) : 100.0;
-}
-
-// Runs the pipeline on (left, right) rectified by `cams`; bad-2.0 in the original frame.
-double score_cams(const std::array<sc::CameraModel, 2>& cams, const cv::Mat& left,
-                  const cv::Mat& right, const st::PipelineOptions& po, const StereoDataset& ds,
-                  const Intrinsics& in) {
-  auto pipe = st::StereoPipeline::create(cams[0], cams[1], po);
-  if (!pipe) {
-    std::fprintf(stderr, "bench_selfcal: %s: %s\n", ds.name.c_str(), pipe.error().message.c_str());
-    return -1;
-  }
-  auto out = pipe->process(left, right);
-  if (!out) {
-    std::fprintf(stderr, "bench_selfcal: %s: %s\n", ds.name.c_str(), out.error().message.c_str());
-    return -1;
-  }
-  const auto& c = pipe->camera();
-  return bad2_pct(out->depth_m, to_matx(c.R), c.P[0], {c.P[2], c.P[6]}, ds, in);
-}
-
 double median_dy_px(const cv::Mat& left, const cv::Mat& right, const sc::StereoModel& model,
                     const std::array<sc::CameraModel, 2>& cams) {
   auto c = st::match_features(left, right);
@@ -152,99 +97,60 @@ sc::StereoModel model_with(const sc::StereoModel& intr, const cv::Matx33d& R, co
   return m;
 }
 
-// The smallest margin m such that the frame inset by m of the image warped by H shows only
-// source pixels (no black border: a rotated real camera has none).
-int valid_margin(const cv::Matx33d& H, cv::Size size) {
-  const cv::Matx33d Hi = H.inv();
-  auto inside = [&](double x, double y) {
-    const cv::Vec3d p = Hi * cv::Vec3d(x, y, 1.0);
-    const double u = p[0] / p[2], v = p[1] / p[2];
-    return u >= 0 && v >= 0 && u <= size.width - 1 && v <= size.height - 1;
-  };
-  for (int m = 0; m < std::min(size.width, size.height) / 4; ++m) {
-    bool ok = true;
-    for (int x = m; x < size.width - m && ok; x += 2)
-      ok = inside(x, m) && inside(x, size.height - 1 - m);
-    for (int y = m; y < size.height - m && ok; y += 2)
-      ok = inside(m, y) && inside(size.width - 1 - m, y);
-    if (ok) return m + 1;
-  }
-  return -1;
-}
-
-void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Vec3d& rvec) {
-  const Intrinsics full_in{full.focal_px, full.cx_px >= 0 ? full.cx_px : 0.5 * (full.left.cols - 1),
-                           full.cy_px >= 0 ? full.cy_px : 0.5 * (full.left.rows - 1),
-                           full.baseline_m, full.doffs_px};
-  cv::Matx33d R_p;
-  cv::Rodrigues(rvec, R_p);
-  const cv::Matx33d K1(full_in.f, 0, full_in.cx + full_in.doffs, 0, full_in.f, full_in.cy, 0, 0, 1);
-  const cv::Matx33d H = K1 * R_p * K1.inv();
-  cv::Mat right_warped;
-  // Lanczos: a rotated camera does not blur its image (bilinear cost the known-pose run
-  // 2-5 % more bad-2.0 than this).
-  cv::warpPerspective(full.right, right_warped, cv::Mat(H), full.right.size(), cv::INTER_LANCZOS4,
-                      cv::BORDER_CONSTANT);
-  // Both images (and the ground truth) cropped to where the warped right image is defined.
-  const int margin = valid_margin(H, full.right.size());
-  if (margin < 0) {
-    std::fprintf(stderr, "bench_selfcal: %s: the perturbation leaves no valid frame\n",
-                 full.name.c_str());
+// `matcher`: the matcher of both the pipeline and the dense stage (num_disparities is set
+// per dataset).
+void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Vec3d& rvec,
+                   const st::MatcherOptions& matcher, int range_slack_px) {
+  PerturbedPair pp;
+  std::string err;
+  if (!argraph::bench::make_perturbed_pair(full, rvec, &pp, &err)) {
+    std::fprintf(stderr, "bench_selfcal: %s\n", err.c_str());
     return;
   }
-  const cv::Rect roi(margin, margin, full.left.cols - 2 * margin, full.left.rows - 2 * margin);
-  StereoDataset ds = full;
-  ds.left = full.left(roi).clone();
-  ds.right = full.right(roi).clone();
-  ds.gt_px = full.gt_px(roi).clone();
-  ds.eval_mask = full.eval_mask(roi).clone();
-  const cv::Mat right_p = right_warped(roi).clone();
-  const Intrinsics in{full_in.f, full_in.cx - margin, full_in.cy - margin, full_in.B,
-                      full_in.doffs};
+  const StereoDataset& ds = pp.ds;
+  const cv::Mat& right_p = pp.right_p;
+  const cv::Matx33d& R_p = pp.R_p;
+  const sc::StereoModel& intr = pp.intrinsics;
+  const sc::StereoModel& truth = pp.truth;
   const int w = ds.left.cols, h = ds.left.rows;
-  sc::StereoModel intr;
-  intr.left = sc::CameraModel::pinhole(w, h, in.f, in.f, in.cx, in.cy);
-  intr.right = sc::CameraModel::pinhole(w, h, in.f, in.f, in.cx + in.doffs, in.cy);
-  intr.left.name = "left", intr.right.name = "right";
+  const double B = pp.baseline_m;
 
   st::PipelineOptions po;
+  po.matcher = matcher;
   po.matcher.num_disparities = ds.num_disparities;
   po.rectifier.cubic = true;  // the right image is resampled twice (perturbation, rectification)
+  // The perturbed pair's pipelines search range_slack_px more disparities on each side: an
+  // estimate's yaw error shifts every disparity by f * yaw, which the calibrated range
+  // (fitted to the ground truth) does not allow for (0: the calibrated range).
+  st::PipelineOptions po_p = po;
+  po_p.matcher.min_disparity_px -= range_slack_px;
+  po_p.matcher.num_disparities += 2 * range_slack_px;
+  auto report = [&](const Bad2Scores& sc) {
+    if (!err.empty()) std::fprintf(stderr, "bench_selfcal: %s\n", err.c_str());
+    err.clear();
+    return sc;
+  };
 
   // Calibrated pipeline on the unperturbed, already rectified pair.
-  double bad_ref = -1;
-  {
-    auto pipe = st::StereoPipeline::create(
-        st::StereoGeometry{w, h, in.f, in.cx, in.cy, in.B, in.doffs}, po);
-    if (!pipe) {
-      std::fprintf(stderr, "bench_selfcal: %s: %s\n", ds.name.c_str(),
-                   pipe.error().message.c_str());
-      return;
-    }
-    auto out = pipe->process(ds.left, ds.right);
-    if (!out) {
-      std::fprintf(stderr, "bench_selfcal: %s: %s\n", ds.name.c_str(), out.error().message.c_str());
-      return;
-    }
-    bad_ref = bad2_pct(out->depth_m, cv::Matx33d::eye(), in.f, {in.cx, in.cy}, ds, in);
-  }
+  const Bad2Scores ref = report(argraph::bench::score_calibrated(pp, po, &err));
+  if (ref.disparity_pct < 0) return;
   const auto identity_cams =
-      st::left_reference_rectification(model_with(intr, cv::Matx33d::eye(), {-in.B, 0, 0}));
-  const double bad_plain = score_cams(*identity_cams, ds.left, right_p, po, ds, in);
-  const auto truth = model_with(intr, R_p, R_p * cv::Vec3d(-in.B, 0, 0));
-  const double bad_truth =
-      score_cams(*st::left_reference_rectification(truth), ds.left, right_p, po, ds, in);
+      st::left_reference_rectification(model_with(intr, cv::Matx33d::eye(), {-B, 0, 0}));
+  const Bad2Scores bad_plain = report(score_rectified(pp, *identity_cams, po_p, &err));
+  const Bad2Scores bad_truth =
+      report(score_rectified(pp, *st::left_reference_rectification(truth), po_p, &err));
 
   st::SelfCalibrationOptions so;
   so.dense.iterations = dense_iterations;
   so.dense.block_px = 21;
   so.dense.step_px = 4;
   so.dense.min_texture = 3;
+  so.dense.matcher = matcher;
   // Room for the disparity offset the sparse estimate leaves (its yaw error * f).
   so.dense.matcher.num_disparities = ds.num_disparities + 16;
   st::SelfCalibrationSummary s;
   const auto t0 = std::chrono::steady_clock::now();
-  auto m = st::self_calibrate({ds.left}, {right_p}, intr, in.B, so, &s);
+  auto m = st::self_calibrate({ds.left}, {right_p}, intr, B, so, &s);
   const double ms = ms_since(t0);
   if (!m) {
     std::printf("{\"bench\":\"stereo_selfcal\",\"dataset\":\"%s\",\"error\":\"%s: %s\"}\n",
@@ -254,22 +160,23 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
   cv::Vec3d werr;
   cv::Rodrigues(cv::Mat(to_matx(m->R_right_left) * R_p.t()), werr);
   const double rot = rotation_diff_deg(to_matx(m->R_right_left), R_p);
-  const double dir = direction_diff_deg(to_vec(m->t_right_left_m), R_p * cv::Vec3d(-in.B, 0, 0));
+  const double dir = direction_diff_deg(to_vec(m->t_right_left_m), R_p * cv::Vec3d(-B, 0, 0));
   auto cams = st::left_reference_rectification(*m);
-  const double bad_self = cams ? score_cams(*cams, ds.left, right_p, po, ds, in) : -1;
+  const Bad2Scores bad_self = cams ? report(score_rectified(pp, *cams, po_p, &err)) : Bad2Scores{};
   const double dy = cams ? median_dy_px(ds.left, right_p, *m, *cams) : -1;
 
   // The sparse (feature-only) estimate, for the record.
   st::SelfCalibrationOptions sparse = so;
   sparse.dense.iterations = 0;
-  auto ms_sparse = st::self_calibrate({ds.left}, {right_p}, intr, in.B, sparse);
-  double bad_sparse = -1, yaw_sparse = 0;
+  auto ms_sparse = st::self_calibrate({ds.left}, {right_p}, intr, B, sparse);
+  Bad2Scores bad_sparse;
+  double yaw_sparse = 0;
   if (ms_sparse) {
     cv::Vec3d w2;
     cv::Rodrigues(cv::Mat(to_matx(ms_sparse->R_right_left) * R_p.t()), w2);
     yaw_sparse = w2[1];
     auto c2 = st::left_reference_rectification(*ms_sparse);
-    if (c2) bad_sparse = score_cams(*c2, ds.left, right_p, po, ds, in);
+    if (c2) bad_sparse = report(score_rectified(pp, *c2, po_p, &err));
   }
   // What limits the yaw (see README): the dense stage's answer when it starts at the true
   // pose (its start does not matter much: 0.19 mrad per mrad), the same from each half of
@@ -314,31 +221,47 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
       auto p = st::estimate_relative_pose(*dg, intr.left, intr.right, so.pose);
       if (p) yaw_gt_disp = yaw_of(*p, R_p);
     }
-    auto mu = st::self_calibrate({ds.left}, {ds.right}, intr, in.B, so);
+    auto mu = st::self_calibrate({ds.left}, {ds.right}, intr, B, so);
     if (mu) {
       cv::Vec3d e;
       cv::Rodrigues(cv::Mat(to_matx(mu->R_right_left)), e);
       yaw_unperturbed = e[1] * 1e3;
     }
   }
-  const double ratio = bad_ref > 0 ? bad_self / bad_ref : -1;
+  // The 10 % goal is on the disparity (correspondences); the depth ratio also carries the
+  // estimate's yaw error (a disparity offset of f * yaw through the calibrated baseline).
+  const double ratio = ref.disparity_pct > 0 && bad_self.disparity_pct >= 0
+                           ? bad_self.disparity_pct / ref.disparity_pct
+                           : -1;
+  const double ratio_depth =
+      ref.depth_pct > 0 && bad_self.depth_pct >= 0 ? bad_self.depth_pct / ref.depth_pct : -1;
   std::printf(
       "{\"bench\":\"stereo_selfcal\",\"dataset\":\"%s\",\"width\":%d,\"height\":%d,\"crop_px\":%d,"
       "\"focal_px\":%.3f,\"perturbation_rad\":[%.3f,%.3f,%.3f],\"dense_iterations\":%d,"
       "\"sparse_matches\":%d,\"dense_blocks\":%d,\"inliers\":%d,\"rot_err_deg\":%.4f,"
       "\"yaw_err_mrad\":%.3f,\"baseline_dir_err_deg\":%.4f,\"median_dy_px\":%.3f,"
-      "\"bad2_calibrated_pct\":%.2f,\"bad2_selfcal_pct\":%.2f,\"ratio\":%.3f,"
+      "\"matcher\":\"%s\",\"range_slack_px\":%d,\"bad2_calibrated_pct\":%.2f,\"bad2_selfcal_pct\":%"
+      ".2f,\"ratio\":%.3f,"
       "\"within_10pct\":%s,\"bad2_perturbation_known_pct\":%.2f,\"bad2_uncorrected_pct\":%.2f,"
-      "\"bad2_sparse_only_pct\":%.2f,\"yaw_err_sparse_mrad\":%.3f,\"yaw_std_mrad\":%s,"
+      "\"bad2_sparse_only_pct\":%.2f,\"bad2_calibrated_depth_pct\":%.2f,"
+      "\"bad2_selfcal_depth_pct\":%.2f,\"ratio_depth\":%.3f,\"bad2_perturbation_known_depth_pct\":%"
+      ".2f,"
+      "\"bad2_uncorrected_depth_pct\":%.2f,\"bad2_sparse_only_depth_pct\":%.2f,"
+      "\"unseen_px\":%ld,\"bad2_calibrated_seen_pct\":%.2f,\"bad2_selfcal_seen_pct\":%.2f,"
+      "\"bad2_perturbation_known_seen_pct\":%.2f,\"yaw_err_sparse_mrad\":%.3f,\"yaw_std_mrad\":%s,"
       "\"yaw_std_sparse_mrad\":%s,\"yaw_err_dense_at_truth_mrad\":%s,"
       "\"yaw_std_dense_at_truth_mrad\":%s,\"yaw_err_gt_disparity_at_truth_mrad\":%s,\"yaw_err_"
       "halves_tblr_mrad\":[%s,%s,%s,%s],"
       "\"yaw_std_halves_tblr_mrad\":[%s,%s,%s,%s],"
       "\"yaw_unperturbed_mrad\":%s,\"selfcal_ms\":%.0f}\n",
-      ds.name.c_str(), w, h, margin, in.f, rvec[0], rvec[1], rvec[2], dense_iterations,
+      ds.name.c_str(), w, h, pp.crop_px, pp.f_px, rvec[0], rvec[1], rvec[2], dense_iterations,
       s.matching.matches, s.dense_correspondences, s.pose.ransac_inliers, rot, werr[1] * 1e3, dir,
-      dy, bad_ref, bad_self, ratio, ratio >= 0 && ratio <= 1.1 ? "true" : "false", bad_truth,
-      bad_plain, bad_sparse, yaw_sparse * 1e3,
+      dy, st::to_string(po.matcher.algorithm), range_slack_px, ref.disparity_pct,
+      bad_self.disparity_pct, ratio, ratio >= 0 && ratio <= 1.1 ? "true" : "false",
+      bad_truth.disparity_pct, bad_plain.disparity_pct, bad_sparse.disparity_pct, ref.depth_pct,
+      bad_self.depth_pct, ratio_depth, bad_truth.depth_pct, bad_plain.depth_pct,
+      bad_sparse.depth_pct, pp.unseen_px, ref.disparity_seen_pct, bad_self.disparity_seen_pct,
+      bad_truth.disparity_seen_pct, yaw_sparse * 1e3,
       json_num(std_mrad(s.pose.rotation_std_rad[1])).c_str(),
       json_num(std_mrad(s.sparse_pose.rotation_std_rad[1])).c_str(), json_num(yaw_at_truth).c_str(),
       json_num(yaw_at_truth_std).c_str(), json_num(yaw_gt_disp).c_str(),
@@ -407,6 +330,8 @@ int main(int argc, char** argv) {
   std::string only;
   int dense_iterations = 2;
   bool chessboard = true;
+  st::MatcherOptions matcher;
+  int range_slack_px = 8;
   // Perturbation of the right camera, rad: 10 mrad of yaw = f/100 px of disparity.
   cv::Vec3d rvec(0.006, -0.010, 0.008);
   for (int i = 1; i < argc; ++i) {
@@ -421,10 +346,28 @@ int main(int argc, char** argv) {
       }
     } else if (!std::strcmp(argv[i], "--no-chessboard")) {
       chessboard = false;
+    } else if (!std::strcmp(argv[i], "--range-slack") && i + 1 < argc) {
+      range_slack_px = std::atoi(argv[++i]);
+      if (range_slack_px < 0 || range_slack_px % 8 != 0) {
+        std::fprintf(stderr, "bench_selfcal: --range-slack wants a multiple of 8 >= 0, got '%s'\n",
+                     argv[i]);
+        return 2;
+      }
+    } else if (!std::strcmp(argv[i], "--matcher") && i + 1 < argc) {
+      if (!st::parse_matcher_algorithm(argv[++i], &matcher.algorithm)) {
+        std::fprintf(stderr, "bench_selfcal: --matcher wants sgbm or census, got '%s'\n", argv[i]);
+        return 2;
+      }
+    } else if (!std::strcmp(argv[i], "--set") && i + 1 < argc) {
+      if (!argraph::bench::apply_matcher_setting(&matcher, argv[++i])) {
+        std::fprintf(stderr, "bench_selfcal: --set: unknown key or bad value in '%s'\n", argv[i]);
+        return 2;
+      }
     } else {
       std::fprintf(stderr,
                    "bench_selfcal: unknown argument '%s'\nusage: bench_selfcal [--dataset NAME] "
-                   "[--dense-iterations N] [--rotation x,y,z] [--no-chessboard]\n",
+                   "[--dense-iterations N] [--rotation x,y,z] [--no-chessboard] "
+                   "[--matcher sgbm|census] [--set key=value ...] [--range-slack PX]\n",
                    argv[i]);
       return 2;
     }
@@ -434,7 +377,8 @@ int main(int argc, char** argv) {
     return 2;
   }
   for (const auto& ds : argraph::bench::load_datasets())
-    if (only.empty() || ds.name == only) bench_dataset(ds, dense_iterations, rvec);
+    if (only.empty() || ds.name == only)
+      bench_dataset(ds, dense_iterations, rvec, matcher, range_slack_px);
 #ifdef ARGRAPH_HAVE_CALIB
   if (chessboard && only.empty()) bench_chessboard();
 #else

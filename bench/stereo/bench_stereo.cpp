@@ -194,44 +194,6 @@ void run_mesh(const StereoDataset& ds, const cv::Mat& disparity_px) {
   }
 }
 
-// --set key=value overrides of MatcherOptions, for tuning (census_* keys reach the census
-// matcher only; the shared uniq / lr / speckle keys both).
-bool apply_setting(st::MatcherOptions* o, const std::string& kv) {
-  const auto eq = kv.find('=');
-  if (eq == std::string::npos) return false;
-  const std::string k = kv.substr(0, eq);
-  const double v = std::atof(kv.c_str() + eq + 1);
-  if (k == "simd") return st::parse_simd_level(kv.substr(eq + 1), &o->simd);
-  if (k == "census_w") o->census_width_px = int(v);
-  else if (k == "census_h") o->census_height_px = int(v);
-  else if (k == "census_p1") o->census_p1 = int(v);
-  else if (k == "census_p2") o->census_p2 = int(v);
-  else if (k == "census_paths") o->census_paths = int(v);
-  else if (k == "census_threads") o->census_threads = int(v);
-  else if (k == "block") o->block_size_px = int(v);
-  else if (k == "p1") o->p1_factor = int(v);
-  else if (k == "p2") o->p2_factor = int(v);
-  else if (k == "uniq") o->uniqueness_ratio = int(v);
-  else if (k == "lr") o->lr_max_diff_px = int(v);
-  else if (k == "speckle") o->speckle_window_px = int(v);
-  else if (k == "speckle_range") o->speckle_range_px = int(v);
-  else if (k == "cap") o->prefilter_cap = int(v);
-  else if (k == "mode") o->mode = v == 5 ? st::SgbmMode::k5Path : v == 8 ? st::SgbmMode::k8Path : st::SgbmMode::k3Way;
-  else if (k == "color") o->use_color = v != 0;
-  else if (k == "lambda") o->fgs_lambda = v;
-  else if (k == "sigma") o->fgs_sigma_color = v;
-  else if (k == "disc_r") o->discontinuity_radius_px = int(v);
-  else if (k == "disc_step") o->discontinuity_step_px = v;
-  else if (k == "disc_conf") o->discontinuity_confidence = v;
-  else if (k == "fill_conf") o->fill_confidence = v;
-  else if (k == "keep") o->keep_matched = v != 0;
-  else if (k == "color_guide") o->color_guide = v != 0;
-  else if (k == "fgs_iter") o->fgs_iterations = int(v);
-  else if (k == "min_conf") o->min_confidence = v;
-  else return false;
-  return true;
-}
-
 }  // namespace
 
 // One implementation under test: run() computes a disparity map into out (CV_32FC1, NaN
@@ -328,7 +290,7 @@ int main(int argc, char** argv) {
       const bool fast = variant % 2 == 1;
       st::parse_matcher_algorithm(matchers[variant / 2], &o.algorithm);
       for (const auto& kv : settings) {
-        if (!apply_setting(&o, kv)) {
+        if (!argraph::bench::apply_matcher_setting(&o, kv)) {
           std::fprintf(stderr, "bench_stereo: unknown setting %s\n", kv.c_str());
           return 2;
         }

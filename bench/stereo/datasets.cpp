@@ -122,8 +122,8 @@ std::vector<StereoDataset> load_datasets() {
     // Measured: aloeGT.png is at the scale of aloeL.jpg (1282x1110; median SGBM / GT ratio
     // 1.002, quartiles 1.000 / 1.007), value = disparity in pixels, 0 = unknown (3.4 %).
     d.gt_px = gt_from_pgm(cv_data + "aloeGT.png", 1.0);
-    d.num_disparities = 224;                             // GT max 211
-    d.focal_px = 3740;                                   // nominal (Middlebury 2006 full size)
+    d.num_disparities = 224;  // GT max 211
+    d.focal_px = 3740;        // nominal (Middlebury 2006 full size)
     d.baseline_m = 0.16;
     StereoDataset half;
     if (add(&out, d, "")) {
@@ -203,6 +203,73 @@ std::vector<StereoDataset> load_datasets() {
     add(&out, d, p + "nonocc.png");
   }
   return out;
+}
+
+// --set key=value overrides of MatcherOptions, for tuning (census_* keys reach the census
+// matcher only; the shared uniq / lr / speckle keys both).
+bool apply_matcher_setting(stereo::MatcherOptions* o, const std::string& kv) {
+  const auto eq = kv.find('=');
+  if (eq == std::string::npos) return false;
+  const std::string k = kv.substr(0, eq);
+  const double v = std::atof(kv.c_str() + eq + 1);
+  if (k == "simd") return stereo::parse_simd_level(kv.substr(eq + 1), &o->simd);
+  if (k == "census_w")
+    o->census_width_px = int(v);
+  else if (k == "census_h")
+    o->census_height_px = int(v);
+  else if (k == "census_p1")
+    o->census_p1 = int(v);
+  else if (k == "census_p2")
+    o->census_p2 = int(v);
+  else if (k == "census_paths")
+    o->census_paths = int(v);
+  else if (k == "census_threads")
+    o->census_threads = int(v);
+  else if (k == "block")
+    o->block_size_px = int(v);
+  else if (k == "p1")
+    o->p1_factor = int(v);
+  else if (k == "p2")
+    o->p2_factor = int(v);
+  else if (k == "uniq")
+    o->uniqueness_ratio = int(v);
+  else if (k == "lr")
+    o->lr_max_diff_px = int(v);
+  else if (k == "speckle")
+    o->speckle_window_px = int(v);
+  else if (k == "speckle_range")
+    o->speckle_range_px = int(v);
+  else if (k == "cap")
+    o->prefilter_cap = int(v);
+  else if (k == "mode")
+    o->mode = v == 5   ? stereo::SgbmMode::k5Path
+              : v == 8 ? stereo::SgbmMode::k8Path
+                       : stereo::SgbmMode::k3Way;
+  else if (k == "color")
+    o->use_color = v != 0;
+  else if (k == "lambda")
+    o->fgs_lambda = v;
+  else if (k == "sigma")
+    o->fgs_sigma_color = v;
+  else if (k == "disc_r")
+    o->discontinuity_radius_px = int(v);
+  else if (k == "disc_step")
+    o->discontinuity_step_px = v;
+  else if (k == "disc_conf")
+    o->discontinuity_confidence = v;
+  else if (k == "fill_conf")
+    o->fill_confidence = v;
+  else if (k == "keep")
+    o->keep_matched = v != 0;
+  else if (k == "color_guide")
+    o->color_guide = v != 0;
+  else if (k == "fgs_iter")
+    o->fgs_iterations = int(v);
+  else if (k == "min_conf")
+    o->min_confidence = v;
+  else
+    return false;
+  return true;
 }
 
 }  // namespace argraph::bench
