@@ -843,12 +843,21 @@ Result<std::array<scene::CameraModel, 2>, SelfCalibError> left_reference_rectifi
   const Eigen::Matrix3d R1 = Eigen::Quaterniond::FromTwoVectors(c, x).toRotationMatrix();
   const Eigen::Matrix3d R2 = R1 * R_rl.transpose();
   std::array<scene::CameraModel, 2> out{L, Rc};
-  const double fx = L.fx(), fy = L.fy(), cx = L.cx(), cy = L.cy();
+  const double fx = L.fx(), fy = L.fy();
+  // Principal point of the rectified pair: where the left camera's optical axis lands, so
+  // that a turned left camera still frames what the left image shows (with the raw
+  // principal point, a turn of the left camera by theta moved its view by f * theta: on
+  // bench_selfcal's pairs 0.5-1 deg of baseline-direction error lost 5-18 px columns of the
+  // left image). Both cameras move by the same amount: the disparity offset stays the
+  // raw principal columns' difference.
+  const Eigen::Vector3d axis = R1.col(2);
+  const double shift_x = -fx * axis.x() / axis.z(), shift_y = -fy * axis.y() / axis.z();
+  const double cx = L.cx() + shift_x, cy = L.cy() + shift_y;
   for (int side = 0; side < 2; ++side) {
     scene::CameraModel& cam = out[side];
     const Eigen::Matrix3d& Rr = side == 0 ? R1 : R2;
     for (int k = 0; k < 9; ++k) cam.R[k] = Rr(k / 3, k % 3);
-    const double pcx = side == 0 ? cx : Rc.cx();
+    const double pcx = side == 0 ? cx : Rc.cx() + shift_x;
     cam.P = {fx, 0, pcx, side == 0 ? 0.0 : -fx * baseline, 0, fy, cy, 0, 0, 0, 1, 0};
   }
   return out;

@@ -416,6 +416,14 @@ TEST(SelfCalibration, LeftReferenceRectificationKeepsTheLeftCamera) {
   EXPECT_GT(c[0], 0);
   EXPECT_NEAR(rotation_diff_deg(to_matx((*cams)[0].R), cv::Matx33d::eye()),
               direction_diff_deg(-(R.t() * t_off), cv::Vec3d(1, 0, 0)), 1e-6);
+  // ... and its view stays where it was: the left optical axis lands on the raw principal
+  // point (not f * 0.06 rad = 30 px beside it), and both principal columns move alike.
+  const cv::Point2d axis = project((*cams)[0], cv::Vec3d(0, 0, 1));
+  EXPECT_NEAR(axis.x, 320, 1e-9);
+  EXPECT_NEAR(axis.y, 240, 1e-9);
+  EXPECT_GT(std::abs((*cams)[0].P[2] - 320), 20.0);  // the shift was needed
+  EXPECT_NEAR((*cams)[1].P[2] - (*cams)[0].P[2], 10, 1e-9);
+  EXPECT_DOUBLE_EQ((*cams)[1].P[6], (*cams)[0].P[6]);
 
   // Swapped cameras and no baseline are named.
   for (int i = 0; i < 3; ++i) m.t_right_left_m[i] = -t[i];

@@ -233,8 +233,10 @@ Result<scene::StereoModel, SelfCalibError> self_calibrate(
 
 /// Rectifying cameras for `model` that leave the left camera as it is (R = I, P = [K | 0])
 /// when the right camera's centre lies on the left camera's x axis, and otherwise turn it
-/// by the smallest rotation that puts it there. The right camera gets the left's focal
-/// lengths and principal row, its own principal column (so a Middlebury pair keeps its
+/// by the smallest rotation that puts it there, with the principal point moved to where the
+/// left optical axis then lands (the rectified left image frames what the left image
+/// shows; by both cameras' same shift). The right camera gets the left's focal lengths and
+/// principal row, its own principal column plus that shift (so a Middlebury pair keeps its
 /// doffs) and Tx = -fx * baseline. Why: cv::stereoRectify splits the rotation between both
 /// cameras and rescales them, so the rectified left image is resampled and no longer the
 /// frame a left-image ground truth (or a marker pose) lives in; here the correction goes
