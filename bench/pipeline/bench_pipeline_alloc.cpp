@@ -1,7 +1,10 @@
 // bench_pipeline_alloc: CPU time and minor page faults per 640x480 frame of what stereo_depth
 // runs per pair (StereoPipeline::process with rectification, into reused output buffers as
-// the node's loaned slots), with glibc's default allocator settings against the ones the node
-// sets (nodes/stereo_depth/malloc_tuning.h). Prints JSON lines (DESIGN.md "Benchmarks").
+// the node's loaned slots), A against B. Prints JSON lines (DESIGN.md "Benchmarks").
+//   --ab malloc (default): glibc's default allocator settings against the ones the node sets
+//     (nodes/stereo_depth/malloc_tuning.h), OpenCV's default threads in both.
+//   --ab threads: OpenCV's default thread pool against the node's policy (thread_policy.h:
+//     OpenCV on one thread, the census on its own two), the node's allocator settings in both.
 //
 // Each round is a fresh child process (so the default round really has glibc's defaults,
 // dynamic thresholds included), the two settings alternate round by round so that load
@@ -11,6 +14,7 @@
 // aloe-640x480), matched as a rectified rig with an identity rectification.
 //
 //   bench_pipeline_alloc [--frames N] [--rounds R] [--num-disparities N] [--downscale 1|2]
+//                        [--ab malloc|threads]
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -29,6 +33,7 @@
 #include <argraph/stereo/pipeline.h>
 
 #include "malloc_tuning.h"
+#include "thread_policy.h"
 
 namespace {
 
@@ -39,6 +44,7 @@ struct Args {
   int rounds = 4;
   int num_disparities = 64;
   int downscale = 1;
+  bool ab_threads = false;  // --ab threads (else malloc)
 };
 
 struct Round {
@@ -53,8 +59,9 @@ double cpu_s(const rusage& u) {
 }
 
 // The child: loads the pair, builds the pipeline, runs 2 + frames frames; writes a Round to
-// `fd`. Returns its exit code.
-int child(const Args& a, bool tuned, int fd) {
+// `fd`. Returns its exit code. `b`: the B side of the comparison (--ab).
+int child(const Args& a, bool b, int fd) {
+  const bool tuned = a.ab_threads || b;
   if (tuned && !argraph::stereo_depth::keep_freed_memory()) {
     std::fprintf(stderr, "bench_pipeline_alloc: mallopt refused the thresholds\n");
     return 1;
@@ -86,6 +93,10 @@ int child(const Args& a, bool tuned, int fd) {
   argraph::stereo::PipelineOptions o;
   o.matcher.num_disparities = a.num_disparities;
   o.matcher.downscale = a.downscale;
+  if (a.ab_threads && b) {  // as stereo_depth does with its default parameters
+    o.matcher.census_threads = argraph::stereo_depth::resolve_census_threads(0);
+    argraph::stereo_depth::apply_opencv_threads(1);
+  }
   auto p = argraph::stereo::StereoPipeline::create(cl, cr, o);
   if (!p) {
     std::fprintf(stderr, "bench_pipeline_alloc: %s\n", p.error().message.c_str());
@@ -154,10 +165,13 @@ int main(int argc, char** argv) {
       a.num_disparities = std::atoi(argv[++i]);
     else if (k == "--downscale" && has)
       a.downscale = std::atoi(argv[++i]);
+    else if (k == "--ab" && has &&
+             (std::strcmp(argv[i + 1], "malloc") == 0 || std::strcmp(argv[i + 1], "threads") == 0))
+      a.ab_threads = std::strcmp(argv[++i], "threads") == 0;
     else {
       std::fprintf(stderr,
                    "usage: bench_pipeline_alloc [--frames N] [--rounds R] "
-                   "[--num-disparities N] [--downscale 1|2]\n");
+                   "[--num-disparities N] [--downscale 1|2] [--ab malloc|threads]\n");
       return 2;
     }
   }
@@ -170,8 +184,7 @@ int main(int argc, char** argv) {
     for (int tuned = 0; tuned < 2; ++tuned) {
       Round r;
       if (!run_round(a, tuned == 1, &r)) {
-        std::fprintf(stderr, "bench_pipeline_alloc: a %s round failed\n",
-                     tuned ? "tuned" : "default");
+        std::fprintf(stderr, "bench_pipeline_alloc: a %s round failed\n", tuned ? "B" : "A");
         return 1;
       }
       cpu[tuned].push_back(r.cpu_ms_per_frame);
@@ -187,13 +200,15 @@ int main(int argc, char** argv) {
         "\"num_disparities\":%d,\"downscale\":%d,\"rounds\":%d,\"frames_per_round\":%d,"
         "\"cpu_ms_per_frame\":%.1f,\"wall_ms_per_frame\":%.1f,\"minor_faults_per_frame\":%.0f,"
         "\"loadavg\":%.1f}\n",
-        tuned ? "malloc_tuned" : "glibc_default", a.num_disparities, a.downscale, a.rounds,
-        a.frames, median(cpu[tuned]), median(wall[tuned]), median(faults[tuned]), load[0]);
+        a.ab_threads ? (tuned ? "opencv_one_thread" : "opencv_default_threads")
+                     : (tuned ? "malloc_tuned" : "glibc_default"),
+        a.num_disparities, a.downscale, a.rounds, a.frames, median(cpu[tuned]), median(wall[tuned]),
+        median(faults[tuned]), load[0]);
   }
   std::printf(
       "{\"bench\":\"pipeline_alloc\",\"impl\":\"ratio\",\"num_disparities\":%d,"
-      "\"downscale\":%d,\"cpu_tuned_over_default\":%.3f,\"wall_tuned_over_default\":%.3f}\n",
-      a.num_disparities, a.downscale, median(cpu[1]) / median(cpu[0]),
-      median(wall[1]) / median(wall[0]));
+      "\"downscale\":%d,\"ab\":\"%s\",\"cpu_b_over_a\":%.3f,\"wall_b_over_a\":%.3f}\n",
+      a.num_disparities, a.downscale, a.ab_threads ? "threads" : "malloc",
+      median(cpu[1]) / median(cpu[0]), median(wall[1]) / median(wall[0]));
   return 0;
 }

@@ -1,5 +1,6 @@
 #include "bus_mode.h"
 #include "malloc_tuning.h"
+#include "thread_policy.h"
 
 #include <cstdlib>
 #include <deque>
@@ -95,7 +96,9 @@ class StereoDepthNode {
     const auto& p = n.params();
     options_.matcher.num_disparities = int(p.get_int("num_disparities"));
     options_.matcher.downscale = int(p.get_int("downscale"));
-    options_.matcher.census_threads = int(p.get_int("census_threads"));
+    // The census keeps its two threads; OpenCV's short calls run on this one (thread_policy.h).
+    options_.matcher.census_threads = resolve_census_threads(int(p.get_int("census_threads")));
+    apply_opencv_threads(int(p.get_int("opencv_threads")));
     const std::string matcher = p.get_string("matcher"), simd = p.get_string("simd");
     if (!stereo::parse_matcher_algorithm(matcher, &options_.matcher.algorithm))
       param_error_ = "matcher must be 'sgbm' or 'census', got '" + matcher + "'";
@@ -382,6 +385,10 @@ int run_bus(int argc, char** argv) {
                       {"sgbm", "census"})
       .declare_int("census_threads", 0,
                    "census matcher threads: 1, 2, or 0 = 2 when OpenCV may use several", {0, 2})
+      .declare_int("opencv_threads", 1,
+                   "threads of OpenCV's calls (remap, smoother, filters); 0: OpenCV's default. "
+                   "1 saves the pool's spinning on a 2-core machine",
+                   {0, 64})
       .declare_string("simd", "auto",
                       "census kernels: auto (best this CPU runs), scalar, avx2 or avx512",
                       {"auto", "scalar", "avx2", "avx512"})

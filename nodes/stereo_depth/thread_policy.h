@@ -1,0 +1,28 @@
+#pragma once
+// The threads stereo_depth runs with (bench_pipeline_alloc --ab threads measures them).
+//
+// The census matcher has its own two threads (plain threads: its forward and backward
+// passes). Everything else in a pair's work (remap, colour conversion, the smoother, the
+// median and speckle filters) is a short OpenCV call; on OpenCV's pool each one wakes the
+// pool's workers, which then spin before they sleep. On the 2-core machine that spinning
+// is CPU taken from the rest of the graph: OpenCV on one thread saved ~4 ms of CPU per
+// 640x480 pair for ~6 ms more latency (bench/pipeline/README.md).
+#include <opencv2/core/utility.hpp>
+
+namespace argraph::stereo_depth {
+
+/// The census matcher's thread count for the `census_threads` parameter (0: 2 when this
+/// machine lets OpenCV use several threads, as CensusSgmOptions::threads means), resolved
+/// before apply_opencv_threads() changes what cv::getNumThreads() says.
+inline int resolve_census_threads(int census_threads) {
+  if (census_threads != 0) return census_threads;
+  return cv::getNumThreads() > 1 ? 2 : 1;
+}
+
+/// Sets OpenCV's thread count for this process (0 leaves OpenCV's default). Call once, at
+/// start, after resolve_census_threads().
+inline void apply_opencv_threads(int opencv_threads) {
+  if (opencv_threads > 0) cv::setNumThreads(opencv_threads);
+}
+
+}  // namespace argraph::stereo_depth
