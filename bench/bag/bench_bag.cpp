@@ -333,9 +333,10 @@ double codec_ceiling_mb_s(const std::vector<std::vector<std::uint8_t>>& frames, 
   return s > 0 ? double(total) / 1e6 / s : 0;
 }
 
+// `lend`: RecorderOptions::lend_samples (frames lent to the writer in their bus slots).
 double record_over_bus(const std::string& path,
-                       const std::vector<std::vector<std::uint8_t>>& frames, int n,
-                       std::uint64_t* dropped) {
+                       const std::vector<std::vector<std::uint8_t>>& frames, int n, bool lend,
+                       std::uint64_t* dropped, std::uint64_t* lent) {
   const bus::Graph g{"benchbag_" + std::to_string(::getpid())};
   bus::TopicOptions to;
   to.slot_bytes = 1 << 20;
@@ -346,6 +347,7 @@ double record_over_bus(const std::string& path,
   ro.output_path = path;
   ro.topics = {"/camera/left/image"};
   ro.graph = g;
+  ro.lend_samples = lend;
   auto rec = bag::Recorder::create(ro);
   if (!rec) return 0;
   std::atomic<bool> stop{false};
@@ -364,6 +366,7 @@ double record_over_bus(const std::string& path,
   t.join();
   const double s = double(steady_now_ns() - t0) * 1e-9;
   *dropped = rec->stats().dropped;
+  *lent = rec->stats().lent;
   fs::remove(path);
   return double(n) * double(kFrameBytes) / 1e6 / s;
 }
@@ -745,14 +748,15 @@ int main(int argc, char** argv) {
   };
   std::vector<Row> rows;
   // On the disk with O_DIRECT chunk writes (WriterOptions::direct_io, the recorder's), with
-  // the writer threads: each codec at its default (level 0; lz4: -8, acceleration 9), and
-  // lz4 at levels 1 (acceleration 1), -4 (5) and -16 (17).
+  // the writer threads: each codec at its default (level 0; lz4: -8, acceleration 9), the
+  // frames copied and lent; and lz4 lent at levels 1 (acceleration 1), -4 (5), -16 (17) and
+  // -32 (33).
   for (auto c : {bag::Compression::kNone, bag::Compression::kLz4, bag::Compression::kZstd}) {
     rows.push_back({Target::kDiskDirect, c, true, 0});
     rows.push_back({Target::kDiskDirect, c, true, 0, true});
   }
-  for (int level : {1, -4, -16}) {
-    rows.push_back({Target::kDiskDirect, bag::Compression::kLz4, true, level});
+  for (int level : {1, -4, -16, -32}) {
+    rows.push_back({Target::kDiskDirect, bag::Compression::kLz4, true, level, true});
   }
   for (auto t : {Target::kDisk, Target::kPageCache}) {
     for (bool thread : {true, false}) {
@@ -821,17 +825,22 @@ int main(int argc, char** argv) {
     }
   }
   if (want("bus")) {
-    const double raw = raw_disk_mb_s(raw_path, pool, frames);
-    std::uint64_t dropped = 0;
-    const double mb = record_over_bus(path, pool, frames, &dropped);
-    std::printf(
-        "{\"bench\":\"bag_record_bus\",\"target\":\"disk\",\"compression\":\"lz4\",\"frames_from\":"
-        "\"%s\","
-        "\"frame_bytes\":%zu,\"frames\":%d,\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,\"of_raw\":%.2f,"
-        "\"dropped\":%llu}\n",
-        g_frames_from, kFrameBytes, frames, mb, raw, raw > 0 ? mb / raw : 0,
-        static_cast<unsigned long long>(dropped));
-    std::fflush(stdout);
+    // The recorder's default (frames lent in their bus slots) and copying every frame, with
+    // the disk's raw speed measured before each.
+    for (bool lend : {true, false}) {
+      const double raw = raw_disk_mb_s(raw_path, pool, frames);
+      std::uint64_t dropped = 0, lent = 0;
+      const double mb = record_over_bus(path, pool, frames, lend, &dropped, &lent);
+      std::printf(
+          "{\"bench\":\"bag_record_bus\",\"target\":\"disk\",\"compression\":\"lz4\","
+          "\"lend_samples\":%s,\"frames_from\":\"%s\",\"frame_bytes\":%zu,\"frames\":%d,"
+          "\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,\"of_raw\":%.2f,\"lent\":%llu,"
+          "\"dropped\":%llu}\n",
+          lend ? "true" : "false", g_frames_from, kFrameBytes, frames, mb, raw,
+          raw > 0 ? mb / raw : 0, static_cast<unsigned long long>(lent),
+          static_cast<unsigned long long>(dropped));
+      std::fflush(stdout);
+    }
   }
   if (want("jitter")) {
     // The timer floor; the player's defaults (SCHED_FIFO where permitted) for each spin

@@ -1,7 +1,9 @@
 #include <argraph/bag/recorder.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cstdio>
+#include <memory>
 #include <thread>
 
 #include <flatbuffers/flatbuffers.h>
@@ -39,7 +41,27 @@ struct TopicSub {
   std::uint64_t expected_next = 1;  // first sequence we expect to see
   TopicStats stats;
   bus::TopicInfo info;
+  // Samples of this topic lent to the writer and not yet released (RecorderOptions::
+  // lend_samples); shared with the releases, which run on the writer's threads.
+  std::shared_ptr<std::atomic<std::uint32_t>> lent =
+      std::make_shared<std::atomic<std::uint32_t>>(0);
 };
+
+// A bus sample lent to the writer: its slot stays leased until the writer has compressed it.
+struct LentSample {
+  bus::Sample sample;
+  std::shared_ptr<std::atomic<std::uint32_t>> count;
+  LentSample(bus::Sample s, std::shared_ptr<std::atomic<std::uint32_t>> c)
+      : sample(std::move(s)), count(std::move(c)) {
+    count->fetch_add(1);
+  }
+  ~LentSample() { count->fetch_sub(1); }
+  LentSample(const LentSample&) = delete;
+  LentSample& operator=(const LentSample&) = delete;
+};
+
+// Messages at least this large are lent (smaller ones the writer copies anyway).
+constexpr std::size_t kLendFromBytes = 64u << 10;
 
 std::string hex64(std::uint64_t v) {
   char b[24];
@@ -50,8 +72,10 @@ std::string hex64(std::uint64_t v) {
 
 struct Recorder::Impl {
   RecorderOptions opt;
-  McapWriter writer;
   std::vector<std::unique_ptr<TopicSub>> subs;
+  // After subs: destroyed first, so that samples still lent to it go back to their topics
+  // while the subscriptions exist.
+  McapWriter writer;
   std::unique_ptr<bus::WaitSet> waitset = std::make_unique<bus::WaitSet>();
   std::optional<bus::Publisher> acks;
   std::int64_t last_discovery_ns = 0;
@@ -176,17 +200,28 @@ struct Recorder::Impl {
       }
       t.expected_next = seq + 1;
       const auto d = sample.data();
-      auto w = writer.write_message(
-          std::uint16_t(t.channel_id), std::uint32_t(seq), std::uint64_t(log_time),
-          std::uint64_t(sample.stamp_ns()),
-          std::span<const std::uint8_t>(reinterpret_cast<const std::uint8_t*>(d.data()), d.size()));
+      const std::int64_t stamp_ns = sample.stamp_ns();
+      const std::span<const std::uint8_t> bytes(reinterpret_cast<const std::uint8_t*>(d.data()),
+                                                d.size());
+      // Lend the slot while at most half the topic's free slots (beyond its history) are held.
+      const std::uint32_t free_slots =
+          t.info.slots > t.info.history_depth ? t.info.slots - t.info.history_depth : 0;
+      const bool lend =
+          opt.lend_samples && d.size() >= kLendFromBytes && t.lent->load() < free_slots / 2;
+      auto w = lend ? writer.write_message_lent(
+                          std::uint16_t(t.channel_id), std::uint32_t(seq), std::uint64_t(log_time),
+                          std::uint64_t(stamp_ns), bytes,
+                          std::make_shared<const LentSample>(std::move(**s), t.lent))
+                    : writer.write_message(std::uint16_t(t.channel_id), std::uint32_t(seq),
+                                           std::uint64_t(log_time), std::uint64_t(stamp_ns), bytes);
       if (!w) return unexpected(w.error());
+      if (lend) stats.lent++;
       t.stats.messages++;
       t.stats.bytes += d.size();
       stats.messages++;
       stats.bytes += d.size();
       if (acks) {
-        auto a = ack(t.topic, seq, sample.stamp_ns());
+        auto a = ack(t.topic, seq, stamp_ns);
         if (!a) return unexpected(a.error());
       }
     }

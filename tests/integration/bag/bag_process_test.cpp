@@ -16,6 +16,7 @@
 #include <atomic>
 #include <chrono>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <optional>
@@ -247,6 +248,62 @@ TEST(Recorder, TopicDiscoveredWhilePublishingIsRecordedWithoutAGap) {
   EXPECT_EQ(msgs.back().sequence, 4000u);
   for (std::size_t i = 1; i < msgs.size(); ++i)
     ASSERT_EQ(msgs[i].sequence, msgs[i - 1].sequence + 1) << "gap after " << msgs[i - 1].sequence;
+}
+
+// Camera-sized messages are lent to the writer in their bus slots (no copy into the chunk)
+// while at most half of the topic's slots are held, so the reliable publisher never runs out
+// of slots; the file holds every message byte for byte, as when every message is copied.
+TEST(Recorder, LargeMessagesAreLentFromTheirSlotsAndRecordedByteForByte) {
+  constexpr int kFrames = 120;
+  constexpr std::size_t kBytes = 200000;
+  auto frame = [](int i) {
+    std::vector<std::byte> f(kBytes);
+    for (std::size_t k = 0; k < f.size(); ++k)
+      f[k] = std::byte((k / 3 + std::size_t(i) * 7) & 0xff);
+    return f;
+  };
+  for (bool lend : {true, false}) {
+    TempDir dir;
+    const auto g = test_graph(lend ? "reclend" : "reccopy");
+    bus::TopicOptions to;
+    to.slot_bytes = 256 * 1024;
+    to.slots = 8;
+    auto pub = bus::Publisher::create(g, "/camera", bus::TypeId{}, to);
+    ASSERT_TRUE(pub) << pub.error().message;
+    bag::RecorderOptions ro;
+    ro.output_path = dir.file("cam.mcap");
+    ro.topics = {"/camera"};
+    ro.graph = g;
+    ro.lend_samples = lend;
+    ro.writer.chunk_size_bytes = 1u << 20;
+    auto rec = bag::Recorder::create(ro);
+    ASSERT_TRUE(rec) << rec.error().message;
+    std::atomic<bool> stop{false};
+    std::thread t([&] { (void)rec->run(&stop); });
+    ASSERT_TRUE(wait_until([&] { return pub->reliable_subscriber_count() >= 1; }, 5000ms));
+    for (int i = 0; i < kFrames; ++i) {
+      auto r = pub->publish_copy(frame(i), 1000 + i);
+      ASSERT_TRUE(r) << "frame " << i << ": " << r.error().message;
+    }
+    ASSERT_TRUE(wait_until([&] { return rec->stats().messages >= kFrames; }, 10000ms));
+    stop = true;
+    t.join();
+    const auto st = rec->stats();
+    EXPECT_EQ(st.messages, std::uint64_t(kFrames));
+    EXPECT_EQ(st.dropped, 0u);
+    if (lend) {
+      EXPECT_GT(st.lent, 0u) << "no message was lent";
+    } else {
+      EXPECT_EQ(st.lent, 0u);
+    }
+    const auto msgs = messages_of(ro.output_path, "/camera");
+    ASSERT_EQ(msgs.size(), std::size_t(kFrames));
+    for (int i = 0; i < kFrames; ++i) {
+      const auto want = frame(i);
+      ASSERT_EQ(msgs[i].data.size(), want.size());
+      ASSERT_EQ(std::memcmp(msgs[i].data.data(), want.data(), want.size()), 0) << "frame " << i;
+    }
+  }
 }
 
 TEST(BagCli, RecordAllPicksUpNewTopicsAndClosesCleanlyOnSigint) {

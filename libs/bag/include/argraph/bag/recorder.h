@@ -14,7 +14,8 @@
 // in RecorderStats::dropped from the bus sequence numbers (gaps), plus Subscriber::drops().
 // With `all`, new topics are discovered every discovery_period (bus::list_topics) and their
 // history (latched messages) is recorded too, and so is what was published between the
-// listing and the subscription (caught up from the ring). Topics under /argraph/lockstep are never recorded.
+// listing and the subscription (caught up from the ring). Topics under /argraph/lockstep are never
+// recorded.
 //
 // Lockstep: with `lockstep`, after writing each message the recorder publishes an
 // argraph.LockstepAck{node_name, topic, sequence, stamp_ns} on /argraph/lockstep, like a node
@@ -56,6 +57,12 @@ struct RecorderOptions {
     w.sync_on_close = true;
     return w;
   }();
+  /// Hand messages of 64 KiB and more to the writer in their bus slots
+  /// (McapWriter::write_message_lent: compressed where they lie, not copied into the chunk),
+  /// each slot leased until its chunk is compressed; at most half of a topic's slots (beyond
+  /// its history depth) are held at a time (the other messages are copied), so that a reliable
+  /// publisher always finds slots. false: copy every message.
+  bool lend_samples = true;
   /// How often `all` looks for new topics.
   std::chrono::milliseconds discovery_period{100};
   /// Publish lockstep acks (see above); node_name names the recorder in them.
@@ -77,6 +84,7 @@ struct RecorderStats {
   std::uint64_t messages = 0;
   std::uint64_t bytes = 0;
   std::uint64_t dropped = 0;
+  std::uint64_t lent = 0;  // messages handed to the writer in their bus slots (lend_samples)
   std::map<std::string, TopicStats> topics;
   WriterStats writer;
 };
