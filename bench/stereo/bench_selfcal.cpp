@@ -331,7 +331,7 @@ int main(int argc, char** argv) {
   int dense_iterations = 2;
   bool chessboard = true;
   st::MatcherOptions matcher;
-  int range_slack_px = 8;
+  int range_slack_px = 0;
   // Perturbation of the right camera, rad: 10 mrad of yaw = f/100 px of disparity.
   cv::Vec3d rvec(0.006, -0.010, 0.008);
   for (int i = 1; i < argc; ++i) {

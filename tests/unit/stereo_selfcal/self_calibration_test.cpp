@@ -13,6 +13,8 @@
 #include <argraph/calib/stereo.h>
 #include <argraph/stereo/pipeline.h>
 
+#include "../../../bench/stereo/datasets.h"
+#include "../../../bench/stereo/perturbed_pair.h"
 #include "test_util.h"
 
 namespace argraph::stereo {
@@ -437,110 +439,118 @@ TEST(SelfCalibration, LeftReferenceRectificationKeepsTheLeftCamera) {
   EXPECT_NE(none.error().message.find("baseline"), std::string::npos) << none.error().message;
 }
 
-TEST(SelfCalibration, PerturbedMiddleburyDisparityIsWithinTenPercentOfTheCalibratedOne) {
-  cv::Mat left = cv::imread(std::string(kSk) + "motorcycle_left.png", cv::IMREAD_COLOR);
-  cv::Mat right = cv::imread(std::string(kSk) + "motorcycle_right.png", cv::IMREAD_COLOR);
-  cv::Mat gt = testing::read_npz_f32(std::string(kSk) + "motorcycle_disp.npz");
-  if (left.empty() || right.empty() || gt.empty())
-    GTEST_SKIP() << "skimage Motorcycle data not installed";
-  ASSERT_EQ(gt.size(), left.size());
-  gt.setTo(std::numeric_limits<float>::quiet_NaN(), gt == std::numeric_limits<float>::infinity());
-  // skimage's copy of Middlebury 2014 Motorcycle: calib.txt at 1/4 size.
-  const double f = 994.978, cx = 311.193, cy = 254.877, doffs = 31.086, B = 0.193;
-  scene::StereoModel intr;
-  intr.left = scene::CameraModel::pinhole(left.cols, left.rows, f, f, cx, cy);
-  intr.right = scene::CameraModel::pinhole(left.cols, left.rows, f, f, cx + doffs, cy);
-  intr.left.name = "left", intr.right.name = "right";
+// Issue #10: a rectified pair with ground truth, its right camera turned by a known rotation
+// (~0.8 deg, 10 mrad of it yaw: a 10 px disparity offset at f = 1000; bench_selfcal's
+// make_perturbed_pair: Lanczos warp, both images cropped to where the warp is defined), is
+// self-calibrated from the images alone (known K and baseline length, no prior on the
+// baseline direction), rectified with the estimate and matched; bad-2.0 is scored as
+// bench_selfcal scores it: the disparity as correspondences in the original images, over
+// the pixels the turned right camera still sees, against the calibrated pipeline on the
+// unperturbed pair over the same pixels.
+struct PerturbedRun {
+  double calibrated = -1, selfcal = -1, known = -1, uncorrected = -1;  // seen-mask disparity
+  double selfcal_all = -1, calibrated_all = -1;  // every scored pixel (unseen ones bad)
+  double yaw_err_mrad = 0, rot_err_deg = 0, dir_err_deg = 0, median_dy_px = 0;
+};
 
-  // Perturb the right camera by a known rotation (~0.8 deg, 10 mrad of it yaw, i.e. a
-  // 10 px disparity offset): the right image warped by K R K^-1.
-  const cv::Matx33d R_p = rodrigues({0.006, -0.010, 0.008});
-  const cv::Matx33d K1(f, 0, cx + doffs, 0, f, cy, 0, 0, 1);
-  cv::Mat right_p;
-  cv::warpPerspective(right, right_p, cv::Mat(K1 * R_p * K1.inv()), right.size(), cv::INTER_LINEAR,
-                      cv::BORDER_CONSTANT);
-
-  // No prior on the baseline direction: the images alone (and the known baseline length).
+PerturbedRun run_perturbed(const bench::StereoDataset& full, MatcherAlgorithm algorithm) {
+  PerturbedRun r;
+  bench::PerturbedPair pp;
+  std::string err;
+  EXPECT_TRUE(bench::make_perturbed_pair(full, {0.006, -0.010, 0.008}, &pp, &err)) << err;
+  if (!err.empty()) return r;
   SelfCalibrationOptions so;
+  so.dense = bench_dense_options();
   so.dense.iterations = 2;
-  so.dense.block_px = 21;
-  so.dense.step_px = 4;
-  so.dense.min_texture = 3;
-  so.dense.matcher.num_disparities = 128;
-  // SGBM, not the census default, on both sides of the comparison: census bits are more
-  // sensitive to the perturbation's resampling of the right image (with census: calibrated
-  // 6.86 %, perturbation known exactly 9.09 %, self-calibrated 12.92 %), so census misses the
-  // 10 % goal by the resampling alone; see issue #10's notes.
-  so.dense.matcher.algorithm = MatcherAlgorithm::kSgbm;
+  so.dense.matcher.algorithm = algorithm;
+  so.dense.matcher.num_disparities = pp.ds.num_disparities + 16;
   SelfCalibrationSummary s;
-  auto m = self_calibrate({left}, {right_p}, intr, B, so, &s);
-  ASSERT_TRUE(m) << m.error().message;
+  auto m = self_calibrate({pp.ds.left}, {pp.right_p}, pp.intrinsics, pp.baseline_m, so, &s);
+  EXPECT_TRUE(m) << full.name << ": " << m.error().message;
+  if (!m) return r;
   cv::Vec3d w;
-  cv::Rodrigues(cv::Mat(to_matx(m->R_right_left) * R_p.t()), w);
-  const double rot = rotation_diff_deg(to_matx(m->R_right_left), R_p);
-  const double dir = direction_diff_deg(to_vec(m->t_right_left_m), R_p * cv::Vec3d(-B, 0, 0));
-  // The yaw error is what shifts every disparity (f * yaw: ~1 px per mrad here).
-  EXPECT_LT(std::abs(w[1]), 1.5e-3) << "yaw error " << w[1] * 1e3 << " mrad";
-  EXPECT_LT(rot, 0.1);
-  EXPECT_LT(dir, 0.6);
-
+  cv::Rodrigues(cv::Mat(to_matx(m->R_right_left) * pp.R_p.t()), w);
+  r.yaw_err_mrad = w[1] * 1e3;
+  r.rot_err_deg = rotation_diff_deg(to_matx(m->R_right_left), pp.R_p);
+  r.dir_err_deg = direction_diff_deg(to_vec(m->t_right_left_m), to_vec(pp.truth.t_right_left_m));
   auto cams = left_reference_rectification(*m);
-  ASSERT_TRUE(cams) << cams.error().message;
-  auto feats = match_features(left, right_p);
-  ASSERT_TRUE(feats) << feats.error().message;
-  const double dy = median_vertical_disparity(*feats, *m, *cams);
-  EXPECT_LT(dy, 0.3);
+  EXPECT_TRUE(cams) << cams.error().message;
+  if (!cams) return r;
+  auto feats = match_features(pp.ds.left, pp.right_p);
+  if (feats) r.median_dy_px = median_vertical_disparity(*feats, *m, *cams);
 
   PipelineOptions po;
-  po.matcher.num_disparities = 128;
-  po.matcher.algorithm = MatcherAlgorithm::kSgbm;
-  auto ref_pipe =
-      StereoPipeline::create(StereoGeometry{left.cols, left.rows, f, cx, cy, B, doffs}, po);
-  ASSERT_TRUE(ref_pipe) << ref_pipe.error().message;
-  auto ref = ref_pipe->process(left, right);
-  ASSERT_TRUE(ref) << ref.error().message;
-  const double bad_ref =
-      testing::bad2_pct(ref->depth_m, cv::Matx33d::eye(), f, {cx, cy}, gt, f, {cx, cy}, B, doffs);
-
-  // The self-calibrated pair: left image as it is, the correction applied to the right one
-  // (bicubic: the right image is resampled twice, by the perturbation and by this).
-  PipelineOptions self_po = po;
-  self_po.rectifier.cubic = true;
-  auto score = [&](const std::array<scene::CameraModel, 2>& c, int* scored) {
-    auto pipe = StereoPipeline::create(c[0], c[1], self_po);
-    EXPECT_TRUE(pipe) << pipe.error().message;
-    if (!pipe) return 100.0;
-    auto out = pipe->process(left, right_p);
-    EXPECT_TRUE(out) << out.error().message;
-    if (!out) return 100.0;
-    const auto& cam = pipe->camera();
-    return testing::bad2_pct(out->depth_m, to_matx(cam.R), cam.P[0], {cam.P[2], cam.P[6]}, gt, f,
-                             {cx, cy}, B, doffs, scored);
-  };
-  int scored = 0;
-  const double bad_self = score(*cams, &scored);
-  // For the record: the perturbation itself known (the best this resampling allows), the
-  // perturbed pair left uncorrected, and the sparse (feature-only) pose.
-  scene::StereoModel truth = intr;
-  const cv::Vec3d t_true = R_p * cv::Vec3d(-B, 0, 0);
-  for (int i = 0; i < 9; ++i) truth.R_right_left[i] = R_p.val[i];
-  for (int i = 0; i < 3; ++i) truth.t_right_left_m[i] = t_true[i];
-  const double bad_truth = score(*left_reference_rectification(truth), nullptr);
-  auto plain = ref_pipe->process(left, right_p);
-  ASSERT_TRUE(plain) << plain.error().message;
-  const double bad_plain =
-      testing::bad2_pct(plain->depth_m, cv::Matx33d::eye(), f, {cx, cy}, gt, f, {cx, cy}, B, doffs);
+  po.matcher.algorithm = algorithm;
+  po.matcher.num_disparities = pp.ds.num_disparities;
+  po.rectifier.cubic = true;  // the right image is resampled twice (perturbation, rectification)
+  const auto ref = bench::score_calibrated(pp, po, &err);
+  EXPECT_GE(ref.disparity_pct, 0) << err;
+  const auto self = bench::score_rectified(pp, *cams, po, &err);
+  EXPECT_GE(self.disparity_pct, 0) << err;
+  const auto known = bench::score_rectified(pp, *left_reference_rectification(pp.truth), po, &err);
+  scene::StereoModel plain = pp.intrinsics;
+  plain.t_right_left_m = {-pp.baseline_m, 0, 0};
+  const auto uncorrected =
+      bench::score_rectified(pp, *left_reference_rectification(plain), po, &err);
+  r.calibrated = ref.disparity_seen_pct, r.calibrated_all = ref.disparity_pct;
+  r.selfcal = self.disparity_seen_pct, r.selfcal_all = self.disparity_pct;
+  r.known = known.disparity_seen_pct, r.uncorrected = uncorrected.disparity_seen_pct;
   std::printf(
-      "motorcycle: %d sparse matches (%d inliers), %d dense blocks (%d inliers); error vs the "
-      "perturbation: rotation %.4f deg (yaw %.3f mrad), baseline direction %.4f deg; median "
-      "|dy| %.3f px; bad-2.0 calibrated %.2f %%, self-calibrated %.2f %% (%d px scored), "
-      "perturbation known %.2f %%, uncorrected %.2f %%\n",
-      s.matching.matches, s.sparse_pose.ransac_inliers, s.dense_correspondences,
-      s.pose.ransac_inliers, rot, w[1] * 1e3, dir, dy, bad_ref, bad_self, scored, bad_truth,
-      bad_plain);
-  EXPECT_GT(scored, int(left.total() / 2));
-  EXPECT_GT(bad_plain, 50.0);          // the perturbation matters
-  EXPECT_LE(bad_self, 1.1 * bad_ref);  // issue #10: within 10 % of the calibrated pipeline
+      "%s (%s): %d sparse matches, %d dense blocks; error vs the perturbation: rotation %.4f deg "
+      "(yaw %.3f mrad), baseline direction %.4f deg; median |dy| %.3f px; bad-2.0 over the %ld "
+      "px less unseen: calibrated %.2f %%, self-calibrated %.2f %% (ratio %.3f), perturbation "
+      "known %.2f %%, uncorrected %.2f %%; over all: calibrated %.2f %%, self-calibrated %.2f %%; "
+      "self-calibrated depth %.2f %%\n",
+      full.name.c_str(), to_string(algorithm), s.matching.matches, s.dense_correspondences,
+      r.rot_err_deg, r.yaw_err_mrad, r.dir_err_deg, r.median_dy_px, pp.unseen_px, r.calibrated,
+      r.selfcal, r.selfcal / r.calibrated, r.known, r.uncorrected, r.calibrated_all, r.selfcal_all,
+      self.depth_pct);
+  EXPECT_GT(r.uncorrected, 5 * r.calibrated) << full.name << ": the perturbation matters";
+  return r;
+}
+
+const bench::StereoDataset* dataset_named(const std::vector<bench::StereoDataset>& all,
+                                          const std::string& name) {
+  for (const auto& d : all)
+    if (d.name == name) return &d;
+  return nullptr;
+}
+
+// Motorcycle (python3-skimage: always there): with the default matcher (census) ...
+TEST(SelfCalibration, PerturbedMotorcycleDisparityIsWithinTenPercentOfTheCalibratedOne) {
+  const auto all = bench::load_datasets();
+  const auto* ds = dataset_named(all, "motorcycle");
+  if (!ds) GTEST_SKIP() << "skimage Motorcycle data not installed";
+  ASSERT_EQ(MatcherOptions{}.algorithm, MatcherAlgorithm::kCensusSgm);
+  const PerturbedRun r = run_perturbed(*ds, MatcherOptions{}.algorithm);
+  // The yaw error is what shifts every disparity (f * yaw: ~1 px per mrad here).
+  EXPECT_LT(std::abs(r.yaw_err_mrad), 1.5) << "yaw error " << r.yaw_err_mrad << " mrad";
+  EXPECT_LT(r.rot_err_deg, 0.1);
+  EXPECT_LT(r.dir_err_deg, 0.6);
+  EXPECT_LT(r.median_dy_px, 0.3);
+  EXPECT_LE(r.selfcal, 1.1 * r.calibrated);  // issue #10: within 10 % of the calibrated
+}
+
+// ... and with SGBM on both sides (as the test was first written).
+TEST(SelfCalibration, PerturbedMotorcycleDisparityIsWithinTenPercentOfTheCalibratedOneWithSgbm) {
+  const auto all = bench::load_datasets();
+  const auto* ds = dataset_named(all, "motorcycle");
+  if (!ds) GTEST_SKIP() << "skimage Motorcycle data not installed";
+  const PerturbedRun r = run_perturbed(*ds, MatcherAlgorithm::kSgbm);
+  EXPECT_LT(std::abs(r.yaw_err_mrad), 1.5) << "yaw error " << r.yaw_err_mrad << " mrad";
+  EXPECT_LT(r.median_dy_px, 0.3);
+  EXPECT_LE(r.selfcal, 1.1 * r.calibrated);
+}
+
+// Aloe (opencv-doc), full size and the 640x480 crop of the half size, default matcher.
+TEST(SelfCalibration, PerturbedAloeDisparityIsWithinTenPercentOfTheCalibratedOne) {
+  const auto all = bench::load_datasets();
+  for (const char* name : {"aloe", "aloe-640x480"}) {
+    const auto* ds = dataset_named(all, name);
+    if (!ds) GTEST_SKIP() << "opencv-doc aloe pair not installed";
+    const PerturbedRun r = run_perturbed(*ds, MatcherOptions{}.algorithm);
+    EXPECT_LE(r.selfcal, 1.1 * r.calibrated) << name;
+  }
 }
 
 }  // namespace
