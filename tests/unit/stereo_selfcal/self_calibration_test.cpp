@@ -542,6 +542,28 @@ TEST(SelfCalibration, PerturbedMotorcycleDisparityIsWithinTenPercentOfTheCalibra
   EXPECT_LE(r.selfcal, 1.1 * r.calibrated);
 }
 
+// The Middlebury 2001 / 2003 pairs of ARGRAPH_DATA_DIR (tsukuba, cones, teddy), with SGBM.
+// With census (the default) they miss the goal (bench_selfcal 2026-12-15: 1.19 / 1.26 / 1.35
+// times the calibrated figure; with the perturbation known 1.01 / 1.12 / 1.23: the census
+// window loses more than SGBM's 3x3 blocks to the resampled, re-projected pair), see
+// bench/stereo/README.md, so no census test asserts it here.
+TEST(SelfCalibration,
+     PerturbedMiddleburyPairsDisparityIsWithinTenPercentOfTheCalibratedOneWithSgbm) {
+  const char* dir = std::getenv("ARGRAPH_DATA_DIR");
+  if (dir == nullptr || *dir == '\0') GTEST_SKIP() << "ARGRAPH_DATA_DIR unset (Middlebury pairs)";
+  const auto all = bench::load_datasets();
+  int run = 0;
+  for (const char* name : {"tsukuba", "cones", "teddy"}) {
+    const auto* ds = dataset_named(all, name);
+    if (!ds) continue;
+    ++run;
+    const PerturbedRun r = run_perturbed(*ds, MatcherAlgorithm::kSgbm);
+    EXPECT_LT(r.median_dy_px, 0.3) << name;
+    EXPECT_LE(r.selfcal, 1.1 * r.calibrated) << name;
+  }
+  if (run == 0) GTEST_SKIP() << "no Middlebury 2001 / 2003 pair in " << dir;
+}
+
 // Aloe (opencv-doc), full size and the 640x480 crop of the half size, default matcher.
 TEST(SelfCalibration, PerturbedAloeDisparityIsWithinTenPercentOfTheCalibratedOne) {
   const auto all = bench::load_datasets();
