@@ -4,9 +4,12 @@
 // self-calibrated from the perturbed pair alone (known intrinsics and baseline length), the
 // pair is rectified with the estimate (left camera kept, correction on the right image) and
 // the disparity pipeline runs on it. bad-2.0 (non-occluded pixels with known ground truth,
-// unmatched = bad, |d - d_gt| > 2 px = bad) is scored in the original left image, next to
-// the calibrated pipeline on the unperturbed pair, the perturbation known exactly, the
-// perturbed pair left uncorrected and the sparse (feature-only) estimate. Then the
+// unmatched = bad, |d - d_gt| > 2 px = bad) is scored in the original images
+// (perturbed_pair.h): the disparity as correspondences over the pixels the turned right
+// camera sees (the 10 % goal's figure), over every scored pixel, and the depth through the
+// calibrated baseline; next to the calibrated pipeline on the unperturbed pair, the
+// perturbation known exactly, the perturbed pair left uncorrected and the sparse
+// (feature-only) estimate. Then the
 // relative pose on the opencv-doc chessboard pairs against their chessboard stereo
 // calibration. One JSON object per line on stdout.
 //
@@ -228,41 +231,47 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
       yaw_unperturbed = e[1] * 1e3;
     }
   }
-  // The 10 % goal is on the disparity (correspondences); the depth ratio also carries the
-  // estimate's yaw error (a disparity offset of f * yaw through the calibrated baseline).
-  const double ratio = ref.disparity_pct > 0 && bad_self.disparity_pct >= 0
-                           ? bad_self.disparity_pct / ref.disparity_pct
-                           : -1;
-  const double ratio_depth =
-      ref.depth_pct > 0 && bad_self.depth_pct >= 0 ? bad_self.depth_pct / ref.depth_pct : -1;
+  // The 10 % goal's figure: the disparity as correspondences over the pixels the turned
+  // right camera sees (`ratio`, `within_10pct`); over every scored pixel (`ratio_all`: the
+  // pixels it looks past count as bad), and the depth through the calibrated baseline
+  // (`ratio_depth`: the estimate's yaw error shifts it by f * yaw) next to it.
+  auto ratio_of = [](double self, double ref) { return ref > 0 && self >= 0 ? self / ref : -1; };
+  const double ratio = ratio_of(bad_self.disparity_seen_pct, ref.disparity_seen_pct);
+  const double ratio_all = ratio_of(bad_self.disparity_pct, ref.disparity_pct);
+  const double ratio_depth = ratio_of(bad_self.depth_pct, ref.depth_pct);
   std::printf(
       "{\"bench\":\"stereo_selfcal\",\"dataset\":\"%s\",\"width\":%d,\"height\":%d,\"crop_px\":%d,"
       "\"focal_px\":%.3f,\"perturbation_rad\":[%.3f,%.3f,%.3f],\"dense_iterations\":%d,"
-      "\"sparse_matches\":%d,\"dense_blocks\":%d,\"inliers\":%d,\"rot_err_deg\":%.4f,"
-      "\"yaw_err_mrad\":%.3f,\"baseline_dir_err_deg\":%.4f,\"median_dy_px\":%.3f,"
-      "\"matcher\":\"%s\",\"range_slack_px\":%d,\"bad2_calibrated_pct\":%.2f,\"bad2_selfcal_pct\":%"
-      ".2f,\"ratio\":%.3f,"
-      "\"within_10pct\":%s,\"bad2_perturbation_known_pct\":%.2f,\"bad2_uncorrected_pct\":%.2f,"
-      "\"bad2_sparse_only_pct\":%.2f,\"bad2_calibrated_depth_pct\":%.2f,"
-      "\"bad2_selfcal_depth_pct\":%.2f,\"ratio_depth\":%.3f,\"bad2_perturbation_known_depth_pct\":%"
-      ".2f,"
-      "\"bad2_uncorrected_depth_pct\":%.2f,\"bad2_sparse_only_depth_pct\":%.2f,"
-      "\"unseen_px\":%ld,\"bad2_calibrated_seen_pct\":%.2f,\"bad2_selfcal_seen_pct\":%.2f,"
-      "\"bad2_perturbation_known_seen_pct\":%.2f,\"yaw_err_sparse_mrad\":%.3f,\"yaw_std_mrad\":%s,"
-      "\"yaw_std_sparse_mrad\":%s,\"yaw_err_dense_at_truth_mrad\":%s,"
-      "\"yaw_std_dense_at_truth_mrad\":%s,\"yaw_err_gt_disparity_at_truth_mrad\":%s,\"yaw_err_"
-      "halves_tblr_mrad\":[%s,%s,%s,%s],"
-      "\"yaw_std_halves_tblr_mrad\":[%s,%s,%s,%s],"
-      "\"yaw_unperturbed_mrad\":%s,\"selfcal_ms\":%.0f}\n",
+      "\"matcher\":\"%s\",\"range_slack_px\":%d,\"sparse_matches\":%d,\"dense_blocks\":%d,"
+      "\"inliers\":%d,\"rot_err_deg\":%.4f,\"yaw_err_mrad\":%.3f,\"baseline_dir_err_deg\":%.4f,"
+      "\"median_dy_px\":%.3f,\"unseen_px\":%ld,",
       ds.name.c_str(), w, h, pp.crop_px, pp.f_px, rvec[0], rvec[1], rvec[2], dense_iterations,
-      s.matching.matches, s.dense_correspondences, s.pose.ransac_inliers, rot, werr[1] * 1e3, dir,
-      dy, st::to_string(po.matcher.algorithm), range_slack_px, ref.disparity_pct,
-      bad_self.disparity_pct, ratio, ratio >= 0 && ratio <= 1.1 ? "true" : "false",
-      bad_truth.disparity_pct, bad_plain.disparity_pct, bad_sparse.disparity_pct, ref.depth_pct,
-      bad_self.depth_pct, ratio_depth, bad_truth.depth_pct, bad_plain.depth_pct,
-      bad_sparse.depth_pct, pp.unseen_px, ref.disparity_seen_pct, bad_self.disparity_seen_pct,
-      bad_truth.disparity_seen_pct, yaw_sparse * 1e3,
-      json_num(std_mrad(s.pose.rotation_std_rad[1])).c_str(),
+      st::to_string(po.matcher.algorithm), range_slack_px, s.matching.matches,
+      s.dense_correspondences, s.pose.ransac_inliers, rot, werr[1] * 1e3, dir, dy, pp.unseen_px);
+  std::printf(
+      "\"bad2_calibrated_seen_pct\":%.2f,\"bad2_selfcal_seen_pct\":%.2f,\"ratio\":%.3f,"
+      "\"within_10pct\":%s,\"bad2_perturbation_known_seen_pct\":%.2f,"
+      "\"bad2_uncorrected_seen_pct\":%.2f,\"bad2_sparse_only_seen_pct\":%.2f,",
+      ref.disparity_seen_pct, bad_self.disparity_seen_pct, ratio,
+      ratio >= 0 && ratio <= 1.1 ? "true" : "false", bad_truth.disparity_seen_pct,
+      bad_plain.disparity_seen_pct, bad_sparse.disparity_seen_pct);
+  std::printf(
+      "\"bad2_calibrated_pct\":%.2f,\"bad2_selfcal_pct\":%.2f,\"ratio_all\":%.3f,"
+      "\"bad2_perturbation_known_pct\":%.2f,\"bad2_uncorrected_pct\":%.2f,"
+      "\"bad2_sparse_only_pct\":%.2f,\"bad2_calibrated_depth_pct\":%.2f,"
+      "\"bad2_selfcal_depth_pct\":%.2f,\"ratio_depth\":%.3f,"
+      "\"bad2_perturbation_known_depth_pct\":%.2f,\"bad2_uncorrected_depth_pct\":%.2f,"
+      "\"bad2_sparse_only_depth_pct\":%.2f,",
+      ref.disparity_pct, bad_self.disparity_pct, ratio_all, bad_truth.disparity_pct,
+      bad_plain.disparity_pct, bad_sparse.disparity_pct, ref.depth_pct, bad_self.depth_pct,
+      ratio_depth, bad_truth.depth_pct, bad_plain.depth_pct, bad_sparse.depth_pct);
+  std::printf(
+      "\"yaw_err_sparse_mrad\":%.3f,\"yaw_std_mrad\":%s,\"yaw_std_sparse_mrad\":%s,"
+      "\"yaw_err_dense_at_truth_mrad\":%s,\"yaw_std_dense_at_truth_mrad\":%s,"
+      "\"yaw_err_gt_disparity_at_truth_mrad\":%s,\"yaw_err_halves_tblr_mrad\":[%s,%s,%s,%s],"
+      "\"yaw_std_halves_tblr_mrad\":[%s,%s,%s,%s],\"yaw_unperturbed_mrad\":%s,"
+      "\"selfcal_ms\":%.0f}\n",
+      yaw_sparse * 1e3, json_num(std_mrad(s.pose.rotation_std_rad[1])).c_str(),
       json_num(std_mrad(s.sparse_pose.rotation_std_rad[1])).c_str(), json_num(yaw_at_truth).c_str(),
       json_num(yaw_at_truth_std).c_str(), json_num(yaw_gt_disp).c_str(),
       json_num(yaw_half[0]).c_str(), json_num(yaw_half[1]).c_str(), json_num(yaw_half[2]).c_str(),
