@@ -7,7 +7,8 @@
 //                      the best of write + fdatasync, streaming write-back and O_DIRECT), and
 //                      the same into the page cache ("target":"page_cache": done at close)
 //   bag_record_bus     the same frames published on the bus (reliable) and recorded by the
-//                      Recorder core in another thread (lz4)
+//                      Recorder core in another thread (lz4; the frames lent to the writer in
+//                      their slots, lend_samples, or copied)
 //   timer_wakeup_floor the platform's own lateness of a 30 Hz absolute clock_nanosleep, for a
 //                      normal and a SCHED_FIFO thread (the floor the player sits on)
 //   bag_replay_jitter  Player at 30 Hz: |actual - recorded| inter-arrival at a subscriber, with
@@ -336,7 +337,7 @@ double codec_ceiling_mb_s(const std::vector<std::vector<std::uint8_t>>& frames, 
 // `lend`: RecorderOptions::lend_samples (frames lent to the writer in their bus slots).
 double record_over_bus(const std::string& path,
                        const std::vector<std::vector<std::uint8_t>>& frames, int n, bool lend,
-                       std::uint64_t* dropped, std::uint64_t* lent) {
+                       std::uint64_t* dropped, std::uint64_t* lent, double* mb_per_cpu_s) {
   const bus::Graph g{"benchbag_" + std::to_string(::getpid())};
   bus::TopicOptions to;
   to.slot_bytes = 1 << 20;
@@ -355,6 +356,7 @@ double record_over_bus(const std::string& path,
   while (pub->reliable_subscriber_count() < 1)
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   const std::int64_t t0 = steady_now_ns();
+  const double cpu0 = process_cpu_s();
   for (int i = 0; i < n; ++i) {
     const auto& f = frames[std::size_t(i) % frames.size()];
     (void)pub->publish_copy(
@@ -365,6 +367,9 @@ double record_over_bus(const std::string& path,
   stop = true;
   t.join();
   const double s = double(steady_now_ns() - t0) * 1e-9;
+  const double cpu = process_cpu_s() - cpu0;
+  const double mb = double(n) * double(kFrameBytes) / 1e6;
+  *mb_per_cpu_s = cpu > 0 ? mb / cpu : 0;
   *dropped = rec->stats().dropped;
   *lent = rec->stats().lent;
   fs::remove(path);
@@ -825,19 +830,38 @@ int main(int argc, char** argv) {
     }
   }
   if (want("bus")) {
-    // The recorder's default (frames lent in their bus slots) and copying every frame, with
-    // the disk's raw speed measured before each.
-    for (bool lend : {true, false}) {
-      const double raw = raw_disk_mb_s(raw_path, pool, frames);
+    // The recorder's default (frames lent in their bus slots) and copying every frame, best
+    // of 3 interleaved runs each, with the disk's raw speed measured before each run.
+    // mb_per_cpu_s: the whole process (publisher copying into the slots, recorder, writer).
+    struct Best {
+      double mb = 0, raw = 0, cpu = 0;
       std::uint64_t dropped = 0, lent = 0;
-      const double mb = record_over_bus(path, pool, frames, lend, &dropped, &lent);
+    } best[2];
+    for (int rep = 0; rep < 3; ++rep) {
+      for (int k = 0; k < 2; ++k) {
+        Best x;
+        x.raw = raw_disk_mb_s(raw_path, pool, frames);
+        x.mb = record_over_bus(path, pool, frames, k == 0, &x.dropped, &x.lent, &x.cpu);
+        best[k].raw = std::max(best[k].raw, x.raw);
+        best[k].dropped += x.dropped;  // every run's drops count
+        if (x.mb > best[k].mb) {
+          best[k].mb = x.mb;
+          best[k].cpu = x.cpu;
+          best[k].lent = x.lent;
+        }
+      }
+    }
+    for (int k = 0; k < 2; ++k) {
+      const bool lend = k == 0;
+      const double mb = best[k].mb, raw = best[k].raw;
+      const std::uint64_t dropped = best[k].dropped, lent = best[k].lent;
       std::printf(
           "{\"bench\":\"bag_record_bus\",\"target\":\"disk\",\"compression\":\"lz4\","
           "\"lend_samples\":%s,\"frames_from\":\"%s\",\"frame_bytes\":%zu,\"frames\":%d,"
-          "\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,\"of_raw\":%.2f,\"lent\":%llu,"
-          "\"dropped\":%llu}\n",
+          "\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,\"of_raw\":%.2f,\"mb_per_cpu_s\":%.1f,"
+          "\"lent\":%llu,\"dropped\":%llu,\"best_of\":3}\n",
           lend ? "true" : "false", g_frames_from, kFrameBytes, frames, mb, raw,
-          raw > 0 ? mb / raw : 0, static_cast<unsigned long long>(lent),
+          raw > 0 ? mb / raw : 0, best[k].cpu, static_cast<unsigned long long>(lent),
           static_cast<unsigned long long>(dropped));
       std::fflush(stdout);
     }
