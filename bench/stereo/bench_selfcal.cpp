@@ -122,6 +122,7 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
   po.matcher = matcher;
   po.matcher.num_disparities = ds.num_disparities;
   po.rectifier.cubic = true;  // the right image is resampled twice (perturbation, rectification)
+  po.rectifier.replicate_border = true;  // the rectified right image has unseen edges
   // The perturbed pair's pipelines search range_slack_px more disparities on each side: an
   // estimate's yaw error shifts every disparity by f * yaw, which the calibrated range
   // (fitted to the ground truth) does not allow for (0: the calibrated range).

@@ -47,6 +47,7 @@ Result<Rectifier, StereoError> Rectifier::create(const scene::StereoModel& model
 
   Rectifier r;
   r.cubic_ = options.cubic;
+  r.replicate_border_ = options.replicate_border;
   try {
     const cv::Size size(L.width_px, L.height_px);
     cv::Mat K1 = k_of(L), K2 = k_of(R);
@@ -116,6 +117,7 @@ Result<Rectifier, StereoError> Rectifier::create_from_cameras(const scene::Camer
                 "camera calibration: right P has Tx > 0 (cameras swapped?)");
   Rectifier r;
   r.cubic_ = options.cubic;
+  r.replicate_border_ = options.replicate_border;
   try {
     const cv::Size size(L.width_px, L.height_px);
     for (int side = 0; side < 2; ++side) {
@@ -157,8 +159,9 @@ Result<void, StereoError> Rectifier::rectify(const cv::Mat& left, const cv::Mat&
                                                 " but got left " + size_str(left.cols, left.rows) +
                                                 " and right " + size_str(right.cols, right.rows));
   try {
-    cv::remap(left, *left_rect, map_left_1_, map_left_2_, cubic_ ? cv::INTER_CUBIC : cv::INTER_LINEAR);
-    cv::remap(right, *right_rect, map_right_1_, map_right_2_, cubic_ ? cv::INTER_CUBIC : cv::INTER_LINEAR);
+    const int border = replicate_border_ ? cv::BORDER_REPLICATE : cv::BORDER_CONSTANT;
+    cv::remap(left, *left_rect, map_left_1_, map_left_2_, cubic_ ? cv::INTER_CUBIC : cv::INTER_LINEAR, border);
+    cv::remap(right, *right_rect, map_right_1_, map_right_2_, cubic_ ? cv::INTER_CUBIC : cv::INTER_LINEAR, border);
   } catch (const cv::Exception& e) {
     return fail(StereoError::kOpenCv, std::string("rectify: ") + e.what());
   }

@@ -439,6 +439,35 @@ TEST(SelfCalibration, LeftReferenceRectificationKeepsTheLeftCamera) {
   EXPECT_NE(none.error().message.find("baseline"), std::string::npos) << none.error().message;
 }
 
+// left_reference_rectification corrects on the right image only, so the rectified right
+// image has edges its raw camera does not see: RectifierOptions::replicate_border fills them
+// with the nearest seen pixel instead of black (black edges look like texture to census).
+TEST(SelfCalibration, ReplicatedBorderLeavesNoBlackEdgeInTheRectifiedRightImage) {
+  scene::StereoModel m;
+  m.left = m.right = scene::CameraModel::pinhole(320, 240, 400, 400, 159.5, 119.5);
+  const cv::Matx33d R = rodrigues({0.006, -0.010, 0.008});
+  const cv::Vec3d t = R * cv::Vec3d(-0.1, 0, 0);
+  for (int i = 0; i < 9; ++i) m.R_right_left[i] = R.val[i];
+  for (int i = 0; i < 3; ++i) m.t_right_left_m[i] = t[i];
+  auto cams = left_reference_rectification(m);
+  ASSERT_TRUE(cams) << cams.error().message;
+  const cv::Mat grey(240, 320, CV_8UC1, cv::Scalar(128));
+  for (bool replicate : {false, true}) {
+    RectifierOptions o;
+    o.replicate_border = replicate;
+    auto rect = Rectifier::create_from_cameras((*cams)[0], (*cams)[1], o);
+    ASSERT_TRUE(rect) << rect.error().message;
+    cv::Mat l, r;
+    ASSERT_TRUE(rect->rectify(grey, grey, &l, &r));
+    EXPECT_EQ(cv::countNonZero(l != 128), 0);  // the left camera is kept: nothing unseen
+    const int off = cv::countNonZero(r != 128);
+    if (replicate)
+      EXPECT_EQ(off, 0);
+    else
+      EXPECT_GT(off, 240 * 3) << "the turned right camera leaves black edges";  // >= 4 px yaw
+  }
+}
+
 // Issue #10: a rectified pair with ground truth, its right camera turned by a known rotation
 // (~0.8 deg, 10 mrad of it yaw: a 10 px disparity offset at f = 1000; bench_selfcal's
 // make_perturbed_pair: Lanczos warp, both images cropped to where the warp is defined), is
@@ -483,6 +512,7 @@ PerturbedRun run_perturbed(const bench::StereoDataset& full, MatcherAlgorithm al
   po.matcher.algorithm = algorithm;
   po.matcher.num_disparities = pp.ds.num_disparities;
   po.rectifier.cubic = true;  // the right image is resampled twice (perturbation, rectification)
+  po.rectifier.replicate_border = true;  // the rectified right image has unseen edges
   const auto ref = bench::score_calibrated(pp, po, &err);
   EXPECT_GE(ref.disparity_pct, 0) << err;
   const auto self = bench::score_rectified(pp, *cams, po, &err);

@@ -24,6 +24,12 @@ struct RectifierOptions {
   double alpha = 0.0;
   // Remap interpolation: bilinear is the usual trade-off (cubic costs ~2x for no SGBM gain).
   bool cubic = false;
+  // Pixels of a rectified image that its raw camera does not see: black (false) or the
+  // nearest seen pixel repeated (true). Black edges look like texture to the matchers (the
+  // census words beside them flip): with left_reference_rectification, whose right image
+  // has such edges, replicating them cut bench_selfcal's census bad-2.0 on perturbed teddy
+  // from 8.60 to 4.33 % (calibrated 2.97 %). alpha = 0 leaves no unseen pixels.
+  bool replicate_border = false;
   bool IsValid(std::string* error) const;
 };
 
@@ -61,6 +67,7 @@ class Rectifier {
   scene::CameraModel rectified_left_;
   cv::Mat map_left_1_, map_left_2_, map_right_1_, map_right_2_;
   bool cubic_ = false;
+  bool replicate_border_ = false;
 };
 
 /// The geometry of an already rectified Middlebury pair (calib.txt).
