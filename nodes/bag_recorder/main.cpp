@@ -20,6 +20,9 @@ int main(int argc, char** argv) {
   params.declare_bool("lockstep", false, "ack each message for lockstep replay");
   params.declare_bool("direct_io", true,
                       "write chunks with O_DIRECT where the file system allows it");
+  params.declare_bool("lend_samples", true,
+                      "compress messages of 64 KiB and more in their bus slots instead of copying "
+                      "them (at most half a topic's slots held)");
   params.declare_int("writer_threads", 0,
                      "threads compressing chunks in parallel (0: one per CPU, at most 4)", {0, 64});
   auto started = node::start_node(argc, argv, "bag_recorder", std::move(params),
@@ -48,6 +51,7 @@ int main(int argc, char** argv) {
   o.writer.chunk_size_bytes = std::uint64_t(p.get_int("chunk_size"));
   o.writer.writer_threads = int(p.get_int("writer_threads"));
   o.writer.direct_io = p.get_bool("direct_io");
+  o.lend_samples = p.get_bool("lend_samples");
   o.lockstep = p.get_bool("lockstep") || n.lockstep();
   o.node_name = n.fully_qualified_name();
   o.graph = n.graph();
@@ -60,8 +64,10 @@ int main(int argc, char** argv) {
   stop = true;
   t.join();
   if (!stats) return n.log().error("{}", stats.error().message), 1;
-  n.log().info("recorded {} messages ({} bytes, {} dropped) into {} (chunks {})", stats->messages,
-               stats->bytes, stats->dropped, o.output_path,
-               stats->writer.direct_io ? "with O_DIRECT" : "through the page cache");
+  n.log().info(
+      "recorded {} messages ({} bytes, {} dropped, {} lent from their slots) into {} "
+      "(chunks {})",
+      stats->messages, stats->bytes, stats->dropped, stats->lent, o.output_path,
+      stats->writer.direct_io ? "with O_DIRECT" : "through the page cache");
   return stats->dropped ? 1 : 0;
 }
