@@ -9,6 +9,9 @@
 //   bag_record_bus     the same frames published on the bus (reliable) and recorded by the
 //                      Recorder core in another thread (lz4; the frames lent to the writer in
 //                      their slots, lend_samples, or copied)
+//   bag_crc            each CRC-32 implementation this CPU has (tables, PCLMULQDQ, VPCLMULQDQ)
+//                      and zlib's crc32(), GB per CPU second on 256 KiB (in the L2 cache, as
+//                      the writer checksums its slices) and 4.6 MB (a chunk) buffers
 //   timer_wakeup_floor the platform's own lateness of a 30 Hz absolute clock_nanosleep, for a
 //                      normal and a SCHED_FIFO thread (the floor the player sits on)
 //   bag_replay_jitter  Player at 30 Hz: |actual - recorded| inter-arrival at a subscriber, with
@@ -23,7 +26,7 @@
 // resized to 640 x 480 RGB8 ("frames_from":"vtest.avi"); without opencv-doc, synthetic
 // gradient frames with sensor noise ("frames_from":"synthetic", said in every row).
 // Usage: bench_bag [--dir DIR] [--frames N] [--jitter-messages N] [--quick]
-//                  [--only record,bus,jitter,lockstep]
+//                  [--only record,bus,crc,jitter,lockstep]
 //        [--writer-threads N] [--writeback-mib N] [--spin-us 1000,200] [--subscribers
 //        wait,poll,poll_near]
 //        [--targets direct,disk,page_cache] [--codecs none,lz4,zstd] [--levels 0,1,-4,-16]
@@ -53,6 +56,7 @@
 
 #include <flatbuffers/flatbuffers.h>
 #include <lz4frame.h>
+#include <zlib.h>
 #include <zstd.h>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
@@ -65,6 +69,8 @@
 #include <argraph/bus/typed.h>
 #include <argraph/core/time.h>
 #include <argraph/msgs/Clock_generated.h>
+
+#include "crc32_impl.h"
 
 extern char** environ;
 using namespace argraph;
@@ -376,6 +382,57 @@ double record_over_bus(const std::string& path,
   return double(n) * double(kFrameBytes) / 1e6 / s;
 }
 
+double thread_cpu_s() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return double(t.tv_sec) + double(t.tv_nsec) * 1e-9;
+}
+
+// GB per CPU second of `crc` over `b`, best of 3 runs of ~0.1 s of CPU each.
+template <typename F>
+double crc_gb_per_cpu_s(const std::vector<std::uint8_t>& b, F&& crc) {
+  double best = 0;
+  std::uint32_t sink = 0;
+  for (int rep = 0; rep < 3; ++rep) {
+    const double c0 = thread_cpu_s();
+    std::size_t bytes = 0;
+    while (thread_cpu_s() - c0 < 0.1) {
+      for (int k = 0; k < 16; ++k) sink ^= crc(b);  // the clock read costs a system call
+      bytes += 16 * b.size();
+    }
+    best = std::max(best, double(bytes) / 1e9 / (thread_cpu_s() - c0));
+  }
+  if (sink == 0x12345678u) std::fputs("", stderr);  // keeps the loop from being optimised away
+  return best;
+}
+
+void crc_rows(const std::vector<std::vector<std::uint8_t>>& frames) {
+  using bag::mcap::CrcImpl;
+  for (std::size_t n : {std::size_t(256) << 10, std::size_t(4600000)}) {
+    std::vector<std::uint8_t> b;
+    while (b.size() < n) {
+      const auto& f = frames[(b.size() / kFrameBytes) % frames.size()];
+      b.insert(b.end(), f.begin(), f.begin() + std::ptrdiff_t(std::min(n - b.size(), f.size())));
+    }
+    const double zlib = crc_gb_per_cpu_s(b, [](const std::vector<std::uint8_t>& v) {
+      return std::uint32_t(::crc32_z(0, v.data(), v.size()));
+    });
+    for (CrcImpl impl : {CrcImpl::kTables, CrcImpl::kClmul, CrcImpl::kVclmul}) {
+      if (!bag::mcap::crc32_available(impl)) continue;
+      const double gb = crc_gb_per_cpu_s(
+          b, [impl](const std::vector<std::uint8_t>& v) { return bag::mcap::crc32_with(impl, v); });
+      std::printf(
+          "{\"bench\":\"bag_crc\",\"impl\":\"%s\",\"bytes\":%zu,\"gb_per_cpu_s\":%.1f,"
+          "\"zlib_gb_per_cpu_s\":%.1f,\"of_zlib\":%.1f,\"best_of\":3}\n",
+          impl == CrcImpl::kTables  ? "tables"
+          : impl == CrcImpl::kClmul ? "pclmulqdq"
+                                    : "vpclmulqdq",
+          n, gb, zlib, zlib > 0 ? gb / zlib : 0);
+      std::fflush(stdout);
+    }
+  }
+}
+
 std::vector<std::uint8_t> clock_bytes(std::uint64_t stamp) {
   flatbuffers::FlatBufferBuilder fbb(64);
   fbb.Finish(argraph::CreateClock(fbb, stamp));
@@ -663,7 +720,7 @@ int main(int argc, char** argv) {
   // a single late wake-up gives the two largest errors, late then early).
   int jitter_messages = 900;
   bool quick = false;
-  std::string only = "record,bus,jitter,lockstep";
+  std::string only = "record,bus,crc,jitter,lockstep";
   std::string sub_kinds = "wait,poll,poll_near";
   std::string targets =
       "direct,disk,page_cache";  // record rows: where a write counts as done  // jitter rows:
@@ -866,6 +923,7 @@ int main(int argc, char** argv) {
       std::fflush(stdout);
     }
   }
+  if (want("crc")) crc_rows(pool);
   if (want("jitter")) {
     // The timer floor; the player's defaults (SCHED_FIFO where permitted) for each spin
     // (200 us is the default); normal scheduling; both player and subscriber SCHED_FIFO.
