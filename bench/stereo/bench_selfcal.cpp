@@ -122,7 +122,11 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
   po.matcher = matcher;
   po.matcher.num_disparities = ds.num_disparities;
   po.rectifier.cubic = true;  // the right image is resampled twice (perturbation, rectification)
-  po.rectifier.replicate_border = true;  // the rectified right image has unseen edges
+  // The rectified right image has edges its camera does not see: replicated for census
+  // (black edges flip its census words: teddy 8.60 -> 4.33 % over all pixels, 3.91 -> 3.11
+  // over the seen ones), black for SGBM (replicated stripes cost it: tsukuba 2.53 -> 2.97,
+  // teddy 4.18 -> 4.41 % over the seen pixels).
+  po.rectifier.replicate_border = po.matcher.algorithm == st::MatcherAlgorithm::kCensusSgm;
   // The perturbed pair's pipelines search range_slack_px more disparities on each side: an
   // estimate's yaw error shifts every disparity by f * yaw, which the calibrated range
   // (fitted to the ground truth) does not allow for (0: the calibrated range).

@@ -512,7 +512,9 @@ PerturbedRun run_perturbed(const bench::StereoDataset& full, MatcherAlgorithm al
   po.matcher.algorithm = algorithm;
   po.matcher.num_disparities = pp.ds.num_disparities;
   po.rectifier.cubic = true;  // the right image is resampled twice (perturbation, rectification)
-  po.rectifier.replicate_border = true;  // the rectified right image has unseen edges
+  // Unseen edges of the rectified right image: replicated for census, black for SGBM (as
+  // bench_selfcal, whose README has the figures).
+  po.rectifier.replicate_border = algorithm == MatcherAlgorithm::kCensusSgm;
   const auto ref = bench::score_calibrated(pp, po, &err);
   EXPECT_GE(ref.disparity_pct, 0) << err;
   const auto self = bench::score_rectified(pp, *cams, po, &err);
@@ -572,11 +574,12 @@ TEST(SelfCalibration, PerturbedMotorcycleDisparityIsWithinTenPercentOfTheCalibra
   EXPECT_LE(r.selfcal, 1.1 * r.calibrated);
 }
 
-// The Middlebury 2001 / 2003 pairs of ARGRAPH_DATA_DIR (tsukuba, cones, teddy), with SGBM.
-// With census (the default) they miss the goal (bench_selfcal 2026-12-15: 1.19 / 1.26 / 1.35
-// times the calibrated figure; with the perturbation known 1.01 / 1.12 / 1.23: the census
-// window loses more than SGBM's 3x3 blocks to the resampled, re-projected pair), see
-// bench/stereo/README.md, so no census test asserts it here.
+// The Middlebury 2001 / 2003 pairs of ARGRAPH_DATA_DIR (tsukuba, cones, teddy): with SGBM all
+// three; with census (the default) teddy, while tsukuba and cones miss the goal
+// (bench_selfcal 2026-12-15 09:45: 1.19 and 1.18 times the calibrated figure; 1.01 and 1.09
+// with the perturbation known: the rest of the estimate, which turns the left camera by 1.1
+// and 0.4 deg for its baseline-direction error, costs census' 9x7 window more than SGBM's
+// 3x3 blocks), see bench/stereo/README.md, so no census test asserts it on those two.
 TEST(SelfCalibration,
      PerturbedMiddleburyPairsDisparityIsWithinTenPercentOfTheCalibratedOneWithSgbm) {
   const char* dir = std::getenv("ARGRAPH_DATA_DIR");
@@ -592,6 +595,17 @@ TEST(SelfCalibration,
     EXPECT_LE(r.selfcal, 1.1 * r.calibrated) << name;
   }
   if (run == 0) GTEST_SKIP() << "no Middlebury 2001 / 2003 pair in " << dir;
+}
+
+TEST(SelfCalibration, PerturbedTeddyDisparityIsWithinTenPercentOfTheCalibratedOne) {
+  const char* dir = std::getenv("ARGRAPH_DATA_DIR");
+  if (dir == nullptr || *dir == '\0') GTEST_SKIP() << "ARGRAPH_DATA_DIR unset (Middlebury teddy)";
+  const auto all = bench::load_datasets();
+  const auto* ds = dataset_named(all, "teddy");
+  if (!ds) GTEST_SKIP() << "no Middlebury 2003 teddy in " << dir;
+  const PerturbedRun r = run_perturbed(*ds, MatcherOptions{}.algorithm);
+  EXPECT_LT(r.median_dy_px, 0.3);
+  EXPECT_LE(r.selfcal, 1.1 * r.calibrated);
 }
 
 // Aloe (opencv-doc), full size and the 640x480 crop of the half size, default matcher.
