@@ -346,12 +346,14 @@ class StereoDepthNode {
       if (!pub) return n_.report_error(pub.error().message);
       mesh_pub_ = std::move(*pub);
     }
-    const auto err = stereo::measure_mesh_depth_error(
+    // The message carries the maximum only: not the full measure's percentiles (sorting
+    // ~300k errors per frame), the same value.
+    const double max_error_m = stereo::max_mesh_depth_error(
         *f.mesh, f.depth_m, stereo::DepthIntrinsics::from(pipeline_->geometry()));
     auto r = mesh_pub_.build_and_publish(stamp_ns, [&](auto& b) {
       return argraph::CreateDepthMeshDirect(
           b, std::uint64_t(stamp_ns), frame.c_str(), &f.mesh->vertices_m, &f.mesh->indices,
-          std::uint32_t(f.summary.mesh.triangles_before), float(err.max_error_m));
+          std::uint32_t(f.summary.mesh.triangles_before), float(max_error_m));
     });
     if (!r) n_.report_error(r.error().message);
   }

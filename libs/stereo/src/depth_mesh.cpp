@@ -12,8 +12,7 @@ namespace argraph::stereo {
 namespace {
 
 double ms_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
-      .count();
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
 bool known(float z) { return std::isfinite(z) && z > 0; }
@@ -25,9 +24,9 @@ void compact(DepthMesh* m) {
     return;
   }
   std::vector<float> out(m->vertices_m.size());
-  const std::size_t n = meshopt_optimizeVertexFetch(out.data(), m->indices.data(), m->indices.size(),
-                                                    m->vertices_m.data(), m->vertex_count(),
-                                                    3 * sizeof(float));
+  const std::size_t n =
+      meshopt_optimizeVertexFetch(out.data(), m->indices.data(), m->indices.size(),
+                                  m->vertices_m.data(), m->vertex_count(), 3 * sizeof(float));
   out.resize(3 * n);
   m->vertices_m.swap(out);
 }
@@ -55,9 +54,8 @@ bool MeshOptions::IsValid(std::string* error) const {
   return true;
 }
 
-Result<DepthMesh, StereoError> tessellate_depth(const cv::Mat& depth_m,
-                                                const DepthIntrinsics& intr, int step,
-                                                double jump_ratio) {
+Result<DepthMesh, StereoError> tessellate_depth(const cv::Mat& depth_m, const DepthIntrinsics& intr,
+                                                int step, double jump_ratio) {
   std::string why;
   if (!intr.IsValid(&why)) return fail(StereoError::kMissingCalibration, "tessellate: " + why);
   if (depth_m.empty() || depth_m.type() != CV_32FC1)
@@ -135,8 +133,8 @@ Result<DepthMeshResult, StereoError> build_depth_mesh(const cv::Mat& depth_m,
     r.mesh = std::move(*coarse);
   } else {
     DepthMesh& m = *full;
-    const float scale = meshopt_simplifyScale(m.vertices_m.data(), m.vertex_count(),
-                                              3 * sizeof(float));
+    const float scale =
+        meshopt_simplifyScale(m.vertices_m.data(), m.vertex_count(), 3 * sizeof(float));
     const float rel_error =
         o.target_error_m > 0 && scale > 0 ? float(o.target_error_m / scale) : 1.0f;
     std::vector<std::uint32_t> out(m.indices.size());
@@ -153,7 +151,8 @@ Result<DepthMeshResult, StereoError> build_depth_mesh(const cv::Mat& depth_m,
                                  3 * target, rel_error, &result_error);
     }
     out.resize(n);
-    if (o.method == DecimationMethod::kMeshopt && o.lock_border && n > 3 * target + 3 * target / 5) {
+    if (o.method == DecimationMethod::kMeshopt && o.lock_border &&
+        n > 3 * target + 3 * target / 5) {
       // Locked borders alone can hold more vertices than the target allows (small targets,
       // ragged silhouettes): simplify the full mesh again without the lock so the count is
       // met (measured better than finishing the locked result: Aloe full size 7.9 vs 13 m).
@@ -249,6 +248,21 @@ MeshDepthError measure_mesh_depth_error(const DepthMesh& mesh, const cv::Mat& de
   e.p99_relative_error = rel[k99];
   e.max_relative_error = *std::max_element(rel.begin() + k99, rel.end());
   return e;
+}
+
+double max_mesh_depth_error(const DepthMesh& mesh, const cv::Mat& depth_m,
+                            const DepthIntrinsics& intr) {
+  if (depth_m.empty() || depth_m.type() != CV_32FC1) return 0;
+  const cv::Mat r = render_mesh_depth(mesh, intr, depth_m.size());
+  float max_error = 0;  // the errors are >= 0: 0 also stands for "no pixel in both"
+  for (int y = 0; y < depth_m.rows; ++y) {
+    const float* pd = depth_m.ptr<float>(y);
+    const float* pr = r.ptr<float>(y);
+    for (int x = 0; x < depth_m.cols; ++x)
+      if (known(pd[x]) && std::isfinite(pr[x]))
+        max_error = std::max(max_error, std::abs(pr[x] - pd[x]));
+  }
+  return max_error;
 }
 
 Result<void, StereoError> write_ply(const std::string& path, const DepthMesh& mesh) {

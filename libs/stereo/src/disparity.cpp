@@ -476,17 +476,27 @@ Result<DisparityResult, StereoError> StereoMatcher::compute(const cv::Mat& left,
       float* od = out.disparity_px.ptr<float>(y);
       float* oc = out.confidence.ptr<float>(y);
       const float* p0 = d0.ptr<float>(y);
-      for (int x = 0; x < left.cols; ++x) {
-        const float c = pv[x] ? pc[x] : std::min(1.0f, std::max(0.0f, pd[x]));
-        oc[x] = c;
-        if (o.keep_matched && pv[x] && pc[x] >= 1.0f) {
-          od[x] = p0[x];
-          ++n_final;
-        } else if (pd[x] > min_conf) {
-          od[x] = pn[x] / pd[x];
-          ++n_final;
-        } else {
-          od[x] = kNaN;
+      for (int x = 0; x < left.cols; ++x)
+        oc[x] = pv[x] ? pc[x] : std::min(1.0f, std::max(0.0f, pd[x]));
+      if (o.keep_matched) {
+        for (int x = 0; x < left.cols; ++x) {
+          if (pv[x] && pc[x] >= 1.0f) {
+            od[x] = p0[x];
+            ++n_final;
+          } else if (pd[x] > min_conf) {
+            od[x] = pn[x] / pd[x];
+            ++n_final;
+          } else {
+            od[x] = kNaN;
+          }
+        }
+      } else {
+        // Branch-free (vectorised): the quotient is taken everywhere and kept where the
+        // spread confidence is high enough.
+        for (int x = 0; x < left.cols; ++x) {
+          const bool known = pd[x] > min_conf;
+          od[x] = known ? pn[x] / pd[x] : kNaN;
+          n_final += known;
         }
       }
     }

@@ -86,9 +86,27 @@ TEST(DepthMesh, DoesNotBridgeADepthDiscontinuity) {
     const auto e = measure_mesh_depth_error(r->mesh, z, kIntr);
     EXPECT_LT(e.max_error_m, 1e-3) << int(method);
     // The gap left at the step is one grid cell wide: wide for the coarse grid baseline.
-    EXPECT_GT(e.coverage, method == DecimationMethod::kGridSubsample ? 0.75 : 0.95)
-        << int(method);
+    EXPECT_GT(e.coverage, method == DecimationMethod::kGridSubsample ? 0.75 : 0.95) << int(method);
   }
+}
+
+TEST(DepthMesh, MaxErrorAloneIsTheFullMeasuresMaximum) {
+  // A curved surface with noise, decimated hard: errors of many sizes, and unknown pixels.
+  cv::Mat z(kH, kW, CV_32FC1);
+  cv::randu(z, cv::Scalar(0.0f), cv::Scalar(0.02f));
+  for (int v = 0; v < kH; ++v)
+    for (int u = 0; u < kW; ++u) z.at<float>(v, u) += float(1.5 + 0.3 * std::sin(u * 0.1) * v / kH);
+  z(cv::Rect(10, 10, 20, 15)) = std::numeric_limits<float>::quiet_NaN();
+  MeshOptions o;
+  o.target_triangles = 150;
+  auto r = build_depth_mesh(z, kIntr, o);
+  ASSERT_TRUE(r) << r.error().message;
+  const auto full = measure_mesh_depth_error(r->mesh, z, kIntr);
+  ASSERT_GT(full.max_error_m, 0.01);  // the decimation left real error to find
+  EXPECT_EQ(max_mesh_depth_error(r->mesh, z, kIntr), full.max_error_m);
+  // Nothing to compare: 0, as the full measure says.
+  EXPECT_EQ(max_mesh_depth_error(DepthMesh{}, z, kIntr), 0.0);
+  EXPECT_EQ(max_mesh_depth_error(r->mesh, cv::Mat(kH, kW, CV_8UC1), kIntr), 0.0);
 }
 
 TEST(DepthMesh, UnknownDepthGivesNoTriangles) {

@@ -111,6 +111,12 @@ struct MeshDepthError {
 };
 MeshDepthError measure_mesh_depth_error(const DepthMesh& mesh, const cv::Mat& depth_m,
                                         const DepthIntrinsics& intrinsics);
+/// measure_mesh_depth_error(...).max_error_m alone (the same value, bit for bit), without
+/// the per-pixel error lists and percentiles the full measure sorts: for a caller that only
+/// reports the maximum (stereo_depth's /stereo/mesh max_error_m). 0 when no pixel is known
+/// in both, or when depth_m is not a CV_32FC1 image.
+double max_mesh_depth_error(const DepthMesh& mesh, const cv::Mat& depth_m,
+                            const DepthIntrinsics& intrinsics);
 
 /// Writes the mesh as binary little-endian PLY (float x y z, uchar-count uint32 faces).
 Result<void, StereoError> write_ply(const std::string& path, const DepthMesh& mesh);
