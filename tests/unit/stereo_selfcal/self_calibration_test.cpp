@@ -548,6 +548,43 @@ const bench::StereoDataset* dataset_named(const std::vector<bench::StereoDataset
   return nullptr;
 }
 
+// The disparity score maps matches back to the dataset's images: the ground truth carried
+// forward into the frame of the true-pose rectification (right partner (x - d_gt, y) ->
+// perturbed image -> rectified right image) scores 0 % bad there, and the same shifted by
+// 3 px scores (nearly) 100 %. (The pixels the turned camera does not see, left out of the
+// seen mask, are scored like any other here: they are bad only when a matcher fails there.)
+TEST(SelfCalibration, DisparityScoreOfTheGroundTruthCarriedThroughTheRectificationIsZero) {
+  const auto all = bench::load_datasets();
+  const auto* ds = dataset_named(all, "motorcycle");
+  if (!ds) GTEST_SKIP() << "skimage Motorcycle data not installed";
+  bench::PerturbedPair pp;
+  std::string err;
+  ASSERT_TRUE(bench::make_perturbed_pair(*ds, {0.006, -0.010, 0.008}, &pp, &err)) << err;
+  auto cams = left_reference_rectification(pp.truth);
+  ASSERT_TRUE(cams) << cams.error().message;
+  const cv::Matx33d H_left = bench::rect_to_raw((*cams)[0]);
+  const cv::Matx33d H_right = pp.H_pert.inv() * bench::rect_to_raw((*cams)[1]);
+  // The true pose keeps the left camera: the rectified left frame is the left image's.
+  EXPECT_LT(cv::norm(H_left - cv::Matx33d::eye()), 1e-9);
+  const cv::Matx33d raw_to_rect_right = H_right.inv();
+  cv::Mat d(pp.ds.gt_px.size(), CV_32FC1, cv::Scalar(std::numeric_limits<float>::quiet_NaN()));
+  for (int v = 0; v < d.rows; ++v)
+    for (int u = 0; u < d.cols; ++u) {
+      const float g = pp.ds.gt_px.at<float>(v, u);
+      if (!std::isfinite(g)) continue;
+      const cv::Vec3d q = raw_to_rect_right * cv::Vec3d(u - g, v, 1.0);
+      d.at<float>(v, u) = float(u - q[0] / q[2]);
+      EXPECT_NEAR(q[1] / q[2], v, 1e-6);  // rows aligned by the true rectification
+    }
+  bench::StereoDataset seen = pp.ds;
+  seen.eval_mask = pp.seen_mask;
+  EXPECT_NEAR(bench::bad2_disparity_pct(d, H_left, H_right, seen), 0.0, 1e-9);
+  EXPECT_NEAR(bench::bad2_disparity_pct(d, H_left, H_right, pp.ds), 0.0, 1e-9);
+  const cv::Mat shifted = d + 3.0;
+  EXPECT_GT(bench::bad2_disparity_pct(shifted, H_left, H_right, seen), 99.0);
+  ASSERT_GT(pp.unseen_px, 0);
+}
+
 // Motorcycle (python3-skimage: always there): with the default matcher (census) ...
 TEST(SelfCalibration, PerturbedMotorcycleDisparityIsWithinTenPercentOfTheCalibratedOne) {
   const auto all = bench::load_datasets();
