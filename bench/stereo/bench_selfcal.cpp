@@ -15,7 +15,7 @@
 //
 // Usage: bench_selfcal [--dataset NAME] [--dense-iterations N] [--rotation x,y,z (rad)]
 //                      [--no-chessboard] [--matcher sgbm|census] [--set key=value ...]
-//                      [--range-slack PX]
+//                      [--range-slack PX] [--baseline-prior SIGMA_RAD]
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -103,7 +103,7 @@ sc::StereoModel model_with(const sc::StereoModel& intr, const cv::Matx33d& R, co
 // `matcher`: the matcher of both the pipeline and the dense stage (num_disparities is set
 // per dataset).
 void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Vec3d& rvec,
-                   const st::MatcherOptions& matcher, int range_slack_px) {
+                   const st::MatcherOptions& matcher, int range_slack_px, double prior_sigma_rad) {
   PerturbedPair pp;
   std::string err;
   if (!argraph::bench::make_perturbed_pair(full, rvec, &pp, &err)) {
@@ -154,6 +154,10 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
   so.dense.step_px = 4;
   so.dense.min_texture = 3;
   so.dense.matcher = matcher;
+  // --baseline-prior: the right centre on the left x axis (a rig whose right camera turned on
+  // its mount: true here, the perturbation turns it about its centre), this std; 0 = none.
+  so.pose.baseline_prior_left = {1, 0, 0};
+  so.pose.baseline_prior_sigma_rad = prior_sigma_rad;
   // Room for the disparity offset the sparse estimate leaves (its yaw error * f).
   so.dense.matcher.num_disparities = ds.num_disparities + 16;
   st::SelfCalibrationSummary s;
@@ -247,11 +251,12 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
   std::printf(
       "{\"bench\":\"stereo_selfcal\",\"dataset\":\"%s\",\"width\":%d,\"height\":%d,\"crop_px\":%d,"
       "\"focal_px\":%.3f,\"perturbation_rad\":[%.3f,%.3f,%.3f],\"dense_iterations\":%d,"
-      "\"matcher\":\"%s\",\"range_slack_px\":%d,\"sparse_matches\":%d,\"dense_blocks\":%d,"
+      "\"matcher\":\"%s\",\"range_slack_px\":%d,\"baseline_prior_sigma_rad\":%.4f,\"sparse_"
+      "matches\":%d,\"dense_blocks\":%d,"
       "\"inliers\":%d,\"rot_err_deg\":%.4f,\"yaw_err_mrad\":%.3f,\"baseline_dir_err_deg\":%.4f,"
       "\"median_dy_px\":%.3f,\"unseen_px\":%ld,",
       ds.name.c_str(), w, h, pp.crop_px, pp.f_px, rvec[0], rvec[1], rvec[2], dense_iterations,
-      st::to_string(po.matcher.algorithm), range_slack_px, s.matching.matches,
+      st::to_string(po.matcher.algorithm), range_slack_px, prior_sigma_rad, s.matching.matches,
       s.dense_correspondences, s.pose.ransac_inliers, rot, werr[1] * 1e3, dir, dy, pp.unseen_px);
   std::printf(
       "\"bad2_calibrated_seen_pct\":%.2f,\"bad2_selfcal_seen_pct\":%.2f,\"ratio\":%.3f,"
@@ -346,6 +351,7 @@ int main(int argc, char** argv) {
   bool chessboard = true;
   st::MatcherOptions matcher;
   int range_slack_px = 0;
+  double prior_sigma_rad = 0;
   // Perturbation of the right camera, rad: 10 mrad of yaw = f/100 px of disparity.
   cv::Vec3d rvec(0.006, -0.010, 0.008);
   for (int i = 1; i < argc; ++i) {
@@ -367,6 +373,13 @@ int main(int argc, char** argv) {
                      argv[i]);
         return 2;
       }
+    } else if (!std::strcmp(argv[i], "--baseline-prior") && i + 1 < argc) {
+      prior_sigma_rad = std::atof(argv[++i]);
+      if (!(prior_sigma_rad >= 0)) {
+        std::fprintf(stderr, "bench_selfcal: --baseline-prior wants a std >= 0 (rad), got '%s'\n",
+                     argv[i]);
+        return 2;
+      }
     } else if (!std::strcmp(argv[i], "--matcher") && i + 1 < argc) {
       if (!st::parse_matcher_algorithm(argv[++i], &matcher.algorithm)) {
         std::fprintf(stderr, "bench_selfcal: --matcher wants sgbm or census, got '%s'\n", argv[i]);
@@ -381,7 +394,8 @@ int main(int argc, char** argv) {
       std::fprintf(stderr,
                    "bench_selfcal: unknown argument '%s'\nusage: bench_selfcal [--dataset NAME] "
                    "[--dense-iterations N] [--rotation x,y,z] [--no-chessboard] "
-                   "[--matcher sgbm|census] [--set key=value ...] [--range-slack PX]\n",
+                   "[--matcher sgbm|census] [--set key=value ...] [--range-slack PX] "
+                   "[--baseline-prior SIGMA_RAD]\n",
                    argv[i]);
       return 2;
     }
@@ -392,7 +406,7 @@ int main(int argc, char** argv) {
   }
   for (const auto& ds : argraph::bench::load_datasets())
     if (only.empty() || ds.name == only)
-      bench_dataset(ds, dense_iterations, rvec, matcher, range_slack_px);
+      bench_dataset(ds, dense_iterations, rvec, matcher, range_slack_px, prior_sigma_rad);
 #ifdef ARGRAPH_HAVE_CALIB
   if (chessboard && only.empty()) bench_chessboard();
 #else
