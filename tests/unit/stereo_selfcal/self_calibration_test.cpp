@@ -482,7 +482,10 @@ struct PerturbedRun {
   double yaw_err_mrad = 0, rot_err_deg = 0, dir_err_deg = 0, median_dy_px = 0;
 };
 
-PerturbedRun run_perturbed(const bench::StereoDataset& full, MatcherAlgorithm algorithm) {
+// prior_sigma_rad > 0: RelativePoseOptions' baseline-direction prior, the right centre on the
+// left x axis (a rig whose right camera turned on its mount, as the perturbation does).
+PerturbedRun run_perturbed(const bench::StereoDataset& full, MatcherAlgorithm algorithm,
+                           double prior_sigma_rad = 0) {
   PerturbedRun r;
   bench::PerturbedPair pp;
   std::string err;
@@ -493,6 +496,8 @@ PerturbedRun run_perturbed(const bench::StereoDataset& full, MatcherAlgorithm al
   so.dense.iterations = 2;
   so.dense.matcher.algorithm = algorithm;
   so.dense.matcher.num_disparities = pp.ds.num_disparities + 16;
+  so.pose.baseline_prior_left = {1, 0, 0};
+  so.pose.baseline_prior_sigma_rad = prior_sigma_rad;
   SelfCalibrationSummary s;
   auto m = self_calibrate({pp.ds.left}, {pp.right_p}, pp.intrinsics, pp.baseline_m, so, &s);
   EXPECT_TRUE(m) << full.name << ": " << m.error().message;
@@ -643,6 +648,26 @@ TEST(SelfCalibration, PerturbedTeddyDisparityIsWithinTenPercentOfTheCalibratedOn
   const PerturbedRun r = run_perturbed(*ds, MatcherOptions{}.algorithm);
   EXPECT_LT(r.median_dy_px, 0.3);
   EXPECT_LE(r.selfcal, 1.1 * r.calibrated);
+}
+
+// With the rig's mounting known (the right camera on the left x axis to 2 mrad: 0.3 mm of a
+// 0.16 m bar), census reaches the goal on tsukuba and cones too: the baseline-direction
+// error (1.1 and 0.4 deg from the images alone) was what turned the left camera. (With 10
+// mrad cones scores 1.11x, see bench/stereo/README.md.)
+TEST(SelfCalibration, PerturbedMiddleburyPairsWithTheMountingPriorAreWithinTenPercent) {
+  const char* dir = std::getenv("ARGRAPH_DATA_DIR");
+  if (dir == nullptr || *dir == '\0') GTEST_SKIP() << "ARGRAPH_DATA_DIR unset (Middlebury pairs)";
+  const auto all = bench::load_datasets();
+  int run = 0;
+  for (const char* name : {"tsukuba", "cones", "teddy"}) {
+    const auto* ds = dataset_named(all, name);
+    if (!ds) continue;
+    ++run;
+    const PerturbedRun r = run_perturbed(*ds, MatcherOptions{}.algorithm, 2e-3);
+    EXPECT_LT(r.dir_err_deg, 0.3) << name;
+    EXPECT_LE(r.selfcal, 1.1 * r.calibrated) << name;
+  }
+  if (run == 0) GTEST_SKIP() << "no Middlebury 2001 / 2003 pair in " << dir;
 }
 
 // Aloe (opencv-doc), full size and the 640x480 crop of the half size, default matcher.
