@@ -9,7 +9,7 @@ args:
   rate: {default: 30, doc: "camera frame rate, Hz"}
   num_disparities: {default: 64, doc: "disparities searched by stereo_depth"}
   downscale: {default: 1, doc: "stereo_depth matches at 1/downscale resolution"}
-  matcher: {default: sgbm, doc: "stereo_depth's raw matcher: sgbm or census"}
+  matcher: {default: census, doc: "stereo_depth's raw matcher: census (its default) or sgbm"}
   census_threads: {default: $(env ARGRAPH_CENSUS_THREADS 0), doc: "stereo_depth's census threads (0: auto; env ARGRAPH_CENSUS_THREADS)"}
   mode: {default: zbuffer, doc: "occlusion mode"}
   publish_mesh: {default: false, doc: "stereo_depth also tessellates /stereo/mesh"}
