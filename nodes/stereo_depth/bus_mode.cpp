@@ -96,7 +96,7 @@ class StereoDepthNode {
     const auto& p = n.params();
     options_.matcher.num_disparities = int(p.get_int("num_disparities"));
     options_.matcher.downscale = int(p.get_int("downscale"));
-    // The census keeps its two threads; OpenCV's short calls run on this one (thread_policy.h).
+    // The census keeps its own threads whatever opencv_threads says (thread_policy.h).
     options_.matcher.census_threads = resolve_census_threads(int(p.get_int("census_threads")));
     apply_opencv_threads(int(p.get_int("opencv_threads")));
     const std::string matcher = p.get_string("matcher"), simd = p.get_string("simd");
@@ -387,9 +387,9 @@ int run_bus(int argc, char** argv) {
                       {"sgbm", "census"})
       .declare_int("census_threads", 0,
                    "census matcher threads: 1, 2, or 0 = 2 when OpenCV may use several", {0, 2})
-      .declare_int("opencv_threads", 1,
+      .declare_int("opencv_threads", 0,
                    "threads of OpenCV's calls (remap, smoother, filters); 0: OpenCV's default. "
-                   "1 saves the pool's spinning on a 2-core machine",
+                   "1: ~4 ms less CPU per pair, ~5 ms more latency (bench/pipeline/README.md)",
                    {0, 64})
       .declare_string("simd", "auto",
                       "census kernels: auto (best this CPU runs), scalar, avx2 or avx512",

@@ -4,9 +4,10 @@
 // The census matcher has its own two threads (plain threads: its forward and backward
 // passes). Everything else in a pair's work (remap, colour conversion, the smoother, the
 // median and speckle filters) is a short OpenCV call; on OpenCV's pool each one wakes the
-// pool's workers, which then spin before they sleep. On the 2-core machine that spinning
-// is CPU taken from the rest of the graph: OpenCV on one thread saved ~4 ms of CPU per
-// 640x480 pair for ~6 ms more latency (bench/pipeline/README.md).
+// pool's workers, which then spin before they sleep. OpenCV on one thread (parameter
+// opencv_threads 1) saved ~4 ms of CPU per 640x480 pair in process for ~5 ms more latency,
+// but no CPU visible in the loaded pipeline, where the latency cost slack
+// (bench/pipeline/README.md): the default (0) leaves OpenCV's pool as it was.
 #include <opencv2/core/utility.hpp>
 
 namespace argraph::stereo_depth {
