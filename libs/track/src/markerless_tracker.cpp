@@ -1,11 +1,13 @@
-// MarkerlessTracker: ORB keyframes with world points, FLANN LSH matching, OpenGV P3P RANSAC
-// + nonlinear refinement. See markerless_tracker.h.
+// MarkerlessTracker: ORB keyframes with world points, FLANN matching, OpenGV P3P RANSAC,
+// then Ceres refinement over the inliers (libs/calib's refine_registration). See
+// markerless_tracker.h.
 #include <argraph/track/markerless_tracker.h>
 
 #include <climits>
 #include <cmath>
 #include <cstdint>
 
+#include <argraph/calib/registration.h>
 #include <flann/flann.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -59,6 +61,7 @@ struct Keyframe {
 
 struct MarkerlessTracker::Impl {
   scene::CameraModel camera;
+  scene::CameraModel pinhole;  // camera without distortion: the model track() fits
   TrackerOptions options;
   cv::Ptr<cv::ORB> orb;
   std::vector<std::unique_ptr<Keyframe>> keyframes;
@@ -79,6 +82,8 @@ Result<MarkerlessTracker, TrackError> MarkerlessTracker::create(const scene::Cam
                                                "' needs a size and fx, fy > 0");
   auto impl = std::make_unique<Impl>();
   impl->camera = camera;
+  impl->pinhole = camera;
+  impl->pinhole.D.clear();
   impl->options = options;
   impl->orb = cv::ORB::create(options.max_keypoints);
   return MarkerlessTracker(std::move(impl));
@@ -237,12 +242,30 @@ Result<TrackResult, TrackError> MarkerlessTracker::track(const cv::Mat& image) {
                                                 " P3P RANSAC inliers of " + std::to_string(out.matches) +
                                                 ", at least " + std::to_string(s.options.min_inliers) + " needed");
   // OpenGV: R = camera-to-world rotation, t = camera centre in the world: T_world_camera.
-  adapter.setR(ransac.model_coefficients_.block<3, 3>(0, 0));
-  adapter.sett(ransac.model_coefficients_.col(3));
-  const opengv::transformation_t T = opengv::absolute_pose::optimize_nonlinear(adapter, ransac.inliers_);
-  out.T_world_camera.setIdentity();
-  out.T_world_camera.linear() = T.block<3, 3>(0, 0);
-  out.T_world_camera.translation() = T.col(3);
+  scene::Pose T_world_camera_ransac = scene::Pose::Identity();
+  T_world_camera_ransac.linear() = ransac.model_coefficients_.block<3, 3>(0, 0);
+  T_world_camera_ransac.translation() = ransac.model_coefficients_.col(3);
+  // Ceres over the RANSAC inliers (Huber loss, re-labelled, plain least squares over the
+  // final inliers), in the pinhole model the bearings above use.
+  std::vector<Eigen::Vector3d> in_points;
+  std::vector<Eigen::Vector2d> in_pixels;
+  in_points.reserve(ransac.inliers_.size());
+  in_pixels.reserve(ransac.inliers_.size());
+  for (const int i : ransac.inliers_) {
+    in_points.push_back(points[std::size_t(i)]);
+    in_pixels.emplace_back(pixels[std::size_t(i)].x, pixels[std::size_t(i)].y);
+  }
+  calib::RegistrationOptions ro;
+  ro.final_inlier_threshold_px = 2.0 * s.options.ransac_threshold_px;
+  ro.compute_covariance = false;
+  ro.min_inliers = s.options.min_inliers;
+  auto refined = calib::refine_registration(in_points, in_pixels, s.pinhole,
+                                            T_world_camera_ransac.inverse(), ro);
+  if (!refined)
+    return fail(TrackError::kTooFewMatches, "track: refining the P3P RANSAC pose over its " +
+                                                std::to_string(in_points.size()) +
+                                                " inliers failed: " + refined.error().message);
+  out.T_world_camera = refined->T_camera_object.inverse();
   // Inliers and RMS under the refined pose.
   const scene::Pose T_camera_world = out.T_world_camera.inverse();
   double sum = 0;

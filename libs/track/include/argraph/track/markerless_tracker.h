@@ -6,13 +6,15 @@
 // image is matched to the keyframe whose pose is nearest the last tracked pose (FLANN LSH or
 // hierarchical clustering, see FeatureIndex;
 // ratio test), and the pose comes from the 2D-3D matches with OpenGV's P3P (Kneip) in
-// RANSAC, refined on the inliers (OpenGV's nonlinear Levenberg-Marquardt).
+// RANSAC, refined on the inliers with Ceres (libs/calib's refine_registration: Huber loss,
+// re-labelled, plain least squares over the final inliers; pinhole model, distortion
+// ignored as in the bearings).
 //
 // Frames: world as the keyframe poses give it; camera optical (x right, y down, z forward);
 // T_world_camera maps camera points into the world; depth in metres along the optical axis
 // (CV_32FC1, NaN or <= 0 = unknown). Images CV_8UC1/3 at the camera's size.
 // Thread-safety: one object per thread (track() updates the last pose); distinct objects
-// are independent. OpenGV stays inside src/.
+// are independent. OpenGV, FLANN and Ceres stay inside src/.
 #include <memory>
 #include <string>
 #include <vector>
