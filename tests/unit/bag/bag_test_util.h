@@ -18,6 +18,8 @@
 #include <variant>
 #include <vector>
 
+#include <gtest/gtest.h>
+
 #include <argraph/bag/mcap.h>
 #include <argraph/bag/mcap_reader.h>
 
@@ -363,4 +365,30 @@ inline std::vector<std::string> canonical_stream(argraph::bag::StreamReader& r,
   return out;
 }
 
+// Runs the PyPI `mcap` reader on `path` (tests/unit/bag/mcap_check.py dump: every CRC
+// validated) and expects it to succeed and its i-th message line to carry the size and CRC
+// of payload(i). Returns the number of message lines (-1 when the reader failed) and, in
+// *text, what it printed.
+template <typename Payload>
+int python_dump_messages(const std::string& path, Payload&& payload, std::string* text = nullptr) {
+  const auto [rc, out] = run(venv_python() + " " + ARGRAPH_SOURCE_DIR +
+                             "/tests/unit/bag/mcap_check.py dump '" + path + "'");
+  if (text) *text = out;
+  EXPECT_EQ(rc, 0) << out.substr(0, 3000);
+  if (rc != 0) return -1;
+  int messages = 0;
+  std::istringstream in(out);
+  for (std::string l; std::getline(in, l);) {
+    if (l.rfind("M ", 0) != 0) continue;
+    const auto d = payload(messages);
+    EXPECT_NE(l.find(" " + std::to_string(d.size()) + " " +
+                     std::to_string(argraph::bag::mcap::crc32(d))),
+              std::string::npos)
+        << l;
+    ++messages;
+  }
+  return messages;
+}
+
 }  // namespace bagtest
+

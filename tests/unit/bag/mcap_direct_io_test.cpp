@@ -160,21 +160,9 @@ TEST_P(DirectIo, ReferencePythonReaderValidatesEveryCrc) {
   TempDir dir;
   const auto path = dir.file("direct.mcap");
   write_file(path, options(GetParam(), true, true));
-  const auto [rc, text] = bagtest::run(bagtest::venv_python() + " " + ARGRAPH_SOURCE_DIR +
-                                       "/tests/unit/bag/mcap_check.py dump '" + path + "'");
-  ASSERT_EQ(rc, 0) << text.substr(0, 3000);
+  std::string text;
+  EXPECT_EQ(bagtest::python_dump_messages(path, payload, &text), kMessages);
   EXPECT_NE(text.find(" summary"), std::string::npos) << text.substr(0, 300);
-  int messages = 0;
-  std::istringstream in(text);
-  for (std::string l; std::getline(in, l);) {
-    if (l.rfind("M ", 0) != 0) continue;
-    const auto d = payload(messages);
-    EXPECT_NE(l.find(" " + std::to_string(d.size()) + " " + std::to_string(mcap::crc32(d))),
-              std::string::npos)
-        << l;
-    ++messages;
-  }
-  EXPECT_EQ(messages, kMessages);
 }
 
 TEST_P(DirectIo, FileCutAfterAnyChunkRecoversEveryMessageBeforeTheCut) {

@@ -153,20 +153,7 @@ TEST_P(Lent, ReferencePythonReaderValidatesEveryCrc) {
   TempDir dir;
   const auto path = dir.file("lent.mcap");
   write_file(path, options(GetParam().c, GetParam().direct, true), true);
-  const auto [rc, text] = bagtest::run(bagtest::venv_python() + " " + ARGRAPH_SOURCE_DIR +
-                                       "/tests/unit/bag/mcap_check.py dump '" + path + "'");
-  ASSERT_EQ(rc, 0) << text.substr(0, 3000);
-  int messages = 0;
-  std::istringstream in(text);
-  for (std::string l; std::getline(in, l);) {
-    if (l.rfind("M ", 0) != 0) continue;
-    const auto d = payload(messages);
-    EXPECT_NE(l.find(" " + std::to_string(d.size()) + " " + std::to_string(mcap::crc32(d))),
-              std::string::npos)
-        << l;
-    ++messages;
-  }
-  EXPECT_EQ(messages, kMessages);
+  EXPECT_EQ(bagtest::python_dump_messages(path, payload), kMessages);
 }
 
 INSTANTIATE_TEST_SUITE_P(Codecs, Lent,
