@@ -89,8 +89,8 @@ void window_max_min(int r, cv::Mat* hi, cv::Mat* lo, std::vector<float>* tmp_hi,
     const float* pl = lo->ptr<float>(y);
     float* th = tmp_hi->data() + std::size_t(y) * w;
     float* tl = tmp_lo->data() + std::size_t(y) * w;
-    for (int x = 0; x < w; ++x) {
-      if (x >= r && x + r < w) break;
+    // The window clipped to the row: the columns within r of either end.
+    const auto clipped = [&](int x) {
       float a = ph[x], b = pl[x];
       for (int k = std::max(0, x - r); k <= std::min(w - 1, x + r); ++k) {
         a = std::max(a, ph[k]);
@@ -98,6 +98,10 @@ void window_max_min(int r, cv::Mat* hi, cv::Mat* lo, std::vector<float>* tmp_hi,
       }
       th[x] = a;
       tl[x] = b;
+    };
+    for (int x = 0; x < w; ++x) {
+      if (x >= r && x + r < w) break;
+      clipped(x);
     }
     for (int x = r; x + r < w; ++x) {
       float a = ph[x - r], b = pl[x - r];
@@ -108,15 +112,7 @@ void window_max_min(int r, cv::Mat* hi, cv::Mat* lo, std::vector<float>* tmp_hi,
       th[x] = a;
       tl[x] = b;
     }
-    for (int x = std::max(r, w - r); x < w; ++x) {
-      float a = ph[x], b = pl[x];
-      for (int k = std::max(0, x - r); k <= std::min(w - 1, x + r); ++k) {
-        a = std::max(a, ph[k]);
-        b = std::min(b, pl[k]);
-      }
-      th[x] = a;
-      tl[x] = b;
-    }
+    for (int x = std::max(r, w - r); x < w; ++x) clipped(x);
   }
   for (int y = 0; y < h; ++y) {
     const int y0 = std::max(0, y - r), y1 = std::min(h - 1, y + r);

@@ -553,6 +553,23 @@ const bench::StereoDataset* dataset_named(const std::vector<bench::StereoDataset
   return nullptr;
 }
 
+// Calls fn(dataset, name) for each Middlebury 2001 / 2003 pair of ARGRAPH_DATA_DIR
+// (tsukuba, cones, teddy) that is there; returns how many, or -1 without ARGRAPH_DATA_DIR.
+template <typename Fn>
+int for_each_data_dir_pair(Fn&& fn) {
+  const char* dir = std::getenv("ARGRAPH_DATA_DIR");
+  if (dir == nullptr || *dir == '\0') return -1;
+  const auto all = bench::load_datasets();
+  int run = 0;
+  for (const char* name : {"tsukuba", "cones", "teddy"}) {
+    if (const auto* ds = dataset_named(all, name)) {
+      ++run;
+      fn(*ds, name);
+    }
+  }
+  return run;
+}
+
 // The disparity score maps matches back to the dataset's images: the ground truth carried
 // forward into the frame of the true-pose rectification (right partner (x - d_gt, y) ->
 // perturbed image -> rectified right image) scores 0 % bad there, and the same shifted by
@@ -624,19 +641,13 @@ TEST(SelfCalibration, PerturbedMotorcycleDisparityIsWithinTenPercentOfTheCalibra
 // 3x3 blocks), see bench/stereo/README.md, so no census test asserts it on those two.
 TEST(SelfCalibration,
      PerturbedMiddleburyPairsDisparityIsWithinTenPercentOfTheCalibratedOneWithSgbm) {
-  const char* dir = std::getenv("ARGRAPH_DATA_DIR");
-  if (dir == nullptr || *dir == '\0') GTEST_SKIP() << "ARGRAPH_DATA_DIR unset (Middlebury pairs)";
-  const auto all = bench::load_datasets();
-  int run = 0;
-  for (const char* name : {"tsukuba", "cones", "teddy"}) {
-    const auto* ds = dataset_named(all, name);
-    if (!ds) continue;
-    ++run;
-    const PerturbedRun r = run_perturbed(*ds, MatcherAlgorithm::kSgbm);
+  const int run = for_each_data_dir_pair([](const bench::StereoDataset& ds, const char* name) {
+    const PerturbedRun r = run_perturbed(ds, MatcherAlgorithm::kSgbm);
     EXPECT_LT(r.median_dy_px, 0.3) << name;
     EXPECT_LE(r.selfcal, 1.1 * r.calibrated) << name;
-  }
-  if (run == 0) GTEST_SKIP() << "no Middlebury 2001 / 2003 pair in " << dir;
+  });
+  if (run < 0) GTEST_SKIP() << "ARGRAPH_DATA_DIR unset (Middlebury pairs)";
+  if (run == 0) GTEST_SKIP() << "no Middlebury 2001 / 2003 pair in ARGRAPH_DATA_DIR";
 }
 
 TEST(SelfCalibration, PerturbedTeddyDisparityIsWithinTenPercentOfTheCalibratedOne) {
@@ -655,19 +666,13 @@ TEST(SelfCalibration, PerturbedTeddyDisparityIsWithinTenPercentOfTheCalibratedOn
 // error (1.1 and 0.4 deg from the images alone) was what turned the left camera. (With 10
 // mrad cones scores 1.11x, see bench/stereo/README.md.)
 TEST(SelfCalibration, PerturbedMiddleburyPairsWithTheMountingPriorAreWithinTenPercent) {
-  const char* dir = std::getenv("ARGRAPH_DATA_DIR");
-  if (dir == nullptr || *dir == '\0') GTEST_SKIP() << "ARGRAPH_DATA_DIR unset (Middlebury pairs)";
-  const auto all = bench::load_datasets();
-  int run = 0;
-  for (const char* name : {"tsukuba", "cones", "teddy"}) {
-    const auto* ds = dataset_named(all, name);
-    if (!ds) continue;
-    ++run;
-    const PerturbedRun r = run_perturbed(*ds, MatcherOptions{}.algorithm, 2e-3);
+  const int run = for_each_data_dir_pair([](const bench::StereoDataset& ds, const char* name) {
+    const PerturbedRun r = run_perturbed(ds, MatcherOptions{}.algorithm, 2e-3);
     EXPECT_LT(r.dir_err_deg, 0.3) << name;
     EXPECT_LE(r.selfcal, 1.1 * r.calibrated) << name;
-  }
-  if (run == 0) GTEST_SKIP() << "no Middlebury 2001 / 2003 pair in " << dir;
+  });
+  if (run < 0) GTEST_SKIP() << "ARGRAPH_DATA_DIR unset (Middlebury pairs)";
+  if (run == 0) GTEST_SKIP() << "no Middlebury 2001 / 2003 pair in ARGRAPH_DATA_DIR";
 }
 
 // Aloe (opencv-doc), full size and the 640x480 crop of the half size, default matcher.
