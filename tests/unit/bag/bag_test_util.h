@@ -365,6 +365,55 @@ inline std::vector<std::string> canonical_stream(argraph::bag::StreamReader& r,
   return out;
 }
 
+// n bytes for message i, partly compressible: runs of a slow ramp, then xorshift noise,
+// in every 64-byte stretch.
+inline std::vector<std::uint8_t> pseudo_payload(std::size_t n, int i) {
+  std::vector<std::uint8_t> d(n);
+  std::uint32_t x = 2463534242u + std::uint32_t(i);
+  for (std::size_t k = 0; k < d.size(); ++k) {
+    x ^= x << 13;
+    x ^= x >> 17;
+    x ^= x << 5;
+    d[k] = std::uint8_t(k % 64 < 40 ? k / 7 + std::size_t(i) : x);
+  }
+  return d;
+}
+
+// What the stream reader gives (chunk CRCs and the data-section CRC checked), in file order:
+// "M topic seq size crc" per message, "A name" per attachment, "D name" per metadata record,
+// with the file offset of each (of its chunk, for messages).
+struct StreamSeen {
+  std::vector<std::string> records;
+  std::vector<std::uint64_t> at;
+};
+
+inline StreamSeen stream_read(const std::string& path) {
+  StreamSeen s;
+  auto sr = argraph::bag::StreamReader::open(path);
+  EXPECT_TRUE(sr) << sr.error().message;
+  if (!sr) return s;
+  namespace mcap = argraph::bag::mcap;
+  std::map<std::uint16_t, std::string> topics;
+  for (;;) {
+    auto r = sr->next();
+    EXPECT_TRUE(r) << r.error().message;
+    if (!r || !*r) break;
+    const auto& rec = (*r)->record;
+    std::string line;
+    if (auto* c = std::get_if<mcap::Channel>(&rec)) topics[c->id] = c->topic;
+    if (auto* m = std::get_if<mcap::Message>(&rec)) {
+      line = "M " + topics[m->channel_id] + " " + std::to_string(m->sequence) + " " +
+             std::to_string(m->data.size()) + " " + std::to_string(mcap::crc32(m->data));
+    }
+    if (auto* a = std::get_if<mcap::Attachment>(&rec)) line = "A " + a->name;
+    if (auto* d = std::get_if<mcap::Metadata>(&rec)) line = "D " + d->name;
+    if (line.empty()) continue;
+    s.records.push_back(line);
+    s.at.push_back((*r)->offset);
+  }
+  return s;
+}
+
 // Runs the PyPI `mcap` reader on `path` (tests/unit/bag/mcap_check.py dump: every CRC
 // validated) and expects it to succeed and its i-th message line to carry the size and CRC
 // of payload(i). Returns the number of message lines (-1 when the reader failed) and, in

@@ -19,15 +19,7 @@ constexpr int kMessages = 240;
 constexpr int kAttachmentAfter = 120;  // an attachment and a metadata record mid-stream
 
 std::vector<std::uint8_t> payload(int i) {
-  std::vector<std::uint8_t> d(700 + std::size_t(i % 17) * 911);
-  std::uint32_t x = 2463534242u + std::uint32_t(i);
-  for (std::size_t k = 0; k < d.size(); ++k) {
-    x ^= x << 13;
-    x ^= x >> 17;
-    x ^= x << 5;
-    d[k] = std::uint8_t(k % 64 < 40 ? k / 7 + std::size_t(i) : x);  // partly compressible
-  }
-  return d;
+  return bagtest::pseudo_payload(700 + std::size_t(i % 17) * 911, i);
 }
 
 mcap::Attachment attachment() {
@@ -70,37 +62,8 @@ WriterOptions options(Compression c, bool direct, bool threads = false) {
   return o;
 }
 
-struct Seen {
-  std::vector<std::string> records;  // "M topic seq size crc" / "A name" / "D name"
-  std::vector<std::uint64_t> at;     // file offset of each (of its chunk, for messages)
-};
-
-// Every message, attachment and metadata record in file order, through the stream reader.
-Seen stream_read(const std::string& path) {
-  Seen s;
-  auto sr = StreamReader::open(path);
-  EXPECT_TRUE(sr) << sr.error().message;
-  if (!sr) return s;
-  std::map<std::uint16_t, std::string> topics;
-  for (;;) {
-    auto r = sr->next();
-    EXPECT_TRUE(r) << r.error().message;
-    if (!r || !*r) break;
-    const auto& rec = (*r)->record;
-    std::string line;
-    if (auto* c = std::get_if<mcap::Channel>(&rec)) topics[c->id] = c->topic;
-    if (auto* m = std::get_if<mcap::Message>(&rec)) {
-      line = "M " + topics[m->channel_id] + " " + std::to_string(m->sequence) + " " +
-             std::to_string(m->data.size()) + " " + std::to_string(mcap::crc32(m->data));
-    }
-    if (auto* a = std::get_if<mcap::Attachment>(&rec)) line = "A " + a->name;
-    if (auto* d = std::get_if<mcap::Metadata>(&rec)) line = "D " + d->name;
-    if (line.empty()) continue;
-    s.records.push_back(line);
-    s.at.push_back((*r)->offset);
-  }
-  return s;
-}
+using bagtest::stream_read;
+using Seen = bagtest::StreamSeen;
 
 }  // namespace
 

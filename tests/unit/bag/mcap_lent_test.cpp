@@ -22,16 +22,8 @@ constexpr int kMessages = 60;
 
 // Large (lent: >= 64 KiB) and small (copied even when lent) messages, partly compressible.
 std::vector<std::uint8_t> payload(int i) {
-  const std::size_t n = i % 4 == 3 ? 900 + std::size_t(i) * 13 : 65536 + std::size_t(i) * 4099;
-  std::vector<std::uint8_t> d(n);
-  std::uint32_t x = 2463534242u + std::uint32_t(i);
-  for (std::size_t k = 0; k < d.size(); ++k) {
-    x ^= x << 13;
-    x ^= x >> 17;
-    x ^= x << 5;
-    d[k] = std::uint8_t(k % 64 < 40 ? k / 7 + std::size_t(i) : x);
-  }
-  return d;
+  return bagtest::pseudo_payload(
+      i % 4 == 3 ? 900 + std::size_t(i) * 13 : 65536 + std::size_t(i) * 4099, i);
 }
 
 // Writes kMessages on two channels (and an attachment mid-stream), lent or copied. With
@@ -82,27 +74,9 @@ WriterOptions options(Compression c, bool direct, bool threads) {
   return o;
 }
 
-// "M topic seq size crc" of every message in file order (stream reader: chunk CRCs and the
-// data-section CRC checked), and "A name" for attachments.
+// "M topic seq size crc" of every message and "A name" of every attachment, in file order.
 std::vector<std::string> stream_read(const std::string& path) {
-  std::vector<std::string> out;
-  auto sr = StreamReader::open(path);
-  EXPECT_TRUE(sr) << sr.error().message;
-  if (!sr) return out;
-  std::map<std::uint16_t, std::string> topics;
-  for (;;) {
-    auto r = sr->next();
-    EXPECT_TRUE(r) << r.error().message;
-    if (!r || !*r) break;
-    const auto& rec = (*r)->record;
-    if (auto* c = std::get_if<mcap::Channel>(&rec)) topics[c->id] = c->topic;
-    if (auto* m = std::get_if<mcap::Message>(&rec)) {
-      out.push_back("M " + topics[m->channel_id] + " " + std::to_string(m->sequence) + " " +
-                    std::to_string(m->data.size()) + " " + std::to_string(mcap::crc32(m->data)));
-    }
-    if (auto* a = std::get_if<mcap::Attachment>(&rec)) out.push_back("A " + a->name);
-  }
-  return out;
+  return bagtest::stream_read(path).records;
 }
 
 struct Case {
