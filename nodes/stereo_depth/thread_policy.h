@@ -10,14 +10,17 @@
 // (bench/pipeline/README.md): the default (0) leaves OpenCV's pool as it was.
 #include <opencv2/core/utility.hpp>
 
+#include <argraph/stereo/census_sgm.h>
+
 namespace argraph::stereo_depth {
 
-/// The census matcher's thread count for the `census_threads` parameter (0: 2 when this
-/// machine lets OpenCV use several threads, as CensusSgmOptions::threads means), resolved
-/// before apply_opencv_threads() changes what cv::getNumThreads() says.
+/// The census matcher's thread count for the `census_threads` parameter (0 resolved as
+/// CensusSgmOptions::resolved_threads() does), taken before apply_opencv_threads() changes
+/// what cv::getNumThreads() says.
 inline int resolve_census_threads(int census_threads) {
-  if (census_threads != 0) return census_threads;
-  return cv::getNumThreads() > 1 ? 2 : 1;
+  stereo::CensusSgmOptions o;
+  o.threads = census_threads;
+  return o.resolved_threads();
 }
 
 /// Sets OpenCV's thread count for this process (0 leaves OpenCV's default). Call once, at

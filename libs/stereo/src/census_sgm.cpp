@@ -87,6 +87,11 @@ SimdLevel detect_simd_level() {
   return SimdLevel::kScalar;
 }
 
+int CensusSgmOptions::resolved_threads() const {
+  if (threads != 0) return threads;
+  return cv::getNumThreads() > 1 ? 2 : 1;
+}
+
 bool CensusSgmOptions::IsValid(std::string* error) const {
   auto bad = [&](const std::string& why) {
     if (error) *error = why;
@@ -194,7 +199,7 @@ Result<void, StereoError> CensusSgm::compute(const cv::Mat& left, const cv::Mat&
     b.census_l.resize(std::size_t(W) * H);
     b.census_r.resize(std::size_t(W) * H);
     b.costs.resize(n_vol);
-    const bool two = (o.threads == 2 || (o.threads == 0 && cv::getNumThreads() > 1)) && H >= 16;
+    const bool two = o.resolved_threads() == 2 && H >= 16;
     b.sums.resize(n_vol);
     b.row_state.assign(H, 0);
     for (int t = 0; t < 2; ++t) {

@@ -376,7 +376,7 @@ Result<DisparityResult, StereoError> StereoMatcher::compute(const cv::Mat& left,
       im.d_hi.create(size, CV_32FC1);
       im.d_lo.create(size, CV_32FC1);
     }
-    const float one = matched_confidence();
+    static const float one = matched_confidence();
     int n_valid = 0;
     for (int y = 0; y < size.height; ++y) {
       const uchar* pv = valid.ptr<uchar>(y);

@@ -81,6 +81,8 @@ struct CensusSgmOptions {
 
   /// False with *error naming the field, its value and the range expected.
   bool IsValid(std::string* error) const;
+  /// `threads` with 0 resolved (1 or 2) as compute() resolves it now.
+  int resolved_threads() const;
 };
 
 class CensusSgm {
