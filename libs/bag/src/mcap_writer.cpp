@@ -86,8 +86,6 @@ struct ChunkPiece {
   std::size_t owned_at = 0;
   std::size_t size = 0;
 };
-// Smaller messages are copied even when lent: a piece costs an lz4 block of its own.
-constexpr std::size_t kMinLentBytes = 64u << 10;
 }  // namespace
 
 struct McapWriter::Impl {
@@ -552,7 +550,7 @@ struct McapWriter::Impl {
       return fail(Error::kInvalidArgument,
                   path + ": message on unknown channel id " + std::to_string(channel_id));
     }
-    const bool lend = keep && opt.use_chunks && data.size() >= kMinLentBytes;
+    const bool lend = keep && opt.use_chunks && data.size() >= McapWriter::kMinLentBytes;
     Bytes* dst = opt.use_chunks ? &chunk : &out;
     const std::uint64_t offset_in_chunk = chunk_bytes;
     const std::size_t from = chunk.size();

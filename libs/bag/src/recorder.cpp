@@ -60,8 +60,6 @@ struct LentSample {
   LentSample& operator=(const LentSample&) = delete;
 };
 
-// Messages at least this large are lent (smaller ones the writer copies anyway).
-constexpr std::size_t kLendFromBytes = 64u << 10;
 
 std::string hex64(std::uint64_t v) {
   char b[24];
@@ -206,8 +204,8 @@ struct Recorder::Impl {
       // Lend the slot while at most half the topic's free slots (beyond its history) are held.
       const std::uint32_t free_slots =
           t.info.slots > t.info.history_depth ? t.info.slots - t.info.history_depth : 0;
-      const bool lend =
-          opt.lend_samples && d.size() >= kLendFromBytes && t.lent->load() < free_slots / 2;
+      const bool lend = opt.lend_samples && d.size() >= McapWriter::kMinLentBytes &&
+                        t.lent->load() < free_slots / 2;
       auto w = lend ? writer.write_message_lent(
                           std::uint16_t(t.channel_id), std::uint32_t(seq), std::uint64_t(log_time),
                           std::uint64_t(stamp_ns), bytes,

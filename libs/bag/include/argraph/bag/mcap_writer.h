@@ -20,6 +20,7 @@
 // Failure: every call returns BagResult; after an I/O error the writer is poisoned and every
 // later call returns the same error (the file is left as readable as the last good chunk).
 
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <span>
@@ -168,6 +169,9 @@ class McapWriter {
   /// this returns. The file is valid MCAP either way (a lent message ends an lz4 block, so
   /// the bytes differ from write_message()'s). Fails like write_message(), and with
   /// kInvalidArgument for a null `keep`.
+  /// The smallest message write_message_lent() holds instead of copying (a lent piece costs
+  /// an lz4 block of its own).
+  static constexpr std::size_t kMinLentBytes = 64u << 10;
   BagResult<void> write_message_lent(std::uint16_t channel_id, std::uint32_t sequence,
                                      std::uint64_t log_time_ns, std::uint64_t publish_time_ns,
                                      std::span<const std::uint8_t> data,
