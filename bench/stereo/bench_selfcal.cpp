@@ -2,8 +2,10 @@
 // #10). For each rectified pair with ground truth (bench_stereo's datasets), the right
 // image is warped by a known rotation of the right camera (K R K^-1), the rig is
 // self-calibrated from the perturbed pair alone (known intrinsics and baseline length), the
-// pair is rectified with the estimate (left camera kept, correction on the right image) and
-// the disparity pipeline runs on it. bad-2.0 (non-occluded pixels with known ground truth,
+// pair is rectified with the estimate (left_reference_rectification: the left camera is the
+// reference; it is kept unresampled where that moves no point by more than --keep-left px,
+// else turned onto the estimated baseline; Lanczos resampling) and the disparity pipeline
+// runs on it. bad-2.0 (non-occluded pixels with known ground truth,
 // unmatched = bad, |d - d_gt| > 2 px = bad) is scored in the original images
 // (perturbed_pair.h): the disparity as correspondences over the pixels the turned right
 // camera sees (the 10 % goal's figure), over every scored pixel, and the depth through the
@@ -16,12 +18,19 @@
 // Usage: bench_selfcal [--dataset NAME] [--dense-iterations N] [--rotation x,y,z (rad)]
 //                      [--no-chessboard] [--matcher sgbm|census] [--set key=value ...]
 //                      [--range-slack PX] [--baseline-prior SIGMA_RAD] [--keep-left PX]
+//                      [--sweep N] [--interpolation linear|cubic|lanczos]
+// --keep-left PX: LeftReferenceOptions::keep_left_max_error_px of the estimates'
+// rectification (default 0.25; 0 = always turn the left camera onto the estimated baseline).
+// --sweep N: N rotations of the --rotation's size about axes drawn with a fixed seed instead
+// of the one rotation, and per dataset a stereo_selfcal_sweep summary line.
+// --interpolation: the perturbed pair's rectification (RectifierOptions; default lanczos).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -68,6 +77,18 @@ double direction_diff_deg(const cv::Vec3d& a, const cv::Vec3d& b) {
 // A standard deviation in rad (-1: not available) as mrad, NaN when not available.
 double std_mrad(double rad) { return rad >= 0 ? rad * 1e3 : NAN; }
 
+const char* interpolation_name(st::RectifierOptions::Interpolation i) {
+  switch (i) {
+    case st::RectifierOptions::Interpolation::kLinear:
+      return "linear";
+    case st::RectifierOptions::Interpolation::kCubic:
+      return "cubic";
+    case st::RectifierOptions::Interpolation::kLanczos4:
+      return "lanczos";
+  }
+  return "?";
+}
+
 std::string json_num(double v) {
   if (!std::isfinite(v)) return "null";
   char b[32];
@@ -104,14 +125,21 @@ sc::StereoModel model_with(const sc::StereoModel& intr, const cv::Matx33d& R, co
 // per dataset).
 // `keep_left_px` > 0: LeftReferenceOptions::keep_left_max_error_px of the estimates'
 // rectifications (the left camera kept when that moves no point by more than this).
-void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Vec3d& rvec,
-                   const st::MatcherOptions& matcher, int range_slack_px, double prior_sigma_rad,
-                   double keep_left_px) {
+// The 10 % goal's figures of one run (-1: not computed).
+struct RunRatios {
+  double ratio = -1;        // self-calibrated / calibrated, seen pixels
+  double known_ratio = -1;  // the perturbation known exactly / calibrated, seen pixels
+};
+
+RunRatios bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Vec3d& rvec,
+                        const st::MatcherOptions& matcher, int range_slack_px,
+                        double prior_sigma_rad, double keep_left_px,
+                        st::RectifierOptions::Interpolation interpolation) {
   PerturbedPair pp;
   std::string err;
   if (!argraph::bench::make_perturbed_pair(full, rvec, &pp, &err)) {
     std::fprintf(stderr, "bench_selfcal: %s\n", err.c_str());
-    return;
+    return {};
   }
   const StereoDataset& ds = pp.ds;
   const cv::Mat& right_p = pp.right_p;
@@ -124,7 +152,10 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
   st::PipelineOptions po;
   po.matcher = matcher;
   po.matcher.num_disparities = ds.num_disparities;
-  po.rectifier.cubic = true;  // the right image is resampled twice (perturbation, rectification)
+  // The right image is resampled twice (perturbation, rectification): Lanczos blurs least
+  // (census bad-2.0 with the left camera kept, tsukuba 2.26 -> 1.86 %, cones 2.93 -> 2.83 %
+  // against cubic; see README.md).
+  po.rectifier.interpolation = interpolation;
   // The rectified right image has edges its camera does not see: replicated for census
   // (black edges flip its census words: teddy 8.60 -> 4.33 % over all pixels, 3.91 -> 3.11
   // over the seen ones), black for SGBM (replicated stripes cost it: tsukuba 2.53 -> 2.97,
@@ -144,7 +175,7 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
 
   // Calibrated pipeline on the unperturbed, already rectified pair.
   const Bad2Scores ref = report(argraph::bench::score_calibrated(pp, po, &err));
-  if (ref.disparity_pct < 0) return;
+  if (ref.disparity_pct < 0) return {};
   const auto identity_cams =
       st::left_reference_rectification(model_with(intr, cv::Matx33d::eye(), {-B, 0, 0}));
   const Bad2Scores bad_plain = report(score_rectified(pp, *identity_cams, po_p, &err));
@@ -181,7 +212,7 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
   if (!m) {
     std::printf("{\"bench\":\"stereo_selfcal\",\"dataset\":\"%s\",\"error\":\"%s: %s\"}\n",
                 ds.name.c_str(), st::to_string(m.error().code), m.error().message.c_str());
-    return;
+    return {};
   }
   cv::Vec3d werr;
   cv::Rodrigues(cv::Mat(to_matx(m->R_right_left) * R_p.t()), werr);
@@ -273,15 +304,17 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
   std::printf(
       "{\"bench\":\"stereo_selfcal\",\"dataset\":\"%s\",\"width\":%d,\"height\":%d,\"crop_px\":%d,"
       "\"focal_px\":%.3f,\"perturbation_rad\":[%.3f,%.3f,%.3f],\"dense_iterations\":%d,"
-      "\"matcher\":\"%s\",\"range_slack_px\":%d,\"baseline_prior_sigma_rad\":%.4f,\"sparse_"
+      "\"matcher\":\"%s\",\"interpolation\":\"%s\",\"range_slack_px\":%d,\"baseline_prior_sigma_"
+      "rad\":%.4f,\"sparse_"
       "matches\":%d,\"dense_blocks\":%d,"
       "\"inliers\":%d,\"rot_err_deg\":%.4f,\"yaw_err_mrad\":%.3f,\"baseline_dir_err_deg\":%.4f,"
       "\"median_dy_px\":%.3f,\"unseen_px\":%ld,\"keep_left_max_error_px\":%.2f,"
       "\"left_kept\":%s,\"left_error_bound_px\":%s,",
       ds.name.c_str(), w, h, pp.crop_px, pp.f_px, rvec[0], rvec[1], rvec[2], dense_iterations,
-      st::to_string(po.matcher.algorithm), range_slack_px, prior_sigma_rad, s.matching.matches,
-      s.dense_correspondences, s.pose.ransac_inliers, rot, werr[1] * 1e3, dir, dy, pp.unseen_px,
-      keep_left_px, lrs.left_kept ? "true" : "false", json_num(lrs.error_bound_px).c_str());
+      st::to_string(po.matcher.algorithm), interpolation_name(interpolation), range_slack_px,
+      prior_sigma_rad, s.matching.matches, s.dense_correspondences, s.pose.ransac_inliers, rot,
+      werr[1] * 1e3, dir, dy, pp.unseen_px, keep_left_px, lrs.left_kept ? "true" : "false",
+      json_num(lrs.error_bound_px).c_str());
   std::printf(
       "\"bad2_calibrated_seen_pct\":%.2f,\"bad2_selfcal_seen_pct\":%.2f,\"ratio\":%.3f,"
       "\"within_10pct\":%s,\"bad2_perturbation_known_seen_pct\":%.2f,"
@@ -314,6 +347,59 @@ void bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Ve
       json_num(yaw_half[3]).c_str(), json_num(yaw_half_std[0]).c_str(),
       json_num(yaw_half_std[1]).c_str(), json_num(yaw_half_std[2]).c_str(),
       json_num(yaw_half_std[3]).c_str(), json_num(yaw_unperturbed).c_str(), ms);
+  std::fflush(stdout);
+  return {ratio, ratio_of(bad_truth.disparity_seen_pct, ref.disparity_seen_pct)};
+}
+
+// --sweep N: N perturbations of the default's size (14.1 mrad, 0.81 deg) about axes drawn
+// with a fixed seed, the same for every dataset; one line per run as above, then one
+// stereo_selfcal_sweep line per dataset: how often the goal holds, and the same figure with
+// the perturbation known exactly (what the resampling alone costs, no estimate involved).
+std::vector<cv::Vec3d> sweep_rotations(int n, double magnitude_rad) {
+  std::mt19937 rng(20261215);
+  std::normal_distribution<double> g(0.0, 1.0);
+  std::vector<cv::Vec3d> out;
+  while (int(out.size()) < n) {
+    cv::Vec3d a(g(rng), g(rng), g(rng));
+    const double len = cv::norm(a);
+    if (len < 1e-6) continue;
+    out.push_back(a * (magnitude_rad / len));
+  }
+  return out;
+}
+
+void print_sweep(const std::string& dataset, const std::string& matcher, double keep_left_px,
+                 const char* interpolation, const std::vector<RunRatios>& runs) {
+  std::vector<double> r, k;
+  for (const auto& x : runs)
+    if (x.ratio >= 0 && x.known_ratio >= 0) r.push_back(x.ratio), k.push_back(x.known_ratio);
+  if (r.empty()) return;
+  auto mean = [](const std::vector<double>& v) {
+    double s = 0;
+    for (double x : v) s += x;
+    return s / double(v.size());
+  };
+  auto within = [](const std::vector<double>& v) {
+    return int(std::count_if(v.begin(), v.end(), [](double x) { return x <= 1.1; }));
+  };
+  auto list = [](const std::vector<double>& v) {
+    std::string s = "[";
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      if (i > 0) s += ',';
+      s += json_num(v[i]);
+    }
+    s += ']';
+    return s;
+  };
+  std::printf(
+      "{\"bench\":\"stereo_selfcal_sweep\",\"dataset\":\"%s\",\"matcher\":\"%s\","
+      "\"keep_left_max_error_px\":%.2f,\"interpolation\":\"%s\",\"runs\":%zu,"
+      "\"within_10pct\":%d,\"ratio_mean\":%.3f,\"ratio_max\":%.3f,\"ratios\":%s,"
+      "\"known_within_10pct\":%d,\"known_ratio_mean\":%.3f,\"known_ratio_max\":%.3f,"
+      "\"known_ratios\":%s}\n",
+      dataset.c_str(), matcher.c_str(), keep_left_px, interpolation, r.size(), within(r), mean(r),
+      *std::max_element(r.begin(), r.end()), list(r).c_str(), within(k), mean(k),
+      *std::max_element(k.begin(), k.end()), list(k).c_str());
   std::fflush(stdout);
 }
 
@@ -378,7 +464,11 @@ int main(int argc, char** argv) {
   st::MatcherOptions matcher;
   int range_slack_px = 0;
   double prior_sigma_rad = 0;
-  double keep_left_px = 0;
+  // The estimate's rectification keeps the left camera where that moves no point by more
+  // than 0.25 px (LeftReferenceOptions; 0 = always turn it onto the estimated baseline).
+  double keep_left_px = 0.25;
+  int sweep = 0;
+  auto interpolation = st::RectifierOptions::Interpolation::kLanczos4;
   // Perturbation of the right camera, rad: 10 mrad of yaw = f/100 px of disparity.
   cv::Vec3d rvec(0.006, -0.010, 0.008);
   for (int i = 1; i < argc; ++i) {
@@ -389,6 +479,28 @@ int main(int argc, char** argv) {
     } else if (!std::strcmp(argv[i], "--rotation") && i + 1 < argc) {
       if (std::sscanf(argv[++i], "%lf,%lf,%lf", &rvec[0], &rvec[1], &rvec[2]) != 3) {
         std::fprintf(stderr, "bench_selfcal: --rotation wants x,y,z (rad), got '%s'\n", argv[i]);
+        return 2;
+      }
+    } else if (!std::strcmp(argv[i], "--sweep") && i + 1 < argc) {
+      sweep = std::atoi(argv[++i]);
+      if (sweep < 1) {
+        std::fprintf(stderr, "bench_selfcal: --sweep wants a number of rotations >= 1, got '%s'\n",
+                     argv[i]);
+        return 2;
+      }
+    } else if (!std::strcmp(argv[i], "--interpolation") && i + 1 < argc) {
+      const std::string v = argv[++i];
+      using I = st::RectifierOptions::Interpolation;
+      if (v == "linear") {
+        interpolation = I::kLinear;
+      } else if (v == "cubic") {
+        interpolation = I::kCubic;
+      } else if (v == "lanczos") {
+        interpolation = I::kLanczos4;
+      } else {
+        std::fprintf(stderr,
+                     "bench_selfcal: --interpolation wants linear, cubic or lanczos, got '%s'\n",
+                     v.c_str());
         return 2;
       }
     } else if (!std::strcmp(argv[i], "--no-chessboard")) {
@@ -429,7 +541,8 @@ int main(int argc, char** argv) {
                    "bench_selfcal: unknown argument '%s'\nusage: bench_selfcal [--dataset NAME] "
                    "[--dense-iterations N] [--rotation x,y,z] [--no-chessboard] "
                    "[--matcher sgbm|census] [--set key=value ...] [--range-slack PX] "
-                   "[--baseline-prior SIGMA_RAD] [--keep-left PX]\n",
+                   "[--baseline-prior SIGMA_RAD] [--keep-left PX] [--sweep N] "
+                   "[--interpolation linear|cubic|lanczos]\n",
                    argv[i]);
       return 2;
     }
@@ -438,10 +551,18 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_selfcal: --dense-iterations must be >= 0\n");
     return 2;
   }
-  for (const auto& ds : argraph::bench::load_datasets())
-    if (only.empty() || ds.name == only)
-      bench_dataset(ds, dense_iterations, rvec, matcher, range_slack_px, prior_sigma_rad,
-                    keep_left_px);
+  const std::vector<cv::Vec3d> rotations =
+      sweep > 0 ? sweep_rotations(sweep, cv::norm(rvec)) : std::vector<cv::Vec3d>{rvec};
+  for (const auto& ds : argraph::bench::load_datasets()) {
+    if (!only.empty() && ds.name != only) continue;
+    std::vector<RunRatios> runs;
+    for (const auto& r : rotations)
+      runs.push_back(bench_dataset(ds, dense_iterations, r, matcher, range_slack_px,
+                                   prior_sigma_rad, keep_left_px, interpolation));
+    if (sweep > 0)
+      print_sweep(ds.name, st::to_string(matcher.algorithm), keep_left_px,
+                  interpolation_name(interpolation), runs);
+  }
 #ifdef ARGRAPH_HAVE_CALIB
   if (chessboard && only.empty()) bench_chessboard();
 #else

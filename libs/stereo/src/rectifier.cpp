@@ -12,6 +12,11 @@ bool RectifierOptions::IsValid(std::string* error) const {
     if (error) *error = "alpha must be -1 (OpenCV default) or in [0, 1]";
     return false;
   }
+  if (interpolation != Interpolation::kLinear && interpolation != Interpolation::kCubic &&
+      interpolation != Interpolation::kLanczos4) {
+    if (error) *error = "interpolation must be kLinear, kCubic or kLanczos4";
+    return false;
+  }
   return true;
 }
 
@@ -20,6 +25,17 @@ cv::Mat k_of(const scene::CameraModel& c) {
   return cv::Mat(3, 3, CV_64F, const_cast<double*>(c.K.data())).clone();
 }
 std::string size_str(int w, int h) { return std::to_string(w) + "x" + std::to_string(h); }
+int cv_interpolation(RectifierOptions::Interpolation i) {
+  switch (i) {
+    case RectifierOptions::Interpolation::kCubic:
+      return cv::INTER_CUBIC;
+    case RectifierOptions::Interpolation::kLanczos4:
+      return cv::INTER_LANCZOS4;
+    case RectifierOptions::Interpolation::kLinear:
+      break;
+  }
+  return cv::INTER_LINEAR;
+}
 }  // namespace
 
 Result<Rectifier, StereoError> Rectifier::create(const scene::StereoModel& model,
@@ -34,10 +50,9 @@ Result<Rectifier, StereoError> Rectifier::create(const scene::StereoModel& model
   if (L.width_px <= 0 || L.height_px <= 0)
     return fail(StereoError::kMissingCalibration, "stereo model: left image size is unset");
   if (L.width_px != R.width_px || L.height_px != R.height_px)
-    return fail(StereoError::kSizeMismatch, "stereo model: left is " +
-                                                size_str(L.width_px, L.height_px) +
-                                                " but right is " +
-                                                size_str(R.width_px, R.height_px));
+    return fail(StereoError::kSizeMismatch,
+                "stereo model: left is " + size_str(L.width_px, L.height_px) + " but right is " +
+                    size_str(R.width_px, R.height_px));
   const auto& t = model.t_right_left_m;
   const double baseline = std::sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
   if (!(baseline > 0) || !std::isfinite(baseline))
@@ -46,7 +61,7 @@ Result<Rectifier, StereoError> Rectifier::create(const scene::StereoModel& model
     if (!std::isfinite(v)) return fail(StereoError::kInvalidInput, "stereo model: R is not finite");
 
   Rectifier r;
-  r.cubic_ = options.cubic;
+  r.interpolation_ = options.interpolation;
   r.replicate_border_ = options.replicate_border;
   try {
     const cv::Size size(L.width_px, L.height_px);
@@ -100,11 +115,10 @@ Result<Rectifier, StereoError> Rectifier::create_from_cameras(const scene::Camer
   if (!(L.P[0] > 0 && R.P[0] > 0))
     return fail(StereoError::kMissingCalibration,
                 "camera calibration: no rectified projection P (a stereo calibration is needed)");
-  if (L.width_px <= 0 || L.height_px <= 0 || L.width_px != R.width_px ||
-      L.height_px != R.height_px)
+  if (L.width_px <= 0 || L.height_px <= 0 || L.width_px != R.width_px || L.height_px != R.height_px)
     return fail(StereoError::kSizeMismatch, "camera calibration: left is " +
-                                                size_str(L.width_px, L.height_px) +
-                                                ", right is " + size_str(R.width_px, R.height_px));
+                                                size_str(L.width_px, L.height_px) + ", right is " +
+                                                size_str(R.width_px, R.height_px));
   if (std::abs(R.P[7]) > std::abs(R.P[3]))
     return fail(StereoError::kUnsupported,
                 "camera calibration: vertical rig (P of the right camera has Ty); only "
@@ -116,7 +130,7 @@ Result<Rectifier, StereoError> Rectifier::create_from_cameras(const scene::Camer
     return fail(StereoError::kUnsupported,
                 "camera calibration: right P has Tx > 0 (cameras swapped?)");
   Rectifier r;
-  r.cubic_ = options.cubic;
+  r.interpolation_ = options.interpolation;
   r.replicate_border_ = options.replicate_border;
   try {
     const cv::Size size(L.width_px, L.height_px);
@@ -125,8 +139,8 @@ Result<Rectifier, StereoError> Rectifier::create_from_cameras(const scene::Camer
       cv::Mat K = k_of(c);
       cv::Mat D(c.D, true);
       cv::Mat Rm = cv::Mat(3, 3, CV_64F, const_cast<double*>(c.R.data())).clone();
-      cv::Mat P = (cv::Mat_<double>(3, 3) << c.P[0], c.P[1], c.P[2], c.P[4], c.P[5], c.P[6],
-                   c.P[8], c.P[9], c.P[10]);
+      cv::Mat P = (cv::Mat_<double>(3, 3) << c.P[0], c.P[1], c.P[2], c.P[4], c.P[5], c.P[6], c.P[8],
+                   c.P[9], c.P[10]);
       cv::initUndistortRectifyMap(K, D.reshape(1, 1), Rm, P, size, CV_16SC2,
                                   side == 0 ? r.map_left_1_ : r.map_right_1_,
                                   side == 0 ? r.map_left_2_ : r.map_right_2_);
@@ -160,8 +174,9 @@ Result<void, StereoError> Rectifier::rectify(const cv::Mat& left, const cv::Mat&
                                                 " and right " + size_str(right.cols, right.rows));
   try {
     const int border = replicate_border_ ? cv::BORDER_REPLICATE : cv::BORDER_CONSTANT;
-    cv::remap(left, *left_rect, map_left_1_, map_left_2_, cubic_ ? cv::INTER_CUBIC : cv::INTER_LINEAR, border);
-    cv::remap(right, *right_rect, map_right_1_, map_right_2_, cubic_ ? cv::INTER_CUBIC : cv::INTER_LINEAR, border);
+    cv::remap(left, *left_rect, map_left_1_, map_left_2_, cv_interpolation(interpolation_), border);
+    cv::remap(right, *right_rect, map_right_1_, map_right_2_, cv_interpolation(interpolation_),
+              border);
   } catch (const cv::Exception& e) {
     return fail(StereoError::kOpenCv, std::string("rectify: ") + e.what());
   }

@@ -76,8 +76,7 @@ TEST(Rectifier, IdealRigRectifiesToTheSameImage) {
   cv::Mat l, rr;
   ASSERT_TRUE(r->rectify(img, img, &l, &rr));
   cv::Mat diff;
-  cv::absdiff(l(cv::Rect(10, 10, kW - 20, kH - 20)), img(cv::Rect(10, 10, kW - 20, kH - 20)),
-              diff);
+  cv::absdiff(l(cv::Rect(10, 10, kW - 20, kH - 20)), img(cv::Rect(10, 10, kW - 20, kH - 20)), diff);
   EXPECT_LT(cv::mean(diff)[0], 2.0);
 }
 
@@ -116,11 +115,13 @@ TEST(Rectifier, FromCamerasWithRAndPMatchesTheStereoModel) {
   cv::Mat D(m.left.D), R(3, 3, CV_64F, const_cast<double*>(m.R_right_left.data()));
   cv::Mat T(3, 1, CV_64F, const_cast<double*>(m.t_right_left_m.data()));
   cv::Mat R1, R2, P1, P2, Q;
-  cv::stereoRectify(K, D.reshape(1, 1), K, D.reshape(1, 1), cv::Size(kW, kH), R, T, R1, R2, P1,
-                    P2, Q, cv::CALIB_ZERO_DISPARITY, 0.0);
+  cv::stereoRectify(K, D.reshape(1, 1), K, D.reshape(1, 1), cv::Size(kW, kH), R, T, R1, R2, P1, P2,
+                    Q, cv::CALIB_ZERO_DISPARITY, 0.0);
   scene::CameraModel l = m.left, r = m.right;
-  for (int i = 0; i < 9; ++i) l.R[i] = R1.at<double>(i / 3, i % 3), r.R[i] = R2.at<double>(i / 3, i % 3);
-  for (int i = 0; i < 12; ++i) l.P[i] = P1.at<double>(i / 4, i % 4), r.P[i] = P2.at<double>(i / 4, i % 4);
+  for (int i = 0; i < 9; ++i)
+    l.R[i] = R1.at<double>(i / 3, i % 3), r.R[i] = R2.at<double>(i / 3, i % 3);
+  for (int i = 0; i < 12; ++i)
+    l.P[i] = P1.at<double>(i / 4, i % 4), r.P[i] = P2.at<double>(i / 4, i % 4);
   auto b = Rectifier::create_from_cameras(l, r);
   ASSERT_TRUE(b) << b.error().message;
   EXPECT_NEAR(b->geometry().focal_px, a->geometry().focal_px, 1e-9);
@@ -137,6 +138,52 @@ TEST(Rectifier, FromCamerasWithRAndPMatchesTheStereoModel) {
   auto c = Rectifier::create_from_cameras(l, no_p);
   ASSERT_FALSE(c);
   EXPECT_EQ(c.error().code, StereoError::kMissingCalibration);
+}
+
+// RectifierOptions::interpolation: cameras that carry their rectification with the right
+// projection's principal column moved by half a pixel resample the right image exactly
+// between pixels. Every mode copies the left image (an identity map) exactly; on the right,
+// a half-pixel shift of fine texture is blurred most by bilinear, less by cubic and least by
+// Lanczos, each within a pixel value of the texture shifted by cv::warpAffine in the same
+// mode.
+TEST(Rectifier, InterpolationModesResampleAsAskedAndCopyWholePixelsExactly) {
+  scene::CameraModel l = camera(0.0), r = camera(0.0);
+  l.R = r.R = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+  l.P = {400, 0, 160, 0, 0, 400, 120, 0, 0, 0, 1, 0};
+  r.P = {400, 0, 160.5, -40, 0, 400, 120, 0, 0, 0, 1, 0};  // Tx = -f B, B = 0.1 m
+  cv::Mat img(kH, kW, CV_8UC1);
+  cv::RNG rng(7);
+  rng.fill(img, cv::RNG::UNIFORM, 0, 256);  // texture at the highest frequency
+  using I = RectifierOptions::Interpolation;
+  const std::pair<I, int> modes[] = {{I::kLinear, cv::INTER_LINEAR},
+                                     {I::kCubic, cv::INTER_CUBIC},
+                                     {I::kLanczos4, cv::INTER_LANCZOS4}};
+  const cv::Rect inner(8, 8, kW - 16, kH - 16);
+  double previous_contrast = 0;
+  for (const auto& [mode, cv_mode] : modes) {
+    RectifierOptions o;
+    o.interpolation = mode;
+    auto rect = Rectifier::create_from_cameras(l, r, o);
+    ASSERT_TRUE(rect) << rect.error().message;
+    cv::Mat lr, rr;
+    ASSERT_TRUE(rect->rectify(img, img, &lr, &rr));
+    EXPECT_EQ(cv::norm(lr(inner), img(inner), cv::NORM_INF), 0.0) << int(mode);
+    // Rectified right pixel x shows raw pixel x - 0.5 (the principal column moved right).
+    cv::Mat expected;
+    const cv::Matx23d shift(1, 0, 0.5, 0, 1, 0);
+    cv::warpAffine(img, expected, shift, img.size(), cv_mode, cv::BORDER_REFLECT);
+    EXPECT_LE(cv::norm(rr(inner), expected(inner), cv::NORM_INF), 1.0) << int(mode);
+    cv::Scalar mean, stddev;
+    cv::meanStdDev(rr(inner), mean, stddev);
+    EXPECT_GT(stddev[0], previous_contrast + 1.0) << int(mode) << ": sharper than the one before";
+    previous_contrast = stddev[0];
+  }
+  RectifierOptions bad;
+  bad.interpolation = static_cast<I>(7);
+  auto refused = Rectifier::create_from_cameras(l, r, bad);
+  ASSERT_FALSE(refused);
+  EXPECT_EQ(refused.error().code, StereoError::kInvalidOptions);
+  EXPECT_NE(refused.error().message.find("interpolation"), std::string::npos);
 }
 
 TEST(Rectifier, MissingCalibrationIsAnError) {

@@ -559,10 +559,11 @@ struct PerturbedRun {
 
 // prior_sigma_rad > 0: RelativePoseOptions' baseline-direction prior, the right centre on the
 // left x axis (a rig whose right camera turned on its mount, as the perturbation does).
-// keep_left_px > 0: LeftReferenceOptions::keep_left_max_error_px of the estimate's
-// rectification (bench_selfcal --keep-left), up to the pipeline's largest disparity + doffs.
+// keep_left_px: LeftReferenceOptions::keep_left_max_error_px of the estimate's
+// rectification, up to the pipeline's largest disparity + doffs (bench_selfcal's default
+// 0.25 px; 0 = always turn the left camera onto the estimated baseline).
 PerturbedRun run_perturbed(const bench::StereoDataset& full, MatcherAlgorithm algorithm,
-                           double prior_sigma_rad = 0, double keep_left_px = 0) {
+                           double prior_sigma_rad = 0, double keep_left_px = 0.25) {
   PerturbedRun r;
   bench::PerturbedPair pp;
   std::string err;
@@ -599,7 +600,9 @@ PerturbedRun run_perturbed(const bench::StereoDataset& full, MatcherAlgorithm al
   PipelineOptions po;
   po.matcher.algorithm = algorithm;
   po.matcher.num_disparities = pp.ds.num_disparities;
-  po.rectifier.cubic = true;  // the right image is resampled twice (perturbation, rectification)
+  // The right image is resampled twice (perturbation, rectification): Lanczos, as
+  // bench_selfcal.
+  po.rectifier.interpolation = RectifierOptions::Interpolation::kLanczos4;
   // Unseen edges of the rectified right image: replicated for census, black for SGBM (as
   // bench_selfcal, whose README has the figures).
   po.rectifier.replicate_border = algorithm == MatcherAlgorithm::kCensusSgm;
@@ -716,12 +719,8 @@ TEST(SelfCalibration, PerturbedMotorcycleDisparityIsWithinTenPercentOfTheCalibra
   EXPECT_LE(r.selfcal, 1.1 * r.calibrated);
 }
 
-// The Middlebury 2001 / 2003 pairs of ARGRAPH_DATA_DIR (tsukuba, cones, teddy): with SGBM all
-// three; with census (the default) teddy, while tsukuba and cones miss the goal
-// (bench_selfcal 2026-12-15 09:45: 1.19 and 1.18 times the calibrated figure; 1.01 and 1.09
-// with the perturbation known: the estimate turns the left camera by its 1.1 and 0.4 deg
-// baseline-direction error, and the resampled left image costs census), see
-// bench/stereo/README.md; cones meets it with the left camera kept (test below).
+// The Middlebury 2001 / 2003 pairs of ARGRAPH_DATA_DIR (tsukuba, cones, teddy), with SGBM
+// and with census (the default), from the images alone.
 TEST(SelfCalibration,
      PerturbedMiddleburyPairsDisparityIsWithinTenPercentOfTheCalibratedOneWithSgbm) {
   const int run = for_each_data_dir_pair([](const bench::StereoDataset& ds, const char* name) {
@@ -733,48 +732,36 @@ TEST(SelfCalibration,
   if (run == 0) GTEST_SKIP() << "no Middlebury 2001 / 2003 pair in ARGRAPH_DATA_DIR";
 }
 
-TEST(SelfCalibration, PerturbedTeddyDisparityIsWithinTenPercentOfTheCalibratedOne) {
-  const char* dir = std::getenv("ARGRAPH_DATA_DIR");
-  if (dir == nullptr || *dir == '\0') GTEST_SKIP() << "ARGRAPH_DATA_DIR unset (Middlebury teddy)";
-  const auto all = bench::load_datasets();
-  const auto* ds = dataset_named(all, "teddy");
-  if (!ds) GTEST_SKIP() << "no Middlebury 2003 teddy in " << dir;
-  const PerturbedRun r = run_perturbed(*ds, MatcherOptions{}.algorithm);
-  EXPECT_LT(r.median_dy_px, 0.3);
-  EXPECT_LE(r.selfcal, 1.1 * r.calibrated);
-}
-
-// With the rig's mounting known (the right camera on the left x axis to 2 mrad: 0.3 mm of a
-// 0.16 m bar), census reaches the goal on tsukuba and cones too: the baseline-direction
-// error (1.1 and 0.4 deg from the images alone) was what turned the left camera. (With 10
-// mrad cones scores 1.11x, see bench/stereo/README.md.)
-TEST(SelfCalibration, PerturbedMiddleburyPairsWithTheMountingPriorAreWithinTenPercent) {
+// With census, tsukuba and cones meet the goal because their estimates' rectification keeps
+// the left camera (bound 0.11 and 0.19 px): turning it by the estimate's 1.05 and 0.37 deg
+// baseline-direction error, the forward component the images tell least, resamples the
+// whole left image, which cost census 1.25x and 1.10x (bench_selfcal --keep-left 0,
+// 2026-12-15; bench/stereo/README.md). Teddy's bound is over 0.25 px: turned, 0.98x.
+TEST(SelfCalibration, PerturbedMiddleburyPairsDisparityIsWithinTenPercentOfTheCalibratedOne) {
   const int run = for_each_data_dir_pair([](const bench::StereoDataset& ds, const char* name) {
-    const PerturbedRun r = run_perturbed(ds, MatcherOptions{}.algorithm, 2e-3);
-    EXPECT_LT(r.dir_err_deg, 0.3) << name;
+    const PerturbedRun r = run_perturbed(ds, MatcherOptions{}.algorithm);
+    EXPECT_LT(r.median_dy_px, 0.3) << name;
     EXPECT_LE(r.selfcal, 1.1 * r.calibrated) << name;
+    if (std::string(name) != "teddy") {
+      EXPECT_TRUE(r.left_kept) << name;
+    }
   });
   if (run < 0) GTEST_SKIP() << "ARGRAPH_DATA_DIR unset (Middlebury pairs)";
   if (run == 0) GTEST_SKIP() << "no Middlebury 2001 / 2003 pair in ARGRAPH_DATA_DIR";
 }
 
-// Cones with census (the default) from the images alone, with the estimate's rectification
-// keeping the left camera where that moves no point by more than 0.25 px (bench_selfcal
-// --keep-left 0.25, 2026-12-15 12:30: 1.07x; turning it by the 0.4 deg baseline-direction
-// error, the forward component the images tell least, costs the resampled left image 1.18x).
-// Tsukuba misses it either way (1.14x kept, 1.19x turned): with the pose known, a quarter-pixel
-// offset of the rectified right image alone moves its census figure 0.99x-1.32x
-// (bench/stereo/README.md), wider than the goal's 10 %, so no test asserts it there.
-TEST(SelfCalibration, PerturbedConesDisparityKeepingTheLeftCameraIsWithinTenPercent) {
-  const char* dir = std::getenv("ARGRAPH_DATA_DIR");
-  if (dir == nullptr || *dir == '\0') GTEST_SKIP() << "ARGRAPH_DATA_DIR unset (Middlebury cones)";
-  const auto all = bench::load_datasets();
-  const auto* ds = dataset_named(all, "cones");
-  if (!ds) GTEST_SKIP() << "no Middlebury 2003 cones in " << dir;
-  const PerturbedRun r = run_perturbed(*ds, MatcherOptions{}.algorithm, 0, 0.25);
-  EXPECT_TRUE(r.left_kept);
-  EXPECT_LT(r.median_dy_px, 0.3);
-  EXPECT_LE(r.selfcal, 1.1 * r.calibrated);
+// With the rig's mounting known (the right camera on the left x axis to 2 mrad: 0.3 mm of a
+// 0.16 m bar) and the left camera always turned onto the estimated baseline, census meets the
+// goal too: the prior takes out the baseline-direction error that turned the left camera.
+TEST(SelfCalibration, PerturbedMiddleburyPairsWithTheMountingPriorAreWithinTenPercent) {
+  const int run = for_each_data_dir_pair([](const bench::StereoDataset& ds, const char* name) {
+    const PerturbedRun r = run_perturbed(ds, MatcherOptions{}.algorithm, 2e-3, 0);
+    EXPECT_LT(r.dir_err_deg, 0.3) << name;
+    EXPECT_FALSE(r.left_kept) << name;
+    EXPECT_LE(r.selfcal, 1.1 * r.calibrated) << name;
+  });
+  if (run < 0) GTEST_SKIP() << "ARGRAPH_DATA_DIR unset (Middlebury pairs)";
+  if (run == 0) GTEST_SKIP() << "no Middlebury 2001 / 2003 pair in ARGRAPH_DATA_DIR";
 }
 
 // Aloe (opencv-doc), full size and the 640x480 crop of the half size, default matcher.

@@ -22,8 +22,13 @@ struct RectifierOptions {
   // Free scaling of stereoRectify: 0 keeps only valid pixels (no black borders, which would
   // match as spurious texture-less regions); 1 keeps every source pixel.
   double alpha = 0.0;
-  // Remap interpolation: bilinear is the usual trade-off (cubic costs ~2x for no SGBM gain).
-  bool cubic = false;
+  // Remap interpolation. Bilinear is the live pipeline's trade-off (cubic costs ~2x for no
+  // SGBM gain on calibrated rigs). Lanczos (8x8, ~3x bilinear) blurs least where an image is
+  // resampled at fractional positions, as a self-calibrated rig's are: census words flip
+  // with blur (bench_selfcal, bench/stereo/README.md). At whole-pixel positions (an identity
+  // map) all three copy the pixels exactly.
+  enum class Interpolation { kLinear, kCubic, kLanczos4 };
+  Interpolation interpolation = Interpolation::kLinear;
   // Pixels of a rectified image that its raw camera does not see: black (false) or the
   // nearest seen pixel repeated (true). Black edges look like texture to the matchers (the
   // census words beside them flip): with left_reference_rectification, whose right image
@@ -53,8 +58,8 @@ class Rectifier {
   /// Rectifies one pair (any pixel type OpenCV's remap takes). Fails with kSizeMismatch
   /// when an image is not the calibrated size and kInvalidInput when one is empty.
   /// Outputs are newly allocated unless they already have the right size and type.
-  Result<void, StereoError> rectify(const cv::Mat& left, const cv::Mat& right,
-                                    cv::Mat* left_rect, cv::Mat* right_rect) const;
+  Result<void, StereoError> rectify(const cv::Mat& left, const cv::Mat& right, cv::Mat* left_rect,
+                                    cv::Mat* right_rect) const;
 
   /// Geometry of the rectified pair (doffs_px = 0: zero-disparity rectification).
   const StereoGeometry& geometry() const { return geometry_; }
@@ -66,7 +71,7 @@ class Rectifier {
   StereoGeometry geometry_;
   scene::CameraModel rectified_left_;
   cv::Mat map_left_1_, map_left_2_, map_right_1_, map_right_2_;
-  bool cubic_ = false;
+  RectifierOptions::Interpolation interpolation_ = RectifierOptions::Interpolation::kLinear;
   bool replicate_border_ = false;
 };
 
