@@ -4,7 +4,7 @@
 // self-calibrated from the perturbed pair alone (known intrinsics and baseline length), the
 // pair is rectified with the estimate (left_reference_rectification: the left camera is the
 // reference; it is kept unresampled where that moves no point by more than --keep-left px,
-// else turned onto the estimated baseline; Lanczos resampling) and the disparity pipeline
+// else turned onto the estimated baseline; bicubic resampling) and the disparity pipeline
 // runs on it. bad-2.0 (non-occluded pixels with known ground truth,
 // unmatched = bad, |d - d_gt| > 2 px = bad) is scored in the original images
 // (perturbed_pair.h): the disparity as correspondences over the pixels the turned right
@@ -23,14 +23,13 @@
 // rectification (default 0.25; 0 = always turn the left camera onto the estimated baseline).
 // --sweep N: N rotations of the --rotation's size about axes drawn with a fixed seed instead
 // of the one rotation, and per dataset a stereo_selfcal_sweep summary line.
-// --interpolation: the perturbed pair's rectification (RectifierOptions; default lanczos).
+// --interpolation: the perturbed pair's rectification (RectifierOptions; default cubic).
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
-#include <random>
 #include <string>
 #include <vector>
 
@@ -152,9 +151,8 @@ RunRatios bench_dataset(const StereoDataset& full, int dense_iterations, const c
   st::PipelineOptions po;
   po.matcher = matcher;
   po.matcher.num_disparities = ds.num_disparities;
-  // The right image is resampled twice (perturbation, rectification): Lanczos blurs least
-  // (census bad-2.0 with the left camera kept, tsukuba 2.26 -> 1.86 %, cones 2.93 -> 2.83 %
-  // against cubic; see README.md).
+  // The right image is resampled twice (perturbation, rectification): cubic by default
+  // (--interpolation; Lanczos gained nothing over the --sweep rotations, see README.md).
   po.rectifier.interpolation = interpolation;
   // The rectified right image has edges its camera does not see: replicated for census
   // (black edges flip its census words: teddy 8.60 -> 4.33 % over all pixels, 3.91 -> 3.11
@@ -355,19 +353,6 @@ RunRatios bench_dataset(const StereoDataset& full, int dense_iterations, const c
 // with a fixed seed, the same for every dataset; one line per run as above, then one
 // stereo_selfcal_sweep line per dataset: how often the goal holds, and the same figure with
 // the perturbation known exactly (what the resampling alone costs, no estimate involved).
-std::vector<cv::Vec3d> sweep_rotations(int n, double magnitude_rad) {
-  std::mt19937 rng(20261215);
-  std::normal_distribution<double> g(0.0, 1.0);
-  std::vector<cv::Vec3d> out;
-  while (int(out.size()) < n) {
-    cv::Vec3d a(g(rng), g(rng), g(rng));
-    const double len = cv::norm(a);
-    if (len < 1e-6) continue;
-    out.push_back(a * (magnitude_rad / len));
-  }
-  return out;
-}
-
 void print_sweep(const std::string& dataset, const std::string& matcher, double keep_left_px,
                  const char* interpolation, const std::vector<RunRatios>& runs) {
   std::vector<double> r, k;
@@ -468,7 +453,7 @@ int main(int argc, char** argv) {
   // than 0.25 px (LeftReferenceOptions; 0 = always turn it onto the estimated baseline).
   double keep_left_px = 0.25;
   int sweep = 0;
-  auto interpolation = st::RectifierOptions::Interpolation::kLanczos4;
+  auto interpolation = st::RectifierOptions::Interpolation::kCubic;
   // Perturbation of the right camera, rad: 10 mrad of yaw = f/100 px of disparity.
   cv::Vec3d rvec(0.006, -0.010, 0.008);
   for (int i = 1; i < argc; ++i) {
@@ -552,7 +537,8 @@ int main(int argc, char** argv) {
     return 2;
   }
   const std::vector<cv::Vec3d> rotations =
-      sweep > 0 ? sweep_rotations(sweep, cv::norm(rvec)) : std::vector<cv::Vec3d>{rvec};
+      sweep > 0 ? argraph::bench::sweep_rotations(sweep, cv::norm(rvec))
+                : std::vector<cv::Vec3d>{rvec};
   for (const auto& ds : argraph::bench::load_datasets()) {
     if (!only.empty() && ds.name != only) continue;
     std::vector<RunRatios> runs;

@@ -137,8 +137,8 @@ double time_median(int runs, const std::function<void()>& fn) {
   for (int i = 0; i < runs; ++i) {
     const auto t0 = std::chrono::steady_clock::now();
     fn();
-    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
-                     .count());
+    ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
   std::sort(ms.begin(), ms.end());
   return ms[ms.size() / 2];
@@ -177,13 +177,13 @@ void run_mesh(const StereoDataset& ds, const cv::Mat& disparity_px) {
   if (!depth) return;
   const auto intr = st::DepthIntrinsics::from(g);
   cv::Mat full_depth;
-  for (const char* method : {"full", "meshopt", "meshopt-lockborder", "meshopt-step4",
-                             "meshopt-lockborder-step4", "meshopt-sloppy", "grid-subsample",
-                             "vtk-quadric"}) {
+  for (const char* method :
+       {"full", "meshopt", "meshopt-lockborder", "meshopt-step4", "meshopt-lockborder-step4",
+        "meshopt-sloppy", "grid-subsample", "vtk-quadric"}) {
     const std::string m = method;
     st::MeshOptions mo;
     mo.method = m.rfind("meshopt", 0) == 0 ? st::DecimationMethod::kMeshopt
-                                            : st::DecimationMethod::kGridSubsample;
+                                           : st::DecimationMethod::kGridSubsample;
     if (m == "full" || m == "vtk-quadric") mo.method = st::DecimationMethod::kNone;
     if (m == "meshopt-sloppy") mo.method = st::DecimationMethod::kMeshoptSloppy;
     mo.lock_border = m.find("lockborder") != std::string::npos;
@@ -267,14 +267,22 @@ int main(int argc, char** argv) {
   std::string dump_dir;
   double shift_right_px = 0;
   for (int i = 1; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--runs") && i + 1 < argc) runs = std::max(1, std::atoi(argv[++i]));
-    else if (!std::strcmp(argv[i], "--no-mesh")) mesh = false;
-    else if (!std::strcmp(argv[i], "--dataset") && i + 1 < argc) only = argv[++i];
-    else if (!std::strcmp(argv[i], "--set") && i + 1 < argc) settings.push_back(argv[++i]);
-    else if (!std::strcmp(argv[i], "--no-peers")) peers = false;
-    else if (!std::strcmp(argv[i], "--raw")) raw = true;
-    else if (!std::strcmp(argv[i], "--no-fast")) no_fast = true;
-    else if (!std::strcmp(argv[i], "--dump") && i + 1 < argc) dump_dir = argv[++i];
+    if (!std::strcmp(argv[i], "--runs") && i + 1 < argc)
+      runs = std::max(1, std::atoi(argv[++i]));
+    else if (!std::strcmp(argv[i], "--no-mesh"))
+      mesh = false;
+    else if (!std::strcmp(argv[i], "--dataset") && i + 1 < argc)
+      only = argv[++i];
+    else if (!std::strcmp(argv[i], "--set") && i + 1 < argc)
+      settings.push_back(argv[++i]);
+    else if (!std::strcmp(argv[i], "--no-peers"))
+      peers = false;
+    else if (!std::strcmp(argv[i], "--raw"))
+      raw = true;
+    else if (!std::strcmp(argv[i], "--no-fast"))
+      no_fast = true;
+    else if (!std::strcmp(argv[i], "--dump") && i + 1 < argc)
+      dump_dir = argv[++i];
     else if (!std::strcmp(argv[i], "--shift-right") && i + 1 < argc)
       shift_right_px = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--matcher") && i + 1 < argc) {
@@ -285,7 +293,7 @@ int main(int argc, char** argv) {
         return 2;
       }
       matchers = !std::strcmp(argv[++i], "both") ? std::vector<std::string>{"sgbm", "census"}
-                                                  : std::vector<std::string>{argv[i]};
+                                                 : std::vector<std::string>{argv[i]};
     } else {
       std::fprintf(stderr,
                    "usage: bench_stereo [--runs N] [--no-mesh] [--dataset NAME] [--no-peers]"
@@ -438,8 +446,8 @@ int main(int argc, char** argv) {
         std::snprintf(buf, sizeof buf,
                       ",\"x_sgbm_ms\":%.2f,\"match_ms\":%.1f,\"refine_ms\":%.1f,"
                       "\"valid_fraction\":%.4f",
-                      sgbm_ms > 0 ? ms / sgbm_ms : 0.0, i->summary.match_ms,
-                      i->summary.refine_ms, i->summary.valid_fraction);
+                      sgbm_ms > 0 ? ms / sgbm_ms : 0.0, i->summary.match_ms, i->summary.refine_ms,
+                      i->summary.valid_fraction);
         extra += buf;
       }
       emit(ds, i->name.c_str(), score(i->out, ds), ms, extra);

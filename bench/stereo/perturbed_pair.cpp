@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
 #include <vector>
 
 #include <opencv2/calib3d.hpp>
@@ -74,6 +75,19 @@ double score_each_gt_pixel_once(cv::Size rect_size, const cv::Matx33d& H_left,
 }
 
 }  // namespace
+
+std::vector<cv::Vec3d> sweep_rotations(int n, double magnitude_rad) {
+  std::mt19937 rng(20261215);
+  std::normal_distribution<double> g(0.0, 1.0);
+  std::vector<cv::Vec3d> out;
+  while (int(out.size()) < n) {
+    const cv::Vec3d a(g(rng), g(rng), g(rng));
+    const double len = cv::norm(a);
+    if (len < 1e-6) continue;
+    out.push_back(a * (magnitude_rad / len));
+  }
+  return out;
+}
 
 bool make_perturbed_pair(const StereoDataset& full, const cv::Vec3d& rvec, PerturbedPair* out,
                          std::string* error) {

@@ -11,6 +11,7 @@
 // warp is defined. Pixels: (0, 0) is the centre of the top-left pixel.
 #include <array>
 #include <string>
+#include <vector>
 
 #include <opencv2/core.hpp>
 
@@ -41,6 +42,10 @@ struct PerturbedPair {
   long unseen_px = 0;
   cv::Mat seen_mask;  // CV_8UC1: ds.eval_mask without those pixels
 };
+
+/// `n` rotations of `magnitude_rad` about axes drawn from a fixed seed (the same on every
+/// call): bench_selfcal --sweep and its test.
+std::vector<cv::Vec3d> sweep_rotations(int n, double magnitude_rad);
 
 /// Warps full.right by the rotation `rvec` (Rodrigues, rad) of the right camera and crops
 /// both images and the ground truth. False with *error when the warp leaves no valid frame.

@@ -10,8 +10,7 @@
 
 namespace argraph::bench {
 
-bool vtk_quadric_decimate(const stereo::DepthMesh& in, std::size_t target,
-                          stereo::DepthMesh* out) {
+bool vtk_quadric_decimate(const stereo::DepthMesh& in, std::size_t target, stereo::DepthMesh* out) {
   vtkNew<vtkPoints> points;
   points->SetNumberOfPoints(vtkIdType(in.vertex_count()));
   for (std::size_t i = 0; i < in.vertex_count(); ++i)
