@@ -120,16 +120,18 @@ sc::StereoModel model_with(const sc::StereoModel& intr, const cv::Matx33d& R, co
   return m;
 }
 
-// `matcher`: the matcher of both the pipeline and the dense stage (num_disparities is set
-// per dataset).
-// `keep_left_px` > 0: LeftReferenceOptions::keep_left_max_error_px of the estimates'
-// rectifications (the left camera kept when that moves no point by more than this).
 // The 10 % goal's figures of one run (-1: not computed).
 struct RunRatios {
   double ratio = -1;        // self-calibrated / calibrated, seen pixels
   double known_ratio = -1;  // the perturbation known exactly / calibrated, seen pixels
 };
 
+// One dataset at one perturbation `rvec`: prints its stereo_selfcal line.
+// `matcher`: the matcher of both the pipeline and the dense stage (num_disparities is set
+// per dataset).
+// `keep_left_px` > 0: LeftReferenceOptions::keep_left_max_error_px of the estimates'
+// rectifications (the left camera kept when that moves no point by more than this).
+// `interpolation`: the perturbed pair's rectification.
 RunRatios bench_dataset(const StereoDataset& full, int dense_iterations, const cv::Vec3d& rvec,
                         const st::MatcherOptions& matcher, int range_slack_px,
                         double prior_sigma_rad, double keep_left_px,
