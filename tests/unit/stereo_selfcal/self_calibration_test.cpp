@@ -721,8 +721,8 @@ TEST(SelfCalibration, PerturbedMotorcycleDisparityIsWithinTenPercentOfTheCalibra
   EXPECT_LE(r.selfcal, 1.1 * r.calibrated);
 }
 
-// The Middlebury 2001 / 2003 pairs of ARGRAPH_DATA_DIR (tsukuba, cones, teddy), with SGBM
-// and with census (the default), from the images alone.
+// The Middlebury 2001 / 2003 pairs of ARGRAPH_DATA_DIR (tsukuba, cones, teddy) with SGBM,
+// from the images alone (census, the default: the two tests after it).
 TEST(SelfCalibration,
      PerturbedMiddleburyPairsDisparityIsWithinTenPercentOfTheCalibratedOneWithSgbm) {
   const int run = for_each_data_dir_pair([](const bench::StereoDataset& ds, const char* name) {
@@ -738,7 +738,7 @@ TEST(SelfCalibration,
 // goal because its estimate's rectification keeps the left camera (bound 0.19 px): turning it
 // by the estimate's 0.37 deg baseline-direction error, the forward component the images tell
 // least, resamples the whole left image (1.11x, bench_selfcal --keep-left 0, 2026-12-15;
-// bench/stereo/README.md). Teddy's bound is over 0.25 px: turned, 1.07x. Tsukuba is kept
+// bench/stereo/README.md). Teddy's bound is over 0.25 px: turned, 0.95x. Tsukuba is kept
 // (0.11 px) and scores 1.19x at this one rotation, where the figure swings with the
 // sub-pixel phase of the resampling; the sweep test below asserts it over 8 rotations.
 TEST(SelfCalibration, PerturbedConesAndTeddyDisparityIsWithinTenPercentOfTheCalibratedOne) {
