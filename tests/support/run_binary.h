@@ -17,25 +17,18 @@ inline std::string slurp(const std::string& path) {
   return std::string((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
 }
 
-struct BinaryRun {
-  int code = -1;    // exit status; -1 when it did not exit normally (a signal)
-  std::string out;  // stdout
-  std::string err;  // stderr
-};
-
-/// Runs `ARGRAPH_BIN_DIR/<exe> <args>` (args as shell words, quoted by the caller); the
-/// streams go through `scratch_prefix` + "out.txt" / "err.txt".
-inline BinaryRun run_binary(const std::string& exe, const std::string& args,
-                            const std::string& scratch_prefix) {
-  const std::string out = scratch_prefix + "out.txt", err = scratch_prefix + "err.txt";
-  const std::string cmd =
-      std::string(ARGRAPH_BIN_DIR) + "/" + exe + " " + args + " >'" + out + "' 2>'" + err + "'";
+/// Runs `ARGRAPH_BIN_DIR/<exe> <args>` (args as shell words, quoted by the caller), its
+/// stdout into *out and stderr into *err (through `scratch_prefix` + "out.txt" / "err.txt");
+/// returns its exit status, -1 when it did not exit normally (a signal).
+inline int run_binary(const std::string& exe, const std::string& args,
+                      const std::string& scratch_prefix, std::string* out, std::string* err) {
+  const std::string out_file = scratch_prefix + "out.txt", err_file = scratch_prefix + "err.txt";
+  const std::string cmd = std::string(ARGRAPH_BIN_DIR) + "/" + exe + " " + args + " >'" + out_file +
+                          "' 2>'" + err_file + "'";
   const int st = std::system(cmd.c_str());
-  BinaryRun r;
-  r.code = WIFEXITED(st) ? WEXITSTATUS(st) : -1;
-  r.out = slurp(out);
-  r.err = slurp(err);
-  return r;
+  *out = slurp(out_file);
+  *err = slurp(err_file);
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
 }
 
 }  // namespace argraph::test_support

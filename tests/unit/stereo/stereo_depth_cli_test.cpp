@@ -39,10 +39,7 @@ class StereoDepthCli : public ::testing::Test {
 
   // Runs stereo_depth with `args`; returns its exit code, stdout in out_, stderr in err_.
   int run(const std::string& args) {
-    auto r = test_support::run_binary("stereo_depth", args, path(""));
-    out_ = std::move(r.out);
-    err_ = std::move(r.err);
-    return r.code;
+    return test_support::run_binary("stereo_depth", args, path(""), &out_, &err_);
   }
   std::string pair() const {
     return "--left '" + path("left.png") + "' --right '" + path("right.png") + "'";

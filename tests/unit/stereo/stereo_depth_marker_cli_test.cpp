@@ -30,10 +30,14 @@
 #include <argraph/camera/synthetic.h>
 #include <argraph/scene/camera_model.h>
 
+#include "../../support/pose_angles.h"
 #include "../../support/run_binary.h"
 
 namespace argraph::stereo {
 namespace {
+
+using test_support::direction_diff_deg;
+using test_support::rotation_diff_deg;
 
 // Frames of the rig's 120-frame arc: spread over it (the rig turns and moves, the markers
 // stay in view of both cameras).
@@ -120,10 +124,7 @@ class StereoDepthMarkerCli : public ::testing::Test {
 
   // Runs stereo_depth with `args`; returns its exit code, stdout in out_, stderr in err_.
   int run(const std::string& args) {
-    auto r = test_support::run_binary("stereo_depth", args, path(""));
-    out_ = std::move(r.out);
-    err_ = std::move(r.err);
-    return r.code;
+    return test_support::run_binary("stereo_depth", args, path(""), &out_, &err_);
   }
   // --self-calibrate over the pairs, right image of `frame` replaced by `right_of_frame`.
   static std::string selfcal(int frame = -1, const std::string& right_of_frame = "") {
@@ -158,10 +159,8 @@ TEST_F(StereoDepthMarkerCli, TheRoomsMarkersGiveTheRigsTrueBaseline) {
   EXPECT_GE(json_int(out_, "marker_views"), 2 * int(std::size(kFrames))) << out_;
   auto rig = scene::read_stereo_model(path("rig.yaml"));
   ASSERT_TRUE(rig) << rig.error().message;
-  const cv::Vec3d t(rig->t_right_left_m.data()), t_true = true_t_right_left_m();
-  const double dir_deg =
-      std::acos(std::clamp(t.dot(t_true) / (cv::norm(t) * cv::norm(t_true)), -1.0, 1.0)) * 180 /
-      CV_PI;
+  const cv::Vec3d t_true = true_t_right_left_m();
+  const double dir_deg = direction_diff_deg(cv::Vec3d(rig->t_right_left_m.data()), t_true);
   std::printf("baseline %.5f m vs true %.5f m (%+.2f%%), direction %.3f deg\n", rig->baseline_m(),
               cv::norm(t_true), 100 * (rig->baseline_m() / cv::norm(t_true) - 1), dir_deg);
   // Measured +2.7% (direction 0.42 deg): mostly the self-calibrated pose's 0.11 deg turn
@@ -182,12 +181,11 @@ TEST_F(StereoDepthMarkerCli, RefiningTheRigPoseOnTheMarkersTakesItsErrorOutOfThe
   EXPECT_NE(out_.find("\"rig_pose_refined\":true"), std::string::npos) << out_;
   auto rig = scene::read_stereo_model(path("rig.yaml"));
   ASSERT_TRUE(rig) << rig.error().message;
-  const cv::Vec3d t(rig->t_right_left_m.data()), t_true = true_t_right_left_m();
-  const double dir_deg =
-      std::acos(std::clamp(t.dot(t_true) / (cv::norm(t) * cv::norm(t_true)), -1.0, 1.0)) * 180 /
-      CV_PI;
-  const cv::Matx33d R(rig->R_right_left.data());  // the true rotation is the identity
-  const double rot_deg = std::acos(std::clamp((cv::trace(R) - 1) / 2, -1.0, 1.0)) * 180 / CV_PI;
+  const cv::Vec3d t_true = true_t_right_left_m();
+  const double dir_deg = direction_diff_deg(cv::Vec3d(rig->t_right_left_m.data()), t_true);
+  // The true rotation is the identity.
+  const double rot_deg =
+      rotation_diff_deg(cv::Matx33d(rig->R_right_left.data()), cv::Matx33d::eye());
   std::printf(
       "refined: baseline %.5f m vs true %.5f m (%+.2f%%), direction %.3f deg, rotation "
       "%.3f deg\n",
@@ -340,10 +338,7 @@ class ArucoPhotos : public ::testing::Test {
 
   // Runs stereo_depth with `args`; returns its exit code, stdout in out_, stderr in err_.
   int run(const std::string& args) {
-    auto r = test_support::run_binary("stereo_depth", args, dir_ + "/");
-    out_ = std::move(r.out);
-    err_ = std::move(r.err);
-    return r.code;
+    return test_support::run_binary("stereo_depth", args, dir_ + "/", &out_, &err_);
   }
 
   std::string data_, dir_, out_, err_;
@@ -367,10 +362,7 @@ TEST_F(ArucoPhotos, TheBoardsMarkersGiveTheCameraMotionBetweenTwoPhotos) {
           << l << "-" << r << extra << ": " << err_;
       auto rig = scene::read_stereo_model(dir_ + "/rig.yaml");
       ASSERT_TRUE(rig) << rig.error().message;
-      const cv::Vec3d t(rig->t_right_left_m.data());
-      const double dir_deg =
-          std::acos(std::clamp(t.dot(t_ref) / (cv::norm(t) * cv::norm(t_ref)), -1.0, 1.0)) * 180 /
-          CV_PI;
+      const double dir_deg = direction_diff_deg(cv::Vec3d(rig->t_right_left_m.data()), t_ref);
       std::printf(
           "img_0%d -> img_0%d%s: baseline %.5f m vs the board poses' %.5f m (%+.2f%%), "
           "direction %.2f deg, %d marker views\n",

@@ -24,17 +24,15 @@
 #include <argraph/scene/pfm.h>
 
 #include "../../support/opencv_doc_pairs.h"
+#include "../../support/pose_angles.h"
 #include "../../support/run_binary.h"
 
 namespace argraph::stereo {
 namespace {
 
+using test_support::direction_diff_deg;
 using test_support::doc_image;
-
-double rotation_diff_deg(const std::array<double, 9>& a, const std::array<double, 9>& b) {
-  const cv::Matx33d d = cv::Matx33d(a.data()) * cv::Matx33d(b.data()).t();
-  return std::acos(std::clamp((cv::trace(d) - 1.0) / 2.0, -1.0, 1.0)) * 180.0 / CV_PI;
-}
+using test_support::rotation_diff_deg;
 
 class StereoDepthSelfCalCli : public ::testing::Test {
  protected:
@@ -43,7 +41,8 @@ class StereoDepthSelfCalCli : public ::testing::Test {
     if (!cv::haveImageReader(doc_image("left", 1))) return;
     pairs_ = new std::vector<std::pair<std::string, std::string>>();
     const auto doc = test_support::doc_pairs();
-    for (std::size_t i = 0; i < doc.left.size(); ++i) pairs_->emplace_back(doc.left[i], doc.right[i]);
+    for (std::size_t i = 0; i < doc.left.size(); ++i)
+      pairs_->emplace_back(doc.left[i], doc.right[i]);
     auto obs = calib::detect_stereo_pairs(doc.left, doc.right, calib::BoardSpec{}, {}, nullptr);
     ASSERT_TRUE(obs) << obs.error().message;
     auto ref = calib::calibrate_stereo(obs->first, obs->second);
@@ -58,7 +57,8 @@ class StereoDepthSelfCalCli : public ::testing::Test {
   }
 
   void SetUp() override {
-    if (!cv::haveImageReader(doc_image("left", 1))) GTEST_SKIP() << "opencv-doc images not installed";
+    if (!cv::haveImageReader(doc_image("left", 1)))
+      GTEST_SKIP() << "opencv-doc images not installed";
     ASSERT_NE(ref_, nullptr);
     dir_ = ::testing::TempDir() + "/stereo_depth_selfcal_" + std::to_string(::getpid()) + "_" +
            ::testing::UnitTest::GetInstance()->current_test_info()->name();
@@ -81,10 +81,7 @@ class StereoDepthSelfCalCli : public ::testing::Test {
 
   // Runs stereo_depth with `args`; returns its exit code, stdout in out_, stderr in err_.
   int run(const std::string& args) {
-    auto r = test_support::run_binary("stereo_depth", args, path(""));
-    out_ = std::move(r.out);
-    err_ = std::move(r.err);
-    return r.code;
+    return test_support::run_binary("stereo_depth", args, path(""), &out_, &err_);
   }
   // --left/--right for the first n pairs (all for n < 0).
   static std::string pair_args(int n = -1) {
@@ -119,9 +116,7 @@ TEST_F(StereoDepthSelfCalCli, ChessboardScaleWritesTheStereoCalibrationBaselineA
   // The unit test of the scale measured 1.6% on these pairs (the self-calibrated pose's
   // error, not the scale's: 0.005% with the calibrated pose).
   EXPECT_NEAR(rig->baseline_m() / ref_->baseline_m(), 1.0, 0.03);
-  const cv::Vec3d t(rig->t_right_left_m.data()), t_ref(ref_->t_right_left_m.data());
-  const double dir_deg =
-      std::acos(std::clamp(t.dot(t_ref) / (cv::norm(t) * cv::norm(t_ref)), -1.0, 1.0)) * 180 / CV_PI;
+  const double dir_deg = direction_diff_deg(rig->t_right_left_m, ref_->t_right_left_m);
   std::printf("baseline %.5f m vs stereoCalibrate %.5f m, direction %.3f deg, rotation %.3f deg\n",
               rig->baseline_m(), ref_->baseline_m(), dir_deg,
               rotation_diff_deg(rig->R_right_left, ref_->R_right_left));
@@ -151,10 +146,7 @@ TEST_F(StereoDepthSelfCalCli, RefiningTheRigPoseOnTheBoardsGivesTheStereoCalibra
   EXPECT_NE(out_.find("\"rig_pose_refined\":true"), std::string::npos) << out_;
   auto rig = scene::read_stereo_model(path("rig.yaml"));
   ASSERT_TRUE(rig) << rig.error().message;
-  const cv::Vec3d t(rig->t_right_left_m.data()), t_ref(ref_->t_right_left_m.data());
-  const double dir_deg =
-      std::acos(std::clamp(t.dot(t_ref) / (cv::norm(t) * cv::norm(t_ref)), -1.0, 1.0)) * 180 /
-      CV_PI;
+  const double dir_deg = direction_diff_deg(rig->t_right_left_m, ref_->t_right_left_m);
   const double rot_deg = rotation_diff_deg(rig->R_right_left, ref_->R_right_left);
   std::printf(
       "refined: baseline %.5f m vs stereoCalibrate %.5f m (%+.2f%%), direction %.3f deg, "

@@ -23,6 +23,8 @@
 #include <argraph/camera/source.h>
 #include <argraph/camera/synthetic.h>
 
+#include "../../support/pose_angles.h"
+
 namespace argraph::stereo {
 namespace {
 
@@ -154,9 +156,8 @@ TEST_F(SyntheticRoomMarkers, RefiningTheRigPoseTakesTheYawErrorOutOfTheScale) {
     auto r = estimate_metric_scale(unit_model(deg * CV_PI / 180), *views_, o, &s);
     ASSERT_TRUE(r) << r.error().message;
     const scene::StereoModel truth = unit_model();
-    const cv::Matx33d dR =
-        cv::Matx33d(r->model.R_right_left.data()) * cv::Matx33d(truth.R_right_left.data()).t();
-    const double rot_deg = std::acos(std::clamp((cv::trace(dR) - 1) / 2, -1.0, 1.0)) * 180 / CV_PI;
+    const double rot_deg =
+        test_support::rotation_diff_deg(r->model.R_right_left, truth.R_right_left);
     std::printf(
         "yaw %+.1f deg, rig pose refined: scale %+.2f%%, rotation %.3f deg off the "
         "truth (moved %.3f deg), %s\n",

@@ -16,12 +16,14 @@
 #include <argraph/stereo/self_calibration.h>
 
 #include "../../support/opencv_doc_pairs.h"
+#include "../../support/pose_angles.h"
 
 namespace argraph::stereo {
 namespace {
 
-
+using test_support::direction_diff_deg;
 using test_support::doc_image;
+using test_support::rotation_diff_deg;
 
 scene::StereoModel unit_model(const scene::StereoModel& m) {
   scene::StereoModel u = m;
@@ -119,8 +121,10 @@ TEST(MetricScale, PixelNoiseLeavesTheScaleUnbiased) {
 TEST(MetricScale, AnArucoMarkersFourCornersGiveTheScale) {
   const auto rig = synthetic_rig();
   const double side = 0.1;  // OpenCV's corner order: top-left, top-right, bottom-right, bottom-left
-  const std::vector<cv::Point3d> corners{
-      {-side / 2, side / 2, 0}, {side / 2, side / 2, 0}, {side / 2, -side / 2, 0}, {-side / 2, -side / 2, 0}};
+  const std::vector<cv::Point3d> corners{{-side / 2, side / 2, 0},
+                                         {side / 2, side / 2, 0},
+                                         {side / 2, -side / 2, 0},
+                                         {-side / 2, -side / 2, 0}};
   const cv::Matx33d R(rig.R_right_left.data());
   const cv::Vec3d t(rig.t_right_left_m.data());
   cv::RNG rng(3);
@@ -296,7 +300,8 @@ class ChessboardPairs : public ::testing::Test {
     views_ = nullptr;
   }
   void SetUp() override {
-    if (!cv::haveImageReader(doc_image("left", 1))) GTEST_SKIP() << "opencv-doc images not installed";
+    if (!cv::haveImageReader(doc_image("left", 1)))
+      GTEST_SKIP() << "opencv-doc images not installed";
     ASSERT_NE(self_, nullptr);
   }
   static scene::StereoModel* ref_;
@@ -312,10 +317,11 @@ TEST_F(ChessboardPairs, TheCalibratedPoseGivesTheStereoCalibrationBaseline) {
   auto r = estimate_metric_scale(unit_model(*ref_), *views_, {}, &s);
   ASSERT_TRUE(r) << r.error().message;
   const double ratio = r->model.baseline_m() / ref_->baseline_m();
-  std::printf("chessboard, calibrated pose: baseline %.5f m vs %.5f m (ratio %.5f), rms %.3f px, "
-              "%.3f mm (%.3f%%), view scale spread %.3f%%\n",
-              r->model.baseline_m(), ref_->baseline_m(), ratio, s.reprojection_rms_px,
-              s.rms_m * 1e3, 100 * s.relative_rms, 100 * s.view_scale_spread);
+  std::printf(
+      "chessboard, calibrated pose: baseline %.5f m vs %.5f m (ratio %.5f), rms %.3f px, "
+      "%.3f mm (%.3f%%), view scale spread %.3f%%\n",
+      r->model.baseline_m(), ref_->baseline_m(), ratio, s.reprojection_rms_px, s.rms_m * 1e3,
+      100 * s.relative_rms, 100 * s.view_scale_spread);
   EXPECT_NEAR(ratio, 1.0, 0.005);
   EXPECT_EQ(s.views.size(), views_->size());
 }
@@ -325,14 +331,15 @@ TEST_F(ChessboardPairs, TheSelfCalibratedPoseGivesTheStereoCalibrationBaseline) 
   auto r = estimate_metric_scale(*self_, *views_, {}, &s);
   ASSERT_TRUE(r) << r.error().message;
   const double ratio = r->model.baseline_m() / ref_->baseline_m();
-  std::printf("chessboard, self-calibrated pose: baseline %.5f m vs %.5f m (ratio %.5f), rms "
-              "%.3f px, %.3f mm (%.3f%%), view scale spread %.3f%%, worst view %.3f px\n",
-              r->model.baseline_m(), ref_->baseline_m(), ratio, s.reprojection_rms_px,
-              s.rms_m * 1e3, 100 * s.relative_rms, 100 * s.view_scale_spread,
-              s.views[s.worst_view].reprojection_rms_px);
+  std::printf(
+      "chessboard, self-calibrated pose: baseline %.5f m vs %.5f m (ratio %.5f), rms "
+      "%.3f px, %.3f mm (%.3f%%), view scale spread %.3f%%, worst view %.3f px\n",
+      r->model.baseline_m(), ref_->baseline_m(), ratio, s.reprojection_rms_px, s.rms_m * 1e3,
+      100 * s.relative_rms, 100 * s.view_scale_spread, s.views[s.worst_view].reprojection_rms_px);
   EXPECT_NEAR(ratio, 1.0, 0.03);
   // The direction is the self-calibrated one, only the length changed.
-  for (int i = 0; i < 3; ++i) EXPECT_NEAR(r->model.t_right_left_m[i] / r->scale, self_->t_right_left_m[i], 1e-12);
+  for (int i = 0; i < 3; ++i)
+    EXPECT_NEAR(r->model.t_right_left_m[i] / r->scale, self_->t_right_left_m[i], 1e-12);
 }
 
 // refine_rig_pose: the boards also refine the self-calibrated rotation and direction (a
@@ -344,13 +351,8 @@ TEST_F(ChessboardPairs, RefiningTheRigPoseBringsTheSelfCalibratedBaselineToTheCa
   auto r = estimate_metric_scale(*self_, *views_, o, &s);
   ASSERT_TRUE(r) << r.error().message;
   const double ratio = r->model.baseline_m() / ref_->baseline_m();
-  const cv::Matx33d dR =
-      cv::Matx33d(r->model.R_right_left.data()) * cv::Matx33d(ref_->R_right_left.data()).t();
-  const double rot_deg = std::acos(std::clamp((cv::trace(dR) - 1) / 2, -1.0, 1.0)) * 180 / CV_PI;
-  const cv::Vec3d t(r->model.t_right_left_m.data()), t_ref(ref_->t_right_left_m.data());
-  const double dir_deg =
-      std::acos(std::clamp(t.dot(t_ref) / (cv::norm(t) * cv::norm(t_ref)), -1.0, 1.0)) * 180 /
-      CV_PI;
+  const double rot_deg = rotation_diff_deg(r->model.R_right_left, ref_->R_right_left);
+  const double dir_deg = direction_diff_deg(r->model.t_right_left_m, ref_->t_right_left_m);
   std::printf(
       "chessboard, self-calibrated pose refined on the boards: baseline %.5f m vs %.5f m "
       "(ratio %.5f), rotation %.3f deg and direction %.3f deg off stereoCalibrate's; %s\n",

@@ -16,6 +16,8 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core.hpp>
 
+#include "../../support/pose_angles.h"
+
 namespace argraph::stereo::testing {
 
 inline cv::Matx33d to_matx(const std::array<double, 9>& a) {
@@ -23,17 +25,8 @@ inline cv::Matx33d to_matx(const std::array<double, 9>& a) {
 }
 inline cv::Vec3d to_vec(const std::array<double, 3>& a) { return cv::Vec3d(a[0], a[1], a[2]); }
 
-/// Angle of the rotation a * b^T, degrees.
-inline double rotation_diff_deg(const cv::Matx33d& a, const cv::Matx33d& b) {
-  cv::Matx33d d = a * b.t();
-  double c = std::clamp((cv::trace(d) - 1.0) / 2.0, -1.0, 1.0);
-  return std::acos(c) * 180.0 / CV_PI;
-}
-/// Angle between two directions, degrees.
-inline double direction_diff_deg(const cv::Vec3d& a, const cv::Vec3d& b) {
-  double c = std::clamp(a.dot(b) / (cv::norm(a) * cv::norm(b)), -1.0, 1.0);
-  return std::acos(c) * 180.0 / CV_PI;
-}
+using test_support::direction_diff_deg;
+using test_support::rotation_diff_deg;
 inline cv::Matx33d rodrigues(const cv::Vec3d& w) {
   cv::Matx33d R;
   cv::Rodrigues(w, R);
