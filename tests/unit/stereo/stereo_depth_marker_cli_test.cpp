@@ -116,6 +116,15 @@ class StereoDepthMarkerCli : public ::testing::Test {
   static std::string image(int side, int frame) {
     return *dir_ + (side == 0 ? "/left" : "/right") + std::to_string(frame) + ".png";
   }
+  // The right image of `frame` and the outline of marker `id` in it (right_image_quad), for
+  // the tests that edit that marker there.
+  static void right_image_and_quad(int frame, int id, cv::Mat* right,
+                                   std::vector<cv::Point>* quad) {
+    *right = cv::imread(image(1, frame));
+    ASSERT_FALSE(right->empty()) << image(1, frame);
+    *quad = right_image_quad(camera::SyntheticRoom::make_default(), frame, id);
+    ASSERT_EQ(quad->size(), 4u);
+  }
   void SetUp() override { ASSERT_NE(dir_, nullptr); }
   std::string path(const std::string& name) const {
     return *dir_ + "/" + ::testing::UnitTest::GetInstance()->current_test_info()->name() + "_" +
@@ -199,12 +208,10 @@ TEST_F(StereoDepthMarkerCli, RefiningTheRigPoseOnTheMarkersTakesItsErrorOutOfThe
 
 TEST_F(StereoDepthMarkerCli, AMarkerInOneImageOnlySkipsThatPairForItWithAWarning) {
   // Marker 1 painted over in the right image of frame 40 (its true corners, projected).
-  const auto room = camera::SyntheticRoom::make_default();
   const int frame = 40;
-  cv::Mat right = cv::imread(image(1, frame));
-  ASSERT_FALSE(right.empty());
-  const std::vector<cv::Point> quad = right_image_quad(room, frame, 1);
-  ASSERT_EQ(quad.size(), 4u);
+  cv::Mat right;
+  std::vector<cv::Point> quad;
+  ASSERT_NO_FATAL_FAILURE(right_image_and_quad(frame, 1, &right, &quad));
   cv::fillConvexPoly(right, quad, cv::Scalar(128, 128, 128));
   const std::string painted = path("right_painted.png");
   ASSERT_TRUE(cv::imwrite(painted, right));
@@ -231,12 +238,10 @@ TEST_F(StereoDepthMarkerCli, AMarkerInOneImageOnlySkipsThatPairForItWithAWarning
 // does not fit the self-calibrated pose (reprojection above 2 px), so that view is left out
 // with a warning and the others give the scale as before.
 TEST_F(StereoDepthMarkerCli, AViewThatDoesNotFitThePoseIsLeftOutWithAWarning) {
-  const auto room = camera::SyntheticRoom::make_default();
   const int frame = 40;
-  cv::Mat right = cv::imread(image(1, frame));
-  ASSERT_FALSE(right.empty());
-  const std::vector<cv::Point> quad = right_image_quad(room, frame, 1);
-  ASSERT_EQ(quad.size(), 4u);
+  cv::Mat right;
+  std::vector<cv::Point> quad;
+  ASSERT_NO_FATAL_FAILURE(right_image_and_quad(frame, 1, &right, &quad));
   const cv::Rect box = cv::boundingRect(quad);
   const cv::Mat patch = right(box).clone();
   right(box).setTo(cv::Scalar(128, 128, 128));
@@ -256,7 +261,7 @@ TEST_F(StereoDepthMarkerCli, AViewThatDoesNotFitThePoseIsLeftOutWithAWarning) {
   const int views = json_int(out_, "marker_views");
   auto rig = scene::read_stereo_model(path("rig.yaml"));
   ASSERT_TRUE(rig) << rig.error().message;
-  EXPECT_NEAR(rig->baseline_m() / room.baseline_m, 1.0, 0.04);
+  EXPECT_NEAR(rig->baseline_m() / camera::SyntheticRoom::make_default().baseline_m, 1.0, 0.04);
   ASSERT_EQ(run(selfcal() + kMarkers + " --marker-refinement apriltag --calibration-out '" +
                 path("rig2.yaml") + "' --json"),
             0)
