@@ -76,18 +76,6 @@ double direction_diff_deg(const cv::Vec3d& a, const cv::Vec3d& b) {
 // A standard deviation in rad (-1: not available) as mrad, NaN when not available.
 double std_mrad(double rad) { return rad >= 0 ? rad * 1e3 : NAN; }
 
-const char* interpolation_name(st::RectifierOptions::Interpolation i) {
-  switch (i) {
-    case st::RectifierOptions::Interpolation::kLinear:
-      return "linear";
-    case st::RectifierOptions::Interpolation::kCubic:
-      return "cubic";
-    case st::RectifierOptions::Interpolation::kLanczos4:
-      return "lanczos";
-  }
-  return "?";
-}
-
 std::string json_num(double v) {
   if (!std::isfinite(v)) return "null";
   char b[32];
@@ -311,7 +299,7 @@ RunRatios bench_dataset(const StereoDataset& full, int dense_iterations, const c
       "\"median_dy_px\":%.3f,\"unseen_px\":%ld,\"keep_left_max_error_px\":%.2f,"
       "\"left_kept\":%s,\"left_error_bound_px\":%s,",
       ds.name.c_str(), w, h, pp.crop_px, pp.f_px, rvec[0], rvec[1], rvec[2], dense_iterations,
-      st::to_string(po.matcher.algorithm), interpolation_name(interpolation), range_slack_px,
+      st::to_string(po.matcher.algorithm), st::to_string(interpolation), range_slack_px,
       prior_sigma_rad, s.matching.matches, s.dense_correspondences, s.pose.ransac_inliers, rot,
       werr[1] * 1e3, dir, dy, pp.unseen_px, keep_left_px, lrs.left_kept ? "true" : "false",
       json_num(lrs.error_bound_px).c_str());
@@ -476,18 +464,10 @@ int main(int argc, char** argv) {
         return 2;
       }
     } else if (!std::strcmp(argv[i], "--interpolation") && i + 1 < argc) {
-      const std::string v = argv[++i];
-      using I = st::RectifierOptions::Interpolation;
-      if (v == "linear") {
-        interpolation = I::kLinear;
-      } else if (v == "cubic") {
-        interpolation = I::kCubic;
-      } else if (v == "lanczos") {
-        interpolation = I::kLanczos4;
-      } else {
+      if (!st::parse_interpolation(argv[++i], &interpolation)) {
         std::fprintf(stderr,
                      "bench_selfcal: --interpolation wants linear, cubic or lanczos, got '%s'\n",
-                     v.c_str());
+                     argv[i]);
         return 2;
       }
     } else if (!std::strcmp(argv[i], "--no-chessboard")) {
@@ -549,7 +529,7 @@ int main(int argc, char** argv) {
                                    prior_sigma_rad, keep_left_px, interpolation));
     if (sweep > 0)
       print_sweep(ds.name, st::to_string(matcher.algorithm), keep_left_px,
-                  interpolation_name(interpolation), runs);
+                  st::to_string(interpolation), runs);
   }
 #ifdef ARGRAPH_HAVE_CALIB
   if (chessboard && only.empty()) bench_chessboard();

@@ -104,6 +104,9 @@ class StereoDepthNode {
       param_error_ = "matcher must be 'sgbm' or 'census', got '" + matcher + "'";
     else if (!stereo::parse_simd_level(simd, &options_.matcher.simd))
       param_error_ = "simd must be 'auto', 'scalar', 'avx2' or 'avx512', got '" + simd + "'";
+    else if (const std::string i = p.get_string("interpolation");
+             !stereo::parse_interpolation(i, &options_.rectifier.interpolation))
+      param_error_ = "interpolation must be 'linear', 'cubic' or 'lanczos', got '" + i + "'";
     options_.build_mesh = p.get_bool("publish_mesh");
     options_.mesh.target_triangles = int(p.get_int("mesh_triangles"));
     options_.mesh.grid_step_px = int(p.get_int("mesh_grid_step_px"));
@@ -394,6 +397,10 @@ int run_bus(int argc, char** argv) {
       .declare_string("simd", "auto",
                       "census kernels: auto (best this CPU runs), scalar, avx2 or avx512",
                       {"auto", "scalar", "avx2", "avx512"})
+      .declare_string("interpolation", stereo::to_string(stereo::RectifierOptions{}.interpolation),
+                      "rectification resampling: linear, cubic (~2x; census on a "
+                      "self-calibrated rig gains from it, bench/stereo/README.md) or lanczos",
+                      {"linear", "cubic", "lanczos"})
       .declare_double("stamp_tolerance_ms", 1.0, "largest left/right capture-stamp gap", {0, 1e3})
       .declare_bool("publish_mesh", true, "publish /stereo/mesh")
       .declare_bool(

@@ -33,11 +33,12 @@ constexpr const char* kUsage =
     "                    --disparity-out D.pfm [--depth-out Z.pfm] [--mesh-out M.ply] [--json]\n"
     "                    [--confidence-out C.pfm] [--num-disparities N] [--downscale 1|2]\n"
     "                    [--mesh-triangles N] [--matcher sgbm|census]\n"
+    "                    [--interpolation linear|cubic|lanczos]\n"
     "       stereo_depth --self-calibrate --left L1 --right R1 [--left L2 --right R2 ...]\n"
     "                    --intrinsics FILE (--baseline M | --chessboard COLSxROWS:SQUARE_M |\n"
     "                    --marker DICT:ID:SIZE_M [--marker ...] [--marker-refinement R])\n"
-    "                    [--refine-rig-pose] [--calibration-out FILE] [--json]\n"
-    "                    [--disparity-out D.pfm ...]\n";
+    "                    [--refine-rig-pose] [--keep-left PX] [--calibration-out FILE]\n"
+    "                    [--json] [--disparity-out D.pfm ...]\n";
 
 // One --marker DICT:ID:SIZE_M.
 struct MarkerSpec {
@@ -60,6 +61,9 @@ struct Args {
   std::vector<MarkerSpec> markers;        // --marker, parsed
   std::string marker_refinement;          // --marker-refinement (empty: subpix)
   bool refine_rig_pose = false;           // --refine-rig-pose
+  std::string keep_left;                  // --keep-left, as given
+  double keep_left_px = 0.25;             // --keep-left, parsed (LeftReferenceOptions)
+  std::string interpolation = stereo::to_string(stereo::RectifierOptions{}.interpolation);
   std::string matcher = stereo::to_string(stereo::MatcherOptions{}.algorithm);
   bool json = false;
   int num_disparities = 0;  // 0: from calib.txt ndisp, or 128
@@ -152,6 +156,13 @@ void parse_markers(Args* a, std::string* error) {
 #endif
 }
 
+// A length in pixels >= 0 (all of `text`); false for anything else.
+bool parse_pixels(const std::string& text, double* px) {
+  char* end = nullptr;
+  *px = std::strtod(text.c_str(), &end);
+  return end != text.c_str() && *end == '\0' && *px >= 0 && std::isfinite(*px);
+}
+
 // Checks and parses the --self-calibrate options; the reason goes to *error.
 void parse_self_calibration(Args* a, std::string* error) {
   if (!a->calibration.empty() || !a->middlebury.empty()) {
@@ -173,6 +184,9 @@ void parse_self_calibration(Args* a, std::string* error) {
     *error = "--refine-rig-pose needs a target (--chessboard or --marker), not --baseline";
   } else if (a->calibration_out.empty() && a->disparity_out.empty()) {
     *error = "--self-calibrate needs --calibration-out FILE and/or --disparity-out D.pfm";
+  } else if (!a->keep_left.empty() && !parse_pixels(a->keep_left, &a->keep_left_px)) {
+    *error = "--keep-left needs a bound in pixels >= 0 (0: always turn the left camera), got '" +
+             a->keep_left + "'";
   } else if (!a->baseline.empty()) {
     char* end = nullptr;
     a->baseline_m = std::strtod(a->baseline.c_str(), &end);
@@ -235,6 +249,8 @@ bool parse(int argc, const char* const* argv, Args* a, std::string* error) {
                      : flag == "--mesh-out"          ? &a->mesh_out
                      : flag == "--confidence-out"    ? &a->confidence_out
                      : flag == "--matcher"           ? &a->matcher
+                     : flag == "--interpolation"     ? &a->interpolation
+                     : flag == "--keep-left"         ? &a->keep_left
                                                      : nullptr;
     int* n = flag == "--num-disparities" ? &a->num_disparities
              : flag == "--downscale"     ? &a->downscale
@@ -274,6 +290,10 @@ bool parse(int argc, const char* const* argv, Args* a, std::string* error) {
              " --right images; give them in pairs";
   else if (!stereo::parse_matcher_algorithm(a->matcher, &algorithm))
     *error = "--matcher must be 'sgbm' or 'census', got '" + a->matcher + "'";
+  else if (stereo::RectifierOptions::Interpolation i;
+           !stereo::parse_interpolation(a->interpolation, &i))
+    *error =
+        "--interpolation must be 'linear', 'cubic' or 'lanczos', got '" + a->interpolation + "'";
   else if (a->self_calibrate)
     parse_self_calibration(a, error);
   else if (a->disparity_out.empty()) *error = "--disparity-out is required";
@@ -282,10 +302,10 @@ bool parse(int argc, const char* const* argv, Args* a, std::string* error) {
              "--middlebury-calib calib.txt";
   else if (!a->intrinsics.empty() || !a->calibration_out.empty() || !a->chessboard.empty() ||
            !a->baseline.empty() || !a->marker_args.empty() || !a->marker_refinement.empty() ||
-           a->refine_rig_pose)
+           a->refine_rig_pose || !a->keep_left.empty())
     *error =
         "--intrinsics, --calibration-out, --chessboard, --marker, --marker-refinement, "
-        "--refine-rig-pose and --baseline need --self-calibrate";
+        "--refine-rig-pose, --keep-left and --baseline need --self-calibrate";
   if (error->empty()) {
     a->left = a->lefts.front();
     a->right = a->rights.front();
@@ -523,12 +543,32 @@ int run_self_calibration(const Args& a, const cv::Mat& left0, const cv::Mat& rig
     m.R_right_left = scaled->R_right_left;
     m.t_right_left_m = scaled->t_right_left_m;
   }
-  // The intrinsics file's rectification belongs to its own pose: dropped (Rectifier and the
-  // bus mode rectify from R_right_left and t_right_left_m).
-  for (scene::CameraModel* c : {&m.left, &m.right}) {
-    c->R = {1, 0, 0, 0, 1, 0, 0, 0, 1};
-    c->P = {};
+  // The rectification of this pose goes into the file with it (the intrinsics file's own
+  // belongs to another pose): left_reference_rectification, the left camera kept as it is
+  // when that moves no point by more than --keep-left px, else turned onto the baseline, the
+  // right camera turned to match, disparity 0 at infinity. Rectifier (--calibration, the
+  // bus node's `calibration`) and the /camera/<side>/calibration path (the grabber
+  // publishes the file's cameras) both rectify with it. Why not cv::stereoRectify: it turns
+  // both cameras, and resampling the whole left image for a forward baseline component
+  // the images hardly tell costs the census matcher (bench_selfcal, bench/stereo/README.md).
+  stereo::LeftReferenceOptions keep;
+  keep.keep_left_max_error_px = a.keep_left_px;
+  keep.max_disparity_px = a.num_disparities == 0 ? 128 : (a.num_disparities + 31) / 32 * 32;
+  keep.zero_disparity = true;
+  // A pose that is no left/right rig (two views of a moving camera, a vertical rig) is still
+  // a calibration: written without a rectification (R = I, P unset), with a warning.
+  stereo::LeftReferenceSummary kept;
+  auto cams = stereo::left_reference_rectification(m, keep, &kept);
+  for (int side = 0; side < 2; ++side) {
+    scene::CameraModel& c = side == 0 ? m.left : m.right;
+    c.R = cams ? (*cams)[side].R : std::array<double, 9>{1, 0, 0, 0, 1, 0, 0, 0, 1};
+    c.P = cams ? (*cams)[side].P : std::array<double, 12>{};
   }
+  if (!cams)
+    std::fprintf(stderr,
+                 "stereo_depth: warning: the self-calibrated pose is not rectified (%s); the "
+                 "calibration carries no rectification\n",
+                 cams.error().message.c_str());
   m.rms_px = -1;
   if (!a.calibration_out.empty())
     if (auto w = scene::write_stereo_model(a.calibration_out, m); !w)
@@ -547,14 +587,16 @@ int run_self_calibration(const Args& a, const cv::Mat& left0, const cv::Mat& rig
         "\"board_reordered\":%d,\"marker_views\":%d,\"scale\":%.6g,"
         "\"scale_reprojection_rms_px\":%.4f,\"scale_rms_m\":%.6g,\"scale_relative_rms\":%.5f,"
         "\"scale_view_spread\":%.5f,\"rig_pose_refined\":%s,\"rig_rotation_change_deg\":%.4f,"
-        "\"rig_direction_change_deg\":%.4f,\"baseline_m\":%.6f,\"calibration_out\":\"%s\"}\n",
+        "\"rig_direction_change_deg\":%.4f,\"baseline_m\":%.6f,\"rectified\":%s,"
+        "\"left_kept\":%s,\"left_error_bound_px\":%.4f,\"calibration_out\":\"%s\"}\n",
         left.size(), sc.matching.matches, p.ransac_inliers, p.final_inliers, p.rms_after_px,
         rotation_angle_deg(m.R_right_left), w[0], w[1], w[2], m.t_right_left_m[0] / b,
         m.t_right_left_m[1] / b, m.t_right_left_m[2] / b, scale_from, board_views, reordered,
         marker_views, scale, from_target ? ms.reprojection_rms_px : 0.0,
         from_target ? ms.rms_m : 0.0, from_target ? ms.relative_rms : 0.0,
         from_target ? ms.view_scale_spread : 0.0, ms.rig_pose_refined ? "true" : "false",
-        ms.rig_rotation_change_deg, ms.rig_direction_change_deg, b,
+        ms.rig_rotation_change_deg, ms.rig_direction_change_deg, b, cams ? "true" : "false",
+        kept.left_kept ? "true" : "false", kept.error_bound_px,
         json_escape(a.calibration_out).c_str());
   } else if (!from_target) {
     std::printf("stereo_depth: self-calibrated from %zu pair(s): baseline %.6f m (given)\n",
@@ -568,6 +610,17 @@ int run_self_calibration(const Args& a, const cv::Mat& left0, const cv::Mat& rig
     std::printf("stereo_depth: self-calibrated from %zu pair(s): baseline %.6f m (chessboard in "
                 "%d pair(s), reprojection RMS %.3f px)\n",
                 left.size(), m.baseline_m(), board_views, ms.reprojection_rms_px);
+  }
+  if (!a.json && cams) {
+    if (kept.left_kept)
+      std::printf("stereo_depth: rectification: left camera kept (rows and disparities off by "
+                  "at most %.3f px)\n", kept.error_bound_px);
+    else if (kept.error_bound_px >= 0)
+      std::printf("stereo_depth: rectification: left camera turned onto the baseline (kept, "
+                  "points would move by up to %.3f px, over --keep-left %.3g)\n",
+                  kept.error_bound_px, a.keep_left_px);
+    else
+      std::printf("stereo_depth: rectification: left camera turned onto the baseline\n");
   }
   *out = m;
   return 0;
@@ -614,6 +667,7 @@ int run_offline(int argc, const char* const* argv) {
 
   stereo::PipelineOptions po;
   po.matcher.downscale = a.downscale;
+  stereo::parse_interpolation(a.interpolation, &po.rectifier.interpolation);  // checked by parse()
   stereo::parse_matcher_algorithm(a.matcher, &po.matcher.algorithm);  // checked by parse()
   po.build_mesh = !a.mesh_out.empty();
   po.mesh.target_triangles = std::max(1, a.mesh_triangles);

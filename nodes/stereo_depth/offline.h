@@ -4,14 +4,17 @@
 //                --disparity-out D.pfm [--depth-out Z.pfm] [--mesh-out M.ply] [--json]
 //                [--confidence-out C.pfm] [--num-disparities N] [--downscale 1|2]
 //                [--mesh-triangles N] [--matcher sgbm|census]
+//                [--interpolation linear|cubic|lanczos]
 // (confidence: 0..1 per pixel, 1 = matched, lower = filled; see StereoMatcher)
+// --interpolation: the rectification's resampling (RectifierOptions), default linear.
 // Self-calibration (issue 10): the rig's pose from the images, its scale from a known
 // baseline, a chessboard or ArUco markers seen in the pairs, written as a stereo
 // calibration file:
 //   stereo_depth --self-calibrate --left L1 --right R1 [--left L2 --right R2 ...]
 //                --intrinsics FILE (--baseline M | --chessboard COLSxROWS:SQUARE_M |
 //                --marker DICT:ID:SIZE_M [--marker ...] [--marker-refinement R])
-//                [--refine-rig-pose] [--calibration-out FILE] [--json] [--disparity-out D.pfm ...]
+//                [--refine-rig-pose] [--keep-left PX] [--calibration-out FILE] [--json]
+//                [--disparity-out D.pfm ...]
 // --intrinsics: a stereo calibration file as --calibration reads (argraph.stereo/1, e.g.
 // the calibrator's, or OpenCV's M1 D1 M2 D2 R T); only the cameras' K, D and size are used.
 // The pose: stereo::self_calibrate over all pairs (ORB + FLANN, five-point RANSAC, Ceres).
@@ -28,8 +31,11 @@
 // usage error saying so. --refine-rig-pose (with --chessboard or --marker): the target's
 // corners also refine the self-calibrated rotation and baseline direction
 // (MetricScaleOptions::refine_rig_pose), whose error otherwise goes into the scale.
-// --calibration-out: argraph.stereo/1 (cameras' R = I, P unset; read back by --calibration
-// and by the bus mode's `calibration` parameter). --json: one line with the matches,
+// --calibration-out: argraph.stereo/1 with the pose's rectification in the cameras' R and P
+// (left_reference_rectification, disparity 0 at infinity; the left camera kept as it is when
+// that moves no point by more than --keep-left px, default 0.25, else turned onto the
+// baseline), read back by --calibration, the bus mode's `calibration` parameter and, through
+// the grabber, /camera/<side>/calibration. --json: one line with the matches,
 // inliers, rotation, baseline direction, scale and its residual. With --disparity-out (and
 // the other outputs above) the first pair then goes through the pipeline as usual, a
 // second JSON line. At least one of --calibration-out and --disparity-out is required.

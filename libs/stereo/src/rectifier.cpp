@@ -1,6 +1,8 @@
 #include <argraph/stereo/rectifier.h>
 
 #include <cmath>
+#include <cstdio>
+#include <string>
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -20,6 +22,28 @@ bool RectifierOptions::IsValid(std::string* error) const {
   return true;
 }
 
+const char* to_string(RectifierOptions::Interpolation interpolation) {
+  switch (interpolation) {
+    case RectifierOptions::Interpolation::kLinear:
+      return "linear";
+    case RectifierOptions::Interpolation::kCubic:
+      return "cubic";
+    case RectifierOptions::Interpolation::kLanczos4:
+      return "lanczos";
+  }
+  return "?";
+}
+
+bool parse_interpolation(const std::string& name, RectifierOptions::Interpolation* interpolation) {
+  for (auto i : {RectifierOptions::Interpolation::kLinear, RectifierOptions::Interpolation::kCubic,
+                 RectifierOptions::Interpolation::kLanczos4})
+    if (name == to_string(i)) {
+      *interpolation = i;
+      return true;
+    }
+  return false;
+}
+
 namespace {
 cv::Mat k_of(const scene::CameraModel& c) {
   return cv::Mat(3, 3, CV_64F, const_cast<double*>(c.K.data())).clone();
@@ -35,6 +59,44 @@ int cv_interpolation(RectifierOptions::Interpolation i) {
       break;
   }
   return cv::INTER_LINEAR;
+}
+
+// Both cameras carry a rectified projection and the right one a baseline (Tx): the
+// calibrator's stereoRectify output or a self-calibrated file's left-reference
+// rectification. A pinhole() camera's P = [K | 0] has no Tx, so a model of two such
+// cameras does not.
+bool carries_rectification(const scene::CameraModel& L, const scene::CameraModel& R) {
+  return L.P[0] > 0 && R.P[0] > 0 && R.P[3] != 0;
+}
+
+// Empty when the cameras' R and P rectify the pose (R_right_left, t): both rectified frames
+// the same up to a translation (R_r R_right_left R_l^T = I), and the right P's Tx = fx' times
+// that translation's x; else what differs, in words. The translation's y and z may be
+// non-zero within 3 degrees (left_reference_rectification's kept left camera leaves its
+// small offset from the x axis in the pair).
+std::string rectification_mismatch(const scene::StereoModel& m, double baseline) {
+  const cv::Matx33d Rl(m.left.R.data()), Rr(m.right.R.data()), Rm(m.R_right_left.data());
+  cv::Vec3d w;
+  cv::Rodrigues(cv::Mat(Rr * Rm * Rl.t()), w);
+  char buf[160];
+  if (cv::norm(w) > 1e-6) {
+    std::snprintf(buf, sizeof buf, "the rectified frames differ by %.3g mrad", 1e3 * cv::norm(w));
+    return buf;
+  }
+  const cv::Vec3d t_rect = Rr * cv::Vec3d(m.t_right_left_m.data());
+  const double tx = m.right.P[3] / m.right.P[0];
+  if (std::abs(tx - t_rect[0]) > 1e-6 * baseline) {
+    std::snprintf(buf, sizeof buf, "the right P's Tx / fx is %.9g m, the pose gives %.9g m", tx,
+                  t_rect[0]);
+    return buf;
+  }
+  if (std::hypot(t_rect[1], t_rect[2]) > std::tan(3.0 * CV_PI / 180.0) * std::abs(t_rect[0])) {
+    std::snprintf(buf, sizeof buf,
+                  "the baseline is %.2f deg off the rectified x axis (at most 3 expected)",
+                  std::atan2(std::hypot(t_rect[1], t_rect[2]), std::abs(t_rect[0])) * 180 / CV_PI);
+    return buf;
+  }
+  return {};
 }
 }  // namespace
 
@@ -59,6 +121,15 @@ Result<Rectifier, StereoError> Rectifier::create(const scene::StereoModel& model
     return fail(StereoError::kMissingCalibration, "stereo model: baseline |t_right_left_m| is 0");
   for (double v : model.R_right_left)
     if (!std::isfinite(v)) return fail(StereoError::kInvalidInput, "stereo model: R is not finite");
+  if (carries_rectification(L, R)) {
+    if (const std::string bad = rectification_mismatch(model, baseline); !bad.empty())
+      return fail(StereoError::kInvalidInput,
+                  "stereo model: the cameras' rectification (R, P) does not belong to "
+                  "R_right_left / t_right_left_m: " +
+                      bad +
+                      "; drop both cameras' R and P to rectify from the pose, or calibrate again");
+    return create_from_cameras(L, R, options);
+  }
 
   Rectifier r;
   r.interpolation_ = options.interpolation;

@@ -897,7 +897,7 @@ Result<std::array<scene::CameraModel, 2>, SelfCalibError> left_reference_rectifi
   // principal point, a turn of the left camera by theta moved its view by f * theta: on
   // bench_selfcal's pairs 0.5-1 deg of baseline-direction error lost 5-18 px columns of the
   // left image). Both cameras move by the same amount: the disparity offset stays the
-  // raw principal columns' difference.
+  // raw principal columns' difference, unless options.zero_disparity makes it 0.
   const Eigen::Vector3d axis = R1.col(2);
   const double shift_x = -fx * axis.x() / axis.z(), shift_y = -fy * axis.y() / axis.z();
   const double cx = L.cx() + shift_x, cy = L.cy() + shift_y;
@@ -905,7 +905,7 @@ Result<std::array<scene::CameraModel, 2>, SelfCalibError> left_reference_rectifi
     scene::CameraModel& cam = out[side];
     const Eigen::Matrix3d& Rr = side == 0 ? R1 : R2;
     for (int k = 0; k < 9; ++k) cam.R[k] = Rr(k / 3, k % 3);
-    const double pcx = side == 0 ? cx : Rc.cx() + shift_x;
+    const double pcx = side == 0 || options.zero_disparity ? cx : Rc.cx() + shift_x;
     // Kept, the pair's baseline along x is the x component of the centre's offset.
     const double tx = keep ? -fx * baseline * c.x() : -fx * baseline;
     cam.P = {fx, 0, pcx, side == 0 ? 0.0 : tx, 0, fy, cy, 0, 0, 0, 1, 0};

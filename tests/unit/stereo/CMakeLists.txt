@@ -30,7 +30,7 @@ endif()
 if(TARGET stereo_depth AND TARGET argraph::calib)
   argraph_test(stereo_depth_selfcal_cli_test
     SOURCES stereo_depth_selfcal_cli_test.cpp
-    LIBS argraph::calib argraph::scene opencv_imgcodecs opencv_calib3d
+    LIBS argraph::calib argraph::scene argraph::stereo opencv_imgcodecs opencv_calib3d
     LABELS unit)
   add_dependencies(stereo_depth_selfcal_cli_test stereo_depth)
 endif()

@@ -140,6 +140,72 @@ TEST(Rectifier, FromCamerasWithRAndPMatchesTheStereoModel) {
   EXPECT_EQ(c.error().code, StereoError::kMissingCalibration);
 }
 
+// A model whose cameras carry a rectification (R, and P with the right Tx) is rectified with
+// it, as create_from_cameras takes it, not with stereoRectify's: here alpha = 1's (a wider
+// view, another focal length) in a model that Rectifier's alpha = 0 would rectify
+// otherwise. A rectification of another pose (1 mrad turned, the baseline doubled, the
+// baseline off the x axis) is refused with what differs.
+TEST(Rectifier, AModelWhoseCamerasCarryARectificationIsRectifiedWithItOrRefusedWhenStale) {
+  scene::StereoModel m = rig(-0.05, {0.01, -0.02, 0.005}, {-0.1, 0.002, 0.001});
+  cv::Mat K(3, 3, CV_64F, m.left.K.data()), D(m.left.D);
+  cv::Mat R(3, 3, CV_64F, m.R_right_left.data()), T(3, 1, CV_64F, m.t_right_left_m.data());
+  cv::Mat R1, R2, P1, P2, Q;
+  cv::stereoRectify(K, D.reshape(1, 1), K, D.reshape(1, 1), cv::Size(kW, kH), R, T, R1, R2, P1, P2,
+                    Q, cv::CALIB_ZERO_DISPARITY, 1.0);
+  for (int i = 0; i < 9; ++i)
+    m.left.R[i] = R1.at<double>(i / 3, i % 3), m.right.R[i] = R2.at<double>(i / 3, i % 3);
+  for (int i = 0; i < 12; ++i)
+    m.left.P[i] = P1.at<double>(i / 4, i % 4), m.right.P[i] = P2.at<double>(i / 4, i % 4);
+  auto own = Rectifier::create(m);
+  ASSERT_TRUE(own) << own.error().message;
+  auto cams = Rectifier::create_from_cameras(m.left, m.right);
+  ASSERT_TRUE(cams) << cams.error().message;
+  EXPECT_EQ(own->geometry().focal_px, P1.at<double>(0, 0));
+  EXPECT_EQ(own->geometry().focal_px, cams->geometry().focal_px);
+  EXPECT_EQ(own->geometry().baseline_m, cams->geometry().baseline_m);
+  scene::StereoModel bare = m;
+  for (scene::CameraModel* c : {&bare.left, &bare.right}) {
+    c->R = {1, 0, 0, 0, 1, 0, 0, 0, 1};
+    c->P = {};
+  }
+  auto alpha0 = Rectifier::create(bare);
+  ASSERT_TRUE(alpha0);
+  EXPECT_GT(std::abs(alpha0->geometry().focal_px - own->geometry().focal_px), 1.0)
+      << "the cameras' P is used, not the alpha = 0 rectification of the pose";
+  const cv::Mat img = testing::texture({kW, kH}, 4);
+  cv::Mat la, ra, lb, rb;
+  ASSERT_TRUE(own->rectify(img, img, &la, &ra));
+  ASSERT_TRUE(cams->rectify(img, img, &lb, &rb));
+  EXPECT_EQ(cv::norm(la, lb, cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(ra, rb, cv::NORM_INF), 0.0);
+
+  auto refused = [](const scene::StereoModel& stale, const std::string& what) {
+    auto r = Rectifier::create(stale);
+    ASSERT_FALSE(r) << what;
+    EXPECT_EQ(r.error().code, StereoError::kInvalidInput);
+    EXPECT_NE(r.error().message.find("does not belong to R_right_left / t_right_left_m"),
+              std::string::npos)
+        << r.error().message;
+    EXPECT_NE(r.error().message.find(what), std::string::npos) << r.error().message;
+  };
+  scene::StereoModel turned = m;
+  cv::Mat dR, R_new;
+  cv::Rodrigues(cv::Vec3d(0, 1e-3, 0), dR);
+  R_new = dR * R;
+  for (int i = 0; i < 9; ++i) turned.R_right_left[i] = R_new.at<double>(i / 3, i % 3);
+  refused(turned, "the rectified frames differ by 1 mrad");
+  scene::StereoModel longer = m;
+  for (double& v : longer.t_right_left_m) v *= 2;
+  refused(longer, "the right P's Tx / fx is");
+  scene::StereoModel sideways = m;  // the centre moved 5 deg up, |t| and Tx kept
+  const cv::Vec3d t_rect = cv::Matx33d(m.right.R.data()) * cv::Vec3d(m.t_right_left_m.data());
+  const double a = 5 * CV_PI / 180;
+  const cv::Vec3d t_up = cv::Matx33d(m.right.R.data()).t() *
+                         cv::Vec3d(t_rect[0], std::abs(t_rect[0]) * std::tan(a), 0);
+  for (int i = 0; i < 3; ++i) sideways.t_right_left_m[i] = t_up[i];
+  refused(sideways, "the baseline is 5.00 deg off the rectified x axis");
+}
+
 // RectifierOptions::interpolation: cameras that carry their rectification with the right
 // projection's principal column moved by half a pixel resample the right image exactly
 // between pixels. Every mode copies the left image (an identity map) exactly; on the right,

@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -367,6 +368,15 @@ TEST_F(ArucoPhotos, TheBoardsMarkersGiveTheCameraMotionBetweenTwoPhotos) {
           << l << "-" << r << extra << ": " << err_;
       auto rig = scene::read_stereo_model(dir_ + "/rig.yaml");
       ASSERT_TRUE(rig) << rig.error().message;
+      // Two views of a moving camera, not always a left/right rig: a motion the
+      // left-reference rectification cannot take (the second camera not to the right) is
+      // written without a rectification, with a warning, not refused.
+      const bool rectified = out_.find("\"rectified\":true") != std::string::npos;
+      EXPECT_TRUE(rectified || out_.find("\"rectified\":false") != std::string::npos) << out_;
+      EXPECT_EQ(!rectified, err_.find("carries no rectification") != std::string::npos) << err_;
+      if (!rectified) {
+        EXPECT_EQ(rig->right.P, (std::array<double, 12>{}));
+      }
       const double dir_deg = direction_diff_deg(cv::Vec3d(rig->t_right_left_m.data()), t_ref);
       std::printf(
           "img_0%d -> img_0%d%s: baseline %.5f m vs the board poses' %.5f m (%+.2f%%), "

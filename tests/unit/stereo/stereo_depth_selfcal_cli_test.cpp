@@ -1,6 +1,7 @@
 // stereo_depth --self-calibrate, run as a process: the opencv-doc chessboard pairs with the
 // cameras' intrinsics give a calibration file whose baseline is the chessboard stereo
-// calibration's, which --calibration reads back; bad usage is refused with a reason.
+// calibration's, which --calibration reads back with the rectification the file carries;
+// bad usage is refused with a reason.
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -22,6 +23,7 @@
 #include <argraph/calib/stereo.h>
 #include <argraph/scene/camera_model.h>
 #include <argraph/scene/pfm.h>
+#include <argraph/stereo/rectifier.h>
 
 #include "../../support/opencv_doc_pairs.h"
 #include "../../support/pose_angles.h"
@@ -173,6 +175,72 @@ TEST_F(StereoDepthSelfCalCli, AKnownBaselineSetsTheLengthAndGoesOnToTheDisparity
   EXPECT_EQ(d->size(), cv::Size(640, 480));
 }
 
+// The file carries the self-calibrated pose's rectification (left_reference_rectification,
+// disparity 0 at infinity) in its cameras' R and P: --calibration reads it back to the same
+// disparities as the self-calibrating run's own, and Rectifier::create (a calibration file)
+// and create_from_cameras (/camera/<side>/calibration, which the grabber publishes from the
+// file) give the same rectified pair.
+TEST_F(StereoDepthSelfCalCli, TheFileCarriesTheRectificationThatBothCalibrationPathsUse) {
+  // These pairs' rig has its right camera 1.4 deg forward of the left x axis: keeping the
+  // left camera would move points by 2.6 px at 128 px of disparity, over the default 0.25.
+  for (const char* keep : {"", " --keep-left 0", " --keep-left 5"}) {
+    SCOPED_TRACE(*keep ? keep : "default --keep-left");
+    int rc = run(selfcal(4) + keep + " --baseline 0.2 --calibration-out '" + path("rig.yaml") +
+                 "' --disparity-out '" + path("self.pfm") + "' --json");
+    ASSERT_TRUE(rc == 0 || rc == 3) << rc << " " << err_;
+    std::printf("%s", out_.c_str());
+    EXPECT_NE(out_.find("\"rectified\":true"), std::string::npos) << out_;
+    const bool kept = out_.find("\"left_kept\":true") != std::string::npos;
+    ASSERT_TRUE(kept || out_.find("\"left_kept\":false") != std::string::npos) << out_;
+    auto rig = scene::read_stereo_model(path("rig.yaml"));
+    ASSERT_TRUE(rig) << rig.error().message;
+    const scene::CameraModel &L = rig->left, &R = rig->right;
+    ASSERT_GT(L.P[0], 0);
+    EXPECT_LT(R.P[3], 0) << "the right P has the baseline (Tx < 0)";
+    EXPECT_DOUBLE_EQ(R.P[2], L.P[2]) << "disparity 0 at infinity";
+    const cv::Matx33d Rl(L.R.data()), Rr(R.R.data()), Rm(rig->R_right_left.data());
+    EXPECT_LT(cv::norm(Rr * Rm * Rl.t() - cv::Matx33d::eye()), 1e-9)
+        << "both rectified frames are one frame";
+    const std::array<double, 9> I{1, 0, 0, 0, 1, 0, 0, 0, 1};
+    if (std::string(keep) != " --keep-left 5") {
+      EXPECT_FALSE(kept);
+      EXPECT_GT(rotation_diff_deg(L.R, I), 0.5) << "the left camera turned onto the baseline";
+    } else {
+      EXPECT_TRUE(kept) << out_;
+      EXPECT_EQ(L.R, I);
+      EXPECT_EQ((std::array<double, 12>{L.K[0], 0, L.K[2], 0, 0, L.K[4], L.K[5], 0, 0, 0, 1, 0}),
+                L.P);
+    }
+    auto from_file = Rectifier::create(*rig);
+    auto from_cams = Rectifier::create_from_cameras(L, R);
+    ASSERT_TRUE(from_file) << from_file.error().message;
+    ASSERT_TRUE(from_cams) << from_cams.error().message;
+    EXPECT_EQ(from_file->geometry().focal_px, L.P[0]);
+    EXPECT_EQ(from_file->geometry().doffs_px, 0.0);
+    const cv::Mat l = cv::imread((*pairs_)[0].first), r = cv::imread((*pairs_)[0].second);
+    cv::Mat l1, r1, l2, r2;
+    ASSERT_TRUE(from_file->rectify(l, r, &l1, &r1));
+    ASSERT_TRUE(from_cams->rectify(l, r, &l2, &r2));
+    EXPECT_EQ(cv::norm(l1, l2, cv::NORM_INF), 0);
+    EXPECT_EQ(cv::norm(r1, r2, cv::NORM_INF), 0);
+
+    rc = run("--left '" + (*pairs_)[0].first + "' --right '" + (*pairs_)[0].second +
+             "' --calibration '" + path("rig.yaml") + "' --disparity-out '" + path("file.pfm") +
+             "'");
+    ASSERT_TRUE(rc == 0 || rc == 3) << rc << " " << err_;
+    auto d_self = scene::read_pfm(path("self.pfm"));
+    auto d_file = scene::read_pfm(path("file.pfm"));
+    ASSERT_TRUE(d_self && d_file);
+    cv::Mat a = d_self->clone(), b = d_file->clone();
+    const cv::Mat nan_a = a != a, nan_b = b != b;
+    EXPECT_EQ(cv::norm(nan_a, nan_b, cv::NORM_INF), 0) << "the same pixels unknown";
+    a.setTo(0, nan_a);
+    b.setTo(0, nan_b);
+    EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0) << "the same disparities";
+    EXPECT_GT(cv::countNonZero(~nan_a), a.total() / 4) << "a disparity map, not all unknown";
+  }
+}
+
 TEST_F(StereoDepthSelfCalCli, BadUsageIsRefusedWithTheReason) {
   const std::string out = " --calibration-out '" + path("rig.yaml") + "'";
   EXPECT_EQ(run(selfcal(2) + " --baseline 0.1 --chessboard 9x6:0.025" + out), 2);
@@ -197,6 +265,19 @@ TEST_F(StereoDepthSelfCalCli, BadUsageIsRefusedWithTheReason) {
                 "' --disparity-out '" + path("d.pfm") + "' --baseline 0.1"),
             2);
   EXPECT_NE(err_.find("need --self-calibrate"), std::string::npos) << err_;
+  EXPECT_EQ(run(selfcal(2) + " --baseline 0.1 --keep-left -1" + out), 2);
+  EXPECT_NE(err_.find("--keep-left needs a bound in pixels >= 0"), std::string::npos) << err_;
+  EXPECT_EQ(run(selfcal(2) + " --baseline 0.1 --keep-left 1px" + out), 2);
+  EXPECT_NE(err_.find("got '1px'"), std::string::npos) << err_;
+  EXPECT_EQ(run(pair_args(1) + " --calibration '" + path("intrinsics.yaml") +
+                "' --disparity-out '" + path("d.pfm") + "' --keep-left 0.5"),
+            2);
+  EXPECT_NE(err_.find("--keep-left and --baseline need --self-calibrate"), std::string::npos)
+      << err_;
+  EXPECT_EQ(run(selfcal(2) + " --baseline 0.1 --interpolation nearest" + out), 2);
+  EXPECT_NE(err_.find("--interpolation must be 'linear', 'cubic' or 'lanczos', got 'nearest'"),
+            std::string::npos)
+      << err_;
   EXPECT_FALSE(std::ifstream(path("rig.yaml")).good()) << "nothing is written on bad usage";
 }
 
@@ -229,6 +310,19 @@ TEST_F(StereoDepthSelfCalCli, BadMarkerUsageIsRefusedWithTheReason) {
                 "' --disparity-out '" + path("d.pfm") + "' --marker DICT_4X4_50:3:0.05"),
             2);
   EXPECT_NE(err_.find("need --self-calibrate"), std::string::npos) << err_;
+  EXPECT_EQ(run(selfcal(2) + " --baseline 0.1 --keep-left -1" + out), 2);
+  EXPECT_NE(err_.find("--keep-left needs a bound in pixels >= 0"), std::string::npos) << err_;
+  EXPECT_EQ(run(selfcal(2) + " --baseline 0.1 --keep-left 1px" + out), 2);
+  EXPECT_NE(err_.find("got '1px'"), std::string::npos) << err_;
+  EXPECT_EQ(run(pair_args(1) + " --calibration '" + path("intrinsics.yaml") +
+                "' --disparity-out '" + path("d.pfm") + "' --keep-left 0.5"),
+            2);
+  EXPECT_NE(err_.find("--keep-left and --baseline need --self-calibrate"), std::string::npos)
+      << err_;
+  EXPECT_EQ(run(selfcal(2) + " --baseline 0.1 --interpolation nearest" + out), 2);
+  EXPECT_NE(err_.find("--interpolation must be 'linear', 'cubic' or 'lanczos', got 'nearest'"),
+            std::string::npos)
+      << err_;
   EXPECT_FALSE(std::ifstream(path("rig.yaml")).good()) << "nothing is written on bad usage";
 }
 

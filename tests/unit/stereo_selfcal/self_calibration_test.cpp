@@ -396,6 +396,17 @@ TEST(SelfCalibration, LeftReferenceRectificationKeepsTheLeftCamera) {
   const cv::Point2d pr = project((*cams)[1], R * X + t);
   EXPECT_NEAR(pl.y, pr.y, 1e-9);
   EXPECT_NEAR(pl.x - pr.x, 500 * 0.12 / 2.5 - 10, 1e-9);  // f B / Z - doffs
+  // zero_disparity: the right principal column the left's, so the disparity is f B / Z.
+  LeftReferenceOptions zero;
+  zero.zero_disparity = true;
+  auto zcams = left_reference_rectification(m, zero);
+  ASSERT_TRUE(zcams) << zcams.error().message;
+  EXPECT_DOUBLE_EQ((*zcams)[1].P[2], 320);
+  EXPECT_EQ((*zcams)[0].P, P1);
+  EXPECT_EQ((*zcams)[1].R, (*cams)[1].R);
+  const cv::Point2d zl = project((*zcams)[0], X), zr = project((*zcams)[1], R * X + t);
+  EXPECT_NEAR(zl.y, zr.y, 1e-9);
+  EXPECT_NEAR(zl.x - zr.x, 500 * 0.12 / 2.5, 1e-9);
 
   // Off-axis baseline: the left camera turns by the least rotation that puts it on x.
   const cv::Vec3d t_off = R * cv::Vec3d(-0.12, 0.004, -0.006);

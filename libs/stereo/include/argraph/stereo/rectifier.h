@@ -1,6 +1,7 @@
 #pragma once
-// Rectification of a calibrated stereo pair with precomputed maps (cv::stereoRectify +
-// cv::initUndistortRectifyMap, computed once in create() and reused for every frame).
+// Rectification of a calibrated stereo pair with precomputed maps (cv::stereoRectify, or the
+// cameras' own R and P when they carry them, + cv::initUndistortRectifyMap, computed once in
+// create() and reused for every frame).
 //
 // Input frames are the raw (distorted) left and right images at the calibrated size. Output
 // is a row-aligned pair in the rectified left frame; geometry() gives its focal length,
@@ -38,11 +39,23 @@ struct RectifierOptions {
   bool IsValid(std::string* error) const;
 };
 
+/// "linear", "cubic", "lanczos" (the names the CLIs and node parameters take).
+const char* to_string(RectifierOptions::Interpolation interpolation);
+/// Parses to_string()'s names; false (and *interpolation untouched) for anything else.
+bool parse_interpolation(const std::string& name, RectifierOptions::Interpolation* interpolation);
+
 class Rectifier {
  public:
   /// Builds the maps for `model` (image size from model.left; both cameras must have it).
+  /// When both cameras carry their rectification (R, and P with the right Tx non-zero: the
+  /// calibrator's stereoRectify output, or a self-calibrated file's
+  /// left_reference_rectification), the maps come from those, as create_from_cameras and
+  /// the /camera/<side>/calibration path take them (options.alpha is then not used);
+  /// otherwise cv::stereoRectify rectifies the pose (R_right_left, t_right_left_m).
   /// Fails with kMissingCalibration when K or the baseline are zero, kUnsupported for a
-  /// vertical rig, kInvalidOptions / kOpenCv otherwise.
+  /// vertical rig, kInvalidInput when the cameras' R and P do not belong to the pose (a
+  /// stale rectification: the message says what differs), kInvalidOptions / kOpenCv
+  /// otherwise.
   static Result<Rectifier, StereoError> create(const scene::StereoModel& model,
                                                const RectifierOptions& options = {});
 

@@ -265,6 +265,13 @@ struct LeftReferenceOptions {
   // Largest geometric disparity of the scene, pixels (the matcher's largest disparity plus
   // the principal columns' difference doffs); needed (> 0) when keep_left_max_error_px > 0.
   double max_disparity_px = 0.0;
+  // The right camera's rectified principal column: the left one's (true: disparity 0 at
+  // infinity, as cv::stereoRectify's CALIB_ZERO_DISPARITY) or its own plus the shift (false,
+  // the default: a Middlebury pair keeps its doffs, which its ground truth is stated in).
+  // A raw rig's principal columns differ by chance (tens of pixels): with its doffs kept, far
+  // points' disparities fall below 0 by that much, out of the matcher's range. With true,
+  // max_disparity_px is the matcher's largest disparity (no doffs).
+  bool zero_disparity = false;
   bool IsValid(std::string* error) const;
 };
 
