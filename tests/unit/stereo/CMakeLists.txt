@@ -27,12 +27,15 @@ endif()
 
 # stereo_depth --self-calibrate as a process, against argraph::calib's chessboard stereo
 # calibration of the opencv-doc pairs.
-if(TARGET stereo_depth AND TARGET argraph::calib)
+# Its file then drives camera_grabber -> stereo_depth (bus mode) on a private graph.
+if(TARGET stereo_depth AND TARGET argraph::calib AND TARGET camera_grabber
+   AND TARGET argraph::node AND TARGET argraph::convert)
   argraph_test(stereo_depth_selfcal_cli_test
     SOURCES stereo_depth_selfcal_cli_test.cpp
-    LIBS argraph::calib argraph::scene argraph::stereo opencv_imgcodecs opencv_calib3d
+    LIBS argraph::calib argraph::scene argraph::stereo argraph::node argraph::convert
+         argraph::msgs opencv_imgcodecs opencv_calib3d
     LABELS unit)
-  add_dependencies(stereo_depth_selfcal_cli_test stereo_depth)
+  add_dependencies(stereo_depth_selfcal_cli_test stereo_depth camera_grabber)
 endif()
 
 # stereo_depth --self-calibrate --marker as a process, on the synthetic room's rendered pairs

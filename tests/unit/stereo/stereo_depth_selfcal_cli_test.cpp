@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -21,10 +22,13 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include <argraph/calib/stereo.h>
+#include <argraph/convert/convert.h>
+#include <argraph/node/node.h>
 #include <argraph/scene/camera_model.h>
 #include <argraph/scene/pfm.h>
 #include <argraph/stereo/rectifier.h>
 
+#include "../../support/graph_process.h"
 #include "../../support/opencv_doc_pairs.h"
 #include "../../support/pose_angles.h"
 #include "../../support/run_binary.h"
@@ -239,6 +243,58 @@ TEST_F(StereoDepthSelfCalCli, TheFileCarriesTheRectificationThatBothCalibrationP
     EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0) << "the same disparities";
     EXPECT_GT(cv::countNonZero(~nan_a), a.total() / 4) << "a disparity map, not all unknown";
   }
+}
+
+// The live graph on the file: camera_grabber publishes its cameras (with their R and P) on
+// /camera/<side>/calibration and the first pair's images, stereo_depth in bus mode (no
+// calibration file of its own) rectifies with them and publishes the depth map that the
+// offline run wrote for the same pair. (Before the file carried a rectification, the
+// topics had no P and stereo_depth refused them.)
+TEST_F(StereoDepthSelfCalCli, TheFileDrivesTheGrabberAndTheBusNodeToTheSameDepth) {
+  using namespace std::chrono_literals;
+  const int rc = run(selfcal(4) + " --baseline 0.2 --calibration-out '" + path("rig.yaml") +
+                     "' --disparity-out '" + path("d.pfm") + "' --depth-out '" + path("z.pfm") +
+                     "'");
+  ASSERT_TRUE(rc == 0 || rc == 3) << rc << " " << err_;
+  auto offline = scene::read_pfm(path("z.pfm"));
+  ASSERT_TRUE(offline) << offline.error().message;
+
+  const std::string graph = "selfcal_bus_" + std::to_string(::getpid());
+  auto n = test_support::make_test_node(graph, "selfcal_bus_test");
+  ASSERT_TRUE(n);
+  cv::Mat depth;
+  auto sub = n->subscribe<foxglove::RawImage>(
+      "/stereo/depth", [&](const foxglove::RawImage& m, const bus::Sample&) {
+        auto v = convert::image_view(m);
+        ASSERT_TRUE(v);
+        if (depth.empty()) depth = v->clone();
+      });
+  ASSERT_TRUE(sub) << sub.error().message;
+  const std::string bin = ARGRAPH_BIN_DIR;
+  test_support::GraphProcess stereo({bin + "/stereo_depth", "--param", "publish_mesh=false"},
+                                    graph, path("stereo_depth.log"));
+  test_support::GraphProcess grabber(
+      {bin + "/camera_grabber", "--param",
+       "source=stereo:" + (*pairs_)[0].first + "," + (*pairs_)[0].second, "--param",
+       "calibration=" + path("rig.yaml"), "--param", "wait_for_subscribers_s=30", "--param",
+       "frame_rate_hz=5", "--frames", "5"},
+      graph, path("grabber.log"));
+  ASSERT_GT(stereo.pid(), 0);
+  ASSERT_GT(grabber.pid(), 0);
+  const auto deadline = std::chrono::steady_clock::now() + 60s;
+  while (depth.empty() && std::chrono::steady_clock::now() < deadline) (void)n->spin_once(50ms);
+  ASSERT_FALSE(depth.empty()) << "no /stereo/depth within 60 s; stereo_depth: "
+                              << stereo.output();
+  ASSERT_EQ(depth.size(), offline->size());
+  cv::Mat a = depth.clone(), b = offline->clone();
+  const cv::Mat nan_a = a != a, nan_b = b != b;
+  EXPECT_EQ(cv::norm(nan_a, nan_b, cv::NORM_INF), 0) << "the same pixels unknown";
+  a.setTo(0, nan_a);
+  b.setTo(0, nan_b);
+  EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0) << "the same depths";
+  EXPECT_GT(cv::countNonZero(~nan_a), int(a.total() / 4));
+  EXPECT_EQ(grabber.wait_exit(), 0) << grabber.output();
+  EXPECT_EQ(stereo.stop(), 0);
 }
 
 TEST_F(StereoDepthSelfCalCli, BadUsageIsRefusedWithTheReason) {
