@@ -252,9 +252,9 @@ TEST_F(StereoDepthSelfCalCli, TheFileCarriesTheRectificationThatBothCalibrationP
 // topics had no P and stereo_depth refused them.)
 TEST_F(StereoDepthSelfCalCli, TheFileDrivesTheGrabberAndTheBusNodeToTheSameDepth) {
   using namespace std::chrono_literals;
-  const int rc = run(selfcal(4) + " --baseline 0.2 --calibration-out '" + path("rig.yaml") +
-                     "' --disparity-out '" + path("d.pfm") + "' --depth-out '" + path("z.pfm") +
-                     "'");
+  const int rc =
+      run(selfcal(4) + " --baseline 0.2 --calibration-out '" + path("rig.yaml") +
+          "' --disparity-out '" + path("d.pfm") + "' --depth-out '" + path("z.pfm") + "'");
   ASSERT_TRUE(rc == 0 || rc == 3) << rc << " " << err_;
   auto offline = scene::read_pfm(path("z.pfm"));
   ASSERT_TRUE(offline) << offline.error().message;
@@ -263,16 +263,16 @@ TEST_F(StereoDepthSelfCalCli, TheFileDrivesTheGrabberAndTheBusNodeToTheSameDepth
   auto n = test_support::make_test_node(graph, "selfcal_bus_test");
   ASSERT_TRUE(n);
   cv::Mat depth;
-  auto sub = n->subscribe<foxglove::RawImage>(
-      "/stereo/depth", [&](const foxglove::RawImage& m, const bus::Sample&) {
-        auto v = convert::image_view(m);
-        ASSERT_TRUE(v);
-        if (depth.empty()) depth = v->clone();
-      });
+  auto sub = n->subscribe<foxglove::RawImage>("/stereo/depth",
+                                              [&](const foxglove::RawImage& m, const bus::Sample&) {
+                                                auto v = convert::image_view(m);
+                                                ASSERT_TRUE(v);
+                                                if (depth.empty()) depth = v->clone();
+                                              });
   ASSERT_TRUE(sub) << sub.error().message;
   const std::string bin = ARGRAPH_BIN_DIR;
-  test_support::GraphProcess stereo({bin + "/stereo_depth", "--param", "publish_mesh=false"},
-                                    graph, path("stereo_depth.log"));
+  test_support::GraphProcess stereo({bin + "/stereo_depth", "--param", "publish_mesh=false"}, graph,
+                                    path("stereo_depth.log"));
   test_support::GraphProcess grabber(
       {bin + "/camera_grabber", "--param",
        "source=stereo:" + (*pairs_)[0].first + "," + (*pairs_)[0].second, "--param",
@@ -283,8 +283,7 @@ TEST_F(StereoDepthSelfCalCli, TheFileDrivesTheGrabberAndTheBusNodeToTheSameDepth
   ASSERT_GT(grabber.pid(), 0);
   const auto deadline = std::chrono::steady_clock::now() + 60s;
   while (depth.empty() && std::chrono::steady_clock::now() < deadline) (void)n->spin_once(50ms);
-  ASSERT_FALSE(depth.empty()) << "no /stereo/depth within 60 s; stereo_depth: "
-                              << stereo.output();
+  ASSERT_FALSE(depth.empty()) << "no /stereo/depth within 60 s; stereo_depth: " << stereo.output();
   ASSERT_EQ(depth.size(), offline->size());
   cv::Mat a = depth.clone(), b = offline->clone();
   const cv::Mat nan_a = a != a, nan_b = b != b;
