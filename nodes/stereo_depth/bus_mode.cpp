@@ -398,8 +398,8 @@ int run_bus(int argc, char** argv) {
                       "census kernels: auto (best this CPU runs), scalar, avx2 or avx512",
                       {"auto", "scalar", "avx2", "avx512"})
       .declare_string("interpolation", stereo::to_string(stereo::RectifierOptions{}.interpolation),
-                      "rectification resampling: linear, cubic (~2x; census on a "
-                      "self-calibrated rig gains from it, bench/stereo/README.md) or lanczos",
+                      "rectification resampling: linear, cubic (~3x linear's time; use it "
+                      "for a self-calibrated rig, bench/stereo/README.md) or lanczos",
                       {"linear", "cubic", "lanczos"})
       .declare_double("stamp_tolerance_ms", 1.0, "largest left/right capture-stamp gap", {0, 1e3})
       .declare_bool("publish_mesh", true, "publish /stereo/mesh")

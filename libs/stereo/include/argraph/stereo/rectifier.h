@@ -23,8 +23,9 @@ struct RectifierOptions {
   // Free scaling of stereoRectify: 0 keeps only valid pixels (no black borders, which would
   // match as spurious texture-less regions); 1 keeps every source pixel.
   double alpha = 0.0;
-  // Remap interpolation. Bilinear is the live pipeline's trade-off (cubic costs ~2x for no
-  // SGBM gain on calibrated rigs). Lanczos (8x8, ~3x bilinear) blurs least where an image is
+  // Remap interpolation. Bilinear is the live pipeline's trade-off (cubic costs ~3x, 7.7
+  // against 2.4 ms per 640x480 pair, for no SGBM gain on calibrated rigs; on a
+  // self-calibrated rig census gains from it: bench_selfcal's Motorcycle sweep 0/8 -> 8/8). Lanczos (8x8, ~3x bilinear) blurs least where an image is
   // resampled at fractional positions, as a self-calibrated rig's are: census words flip
   // with blur (bench_selfcal, bench/stereo/README.md). At whole-pixel positions (an identity
   // map) all three copy the pixels exactly.
