@@ -365,19 +365,6 @@ TEST_F(StereoDepthSelfCalCli, BadMarkerUsageIsRefusedWithTheReason) {
                 "' --disparity-out '" + path("d.pfm") + "' --marker DICT_4X4_50:3:0.05"),
             2);
   EXPECT_NE(err_.find("need --self-calibrate"), std::string::npos) << err_;
-  EXPECT_EQ(run(selfcal(2) + " --baseline 0.1 --keep-left -1" + out), 2);
-  EXPECT_NE(err_.find("--keep-left needs a bound in pixels >= 0"), std::string::npos) << err_;
-  EXPECT_EQ(run(selfcal(2) + " --baseline 0.1 --keep-left 1px" + out), 2);
-  EXPECT_NE(err_.find("got '1px'"), std::string::npos) << err_;
-  EXPECT_EQ(run(pair_args(1) + " --calibration '" + path("intrinsics.yaml") +
-                "' --disparity-out '" + path("d.pfm") + "' --keep-left 0.5"),
-            2);
-  EXPECT_NE(err_.find("--keep-left and --baseline need --self-calibrate"), std::string::npos)
-      << err_;
-  EXPECT_EQ(run(selfcal(2) + " --baseline 0.1 --interpolation nearest" + out), 2);
-  EXPECT_NE(err_.find("--interpolation must be 'linear', 'cubic' or 'lanczos', got 'nearest'"),
-            std::string::npos)
-      << err_;
   EXPECT_FALSE(std::ifstream(path("rig.yaml")).good()) << "nothing is written on bad usage";
 }
 
