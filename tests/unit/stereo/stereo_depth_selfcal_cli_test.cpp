@@ -40,6 +40,19 @@ using test_support::direction_diff_deg;
 using test_support::doc_image;
 using test_support::rotation_diff_deg;
 
+// Two CV_32FC1 maps (NaN = unknown) are the same bit for bit: the same pixels unknown and
+// the same values elsewhere, and at least a quarter known (a map, not all unknown).
+void expect_same_map(const cv::Mat& got, const cv::Mat& want, const char* what) {
+  ASSERT_EQ(got.size(), want.size()) << what;
+  cv::Mat a = got.clone(), b = want.clone();
+  const cv::Mat nan_a = a != a, nan_b = b != b;
+  EXPECT_EQ(cv::norm(nan_a, nan_b, cv::NORM_INF), 0) << what << ": other pixels unknown";
+  a.setTo(0, nan_a);
+  b.setTo(0, nan_b);
+  EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0) << what << ": other values";
+  EXPECT_GT(cv::countNonZero(~nan_a), int(a.total() / 4)) << what << ": mostly unknown";
+}
+
 class StereoDepthSelfCalCli : public ::testing::Test {
  protected:
   // The reference (each camera's intrinsics, then cv::stereoCalibrate) once for the suite.
@@ -235,13 +248,7 @@ TEST_F(StereoDepthSelfCalCli, TheFileCarriesTheRectificationThatBothCalibrationP
     auto d_self = scene::read_pfm(path("self.pfm"));
     auto d_file = scene::read_pfm(path("file.pfm"));
     ASSERT_TRUE(d_self && d_file);
-    cv::Mat a = d_self->clone(), b = d_file->clone();
-    const cv::Mat nan_a = a != a, nan_b = b != b;
-    EXPECT_EQ(cv::norm(nan_a, nan_b, cv::NORM_INF), 0) << "the same pixels unknown";
-    a.setTo(0, nan_a);
-    b.setTo(0, nan_b);
-    EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0) << "the same disparities";
-    EXPECT_GT(cv::countNonZero(~nan_a), a.total() / 4) << "a disparity map, not all unknown";
+    expect_same_map(*d_self, *d_file, "disparity");
   }
 }
 
@@ -285,13 +292,7 @@ TEST_F(StereoDepthSelfCalCli, TheFileDrivesTheGrabberAndTheBusNodeToTheSameDepth
   while (depth.empty() && std::chrono::steady_clock::now() < deadline) (void)n->spin_once(50ms);
   ASSERT_FALSE(depth.empty()) << "no /stereo/depth within 60 s; stereo_depth: " << stereo.output();
   ASSERT_EQ(depth.size(), offline->size());
-  cv::Mat a = depth.clone(), b = offline->clone();
-  const cv::Mat nan_a = a != a, nan_b = b != b;
-  EXPECT_EQ(cv::norm(nan_a, nan_b, cv::NORM_INF), 0) << "the same pixels unknown";
-  a.setTo(0, nan_a);
-  b.setTo(0, nan_b);
-  EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0) << "the same depths";
-  EXPECT_GT(cv::countNonZero(~nan_a), int(a.total() / 4));
+  expect_same_map(depth, *offline, "depth");
   EXPECT_EQ(grabber.wait_exit(), 0) << grabber.output();
   EXPECT_EQ(stereo.stop(), 0);
 }
