@@ -37,8 +37,8 @@ constexpr const char* kUsage =
     "       stereo_depth --self-calibrate --left L1 --right R1 [--left L2 --right R2 ...]\n"
     "                    --intrinsics FILE (--baseline M | --chessboard COLSxROWS:SQUARE_M |\n"
     "                    --marker DICT:ID:SIZE_M [--marker ...] [--marker-refinement R])\n"
-    "                    [--refine-rig-pose] [--keep-left PX] [--calibration-out FILE]\n"
-    "                    [--json] [--disparity-out D.pfm ...]\n";
+    "                    [--refine-rig-pose] [--dense-iterations N] [--keep-left PX]\n"
+    "                    [--calibration-out FILE] [--json] [--disparity-out D.pfm ...]\n";
 
 // One --marker DICT:ID:SIZE_M.
 struct MarkerSpec {
@@ -69,6 +69,7 @@ struct Args {
   int num_disparities = 0;  // 0: from calib.txt ndisp, or 128
   int downscale = 1;
   int mesh_triangles = 10000;
+  int dense_iterations = 0;  // --dense-iterations (DenseRefineOptions::iterations)
 };
 
 std::string json_escape(const std::string& s) {
@@ -184,6 +185,8 @@ void parse_self_calibration(Args* a, std::string* error) {
     *error = "--refine-rig-pose needs a target (--chessboard or --marker), not --baseline";
   } else if (a->calibration_out.empty() && a->disparity_out.empty()) {
     *error = "--self-calibrate needs --calibration-out FILE and/or --disparity-out D.pfm";
+  } else if (a->dense_iterations > 10) {
+    *error = "--dense-iterations wants 0 to 10 rounds, got " + std::to_string(a->dense_iterations);
   } else if (!a->keep_left.empty() && !parse_pixels(a->keep_left, &a->keep_left_px)) {
     *error = "--keep-left needs a bound in pixels >= 0 (0: always turn the left camera), got '" +
              a->keep_left + "'";
@@ -255,6 +258,7 @@ bool parse(int argc, const char* const* argv, Args* a, std::string* error) {
     int* n = flag == "--num-disparities" ? &a->num_disparities
              : flag == "--downscale"     ? &a->downscale
              : flag == "--mesh-triangles" ? &a->mesh_triangles
+             : flag == "--dense-iterations" ? &a->dense_iterations
                                           : nullptr;
     if (!list && !s && !n) {
       *error = "unknown argument '" + std::string(argv[i]) + "'";
@@ -302,10 +306,11 @@ bool parse(int argc, const char* const* argv, Args* a, std::string* error) {
              "--middlebury-calib calib.txt";
   else if (!a->intrinsics.empty() || !a->calibration_out.empty() || !a->chessboard.empty() ||
            !a->baseline.empty() || !a->marker_args.empty() || !a->marker_refinement.empty() ||
-           a->refine_rig_pose || !a->keep_left.empty())
+           a->refine_rig_pose || !a->keep_left.empty() || a->dense_iterations != 0)
     *error =
         "--intrinsics, --calibration-out, --chessboard, --marker, --marker-refinement, "
-        "--refine-rig-pose, --keep-left and --baseline need --self-calibrate";
+        "--refine-rig-pose, --keep-left, --dense-iterations and --baseline need "
+        "--self-calibrate";
   if (error->empty()) {
     a->left = a->lefts.front();
     a->right = a->rights.front();
@@ -441,8 +446,22 @@ int run_self_calibration(const Args& a, const cv::Mat& left0, const cv::Mat& rig
                        "' is for " + std::to_string(intrinsics->left.width_px) + "x" +
                        std::to_string(intrinsics->left.height_px));
 
+  // --dense-iterations: the dense stage's matcher is the pipeline's (--matcher), over the
+  // disparities the pipeline searches plus 16 for the sparse pose's yaw error, shifted by
+  // the raw principal columns' difference (its rectification keeps that offset).
+  stereo::SelfCalibrationOptions so;
+  so.dense.iterations = a.dense_iterations;
+  // bench_selfcal's blocks (the settings its figures in bench/stereo/README.md were taken with).
+  so.dense.block_px = 21;
+  so.dense.step_px = 4;
+  so.dense.min_texture = 3;
+  stereo::parse_matcher_algorithm(a.matcher, &so.dense.matcher.algorithm);  // checked by parse()
+  const double doffs = intrinsics->right.cx() - intrinsics->left.cx();
+  const int nd = a.num_disparities == 0 ? 128 : (a.num_disparities + 31) / 32 * 32;
+  so.dense.matcher.min_disparity_px = int(std::floor(-doffs)) - 8;
+  so.dense.matcher.num_disparities = nd + 16;
   stereo::SelfCalibrationSummary sc;
-  auto model = stereo::self_calibrate(left, right, *intrinsics, 1.0, {}, &sc);
+  auto model = stereo::self_calibrate(left, right, *intrinsics, 1.0, so, &sc);
   if (!model)
     return failure(a, 1, std::string("self-calibration failed (") +
                              stereo::to_string(model.error().code) + "): " + model.error().message);
@@ -553,7 +572,7 @@ int run_self_calibration(const Args& a, const cv::Mat& left0, const cv::Mat& rig
   // the images hardly tell costs the census matcher (bench_selfcal, bench/stereo/README.md).
   stereo::LeftReferenceOptions keep;
   keep.keep_left_max_error_px = a.keep_left_px;
-  keep.max_disparity_px = a.num_disparities == 0 ? 128 : (a.num_disparities + 31) / 32 * 32;
+  keep.max_disparity_px = nd;
   keep.zero_disparity = true;
   // A pose that is no left/right rig (two views of a moving camera, a vertical rig) is still
   // a calibration: written without a rectification (R = I, P unset), with a warning.
@@ -582,6 +601,7 @@ int run_self_calibration(const Args& a, const cv::Mat& left0, const cv::Mat& rig
     std::printf(
         "{\"node\":\"stereo_depth\",\"mode\":\"self_calibrate\",\"status\":\"ok\",\"pairs\":%zu,"
         "\"matches\":%d,\"inliers\":%d,\"final_inliers\":%d,\"epipolar_rms_px\":%.4f,"
+        "\"dense_iterations\":%d,\"dense_correspondences\":%d,"
         "\"rotation_deg\":%.4f,\"rotation_rodrigues_rad\":[%.6f,%.6f,%.6f],"
         "\"baseline_direction\":[%.6f,%.6f,%.6f],\"scale_from\":\"%s\",\"board_views\":%d,"
         "\"board_reordered\":%d,\"marker_views\":%d,\"scale\":%.6g,"
@@ -590,6 +610,7 @@ int run_self_calibration(const Args& a, const cv::Mat& left0, const cv::Mat& rig
         "\"rig_direction_change_deg\":%.4f,\"baseline_m\":%.6f,\"rectified\":%s,"
         "\"left_kept\":%s,\"left_error_bound_px\":%.4f,\"calibration_out\":\"%s\"}\n",
         left.size(), sc.matching.matches, p.ransac_inliers, p.final_inliers, p.rms_after_px,
+        a.dense_iterations, sc.dense_correspondences,
         rotation_angle_deg(m.R_right_left), w[0], w[1], w[2], m.t_right_left_m[0] / b,
         m.t_right_left_m[1] / b, m.t_right_left_m[2] / b, scale_from, board_views, reordered,
         marker_views, scale, from_target ? ms.reprojection_rms_px : 0.0,

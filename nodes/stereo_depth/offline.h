@@ -13,11 +13,13 @@
 //   stereo_depth --self-calibrate --left L1 --right R1 [--left L2 --right R2 ...]
 //                --intrinsics FILE (--baseline M | --chessboard COLSxROWS:SQUARE_M |
 //                --marker DICT:ID:SIZE_M [--marker ...] [--marker-refinement R])
-//                [--refine-rig-pose] [--keep-left PX] [--calibration-out FILE] [--json]
-//                [--disparity-out D.pfm ...]
+//                [--refine-rig-pose] [--dense-iterations N] [--keep-left PX]
+//                [--calibration-out FILE] [--json] [--disparity-out D.pfm ...]
 // --intrinsics: a stereo calibration file as --calibration reads (argraph.stereo/1, e.g.
 // the calibrator's, or OpenCV's M1 D1 M2 D2 R T); only the cameras' K, D and size are used.
-// The pose: stereo::self_calibrate over all pairs (ORB + FLANN, five-point RANSAC, Ceres).
+// The pose: stereo::self_calibrate over all pairs (ORB + FLANN, five-point RANSAC, Ceres),
+// then --dense-iterations rounds (default 0) of its dense refinement (DenseRefineOptions,
+// bench_selfcal's blocks; the matcher is --matcher over --num-disparities + 16).
 // The scale: --baseline in metres, or --chessboard (inner corners, square side in metres)
 // found in both images of each pair (findChessboardCorners + cornerSubPix; pairs without
 // it are skipped with a warning, none with it is exit 1) and stereo::estimate_metric_scale;

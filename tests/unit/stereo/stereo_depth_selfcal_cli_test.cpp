@@ -177,6 +177,30 @@ TEST_F(StereoDepthSelfCalCli, RefiningTheRigPoseOnTheBoardsGivesTheStereoCalibra
   EXPECT_LT(rot_deg, 0.1);
 }
 
+// --dense-iterations: the dense refinement (DenseRefineOptions) after the sparse pose, its
+// matcher over the pipeline's disparities; the pose stays within issue 10's bounds of the
+// chessboard stereo calibration on these pairs (whose texture beside the board is thin:
+// the library leaves the stage off by default for such scenes).
+TEST_F(StereoDepthSelfCalCli, DenseIterationsRefineThePoseWithinTheIssuesBounds) {
+  ASSERT_EQ(run(selfcal() + " --baseline 0.0835 --dense-iterations 2 --calibration-out '" +
+                path("rig.yaml") + "' --json"),
+            0)
+      << err_;
+  std::printf("%s", out_.c_str());
+  EXPECT_NE(out_.find("\"dense_iterations\":2"), std::string::npos) << out_;
+  const auto at = out_.find("\"dense_correspondences\":");
+  ASSERT_NE(at, std::string::npos) << out_;
+  EXPECT_GT(std::atoi(out_.c_str() + at + 24), 100) << out_;
+  auto rig = scene::read_stereo_model(path("rig.yaml"));
+  ASSERT_TRUE(rig) << rig.error().message;
+  const double dir_deg = direction_diff_deg(rig->t_right_left_m, ref_->t_right_left_m);
+  const double rot_deg = rotation_diff_deg(rig->R_right_left, ref_->R_right_left);
+  std::printf("dense: direction %.3f deg, rotation %.3f deg from stereoCalibrate\n", dir_deg,
+              rot_deg);
+  EXPECT_LT(dir_deg, 2.0);
+  EXPECT_LT(rot_deg, 1.0);
+}
+
 TEST_F(StereoDepthSelfCalCli, AKnownBaselineSetsTheLengthAndGoesOnToTheDisparity) {
   const int rc = run(selfcal(4) + " --baseline 0.2 --calibration-out '" + path("rig.yaml") +
                      "' --disparity-out '" + path("d.pfm") + "' --json");
@@ -328,8 +352,15 @@ TEST_F(StereoDepthSelfCalCli, BadUsageIsRefusedWithTheReason) {
   EXPECT_EQ(run(pair_args(1) + " --calibration '" + path("intrinsics.yaml") +
                 "' --disparity-out '" + path("d.pfm") + "' --keep-left 0.5"),
             2);
-  EXPECT_NE(err_.find("--keep-left and --baseline need --self-calibrate"), std::string::npos)
+  EXPECT_NE(err_.find("--keep-left, --dense-iterations and --baseline need"), std::string::npos)
       << err_;
+  EXPECT_EQ(run(selfcal(2) + " --baseline 0.1 --dense-iterations 11" + out), 2);
+  EXPECT_NE(err_.find("--dense-iterations wants 0 to 10 rounds, got 11"), std::string::npos)
+      << err_;
+  EXPECT_EQ(run(pair_args(1) + " --calibration '" + path("intrinsics.yaml") +
+                "' --disparity-out '" + path("d.pfm") + "' --dense-iterations 2"),
+            2);
+  EXPECT_NE(err_.find("--dense-iterations and --baseline need"), std::string::npos) << err_;
   EXPECT_EQ(run(selfcal(2) + " --baseline 0.1 --interpolation nearest" + out), 2);
   EXPECT_NE(err_.find("--interpolation must be 'linear', 'cubic' or 'lanczos', got 'nearest'"),
             std::string::npos)
