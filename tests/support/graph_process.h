@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include <argraph/bus/bus.h>
 #include <argraph/node/node.h>
 
 namespace argraph::test_support {
@@ -73,6 +74,15 @@ class GraphProcess {
  private:
   pid_t pid_ = -1;
   std::string stdout_path_;
+};
+
+/// Removes the segments of `graph` whose participants are all dead when it goes out of
+/// scope. Declare it before the graph's processes and nodes, so that it runs after them: a
+/// test that fails an assertion (its children SIGKILLed by ~GraphProcess) then leaves
+/// nothing in /dev/shm.
+struct DeadSegmentsCleaner {
+  std::string graph;
+  ~DeadSegmentsCleaner() { (void)bus::clean_dead_segments(bus::Graph{graph}); }
 };
 
 /// A node of the test itself on `graph`: no status messages, no signal handlers; log_level as

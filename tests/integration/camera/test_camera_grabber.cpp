@@ -34,6 +34,7 @@ std::unique_ptr<node::Node> make_node(const std::string& graph) {
 
 TEST(CameraGrabber, HundredFakeGigEFramesReachASubscriber) {
   const std::string graph = "camgrab" + std::to_string(getpid());
+  test_support::DeadSegmentsCleaner clean_segments{graph};  // runs last
   Process cam({"arv-fake-gv-camera-0.8", "-i", "127.0.0.1", "-s", "GV03"}, graph);
   ASSERT_GT(cam.pid(), 0);
   std::this_thread::sleep_for(1s);
@@ -76,6 +77,7 @@ TEST(CameraGrabber, HundredFakeGigEFramesReachASubscriber) {
 
 TEST(CameraGrabber, KeepsRunningWhenTheCameraDiesAndResumesWithANewOne) {
   const std::string graph = "camgrab2" + std::to_string(getpid());
+  test_support::DeadSegmentsCleaner clean_segments{graph};  // runs last
   auto cam = std::make_unique<Process>(
       std::vector<std::string>{"arv-fake-gv-camera-0.8", "-i", "127.0.0.1", "-s", "GV04"}, graph);
   std::this_thread::sleep_for(1s);
@@ -125,6 +127,7 @@ std::pair<long, int> rss_kb_and_fds(pid_t pid) {
 // one pool of 8 buffers of 512x512 RGB alone is 6 MiB).
 TEST(CameraGrabber, ReconnectionsLeakNeitherMemoryNorDescriptors) {
   const std::string graph = "camgrab3" + std::to_string(getpid());
+  test_support::DeadSegmentsCleaner clean_segments{graph};  // runs last
   auto n = make_node(graph);
   ASSERT_TRUE(n);
   int frames = 0;
@@ -172,6 +175,7 @@ TEST(CameraGrabber, ReconnectionsLeakNeitherMemoryNorDescriptors) {
 // own latched calibration.
 TEST(CameraGrabber, StereoCalibrationFileCalibratesBothCameras) {
   const std::string graph = "camgrab4" + std::to_string(getpid());
+  test_support::DeadSegmentsCleaner clean_segments{graph};  // runs last
   const std::string file = "/tmp/argraph_camgrab_stereo_" + std::to_string(getpid()) + ".yaml";
   scene::StereoModel st;
   st.left = scene::CameraModel::pinhole(640, 480, 534, 534, 342, 234);

@@ -28,6 +28,7 @@ using namespace std::chrono_literals;
 
 TEST(CalibratorNode, TriggeredCollectionPublishesTheCalibrationLatched) {
   const std::string graph = "calibnode" + std::to_string(getpid());
+  test_support::DeadSegmentsCleaner clean_segments{graph};  // runs last
   const auto cam = scene::CameraModel::pinhole(640, 480, 600, 600, 319.5, 239.5);
   MarkerScene scene;
   MarkerObject o;

@@ -50,6 +50,7 @@ struct Child : test_support::GraphProcess {
 
 TEST(TrackerNode, ImagesOfAKnownBoardGiveItsPoseOnTf) {
   const std::string graph = "calibtrk" + std::to_string(getpid());
+  test_support::DeadSegmentsCleaner clean_segments{graph};  // runs last
   const auto scene_path = std::filesystem::temp_directory_path() /
                           ("argraph_tracker_" + std::to_string(getpid()) + ".yaml");
   {
@@ -133,6 +134,7 @@ TEST(TrackerNode, ImagesOfAKnownBoardGiveItsPoseOnTf) {
 // run left /markers, /tf and its input topics behind in /dev/shm).
 TEST(TrackerNode, LeavesNoSegmentsBehindWhenStopped) {
   const std::string graph = "calibtrkclean" + std::to_string(getpid());
+  test_support::DeadSegmentsCleaner clean_segments{graph};  // runs last
   const auto scene_path = std::filesystem::temp_directory_path() /
                           ("argraph_tracker_clean_" + std::to_string(getpid()) + ".yaml");
   {
@@ -162,6 +164,7 @@ TEST(TrackerNode, LeavesNoSegmentsBehindWhenStopped) {
 
 TEST(TrackerNode, ReplaysAnExternalTrackerRecordingOnTf) {
   const std::string graph = "calibext" + std::to_string(getpid());
+  test_support::DeadSegmentsCleaner clean_segments{graph};  // runs last
   const auto csv = std::filesystem::temp_directory_path() /
                    ("argraph_external_" + std::to_string(getpid()) + ".csv");
   {
@@ -203,6 +206,7 @@ TEST(TrackerNode, ReplaysAnMcapRecordingOfAnExternalTrackerOnTf) {
   // An external tracker's poses recorded as MCAP (foxglove.FrameTransforms, written with our
   // bag writer): the tracker republishes them on /tf with their frames and 40 ms spacing.
   const std::string graph = "calibmcap" + std::to_string(getpid());
+  test_support::DeadSegmentsCleaner clean_segments{graph};  // runs last
   const auto path = std::filesystem::temp_directory_path() /
                     ("argraph_external_" + std::to_string(getpid()) + ".mcap");
   {
@@ -263,6 +267,7 @@ TEST(TrackerNode, SwitchesFromMarkersToFeaturesWithoutAJump) {
   const cv::Mat key = seq::texture();
   if (key.empty()) GTEST_SKIP() << "python3-skimage data not installed";
   const std::string graph = "calibfeat" + std::to_string(getpid());
+  test_support::DeadSegmentsCleaner clean_segments{graph};  // runs last
   const auto scene_path = std::filesystem::temp_directory_path() /
                           ("argraph_feat_" + std::to_string(getpid()) + ".yaml");
   {
@@ -387,6 +392,7 @@ TEST(TrackerNode, ChessboardImagesGiveThePoseOnTfAndTheBoardAsARealObject) {
   // a calibration file, the board as the world; /tf matches the library's pose of each image.
   if (!testing::have_doc_images()) GTEST_SKIP() << "opencv-doc images not installed";
   const std::string graph = "calibcb" + std::to_string(getpid());
+  test_support::DeadSegmentsCleaner clean_segments{graph};  // runs last
   const std::string tag = std::to_string(getpid());
   const auto dir = std::filesystem::temp_directory_path();
   const auto scene_path = dir / ("argraph_cb_" + tag + ".yaml"),

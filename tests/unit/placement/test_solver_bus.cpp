@@ -37,6 +37,7 @@ struct Child : test_support::GraphProcess {
 
 TEST(PlacementSolverBus, RequestOnTheBusGetsARestPoseResultAndATransform) {
   const std::string graph = "placebus" + std::to_string(getpid());
+  test_support::DeadSegmentsCleaner clean_segments{graph};  // runs last
   Child solver(graph);
   ASSERT_GT(solver.pid(), 0);
   auto made = test_support::make_test_node(graph, "placement_test", "off");

@@ -43,6 +43,7 @@ flatbuffers::Offset<argraph::SceneObject> scene_object(flatbuffers::FlatBufferBu
 
 TEST(OcclusionRendererBus, RendersSceneObjectsHiddenByTheDepthMapAndFollowsTf) {
   const std::string graph = "render_bus_" + std::to_string(::getpid());
+  test_support::DeadSegmentsCleaner clean_segments{graph};  // runs last
   auto made = test_support::make_test_node(graph, "render_bus_test");
   ASSERT_TRUE(made);
   node::Node& n = *made;
@@ -263,6 +264,7 @@ struct CubeRig {
 // takes the latest older one within max_input_age_ms, and no depth map beyond that age.
 TEST(OcclusionRendererBus, MatchesDepthAndTfToTheImageStampWhateverTheirArrivalOrder) {
   const std::string graph = "render_stamp_" + std::to_string(::getpid());
+  test_support::DeadSegmentsCleaner clean_segments{graph};  // runs last
   auto made = test_support::make_test_node(graph, "render_stamp_test");
   ASSERT_TRUE(made);
   CubeRig rig(*made, graph, {"mode=zbuffer", "publish_mask=true", "max_input_age_ms=10"});
@@ -314,6 +316,7 @@ TEST(OcclusionRendererBus, MatchesDepthAndTfToTheImageStampWhateverTheirArrivalO
 // its stamp comes, and drawn with it (without the wait it would take the older one).
 TEST(OcclusionRendererBus, HoldsAnImageUntilTheDepthMapOfItsStampArrives) {
   const std::string graph = "render_wait_" + std::to_string(::getpid());
+  test_support::DeadSegmentsCleaner clean_segments{graph};  // runs last
   auto made = test_support::make_test_node(graph, "render_wait_test");
   ASSERT_TRUE(made);
   CubeRig rig(*made, graph, {"mode=zbuffer", "publish_mask=true", "input_wait_ms=3000"});
@@ -347,6 +350,7 @@ TEST(OcclusionRendererBus, HoldsAnImageUntilTheDepthMapOfItsStampArrives) {
 // object.
 TEST(OcclusionRendererBus, DrawsInTheGeometryOfADistortedCalibration) {
   const std::string graph = "render_dist_" + std::to_string(::getpid());
+  test_support::DeadSegmentsCleaner clean_segments{graph};  // runs last
   auto made = test_support::make_test_node(graph, "render_dist_test");
   ASSERT_TRUE(made);
   CubeRig rig(*made, graph, {"mode=none", "publish_mask=true"}, {0.04, {0.4, 0.3, 1.0}, {}},

@@ -72,6 +72,7 @@ StereoInputs advertise_inputs(node::Node& n, int width, int height, std::uint32_
 
 TEST(StereoDepthBus, PairsBecomeDepthAndMeshWithTheCaptureStamp) {
   const std::string graph = "stereo_bus_" + std::to_string(::getpid());
+  test_support::DeadSegmentsCleaner clean_segments{graph};  // runs last
   auto made = test_support::make_test_node(graph, "stereo_depth_test");
   ASSERT_TRUE(made);
   node::Node& n = *made;

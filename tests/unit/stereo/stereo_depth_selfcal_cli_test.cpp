@@ -21,7 +21,6 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
 
-#include <argraph/bus/bus.h>
 #include <argraph/calib/stereo.h>
 #include <argraph/convert/convert.h>
 #include <argraph/node/node.h>
@@ -292,12 +291,8 @@ TEST_F(StereoDepthSelfCalCli, TheFileDrivesTheGrabberAndTheBusNodeToTheSameDepth
   ASSERT_TRUE(offline) << offline.error().message;
 
   const std::string graph = "selfcal_bus_" + std::to_string(::getpid());
-  // Declared first, so it runs last: a failed assertion leaves the children SIGKILLed (by
-  // ~GraphProcess) and their segments behind, which this removes.
-  struct CleanSegments {
-    std::string graph;
-    ~CleanSegments() { (void)bus::clean_dead_segments(bus::Graph{graph}); }
-  } clean{graph};
+  // First, so that it runs last (DeadSegmentsCleaner).
+  test_support::DeadSegmentsCleaner clean{graph};
   auto n = test_support::make_test_node(graph, "selfcal_bus_test");
   ASSERT_TRUE(n);
   cv::Mat depth;
