@@ -157,6 +157,13 @@ void parse_markers(Args* a, std::string* error) {
 #endif
 }
 
+// The disparities the pipeline searches for --num-disparities `requested` (0: `fallback`),
+// rounded up to a multiple of 32; the self-calibration's ranges use the same.
+int searched_disparities(int requested, int fallback = 128) {
+  const int n = requested != 0 ? requested : fallback;
+  return (n + 31) / 32 * 32;
+}
+
 // A length in pixels >= 0 (all of `text`); false for anything else.
 bool parse_pixels(const std::string& text, double* px) {
   char* end = nullptr;
@@ -457,7 +464,7 @@ int run_self_calibration(const Args& a, const cv::Mat& left0, const cv::Mat& rig
   so.dense.min_texture = 3;
   stereo::parse_matcher_algorithm(a.matcher, &so.dense.matcher.algorithm);  // checked by parse()
   const double doffs = intrinsics->right.cx() - intrinsics->left.cx();
-  const int nd = a.num_disparities == 0 ? 128 : (a.num_disparities + 31) / 32 * 32;
+  const int nd = searched_disparities(a.num_disparities);
   so.dense.matcher.min_disparity_px = int(std::floor(-doffs)) - 8;
   so.dense.matcher.num_disparities = nd + 16;
   stereo::SelfCalibrationSummary sc;
@@ -692,24 +699,20 @@ int run_offline(int argc, const char* const* argv) {
   stereo::parse_matcher_algorithm(a.matcher, &po.matcher.algorithm);  // checked by parse()
   po.build_mesh = !a.mesh_out.empty();
   po.mesh.target_triangles = std::max(1, a.mesh_triangles);
-  int nd = a.num_disparities;
   auto pipeline = [&]() -> Result<stereo::StereoPipeline, stereo::StereoError> {
     if (!a.middlebury.empty()) {
       auto calib = scene::read_middlebury_calib(a.middlebury);
       if (!calib) return fail(stereo::StereoError::kMissingCalibration, calib.error().message);
-      if (nd == 0) nd = calib->ndisp > 0 ? calib->ndisp : 128;
       auto g = stereo::geometry_from_middlebury(*calib);
       if (!g) return fail(g.error().code, a.middlebury + ": " + g.error().message);
-      po.matcher.num_disparities = (nd + 31) / 32 * 32;
+      po.matcher.num_disparities =
+          searched_disparities(a.num_disparities, calib->ndisp > 0 ? calib->ndisp : 128);
       return stereo::StereoPipeline::create(*g, po);
     }
-    if (self_model) {
-      po.matcher.num_disparities = nd == 0 ? 128 : (nd + 31) / 32 * 32;
-      return stereo::StereoPipeline::create(*self_model, po);
-    }
+    po.matcher.num_disparities = searched_disparities(a.num_disparities);
+    if (self_model) return stereo::StereoPipeline::create(*self_model, po);
     auto model = scene::read_stereo_model(a.calibration);
     if (!model) return fail(stereo::StereoError::kMissingCalibration, model.error().message);
-    po.matcher.num_disparities = nd == 0 ? 128 : (nd + 31) / 32 * 32;
     return stereo::StereoPipeline::create(*model, po);
   }();
   if (!pipeline) return failure(a, 1, pipeline.error().message);

@@ -23,12 +23,13 @@ struct RectifierOptions {
   // Free scaling of stereoRectify: 0 keeps only valid pixels (no black borders, which would
   // match as spurious texture-less regions); 1 keeps every source pixel.
   double alpha = 0.0;
-  // Remap interpolation. Bilinear is the live pipeline's trade-off (cubic costs ~3x, 7.7
-  // against 2.4 ms per 640x480 pair, for no SGBM gain on calibrated rigs; on a
-  // self-calibrated rig census gains from it: bench_selfcal's Motorcycle sweep 0/8 -> 8/8). Lanczos (8x8, ~3x bilinear) blurs least where an image is
-  // resampled at fractional positions, as a self-calibrated rig's are: census words flip
-  // with blur (bench_selfcal, bench/stereo/README.md). At whole-pixel positions (an identity
-  // map) all three copy the pixels exactly.
+  // Remap interpolation. Bilinear is the live pipeline's trade-off: cubic costs ~3x (7.7
+  // against 2.4 ms per 640x480 pair) for no SGBM gain on calibrated rigs, but on a
+  // self-calibrated rig, whose right image is resampled at fractional positions, census
+  // gains from it (census words flip with blur: bench_selfcal's Motorcycle sweep 0/8 -> 8/8
+  // within 10 %). Lanczos (8x8, ~10x bilinear) blurs least, and gained nothing over cubic on
+  // that sweep (bench/stereo/README.md). At whole-pixel positions (an identity map) all three
+  // copy the pixels exactly.
   enum class Interpolation { kLinear, kCubic, kLanczos4 };
   Interpolation interpolation = Interpolation::kLinear;
   // Pixels of a rectified image that its raw camera does not see: black (false) or the
