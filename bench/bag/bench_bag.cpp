@@ -224,6 +224,7 @@ double raw_disk_mb_s(const std::string& path, const std::vector<std::vector<std:
 struct RecordResult {
   double mb_s = 0, ratio = 0;
   double mb_per_cpu_s = 0;  // MB per CPU second of the whole process (all writer threads)
+  double skipped = 0;       // of the chunk bytes, stored raw by lz4's early abort
 };
 
 double process_cpu_s() {
@@ -242,7 +243,8 @@ using SharedFrames = std::shared_ptr<const std::vector<std::vector<std::uint8_t>
 // `lent`: the frames are lent to the writer (no copy into the chunk), else copied.
 RecordResult mcap_write(const std::string& path, const SharedFrames& pool, int n,
                         bag::Compression c, bool thread, int level = 0,
-                        Target target = Target::kPageCache, bool lent = false) {
+                        Target target = Target::kPageCache, bool lent = false,
+                        double min_saving = bag::WriterOptions{}.lz4_min_saving) {
   const auto& frames = *pool;
   bag::WriterOptions o;
   if (target != Target::kPageCache) {  // as the recorder writes
@@ -252,6 +254,7 @@ RecordResult mcap_write(const std::string& path, const SharedFrames& pool, int n
   }
   o.compression = c;
   o.compression_level = level;
+  o.lz4_min_saving = min_saving;
   o.background_thread = thread;
   o.writer_threads = g_writer_threads;
   const double cpu0 = process_cpu_s();
@@ -287,7 +290,10 @@ RecordResult mcap_write(const std::string& path, const SharedFrames& pool, int n
           st.compressed_chunk_bytes
               ? double(st.uncompressed_chunk_bytes) / double(st.compressed_chunk_bytes)
               : 0,
-          cpu > 0 ? mb / cpu : 0};
+          cpu > 0 ? mb / cpu : 0,
+          st.uncompressed_chunk_bytes
+              ? double(st.lz4_skipped_bytes) / double(st.uncompressed_chunk_bytes)
+              : 0};
 }
 
 // The codec's own ceiling: the same frames, in the writer's 4 MiB chunks, compressed in
@@ -851,6 +857,7 @@ int main(int argc, char** argv) {
     bool thread;
     int level;
     bool lent = false;  // write_message_lent (frames not copied into the chunk)
+    double min_saving = bag::WriterOptions{}.lz4_min_saving;  // lz4's early abort
   };
   std::vector<Row> rows;
   // On the disk with O_DIRECT chunk writes (WriterOptions::direct_io, the recorder's), with
@@ -861,6 +868,8 @@ int main(int argc, char** argv) {
     rows.push_back({Target::kDiskDirect, c, true, 0});
     rows.push_back({Target::kDiskDirect, c, true, 0, true});
   }
+  // lz4 without the early abort (every slice compressed), lent.
+  rows.push_back({Target::kDiskDirect, bag::Compression::kLz4, true, 0, true, 0.0});
   for (int level : {1, -4, -16, -32}) {
     rows.push_back({Target::kDiskDirect, bag::Compression::kLz4, true, level, true});
   }
@@ -887,8 +896,8 @@ int main(int argc, char** argv) {
     for (int rep = 0; rep < 3; ++rep) {
       raw = std::max(raw, row.target == Target::kPageCache ? raw_write_mb_s(raw_path, pool, frames)
                                                            : raw_disk_mb_s(raw_path, pool, frames));
-      const RecordResult x =
-          mcap_write(path, shared_pool, frames, row.c, row.thread, row.level, row.target, row.lent);
+      const RecordResult x = mcap_write(path, shared_pool, frames, row.c, row.thread, row.level,
+                                        row.target, row.lent, row.min_saving);
       if (x.mb_s > r.mb_s) r = x;
     }
     const char* name = row.c == bag::Compression::kNone  ? "none"
@@ -896,15 +905,18 @@ int main(int argc, char** argv) {
                                                          : "zstd";
     std::printf(
         "{\"bench\":\"bag_record\",\"target\":\"%s\",\"direct_io\":%s,\"compression\":\"%s\","
-        "\"level\":%d,\"message_data\":\"%s\","
+        "\"level\":%d,\"lz4_min_saving\":%.3f,\"message_data\":\"%s\","
         "\"writer_thread\":%s,\"writer_threads\":%d,\"frames_from\":\"%s\","
         "\"frame_bytes\":%zu,\"frames\":%d,\"mb_per_s\":%.1f,\"raw_mb_per_s\":%.1f,"
-        "\"of_raw\":%.2f,\"ratio\":%.2f,\"mb_per_cpu_s\":%.1f,\"best_of\":3}\n",
+        "\"of_raw\":%.2f,\"ratio\":%.2f,\"skipped_of_chunks\":%.2f,\"mb_per_cpu_s\":%.1f,"
+        "\"best_of\":3}\n",
         row.target == Target::kPageCache ? "page_cache" : "disk",
         row.target == Target::kDiskDirect ? "true" : "false", name, row.level,
-        row.lent ? "lent" : "copied", row.thread ? "true" : "false",
+        row.c == bag::Compression::kLz4 ? row.min_saving : 0.0, row.lent ? "lent" : "copied",
+        row.thread ? "true" : "false",
         row.thread ? bag::effective_writer_threads(g_writer_threads) : 0, g_frames_from,
-        kFrameBytes, frames, r.mb_s, raw, raw > 0 ? r.mb_s / raw : 0, r.ratio, r.mb_per_cpu_s);
+        kFrameBytes, frames, r.mb_s, raw, raw > 0 ? r.mb_s / raw : 0, r.ratio, r.skipped,
+        r.mb_per_cpu_s);
     std::fflush(stdout);
   }
   if (want("record")) {

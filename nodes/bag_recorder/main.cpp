@@ -17,6 +17,10 @@ int main(int argc, char** argv) {
   params.declare_string_list("topics", {}, "topics to record (empty: all, new ones included)");
   params.declare_string("compression", "lz4", "chunk compression", {"zstd", "lz4", "none"});
   params.declare_int("chunk_size", 4 << 20, "chunk size in bytes", {1024, 1 << 30});
+  params.declare_double("lz4_min_saving", 0.125,
+                        "lz4 early abort: a slice lz4 shrinks by less than this fraction stores "
+                        "the next 2 MiB raw (0: compress everything)",
+                        {0.0, 0.99});
   params.declare_bool("lockstep", false, "ack each message for lockstep replay");
   params.declare_bool("direct_io", true,
                       "write chunks with O_DIRECT where the file system allows it");
@@ -49,6 +53,7 @@ int main(int argc, char** argv) {
   if (!compression) return n.log().error("{}", compression.error().message), 2;
   o.writer.compression = *compression;
   o.writer.chunk_size_bytes = std::uint64_t(p.get_int("chunk_size"));
+  o.writer.lz4_min_saving = p.get_double("lz4_min_saving");
   o.writer.writer_threads = int(p.get_int("writer_threads"));
   o.writer.direct_io = p.get_bool("direct_io");
   o.lend_samples = p.get_bool("lend_samples");
@@ -66,8 +71,13 @@ int main(int argc, char** argv) {
   if (!stats) return n.log().error("{}", stats.error().message), 1;
   n.log().info(
       "recorded {} messages ({} bytes, {} dropped, {} lent from their slots) into {} "
-      "(chunks {})",
+      "(chunks {}){}",
       stats->messages, stats->bytes, stats->dropped, stats->lent, o.output_path,
-      stats->writer.direct_io ? "with O_DIRECT" : "through the page cache");
+      stats->writer.direct_io ? "with O_DIRECT" : "through the page cache",
+      stats->writer.lz4_skipped_bytes == 0
+          ? std::string()
+          : "; " + std::to_string(stats->writer.lz4_skipped_bytes) + " of " +
+                std::to_string(stats->writer.uncompressed_chunk_bytes) +
+                " chunk bytes stored raw (lz4 shrank them by less than lz4_min_saving)");
   return stats->dropped ? 1 : 0;
 }

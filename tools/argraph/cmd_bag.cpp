@@ -44,12 +44,18 @@ int record(const std::vector<std::string>& args_in, const std::string& prog) {
   std::vector<std::string> topics;
   bool all = false, lockstep = false, quiet = false;
   std::uint64_t chunk = 4u << 20;
+  double min_saving = bag::WriterOptions{}.lz4_min_saving;
   app.add_option("-o,--output", out, "output FILE.mcap")->required();
   app.add_option("topics", topics, "topics to record");
   app.add_flag("--all,-a", all, "record every topic, also those that appear later");
   app.add_option("--compression", compression, "zstd, lz4 or none")
       ->check(CLI::IsMember({"zstd", "lz4", "none"}));
   app.add_option("--chunk-size", chunk, "uncompressed bytes per chunk")->check(CLI::PositiveNumber);
+  app.add_option("--lz4-min-saving", min_saving,
+                 "lz4 early abort: a 256 KiB slice that lz4 shrinks by less than this fraction "
+                 "stores the next 2 MiB raw (0: compress everything)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 0.99));
   app.add_flag("--lockstep", lockstep, "ack every message on /argraph/lockstep (lockstep replay)");
   app.add_option("--graph", graph, "graph name (default: ARGRAPH_GRAPH or 'default')");
   app.add_flag("--quiet,-q", quiet, "print only errors");
@@ -69,6 +75,7 @@ int record(const std::vector<std::string>& args_in, const std::string& prog) {
   ro.all = all;
   ro.writer.compression = *bag::parse_compression(compression);
   ro.writer.chunk_size_bytes = chunk;
+  ro.writer.lz4_min_saving = min_saving;
   ro.lockstep = lockstep;
   ro.node_name = "/argraph_bag_record_" + std::to_string(::getpid());
   ro.graph = graph_of(graph);
@@ -93,6 +100,12 @@ int record(const std::vector<std::string>& args_in, const std::string& prog) {
                  "recorded %" PRIu64 " messages (%" PRIu64 " bytes) in %" PRIu64
                  " chunks; dropped %" PRIu64 "\n",
                  st->messages, st->bytes, st->writer.chunks, st->dropped);
+    if (st->writer.lz4_skipped_bytes > 0) {
+      std::fprintf(stderr,
+                   "  %" PRIu64 " of %" PRIu64
+                   " chunk bytes stored raw (lz4 shrank them by less than --lz4-min-saving)\n",
+                   st->writer.lz4_skipped_bytes, st->writer.uncompressed_chunk_bytes);
+    }
     for (const auto& [topic, t] : st->topics) {
       std::fprintf(stderr, "  %-30s %-24s %8" PRIu64 " messages  %" PRIu64 " dropped%s\n",
                    topic.c_str(), t.type.c_str(), t.messages, t.dropped,

@@ -1,5 +1,6 @@
 #include "codec.h"
 
+#define LZ4F_STATIC_LINKING_ONLY  // LZ4F_uncompressedUpdate (exported by liblz4 >= 1.9.3)
 #include <lz4frame.h>
 #include <zstd.h>
 
@@ -11,6 +12,8 @@ namespace argraph::bag::codec {
 struct Compressor::Impl {
   Compression kind;
   int level;
+  double lz4_min_saving = 0;
+  std::size_t skipped_bytes = 0;  // of the last compress_segments()
   ZSTD_CCtx* zstd = nullptr;
   LZ4F_cctx* lz4 = nullptr;
   ~Impl() {
@@ -19,13 +22,17 @@ struct Compressor::Impl {
   }
 };
 
-Compressor::Compressor(Compression c, int level) : impl_(std::make_unique<Impl>()) {
+Compressor::Compressor(Compression c, int level, double lz4_min_saving)
+    : impl_(std::make_unique<Impl>()) {
   impl_->kind = c;
   impl_->level = effective_compression_level(c, level);
+  impl_->lz4_min_saving = lz4_min_saving;
 }
 Compressor::~Compressor() = default;
 Compressor::Compressor(Compressor&&) noexcept = default;
 Compressor& Compressor::operator=(Compressor&&) noexcept = default;
+
+std::size_t Compressor::skipped_bytes() const { return impl_->skipped_bytes; }
 
 namespace {
 // The smallest LZ4 frame block size that holds a slice.
@@ -35,6 +42,11 @@ LZ4F_blockSizeID_t lz4_block_for(std::size_t slice_bytes) {
   if (slice_bytes <= (1u << 20)) return LZ4F_max1MB;
   return LZ4F_max4MB;
 }
+
+// Early abort: the smallest slice that probes the data, and how much input a probe that
+// finds it incompressible stores raw (8 of the writer's 256 KiB slices).
+constexpr std::size_t kLz4ProbeMin = 64u << 10;
+constexpr std::size_t kLz4SkipBytes = 2u << 20;
 
 std::size_t total_bytes(Compressor::Segments in) {
   std::size_t n = 0;
@@ -70,6 +82,7 @@ BagResult<std::size_t> Compressor::compress_segments(Segments in, std::uint8_t* 
     return fail(Error::kInvalidArgument, "compress: slice_bytes must be in [64 KiB, 4 MiB], got " +
                                              std::to_string(slice_bytes));
   }
+  impl_->skipped_bytes = 0;
   const std::size_t need = bound(in, slice_bytes);
   if (capacity < need) {
     return fail(Error::kInvalidArgument, "compress: output capacity " + std::to_string(capacity) +
@@ -152,11 +165,33 @@ BagResult<std::size_t> Compressor::compress_segments(Segments in, std::uint8_t* 
       prefs.autoFlush = 1;
       std::size_t n = LZ4F_compressBegin(impl_->lz4, dst, capacity, &prefs);
       if (LZ4F_isError(n)) return lfail(n);
+      // Early abort (lz4_min_saving > 0): a slice of at least kLz4ProbeMin bytes that lz4
+      // shrinks by less than that fraction marks the data as incompressible, and the next
+      // kLz4SkipBytes of input go into raw blocks (the LZ4 frame format's uncompressed
+      // blocks) without being offered to lz4; the slice after them is the next probe. The
+      // state is the chunk's own, so a chunk's bytes do not depend on the thread or the
+      // chunks before it. Small slices (record headers, small messages) are always compressed
+      // and do not change the state.
+      const double min_saving = impl_->lz4_min_saving;
+      std::size_t at = 0, raw_until = 0;
       std::size_t reported = 0;
       auto r = each_slice([&](std::span<const std::uint8_t> s) -> BagResult<void> {
-        const std::size_t k =
-            LZ4F_compressUpdate(impl_->lz4, dst + n, capacity - n, s.data(), s.size(), nullptr);
-        if (LZ4F_isError(k)) return lfail(k);
+        std::size_t k;
+        if (min_saving > 0 && s.size() >= kLz4ProbeMin && at < raw_until) {
+          k = LZ4F_uncompressedUpdate(impl_->lz4, dst + n, capacity - n, s.data(), s.size(),
+                                      nullptr);
+          if (LZ4F_isError(k)) return lfail(k);
+          impl_->skipped_bytes += s.size();
+        } else {
+          k = LZ4F_compressUpdate(impl_->lz4, dst + n, capacity - n, s.data(), s.size(), nullptr);
+          if (LZ4F_isError(k)) return lfail(k);
+          // k: the block's 4-byte header and its bytes (the slice itself when stored raw).
+          if (min_saving > 0 && s.size() >= kLz4ProbeMin &&
+              double(k - 4) > double(s.size()) * (1.0 - min_saving)) {
+            raw_until = at + s.size() + kLz4SkipBytes;
+          }
+        }
+        at += s.size();
         n += k;
         on_slice(s, std::span<const std::uint8_t>(dst + reported, n - reported));
         reported = n;

@@ -15,7 +15,9 @@ namespace argraph::bag::codec {
 
 class Compressor {
  public:
-  Compressor(Compression c, int level);
+  /// `level` as WriterOptions::compression_level; `lz4_min_saving` as
+  /// WriterOptions::lz4_min_saving (0: every slice is offered to lz4).
+  Compressor(Compression c, int level, double lz4_min_saving = 0);
   ~Compressor();
   Compressor(Compressor&&) noexcept;
   Compressor& operator=(Compressor&&) noexcept;
@@ -38,6 +40,9 @@ class Compressor {
   /// or above 4 MiB, lz4's largest block).
   BagResult<std::size_t> compress_segments(Segments in, std::uint8_t* dst, std::size_t capacity,
                                            std::size_t slice_bytes, const SliceFn& on_slice);
+  /// Input bytes of the last compress_segments() that lz4 stored in raw blocks without
+  /// trying them, after a probe found the data incompressible (lz4_min_saving).
+  std::size_t skipped_bytes() const;
   /// Compresses `in` into *out (resized to the compressed size).
   BagResult<void> compress(std::span<const std::uint8_t> in, std::vector<std::uint8_t>* out);
   struct Impl;

@@ -72,6 +72,7 @@ bool WriterOptions::IsValid(std::string* error) const {
   if (compression == Compression::kZstd && (compression_level < -7 || compression_level > 22)) {
     return bad("zstd compression_level must be in [-7, 22]");
   }
+  if (!(lz4_min_saving >= 0 && lz4_min_saving < 1)) return bad("lz4_min_saving must be in [0, 1)");
   if (compression == Compression::kLz4 && compression_level > 12) {
     return bad("lz4 compression_level must be <= 12");
   }
@@ -267,8 +268,9 @@ struct McapWriter::Impl {
     std::uint64_t start_ns = 0, end_ns = 0;
     bool has_messages = false;
     std::vector<mcap::MessageIndex> index;
-    std::uint64_t seq = 0;  // order of the chunk in the file
-    std::uint32_t crc = 0;  // of the records (chunk_crc), computed as they are compressed
+    std::uint64_t seq = 0;            // order of the chunk in the file
+    std::uint32_t crc = 0;            // of the records (chunk_crc), computed as they are compressed
+    std::uint64_t skipped_bytes = 0;  // stored raw by lz4's early abort
     // The Chunk record as it goes to the file: its header (head_bytes), then the payload
     // (payload_bytes; compressed, or the records copied for an aligned direct write),
     // then, when written, the Message Indexes. Grows only (no zero-filling per chunk).
@@ -313,6 +315,7 @@ struct McapWriter::Impl {
     const bool payload_crc = opt.data_section_crc && !(none && opt.chunk_crc);
     std::uint32_t rcrc = 0, pcrc = 0;
     job.head_bytes = head;
+    job.skipped_bytes = 0;
     job.payload_in_records =
         none && dfd < 0 && (job.pieces.empty() || (job.pieces.size() == 1 && !job.pieces[0].lent));
     if (job.payload_in_records) {
@@ -337,6 +340,7 @@ struct McapWriter::Impl {
       job.keep.clear();  // the lent data has been read
       if (!n) return unexpected(n.error());
       job.payload_bytes = *n;
+      job.skipped_bytes = codec.skipped_bytes();
       if (none && !payload_crc) pcrc = rcrc;
     }
     job.crc = opt.chunk_crc ? rcrc : 0;
@@ -424,11 +428,12 @@ struct McapWriter::Impl {
     stats.chunks++;
     stats.uncompressed_chunk_bytes += job.uncompressed_bytes;
     stats.compressed_chunk_bytes += job.payload_bytes;
+    stats.lz4_skipped_bytes += job.skipped_bytes;
     return {};
   }
 
   void worker_loop() {
-    codec::Compressor codec(opt.compression, opt.compression_level);
+    codec::Compressor codec(opt.compression, opt.compression_level, opt.lz4_min_saving);
     for (;;) {
       std::unique_lock<std::mutex> lk(mu);
       cv.wait(lk, [&] { return !pending.empty() || quit; });
@@ -664,7 +669,8 @@ BagResult<McapWriter> McapWriter::open(const std::string& path, const WriterOpti
     }
   }
   s.stats.direct_io = s.dfd >= 0;
-  s.compressor = codec::Compressor(options.compression, options.compression_level);
+  s.compressor =
+      codec::Compressor(options.compression, options.compression_level, options.lz4_min_saving);
   s.out.insert(s.out.end(), mcap::kMagic, mcap::kMagic + 8);
   s.append(mcap::Header{options.profile, options.library}, &s.out);
   if (s.dfd >= 0 && s.out.size() <= kDirectIoAlign) {

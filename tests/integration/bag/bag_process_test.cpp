@@ -256,15 +256,22 @@ TEST(Recorder, TopicDiscoveredWhilePublishingIsRecordedWithoutAGap) {
 TEST(Recorder, LargeMessagesAreLentFromTheirSlotsAndRecordedByteForByte) {
   constexpr int kFrames = 120;
   constexpr std::size_t kBytes = 200000;
-  auto frame = [](int i) {
+  // A ramp that lz4 compresses, or (noisy) bytes it cannot shrink, which lz4's early abort
+  // stores in raw blocks.
+  auto frame = [](int i, bool noisy) {
     std::vector<std::byte> f(kBytes);
-    for (std::size_t k = 0; k < f.size(); ++k)
-      f[k] = std::byte((k / 3 + std::size_t(i) * 7) & 0xff);
+    std::uint32_t x = 2463534242u + std::uint32_t(i);
+    for (std::size_t k = 0; k < f.size(); ++k) {
+      x ^= x << 13;
+      x ^= x >> 17;
+      x ^= x << 5;
+      f[k] = noisy ? std::byte(x >> 24) : std::byte((k / 3 + std::size_t(i) * 7) & 0xff);
+    }
     return f;
   };
-  for (bool lend : {true, false}) {
+  for (auto [lend, noisy] : {std::pair{true, false}, {false, false}, {true, true}}) {
     TempDir dir;
-    const auto g = test_graph(lend ? "reclend" : "reccopy");
+    const auto g = test_graph(noisy ? "recnoise" : lend ? "reclend" : "reccopy");
     bus::TopicOptions to;
     to.slot_bytes = 256 * 1024;
     to.slots = 8;
@@ -282,7 +289,7 @@ TEST(Recorder, LargeMessagesAreLentFromTheirSlotsAndRecordedByteForByte) {
     std::thread t([&] { (void)rec->run(&stop); });
     ASSERT_TRUE(wait_until([&] { return pub->reliable_subscriber_count() >= 1; }, 5000ms));
     for (int i = 0; i < kFrames; ++i) {
-      auto r = pub->publish_copy(frame(i), 1000 + i);
+      auto r = pub->publish_copy(frame(i, noisy), 1000 + i);
       ASSERT_TRUE(r) << "frame " << i << ": " << r.error().message;
     }
     ASSERT_TRUE(wait_until([&] { return rec->stats().messages >= kFrames; }, 10000ms));
@@ -296,10 +303,17 @@ TEST(Recorder, LargeMessagesAreLentFromTheirSlotsAndRecordedByteForByte) {
     } else {
       EXPECT_EQ(st.lent, 0u);
     }
+    // 1 MiB chunks: each tries its first slices, then stores 2 MiB raw, i.e. the rest.
+    if (noisy) {
+      EXPECT_GT(double(st.writer.lz4_skipped_bytes),
+                0.5 * double(st.writer.uncompressed_chunk_bytes));
+    } else {
+      EXPECT_EQ(st.writer.lz4_skipped_bytes, 0u);
+    }
     const auto msgs = messages_of(ro.output_path, "/camera");
     ASSERT_EQ(msgs.size(), std::size_t(kFrames));
     for (int i = 0; i < kFrames; ++i) {
-      const auto want = frame(i);
+      const auto want = frame(i, noisy);
       ASSERT_EQ(msgs[i].data.size(), want.size());
       ASSERT_EQ(std::memcmp(msgs[i].data.data(), want.data(), want.size()), 0) << "frame " << i;
     }
@@ -336,6 +350,15 @@ TEST(BagCli, RecordAllPicksUpNewTopicsAndClosesCleanlyOnSigint) {
   EXPECT_EQ(rc, 0);
   EXPECT_NE(json.find("\"topic\":\"/y\""), std::string::npos) << json;
   EXPECT_NE(json.find("\"type\":\"argraph.Clock\""), std::string::npos) << json;
+}
+
+TEST(BagCli, AnLz4MinSavingOutsideItsRangeIsRefusedNamingIt) {
+  TempDir dir;
+  const auto [rc, text] = bagtest::run(bin("argraph") + " bag record -o " + dir.file("x.mcap") +
+                                       " --all --lz4-min-saving 1.5");
+  EXPECT_EQ(rc, 2) << text;
+  EXPECT_NE(text.find("--lz4-min-saving: Value 1.5 not in range"), std::string::npos) << text;
+  EXPECT_FALSE(std::filesystem::exists(dir.file("x.mcap")));
 }
 
 TEST(BagCli, SigkilledRecorderLeavesAFileThatRecoverRewritesWithASummary) {

@@ -134,6 +134,48 @@ TEST(PythonReadsRecovered, FileOfAKilledWriterAfterRecover) {
   EXPECT_EQ(lines, want);
 }
 
+// lz4's early abort (WriterOptions::lz4_min_saving) writes LZ4 frames that mix compressed
+// and raw blocks; the Python reader (its own lz4 decoder) reads them with valid CRCs.
+TEST(PythonReadsLz4EarlyAbort, FramesWithRawAndCompressedBlocks) {
+  if (bagtest::venv_python().empty()) GTEST_SKIP() << "no venv python";
+  TempDir dir;
+  WriterOptions opt;
+  opt.compression = Compression::kLz4;
+  opt.background_thread = true;
+  const auto path = dir.file("abort.mcap");
+  std::vector<std::string> want;
+  std::uint64_t skipped = 0;
+  {
+    auto w = McapWriter::open(path, opt);
+    ASSERT_TRUE(w) << w.error().message;
+    auto cam = w->add_channel("/camera", "flatbuffer", 0, {});
+    std::uint32_t x = 12345;
+    for (int i = 0; i < 14; ++i) {
+      std::vector<std::uint8_t> d(921600);
+      for (std::size_t k = 0; k < d.size(); ++k) {
+        if (i % 4 == 3) {  // every fourth frame compresses
+          d[k] = std::uint8_t(i + int(k / 100));
+        } else {
+          x ^= x << 13;
+          x ^= x >> 17;
+          x ^= x << 5;
+          d[k] = std::uint8_t(x >> 24);
+        }
+      }
+      ASSERT_TRUE(w->write_message(*cam, std::uint32_t(i), 7000 + std::uint64_t(i),
+                                   6000 + std::uint64_t(i), d));
+      want.push_back("M /camera " + std::to_string(7000 + i) + " " + std::to_string(6000 + i) +
+                     " " + std::to_string(i) + " 921600 " + std::to_string(mcap::crc32(d)));
+    }
+    ASSERT_TRUE(w->close());
+    skipped = w->stats().lz4_skipped_bytes;
+  }
+  EXPECT_GT(skipped, 4u << 20);  // raw blocks were written
+  std::string head;
+  EXPECT_EQ(python_dump(path, &head), want);
+  EXPECT_NE(head.find(" summary"), std::string::npos) << head;
+}
+
 class OursReadsPython : public ::testing::TestWithParam<const char*> {};
 
 TEST_P(OursReadsPython, StreamAndIndexedReadersSeeEveryRecord) {

@@ -55,6 +55,13 @@ struct WriterOptions {
   /// the speed of acceleration 1 for 5 % more bytes (ratio 1.04 instead of 1.10), lz4 being
   /// the fast codec and zstd the small one. lz4 levels 1-2 are acceleration 1, 3-12 lz4hc.
   int compression_level = 0;
+  /// lz4's early abort, as ZFS's for lz4: a 256 KiB slice of a chunk that lz4 shrinks by less
+  /// than this fraction (default 1/8) makes the next 2 MiB of the chunk go into the LZ4
+  /// frame's raw blocks without being compressed, and the slice after them is tried again.
+  /// Camera frames, which lz4 shrinks by 4 % (vtest.avi), then cost a copy instead of a
+  /// compression; data that compresses is compressed as before. The chunk stays a valid
+  /// "lz4" chunk for every reader. 0: every slice is compressed. In [0, 1).
+  double lz4_min_saving = 0.125;
   /// A chunk is closed, compressed and written once its uncompressed records reach this many
   /// bytes. Smaller chunks lose less on a crash; larger ones compress better. >= 1.
   std::uint64_t chunk_size_bytes = 4u << 20;
@@ -127,6 +134,8 @@ struct WriterStats {
   std::uint64_t file_bytes = 0;     // bytes handed to the kernel
   std::uint64_t uncompressed_chunk_bytes = 0;
   std::uint64_t compressed_chunk_bytes = 0;
+  /// Chunk bytes stored in lz4 raw blocks by the early abort (WriterOptions::lz4_min_saving).
+  std::uint64_t lz4_skipped_bytes = 0;
   bool direct_io = false;  // chunks go to the disk with O_DIRECT (WriterOptions::direct_io)
 };
 
