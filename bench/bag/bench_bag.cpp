@@ -5,7 +5,9 @@
 //                      in the same run ("target":"disk": done when fdatasync returns, chunks
 //                      with O_DIRECT or through the page cache ("direct_io"); the raw floor is
 //                      the best of write + fdatasync, streaming write-back and O_DIRECT), and
-//                      the same into the page cache ("target":"page_cache": done at close)
+//                      the same into the page cache ("target":"page_cache": done at close);
+//                      lz4 with its early abort ("lz4_min_saving", the writer's default 1/8;
+//                      "skipped_of_chunks": the share stored in raw blocks) and without (0)
 //   bag_record_bus     the same frames published on the bus (reliable) and recorded by the
 //                      Recorder core in another thread (lz4; the frames lent to the writer in
 //                      their slots, lend_samples, or copied)
