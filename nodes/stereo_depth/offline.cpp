@@ -458,10 +458,8 @@ int run_self_calibration(const Args& a, const cv::Mat& left0, const cv::Mat& rig
   // the raw principal columns' difference (its rectification keeps that offset).
   stereo::SelfCalibrationOptions so;
   so.dense.iterations = a.dense_iterations;
-  // bench_selfcal's blocks (the settings its figures in bench/stereo/README.md were taken with).
-  so.dense.block_px = 21;
-  so.dense.step_px = 4;
-  so.dense.min_texture = 3;
+  // DenseRefineOptions' blocks, those bench_selfcal's figures (bench/stereo/README.md) were
+  // taken with.
   stereo::parse_matcher_algorithm(a.matcher, &so.dense.matcher.algorithm);  // checked by parse()
   const double doffs = intrinsics->right.cx() - intrinsics->left.cx();
   const int nd = searched_disparities(a.num_disparities);

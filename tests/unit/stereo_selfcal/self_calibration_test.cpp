@@ -136,9 +136,6 @@ TEST(SelfCalibration, RenderedPairGivesTheTruePose) {
   for (int dense : {0, 1}) {
     SelfCalibrationOptions so;
     so.dense.iterations = dense;
-    so.dense.block_px = 21;
-    so.dense.step_px = 4;
-    so.dense.min_texture = 3;
     SelfCalibrationSummary s;
     auto m = self_calibrate({left}, {right}, intr, B, so, &s);
     ASSERT_TRUE(m) << m.error().message;
@@ -179,14 +176,6 @@ double dense_yaw_error(const cv::Mat& left, const cv::Mat& right, const scene::S
   return w[1];
 }
 
-DenseRefineOptions bench_dense_options() {
-  DenseRefineOptions o;
-  o.block_px = 21;
-  o.step_px = 4;
-  o.min_texture = 3;
-  return o;
-}
-
 // On exact renders the dense matches give the true yaw whatever pose rectified the pair,
 // and the covariance-based standard deviation is reported.
 TEST(SelfCalibration, RenderedPairDenseMatchesGiveTheTrueYawFromAnOffStart) {
@@ -197,7 +186,7 @@ TEST(SelfCalibration, RenderedPairDenseMatchesGiveTheTrueYawFromAnOffStart) {
   const scene::StereoModel& intr = pair.intr;
   for (double yaw_off : {-3e-3, 3e-3}) {
     RelativePoseSummary s;
-    const double yaw = dense_yaw_error(left, right, intr, R, t, yaw_off, bench_dense_options(), &s);
+    const double yaw = dense_yaw_error(left, right, intr, R, t, yaw_off, DenseRefineOptions{}, &s);
     std::printf("rendered, dense from %+.0f mrad off: yaw error %.3f mrad (std %.4f)\n",
                 yaw_off * 1e3, yaw * 1e3, s.rotation_std_rad[1] * 1e3);
     EXPECT_LT(std::abs(yaw), 0.25e-3) << "start off by " << yaw_off * 1e3 << " mrad";
@@ -233,7 +222,7 @@ TEST(SelfCalibration, DenseYawDoesNotFollowTheStartingPoseOnARealPair) {
   scene::StereoModel intr;
   intr.left = intr.right = scene::CameraModel::pinhole(left.cols, left.rows, f, f, cx - m, cy - m);
   const cv::Vec3d t = R * cv::Vec3d(-0.16, 0, 0);
-  DenseRefineOptions o = bench_dense_options();
+  DenseRefineOptions o;
   o.matcher.num_disparities = 80;
   const double lo = dense_yaw_error(left, right, intr, R, t, -3e-3, o, nullptr);
   const double hi = dense_yaw_error(left, right, intr, R, t, 3e-3, o, nullptr);
@@ -583,7 +572,6 @@ PerturbedRun run_perturbed(const bench::StereoDataset& full, MatcherAlgorithm al
   EXPECT_TRUE(bench::make_perturbed_pair(full, rotation, &pp, &err)) << err;
   if (!err.empty()) return r;
   SelfCalibrationOptions so;
-  so.dense = bench_dense_options();
   so.dense.iterations = 2;
   so.dense.matcher.algorithm = algorithm;
   so.dense.matcher.num_disparities = pp.ds.num_disparities + 16;

@@ -125,12 +125,16 @@ struct DenseRefineOptions {
   // Disparity for the pre-shift: its range must hold the scene (num_disparities, and
   // min_disparity_px for a pair whose right principal point is shifted, as Middlebury's).
   MatcherOptions matcher;
-  int block_px = 11;      // odd block side
-  int step_px = 6;        // grid step between block centres
+  // Blocks: 21 px on a 4 px grid with a texture floor of 3, the settings bench_selfcal's
+  // figures (bench/stereo/README.md) and the stereo_depth CLI's were measured with (3.5k-35k
+  // blocks on the Middlebury pairs; the first settings, 11 px / 6 px / 100, left too few
+  // blocks in low-texture scenes to hold the yaw).
+  int block_px = 21;      // odd block side
+  int step_px = 4;        // grid step between block centres
   int lk_iterations = 6;  // Gauss-Newton steps per block
   // Minimum smaller eigenvalue of the block's mean structure tensor (grey levels^2 per
   // pixel): blocks without 2-D texture cannot tell a vertical shift.
-  double min_texture = 100.0;
+  double min_texture = 3.0;
   double max_correction_px = 1.5;  // blocks whose 2-D correction grows beyond this are dropped
   bool IsValid(std::string* error) const;
 };
