@@ -212,18 +212,24 @@ struct CubeRig {
         })) {
       return;
     }
+    // Reliable: on a loaded machine the renderer can publish a burst of frames, and a
+    // best-effort reader could then find a mask whose composite was overwritten.
+    node::SubscribeOptions reliable;
+    reliable.bus.reliability = bus::Reliability::kReliable;
     auto m = n.subscribe<foxglove::RawImage>(
         "/render/mask", [this](const foxglove::RawImage& msg, const bus::Sample& smp) {
           auto v = convert::image_view(msg);
           ASSERT_TRUE(v);
           v->copyTo(masks[smp.stamp_ns()]);
-        });
+        },
+        reliable);
     auto k = n.subscribe<foxglove::RawImage>(
         "/render/composite", [this](const foxglove::RawImage& msg, const bus::Sample& smp) {
           auto v = convert::image_view(msg);
           ASSERT_TRUE(v);
           v->copyTo(composites[smp.stamp_ns()]);
-        });
+        },
+        reliable);
     if (!m || !k) return;
     sub_mask.emplace(std::move(*m));
     sub_composite.emplace(std::move(*k));
