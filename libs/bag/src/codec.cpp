@@ -77,7 +77,12 @@ std::size_t Compressor::bound(Segments in, std::size_t slice_bytes) const {
 
 BagResult<std::size_t> Compressor::compress_segments(Segments in, std::uint8_t* dst,
                                                      std::size_t capacity, std::size_t slice_bytes,
-                                                     const SliceFn& on_slice) {
+                                                     const SliceFn& on_slice,
+                                                     std::span<const std::uint32_t> keys) {
+  if (!keys.empty() && keys.size() != in.size()) {
+    return fail(Error::kInvalidArgument, "compress: " + std::to_string(keys.size()) + " keys for " +
+                                             std::to_string(in.size()) + " segments");
+  }
   if (slice_bytes < (64u << 10) || slice_bytes > (4u << 20)) {
     return fail(Error::kInvalidArgument, "compress: slice_bytes must be in [64 KiB, 4 MiB], got " +
                                              std::to_string(slice_bytes));
@@ -89,11 +94,13 @@ BagResult<std::size_t> Compressor::compress_segments(Segments in, std::uint8_t* 
                                              " below the bound " + std::to_string(need) + " for " +
                                              std::to_string(total_bytes(in)) + " input bytes");
   }
-  // Calls f(slice) for every slice of every segment, in order; stops at f's first error.
+  // Calls f(slice, segment index) for every slice of every segment, in order; stops at f's
+  // first error.
   auto each_slice = [&](auto&& f) -> BagResult<void> {
-    for (const auto& seg : in) {
+    for (std::size_t i = 0; i < in.size(); ++i) {
+      const auto& seg = in[i];
       for (std::size_t at = 0; at < seg.size(); at += slice_bytes) {
-        auto r = f(seg.subspan(at, std::min(slice_bytes, seg.size() - at)));
+        auto r = f(seg.subspan(at, std::min(slice_bytes, seg.size() - at)), i);
         if (!r) return r;
       }
     }
@@ -102,7 +109,7 @@ BagResult<std::size_t> Compressor::compress_segments(Segments in, std::uint8_t* 
   switch (impl_->kind) {
     case Compression::kNone: {
       std::size_t n = 0;
-      (void)each_slice([&](std::span<const std::uint8_t> s) -> BagResult<void> {
+      (void)each_slice([&](std::span<const std::uint8_t> s, std::size_t) -> BagResult<void> {
         std::memcpy(dst + n, s.data(), s.size());
         on_slice(s, std::span<const std::uint8_t>(dst + n, s.size()));
         n += s.size();
@@ -123,7 +130,7 @@ BagResult<std::size_t> Compressor::compress_segments(Segments in, std::uint8_t* 
       if (ZSTD_isError(e)) return zfail(e);
       ZSTD_outBuffer out{dst, capacity, 0};
       std::size_t reported = 0;
-      auto r = each_slice([&](std::span<const std::uint8_t> s) -> BagResult<void> {
+      auto r = each_slice([&](std::span<const std::uint8_t> s, std::size_t) -> BagResult<void> {
         ZSTD_inBuffer src{s.data(), s.size(), 0};
         while (src.pos < src.size) {
           e = ZSTD_compressStream2(z, &out, &src, ZSTD_e_continue);
@@ -166,18 +173,32 @@ BagResult<std::size_t> Compressor::compress_segments(Segments in, std::uint8_t* 
       std::size_t n = LZ4F_compressBegin(impl_->lz4, dst, capacity, &prefs);
       if (LZ4F_isError(n)) return lfail(n);
       // Early abort (lz4_min_saving > 0): a slice of at least kLz4ProbeMin bytes that lz4
-      // shrinks by less than that fraction marks the data as incompressible, and the next
-      // kLz4SkipBytes of input go into raw blocks (the LZ4 frame format's uncompressed
-      // blocks) without being offered to lz4; the slice after them is the next probe. The
-      // state is the chunk's own, so a chunk's bytes do not depend on the thread or the
-      // chunks before it. Small slices (record headers, small messages) are always compressed
-      // and do not change the state.
+      // shrinks by less than that fraction marks its stream as incompressible, and the
+      // stream's next kLz4SkipBytes go into raw blocks (the LZ4 frame format's uncompressed
+      // blocks) without being offered to lz4; the stream's slice after them is the next
+      // probe. A stream is the segments of one key (the writer: a channel's large messages;
+      // key 0 and no keys: everything else, as one stream), so a topic that compresses is
+      // not stored raw for following one that does not. The state is the call's own, so a
+      // chunk's bytes do not depend on the thread or the chunks before it. Small slices
+      // (record headers, small messages) are always compressed and change no state.
       const double min_saving = impl_->lz4_min_saving;
-      std::size_t at = 0, raw_until = 0;
+      struct Stream {
+        std::uint32_t key;
+        std::size_t seen = 0, raw_until = 0;  // bytes of the stream
+      };
+      std::vector<Stream> streams;
+      auto stream_of = [&](std::size_t seg) -> Stream& {
+        const std::uint32_t key = keys.empty() ? 0 : keys[seg];
+        for (auto& st : streams)
+          if (st.key == key) return st;
+        return streams.emplace_back(Stream{key});
+      };
       std::size_t reported = 0;
-      auto r = each_slice([&](std::span<const std::uint8_t> s) -> BagResult<void> {
+      auto r = each_slice([&](std::span<const std::uint8_t> s, std::size_t seg) -> BagResult<void> {
         std::size_t k;
-        if (min_saving > 0 && s.size() >= kLz4ProbeMin && at < raw_until) {
+        const bool probe = min_saving > 0 && s.size() >= kLz4ProbeMin;
+        Stream* st = probe ? &stream_of(seg) : nullptr;
+        if (st && st->seen < st->raw_until) {
           k = LZ4F_uncompressedUpdate(impl_->lz4, dst + n, capacity - n, s.data(), s.size(),
                                       nullptr);
           if (LZ4F_isError(k)) return lfail(k);
@@ -186,12 +207,11 @@ BagResult<std::size_t> Compressor::compress_segments(Segments in, std::uint8_t* 
           k = LZ4F_compressUpdate(impl_->lz4, dst + n, capacity - n, s.data(), s.size(), nullptr);
           if (LZ4F_isError(k)) return lfail(k);
           // k: the block's 4-byte header and its bytes (the slice itself when stored raw).
-          if (min_saving > 0 && s.size() >= kLz4ProbeMin &&
-              double(k - 4) > double(s.size()) * (1.0 - min_saving)) {
-            raw_until = at + s.size() + kLz4SkipBytes;
+          if (st && double(k - 4) > double(s.size()) * (1.0 - min_saving)) {
+            st->raw_until = st->seen + s.size() + kLz4SkipBytes;
           }
         }
-        at += s.size();
+        if (st) st->seen += s.size();
         n += k;
         on_slice(s, std::span<const std::uint8_t>(dst + reported, n - reported));
         reported = n;
@@ -213,8 +233,9 @@ BagResult<void> Compressor::compress(std::span<const std::uint8_t> in,
   constexpr std::size_t kSlice = 256u << 10;
   const std::span<const std::uint8_t> one[] = {in};
   out->resize(bound(one, kSlice));
-  auto n = compress_segments(one, out->data(), out->size(), kSlice,
-                             [](std::span<const std::uint8_t>, std::span<const std::uint8_t>) {});
+  auto n =
+      compress_segments(one, out->data(), out->size(), kSlice,
+                        [](std::span<const std::uint8_t>, std::span<const std::uint8_t>) {}, {});
   if (!n) return unexpected(n.error());
   out->resize(*n);
   return {};

@@ -35,11 +35,15 @@ class Compressor {
   /// (lz4: one independent block per slice, so a segment boundary ends a block; zstd: one
   /// streamed frame), calling on_slice after each slice and once more for the frame's end
   /// (empty input slice), so that the caller can checksum input and output while they are in
-  /// the cache instead of reading them again. kNone copies. Returns the compressed size; fails
-  /// with kIo (codec error) or kInvalidArgument (capacity too small, slice_bytes below 64 KiB
-  /// or above 4 MiB, lz4's largest block).
+  /// the cache instead of reading them again. kNone copies. `keys` (empty, or one per
+  /// segment) groups the segments into streams for lz4's early abort (lz4_min_saving): a
+  /// stream found incompressible is stored raw for a while, the others are not; key 0 and
+  /// no keys are one stream. Returns the compressed size; fails with kIo (codec error) or
+  /// kInvalidArgument (capacity too small, slice_bytes below 64 KiB or above 4 MiB, lz4's
+  /// largest block, a key count that is not the segment count).
   BagResult<std::size_t> compress_segments(Segments in, std::uint8_t* dst, std::size_t capacity,
-                                           std::size_t slice_bytes, const SliceFn& on_slice);
+                                           std::size_t slice_bytes, const SliceFn& on_slice,
+                                           std::span<const std::uint32_t> keys = {});
   /// Input bytes of the last compress_segments() that lz4 stored in raw blocks without
   /// trying them, after a probe found the data incompressible (lz4_min_saving).
   std::size_t skipped_bytes() const;

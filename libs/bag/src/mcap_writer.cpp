@@ -86,6 +86,9 @@ struct ChunkPiece {
   const std::uint8_t* lent = nullptr;
   std::size_t owned_at = 0;
   std::size_t size = 0;
+  // lz4's early-abort stream (Compressor::compress_segments' keys): channel id + 1 for the
+  // data of a large message, 0 for everything else.
+  std::uint32_t key = 0;
 };
 }  // namespace
 
@@ -246,15 +249,17 @@ struct McapWriter::Impl {
     buf->resize(buf->size() + pad, 0);
   }
 
-  // Records the bytes appended to `chunk` since `from` as the chunk's next piece.
-  void note_owned(std::size_t from) {
+  // Records the bytes appended to `chunk` since `from` as the chunk's next piece (of early-
+  // abort stream `key`; key-0 bytes join the piece before them when it is contiguous).
+  void note_owned(std::size_t from, std::uint32_t key = 0) {
     const std::size_t n = chunk.size() - from;
     if (n == 0) return;
-    if (!chunk_pieces.empty() && !chunk_pieces.back().lent &&
+    if (key == 0 && !chunk_pieces.empty() && !chunk_pieces.back().lent &&
+        chunk_pieces.back().key == 0 &&
         chunk_pieces.back().owned_at + chunk_pieces.back().size == from) {
       chunk_pieces.back().size += n;
     } else {
-      chunk_pieces.push_back(ChunkPiece{nullptr, from, n});
+      chunk_pieces.push_back(ChunkPiece{nullptr, from, n, key});
     }
     chunk_bytes += n;
   }
@@ -325,9 +330,12 @@ struct McapWriter::Impl {
       pcrc = rcrc;
     } else {
       std::vector<std::span<const std::uint8_t>> in;
+      std::vector<std::uint32_t> keys;
       in.reserve(job.pieces.size());
+      keys.reserve(job.pieces.size());
       for (const auto& p : job.pieces) {
         in.emplace_back(p.lent ? p.lent : job.records.data() + p.owned_at, p.size);
+        keys.push_back(p.key);
       }
       job.group.reserve(head + codec.bound(in, kSliceBytes) + kDirectIoAlign, 0);
       auto n = codec.compress_segments(
@@ -336,7 +344,8 @@ struct McapWriter::Impl {
             // Both CRCs while the slice and its output are in the cache.
             if (opt.chunk_crc) rcrc = mcap::crc32(in_slice, rcrc);
             if (payload_crc) pcrc = mcap::crc32(out, pcrc);
-          });
+          },
+          keys);
       job.keep.clear();  // the lent data has been read
       if (!n) return unexpected(n.error());
       job.payload_bytes = *n;
@@ -569,6 +578,11 @@ struct McapWriter::Impl {
                   path + ": message on unknown channel id " + std::to_string(channel_id));
     }
     const bool lend = keep && opt.use_chunks && data.size() >= McapWriter::kMinLentBytes;
+    // lz4's early abort looks at each channel's large messages on their own, so with lz4 a
+    // copied one is a piece of its own too, as a lent one is (also with lz4_min_saving 0,
+    // whose files then differ only where the abort stored bytes raw).
+    const bool keyed = opt.use_chunks && opt.compression == Compression::kLz4 &&
+                       data.size() >= McapWriter::kMinLentBytes;
     Bytes* dst = opt.use_chunks ? &chunk : &out;
     const std::uint64_t offset_in_chunk = chunk_bytes;
     const std::size_t from = chunk.size();
@@ -580,14 +594,19 @@ struct McapWriter::Impl {
       w.u32(sequence);
       w.u64(log_time_ns);
       w.u64(publish_time_ns);
-      if (!lend) w.raw(data);
+      if (!lend && !keyed) w.raw(data);
     }
     if (opt.use_chunks) {
       note_owned(from);
+      const std::uint32_t key = keyed ? std::uint32_t(channel_id) + 1 : 0;
       if (lend) {
-        chunk_pieces.push_back(ChunkPiece{data.data(), 0, data.size()});
+        chunk_pieces.push_back(ChunkPiece{data.data(), 0, data.size(), key});
         chunk_bytes += data.size();
         chunk_keep.push_back(std::move(keep));
+      } else if (keyed) {
+        const std::size_t at = chunk.size();
+        chunk.insert(chunk.end(), data.begin(), data.end());
+        note_owned(at, key);
       }
       if (!chunk_has_messages) {
         chunk_start_ns = chunk_end_ns = log_time_ns;

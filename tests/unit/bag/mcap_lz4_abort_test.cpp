@@ -190,3 +190,41 @@ TEST(McapLz4EarlyAbort, AMinSavingOutsideZeroToOneIsRefused) {
   WriterOptions ok = lz4(0.99);
   EXPECT_TRUE(ok.IsValid(nullptr));
 }
+
+// A camera topic lz4 cannot shrink and a depth topic it can, interleaved in the same chunks:
+// each channel's large messages are their own stream, so the camera's failed probes do not
+// make the writer store the depth maps raw; copied and lent messages alike.
+TEST(McapLz4EarlyAbort, EachChannelIsProbedOnItsOwn) {
+  TempDir dir;
+  auto frames = std::make_shared<std::vector<std::vector<std::uint8_t>>>();
+  for (int i = 0; i < 16; ++i) frames->push_back(i % 2 ? ramp(i, 921600) : noise(i, 921600));
+  std::uint64_t noise_bytes = 0;
+  for (int i = 0; i < 16; i += 2) noise_bytes += (*frames)[std::size_t(i)].size();
+  for (bool lend : {false, true}) {
+    const std::string path = dir.file(lend ? "lent.mcap" : "copied.mcap");
+    WriterOptions o = lz4(0.125);
+    auto w = McapWriter::open(path, o);
+    ASSERT_TRUE(w) << w.error().message;
+    auto cam = w->add_channel("/camera/left/image", "flatbuffer", 0, {});
+    auto depth = w->add_channel("/stereo/depth", "flatbuffer", 0, {});
+    for (std::size_t i = 0; i < frames->size(); ++i) {
+      const auto& f = (*frames)[i];
+      const std::uint16_t ch = i % 2 ? *depth : *cam;
+      const auto r = lend ? w->write_message_lent(ch, std::uint32_t(i), 1000 + i, 900 + i, f,
+                                                  std::shared_ptr<const void>(frames, &f))
+                          : w->write_message(ch, std::uint32_t(i), 1000 + i, 900 + i, f);
+      ASSERT_TRUE(r) << r.error().message;
+    }
+    ASSERT_TRUE(w->close());
+    const WriterStats st = w->stats();
+    // Only camera bytes were skipped (most of them), and the depth maps compressed: the
+    // payload is the camera's bytes plus a small share of the depth's.
+    EXPECT_LE(st.lz4_skipped_bytes, noise_bytes) << (lend ? "lent" : "copied");
+    EXPECT_GT(double(st.lz4_skipped_bytes), 0.5 * double(noise_bytes));
+    EXPECT_LT(double(st.compressed_chunk_bytes),
+              1.01 * double(noise_bytes) + 0.1 * double(noise_bytes))
+        << (lend ? "lent" : "copied") << ": the depth maps were stored raw";
+    std::vector<std::string> comp;
+    EXPECT_EQ(read_back(path, &comp), *frames);
+  }
+}
