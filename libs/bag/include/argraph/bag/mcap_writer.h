@@ -59,10 +59,10 @@ struct WriterOptions {
   /// fraction (default 1/8, the share below which ZFS stores a block raw) makes the next
   /// 2 MiB of its stream in the chunk go into the LZ4 frame's raw blocks without being
   /// compressed, and the stream's slice after them is tried again. A stream: one channel's
-  /// messages of kMinLentBytes and more (lent or copied), or everything else. Camera frames, which
-  /// lz4 shrinks by 4 % (vtest.avi), then cost a copy instead of a compression; data that
-  /// compresses is compressed as before. The chunk stays a valid "lz4" chunk for every reader. 0:
-  /// every slice is compressed. In [0, 1).
+  /// messages of kMinLentBytes and more (lent or copied), or everything else. Camera frames,
+  /// which lz4 shrinks by 4 % (vtest.avi), then cost a copy instead of a compression; data
+  /// that compresses is compressed as before. The chunk stays a valid "lz4" chunk for every
+  /// reader. 0: every slice is compressed. In [0, 1).
   double lz4_min_saving = 0.125;
   /// A chunk is closed, compressed and written once its uncompressed records reach this many
   /// bytes. Smaller chunks lose less on a crash; larger ones compress better. >= 1.
