@@ -182,7 +182,7 @@ RunRatios bench_dataset(const StereoDataset& full, int dense_iterations, const c
   }
 
   st::SelfCalibrationOptions so;
-  so.dense.iterations = dense_iterations;  // DenseRefineOptions' blocks: 21 / 4 px, texture 3
+  so.dense.iterations = dense_iterations;  // the blocks: DenseRefineOptions' defaults
   so.dense.matcher = matcher;
   // --baseline-prior: the right centre on the left x axis (a rig whose right camera turned on
   // its mount: true here, the perturbation turns it about its centre), this std; 0 = none.

@@ -455,11 +455,10 @@ int run_self_calibration(const Args& a, const cv::Mat& left0, const cv::Mat& rig
 
   // --dense-iterations: the dense stage's matcher is the pipeline's (--matcher), over the
   // disparities the pipeline searches plus 16 for the sparse pose's yaw error, shifted by
-  // the raw principal columns' difference (its rectification keeps that offset).
+  // the raw principal columns' difference (its rectification keeps that offset); the blocks
+  // are DenseRefineOptions' defaults, as in bench_selfcal.
   stereo::SelfCalibrationOptions so;
   so.dense.iterations = a.dense_iterations;
-  // DenseRefineOptions' blocks, those bench_selfcal's figures (bench/stereo/README.md) were
-  // taken with.
   stereo::parse_matcher_algorithm(a.matcher, &so.dense.matcher.algorithm);  // checked by parse()
   const double doffs = intrinsics->right.cx() - intrinsics->left.cx();
   const int nd = searched_disparities(a.num_disparities);

@@ -19,7 +19,7 @@
 // the calibrator's, or OpenCV's M1 D1 M2 D2 R T); only the cameras' K, D and size are used.
 // The pose: stereo::self_calibrate over all pairs (ORB + FLANN, five-point RANSAC, Ceres),
 // then --dense-iterations rounds (default 0) of its dense refinement (DenseRefineOptions,
-// bench_selfcal's blocks; the matcher is --matcher over --num-disparities + 16).
+// its default blocks; the matcher is --matcher over --num-disparities + 16).
 // The scale: --baseline in metres, or --chessboard (inner corners, square side in metres)
 // found in both images of each pair (findChessboardCorners + cornerSubPix; pairs without
 // it are skipped with a warning, none with it is exit 1) and stereo::estimate_metric_scale;
